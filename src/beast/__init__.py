@@ -1,0 +1,17 @@
+"""beast-tokenizer: BEAST, the B-spline Encoded Action Sequence Tokenizer, and policies built on it."""
+
+from beast._arrays import NotFittedError
+from beast.normalization import RangeNormalizer
+from beast.tokenizer import BeastConfig, BeastTokenizer, NumBasisSuggestion, suggest_num_basis
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BeastConfig",
+    "BeastTokenizer",
+    "NotFittedError",
+    "NumBasisSuggestion",
+    "RangeNormalizer",
+    "__version__",
+    "suggest_num_basis",
+]

@@ -1,0 +1,143 @@
+"""Input checks and the few operations that differ between NumPy and torch.
+
+Public entry points call the ``check_*`` helpers once; everything behind them trusts its
+inputs. Arrays are summarised in messages (shape, min/max, first bad index), never dumped.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from typing import Any, Union
+
+import numpy as np
+import torch
+
+Array = Union[np.ndarray, torch.Tensor]
+
+
+class NotFittedError(ValueError):
+    """Raised when a tokenizer that needs fitted statistics is used before ``fit``."""
+
+
+def is_tensor(x: Any) -> bool:
+    return isinstance(x, torch.Tensor)
+
+
+def as_float_array(x: Any, name: str) -> Array:
+    """Return ``x`` as a floating NumPy array or tensor; lists and integer arrays become float64."""
+    if is_tensor(x):
+        if not (x.is_floating_point()):
+            raise TypeError(f"`{name}` expected a floating-point tensor, got dtype {x.dtype}")
+        if x.dtype in (torch.float16, torch.bfloat16):
+            raise TypeError(
+                f"`{name}` expected float32 or float64, got {x.dtype}; cast with .float() first "
+                "(half precision cannot resolve 256 quantization levels reliably)"
+            )
+        return x
+    if isinstance(x, np.ndarray) and x.dtype in (np.float32, np.float64):
+        return x
+    try:
+        arr = np.asarray(x)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"`{name}` expected an array of numbers, got {type(x).__name__}") from exc
+    if arr.dtype.kind not in "biuf":
+        raise TypeError(f"`{name}` expected an array of numbers, got dtype {arr.dtype}")
+    return arr.astype(np.float64)
+
+
+def check_finite(x: Array, name: str) -> None:
+    """Raise ``ValueError`` saying how many values are NaN/inf and where the first one is."""
+    finite = torch.isfinite(x) if is_tensor(x) else np.isfinite(x)
+    if bool(finite.all()):
+        return
+    bad = ~finite
+    count = int(bad.sum())
+    first = tuple(int(i) for i in (torch.nonzero(bad)[0] if is_tensor(x) else np.argwhere(bad)[0]))
+    raise ValueError(f"`{name}` expected finite values, got {count} NaN or inf (first at index {first})")
+
+
+def check_trailing_shape(x: Array, name: str, trailing: tuple[int, ...], symbols: str) -> tuple[int, ...]:
+    """Check that ``x`` ends in ``trailing``; return its leading (batch) shape."""
+    k = len(trailing)
+    if x.ndim < k or tuple(x.shape[x.ndim - k :]) != trailing:
+        raise ValueError(
+            f"`{name}` expected shape (..., {', '.join(map(str, trailing))}) {symbols}, "
+            f"got {tuple(x.shape)}"
+        )
+    return tuple(x.shape[: x.ndim - k])
+
+
+def check_int_tokens(tokens: Any, name: str, length: int, vocab_size: int) -> Array:
+    """Return integer tokens of shape (..., length) with every value in [0, vocab_size)."""
+    if is_tensor(tokens):
+        if tokens.dtype.is_floating_point or tokens.dtype.is_complex or tokens.dtype == torch.bool:
+            raise TypeError(f"`{name}` expected an integer tensor, got dtype {tokens.dtype}")
+    else:
+        tokens = np.asarray(tokens)
+        if tokens.dtype.kind not in "iu":
+            raise TypeError(f"`{name}` expected integer tokens, got dtype {tokens.dtype}")
+    check_trailing_shape(tokens, name, (length,), "(batch..., num_tokens)")
+    if tokens.numel() if is_tensor(tokens) else tokens.size:
+        lo, hi = int(tokens.min()), int(tokens.max())
+        if lo < 0 or hi >= vocab_size:
+            flat = tokens.reshape(-1, length)
+            bad = (flat < 0) | (flat >= vocab_size)
+            row = int((torch.nonzero(bad.any(1)) if is_tensor(bad) else np.argwhere(bad.any(1)))[0, 0])
+            raise ValueError(
+                f"`{name}` expected ints in [0, {vocab_size}), got min {lo}, max {hi} (batch row {row})"
+            )
+    return tokens
+
+
+def rint_clip(x: Array, low: float, high: float) -> Array:
+    """Round half to even, clip to [low, high] and return int64."""
+    if is_tensor(x):
+        return torch.round(x).clamp_(low, high).to(torch.int64)
+    return np.clip(np.rint(x), low, high).astype(np.int64)
+
+
+def clip(x: Array, low: Any, high: Any) -> Array:
+    return torch.clamp(x, low, high) if is_tensor(x) else np.clip(x, low, high)
+
+
+def where(cond: Array, a: Any, b: Any) -> Array:
+    return torch.where(cond, a, b) if is_tensor(cond) else np.where(cond, a, b)
+
+
+def astype_like(x: Array, like: Array) -> Array:
+    return x.to(like.dtype) if is_tensor(x) else x.astype(like.dtype)
+
+
+def cat(parts: list[Array], axis: int) -> Array:
+    return torch.cat(parts, dim=axis) if is_tensor(parts[0]) else np.concatenate(parts, axis=axis)
+
+
+def to_numpy64(x: Array) -> np.ndarray:
+    return x.detach().cpu().double().numpy() if is_tensor(x) else np.asarray(x, dtype=np.float64)
+
+
+class ConstantCache:
+    """Float64 NumPy constants converted once per (device, dtype) for the inputs that use them."""
+
+    def __init__(self, max_entries: int = 64) -> None:
+        self._entries: OrderedDict[tuple, Array] = OrderedDict()
+        self._max = max_entries
+
+    def get(self, key: tuple, like: Array, make: Any) -> Array:
+        """Return ``make()`` (a float64 ndarray) in the backend, device and float dtype of ``like``."""
+        if is_tensor(like):
+            dtype = like.dtype if like.is_floating_point() else torch.get_default_dtype()
+            full = (key, like.device, dtype)
+        else:
+            dtype = like.dtype if like.dtype.kind == "f" else np.dtype(np.float64)
+            full = (key, None, dtype)
+        hit = self._entries.get(full)
+        if hit is None:
+            value = make()
+            hit = torch.as_tensor(value, dtype=dtype, device=like.device) if is_tensor(like) else value.astype(dtype)
+            self._entries[full] = hit
+            if len(self._entries) > self._max:
+                self._entries.popitem(last=False)
+        else:
+            self._entries.move_to_end(full)
+        return hit

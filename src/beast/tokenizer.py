@@ -1,0 +1,903 @@
+"""BEAST: B-spline Encoded Action Sequence Tokenizer (Zhou et al., NeurIPS 2025).
+
+A chunk of ``T`` actions with ``D`` degrees of freedom is normalised per DoF, fitted in
+closed form by ``N`` control points of a clamped uniform B-spline per DoF, and quantised
+uniformly into ``vocab_size`` bins. Tokens are interleaved (token ``k * D + d`` is control
+point ``k`` of DoF ``d``), so every chunk gives exactly ``N * D`` tokens.
+
+Time convention
+---------------
+Step ``t = 1..T`` of a chunk sits at spline parameter ``u_t = t / T`` (the paper's mapping),
+so ``u = 0`` is one control period *before* the chunk's first action: the time of the last
+executed action. A clamped spline starts at its first control point, so fixing that point to
+the last executed action (``init_action``) makes the new chunk continue from where the robot
+is, without repeating that action and without a jump. ``u = 1`` is the chunk's last action.
+A chunk therefore spans ``duration = T / control_hz`` seconds of ``u``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from beast import _arrays as xp
+from beast._arrays import Array, NotFittedError
+from beast.bspline import check_schoenberg_whitney, clamped_uniform_knots, design_matrix, ridge_projection
+from beast.normalization import RangeNormalizer
+
+__all__ = ["BeastConfig", "BeastTokenizer", "NumBasisSuggestion", "suggest_num_basis"]
+
+CONFIG_NAME = "tokenizer_config.json"
+FORMAT_VERSION = 1
+BOUNDS_MODES = ("per_point", "unit")
+GRIPPER_ENCODINGS = ("switches", "segments")
+# Chunks encoded per batch while fitting bounds, to keep memory flat on large datasets.
+_FIT_BATCH = 8192
+
+
+@dataclass(frozen=True)
+class BeastConfig:
+    """Everything that defines a BEAST tokenizer except the fitted statistics.
+
+    Args:
+        action_dim: Number of DoF ``D`` per action.
+        seq_len: Number of actions ``T`` per chunk (environment steps).
+        num_basis: Control points ``N`` per DoF; ``degree + 1 <= N <= T``.
+        degree: B-spline degree ``P`` (4 in the paper: smooth up to the 3rd derivative).
+        vocab_size: Quantisation bins per token (256 in the paper).
+        gripper_dims: DoF indices (negative allowed) of binary grippers. They are not
+            splines: see ``gripper_encoding``; the continuity constraint skips them.
+        ridge: Ridge regularisation ``lambda`` of the closed-form fit. The default 1e-6
+            shrinks control points by about 1e-7 relative for ``N <= T / 2`` (far below the
+            1/255 quantisation step) and keeps configurations with ``N`` close to ``T``,
+            where least squares at ``u = t / T`` is rank deficient, well posed. With 0 the
+            fit is exact least squares and ``N`` must be determined by the samples.
+        normalize: Normalise actions with fitted per-DoF quantiles (paper §4.1). With False
+            the actions must already be in ``[-1, 1]`` and encoding works before ``fit``.
+        low_quantile, high_quantile: Quantiles mapped to -1 and +1 (gripper dims use min
+            and max, so both gripper states map to exactly -1 and +1).
+        bounds: Quantisation range of the control points. ``"per_point"`` (default):
+            min/max of each control point over the fitted chunks, as the official code.
+            ``"unit"``: ``[-1, 1]`` for every point, as the paper implies. See the README
+            for the measurement behind the default.
+        gripper_encoding: ``"switches"`` (default): token 0 is the gripper state at the first
+            step, tokens 1..N-1 the times of up to ``N - 1`` state switches (exact switch
+            timing to 1/(vocab_size-1) of a chunk). ``"segments"``: a degree-0 spline with
+            ``N`` equal segments, as the official code.
+    """
+
+    action_dim: int
+    seq_len: int
+    num_basis: int
+    degree: int = 4
+    vocab_size: int = 256
+    gripper_dims: tuple[int, ...] = ()
+    ridge: float = 1e-6
+    normalize: bool = True
+    low_quantile: float = 0.01
+    high_quantile: float = 0.99
+    bounds: str = "per_point"
+    gripper_encoding: str = "switches"
+
+    def __post_init__(self) -> None:
+        for name in ("action_dim", "seq_len", "num_basis", "degree", "vocab_size"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                raise TypeError(f"`{name}` expected an int, got {type(value).__name__} {value!r}")
+        if self.action_dim < 1:
+            raise ValueError(f"`action_dim` expected >= 1, got {self.action_dim}")
+        if self.seq_len < 1:
+            raise ValueError(f"`seq_len` expected >= 1, got {self.seq_len}")
+        if self.degree < 0:
+            raise ValueError(f"`degree` expected >= 0, got {self.degree}")
+        if self.num_basis < self.degree + 1:
+            raise ValueError(
+                f"`num_basis` expected >= degree + 1 = {self.degree + 1}, got {self.num_basis}"
+            )
+        if self.num_basis > self.seq_len:
+            raise ValueError(
+                f"`num_basis` expected <= seq_len = {self.seq_len} (T samples cannot determine more "
+                f"control points), got {self.num_basis}"
+            )
+        if self.vocab_size < 2:
+            raise ValueError(f"`vocab_size` expected >= 2, got {self.vocab_size}")
+        if not np.isfinite(self.ridge) or self.ridge < 0:
+            raise ValueError(f"`ridge` expected a finite value >= 0, got {self.ridge}")
+        if not 0 <= self.low_quantile < self.high_quantile <= 1:
+            raise ValueError(
+                "`low_quantile`, `high_quantile` expected 0 <= low < high <= 1, "
+                f"got {self.low_quantile}, {self.high_quantile}"
+            )
+        if self.bounds not in BOUNDS_MODES:
+            raise ValueError(f"`bounds` expected one of {BOUNDS_MODES}, got {self.bounds!r}")
+        if self.gripper_encoding not in GRIPPER_ENCODINGS:
+            raise ValueError(f"`gripper_encoding` expected one of {GRIPPER_ENCODINGS}, got {self.gripper_encoding!r}")
+        dims = []
+        for d in self.gripper_dims:
+            if isinstance(d, bool) or not isinstance(d, (int, np.integer)):
+                raise TypeError(f"`gripper_dims` expected ints, got {type(d).__name__} {d!r}")
+            if not -self.action_dim <= d < self.action_dim:
+                raise ValueError(
+                    f"`gripper_dims` expected indices in [-{self.action_dim}, {self.action_dim}), got {d}"
+                )
+            dims.append(int(d) % self.action_dim)
+        if len(set(dims)) != len(dims):
+            raise ValueError(f"`gripper_dims` expected distinct DoFs, got {tuple(self.gripper_dims)}")
+        object.__setattr__(self, "gripper_dims", tuple(sorted(dims)))
+        object.__setattr__(self, "ridge", float(self.ridge))
+
+    def to_dict(self) -> dict[str, Any]:
+        data = asdict(self)
+        data["gripper_dims"] = list(self.gripper_dims)
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> BeastConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"`config` has unknown keys {unknown}; expected a subset of {sorted(known)}")
+        data = dict(data)
+        if "gripper_dims" in data:
+            data["gripper_dims"] = tuple(data["gripper_dims"])
+        return cls(**data)
+
+
+@dataclass
+class _FittedState:
+    normalizer: RangeNormalizer
+    control_low: NDArray[np.float64]  # (N, D) normalised units
+    control_high: NDArray[np.float64]  # (N, D)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "normalizer": self.normalizer.to_dict(),
+            "control_low": self.control_low.tolist(),
+            "control_high": self.control_high.tolist(),
+        }
+
+
+class BeastTokenizer:
+    """B-spline action tokenizer: ``(..., T, D)`` actions to ``(..., N*D)`` tokens and back.
+
+    Parameters
+    ----------
+    action_dim, seq_len, num_basis, degree, vocab_size, gripper_dims, ridge
+        See :class:`BeastConfig`.
+    **options
+        The remaining :class:`BeastConfig` fields (``normalize``, ``low_quantile``,
+        ``high_quantile``, ``bounds``, ``gripper_encoding``), keyword-only.
+
+    Notes
+    -----
+    Inputs may be NumPy arrays (returned as NumPy) or torch tensors (returned as tensors on
+    the same device and with the same float dtype); float32 and float64 both work and any
+    leading batch shape is allowed, including none. Encoding is one matmul with the
+    precomputed ridge operator ``(Phi^T Phi + lambda I)^{-1} Phi^T``, decoding one matmul
+    with the basis at the requested times (cached per set of times). See the module
+    docstring for the time convention.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.linspace(0, 1, 50)[None, :, None]
+    >>> chunks = np.concatenate([np.sin(2 * np.pi * (t + p)) for p in np.linspace(0, 1, 32)])
+    >>> tok = BeastTokenizer(action_dim=1, seq_len=50, num_basis=10).fit(chunks)
+    >>> tokens = tok.encode(chunks[0])
+    >>> tokens.shape, tokens.dtype
+    ((10,), dtype('int64'))
+    >>> bool(np.abs(tok.decode(tokens) - chunks[0]).max() < 0.01)
+    True
+    """
+
+    def __init__(
+        self,
+        action_dim: int,
+        seq_len: int,
+        num_basis: int,
+        degree: int = 4,
+        vocab_size: int = 256,
+        gripper_dims: tuple[int, ...] | list[int] = (),
+        ridge: float = 1e-6,
+        **options: Any,
+    ) -> None:
+        config = BeastConfig.from_dict(
+            dict(
+                action_dim=action_dim,
+                seq_len=seq_len,
+                num_basis=num_basis,
+                degree=degree,
+                vocab_size=vocab_size,
+                gripper_dims=tuple(gripper_dims),
+                ridge=ridge,
+                **options,
+            )
+        )
+        self._setup(config)
+
+    @classmethod
+    def from_config(cls, config: BeastConfig) -> BeastTokenizer:
+        """Build an unfitted tokenizer from a :class:`BeastConfig`."""
+        self = cls.__new__(cls)
+        self._setup(config)
+        return self
+
+    def _setup(self, config: BeastConfig) -> None:
+        self.config = config
+        T, N, P, D = config.seq_len, config.num_basis, config.degree, config.action_dim
+        self._times = np.arange(1, T + 1, dtype=np.float64) / T
+        basis = design_matrix(self._times, N, P)  # (T, N)
+        if config.ridge == 0:
+            check_schoenberg_whitney(self._times, N, P)
+        # Operators for 0, 1 (position) or 2 (position and velocity) fixed leading points:
+        # free = W @ x - G @ fixed, with W (N-k, T) and G (N-k, k).
+        self._operators: dict[int, tuple[NDArray, NDArray]] = {}
+        for k in range(min(2 if P >= 1 else 1, N) + 1):
+            W = ridge_projection(basis[:, k:], config.ridge) if k < N else np.zeros((0, T))
+            self._operators[k] = (W, W @ basis[:, :k])
+        # Derivative at u = 0 only involves the first two points: y'(0) = d0 c0 + d1 c1.
+        self._start_slope = design_matrix([0.0], N, P, derivative=1)[0, :2] if N >= 2 else None
+        self._grip = list(config.gripper_dims)
+        self._joint = [d for d in range(D) if d not in config.gripper_dims]
+        self._segment_operator = ridge_projection(design_matrix(self._times, N, 0), config.ridge)
+        self._cache = xp.ConstantCache()
+        self._fitted: _FittedState | None = None
+        if not config.normalize:
+            self._fitted = _FittedState(
+                RangeNormalizer(-np.ones(D), np.ones(D)), -np.ones((N, D)), np.ones((N, D))
+            )
+        self._is_fitted = False
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def action_dim(self) -> int:
+        return self.config.action_dim
+
+    @property
+    def seq_len(self) -> int:
+        return self.config.seq_len
+
+    @property
+    def num_basis(self) -> int:
+        return self.config.num_basis
+
+    @property
+    def degree(self) -> int:
+        return self.config.degree
+
+    @property
+    def vocab_size(self) -> int:
+        return self.config.vocab_size
+
+    @property
+    def gripper_dims(self) -> tuple[int, ...]:
+        return self.config.gripper_dims
+
+    @property
+    def num_tokens(self) -> int:
+        """Tokens per chunk, ``N * D`` (always the same)."""
+        return self.config.num_basis * self.config.action_dim
+
+    @property
+    def times(self) -> NDArray[np.float64]:
+        """Spline parameters ``u_t = t / T`` of the chunk's steps ``t = 1..T``, shape (T,)."""
+        return self._times.copy()
+
+    @property
+    def knots(self) -> NDArray[np.float64]:
+        """Clamped uniform knot vector, shape (N + P + 1,)."""
+        return clamped_uniform_knots(self.config.num_basis, self.config.degree)
+
+    @property
+    def is_fitted(self) -> bool:
+        """True once ``fit`` ran (or loaded fitted statistics)."""
+        return self._is_fitted
+
+    @property
+    def normalizer(self) -> RangeNormalizer:
+        """The per-DoF normaliser (identity on ``[-1, 1]`` when ``normalize=False``)."""
+        return self._state().normalizer
+
+    @property
+    def control_bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Quantisation range ``(low, high)`` of each control point, each shape (N, D), normalised units."""
+        state = self._state()
+        return state.control_low.copy(), state.control_high.copy()
+
+    def _state(self) -> _FittedState:
+        if self._fitted is None:
+            raise NotFittedError(
+                "this BeastTokenizer has no normalisation statistics: call fit() first "
+                "(or build it with normalize=False for actions already in [-1, 1])"
+            )
+        return self._fitted
+
+    def __repr__(self) -> str:
+        c = self.config
+        return (
+            f"BeastTokenizer(action_dim={c.action_dim}, seq_len={c.seq_len}, num_basis={c.num_basis}, "
+            f"degree={c.degree}, vocab_size={c.vocab_size}, gripper_dims={c.gripper_dims}, "
+            f"fitted={self.is_fitted})"
+        )
+
+    # ------------------------------------------------------------------ fitting
+    def fit(self, actions: ArrayLike | Array) -> BeastTokenizer:
+        """Fit normalisation quantiles and control-point bounds on raw actions, in place.
+
+        Parameters
+        ----------
+        actions : ndarray or Tensor, shape (B, T, D) or (S, D)
+            Raw actions. ``(B, T, D)``: chunks of ``seq_len`` steps. ``(S, D)``: consecutive
+            actions (one trajectory, or episodes laid end to end); the quantiles use every
+            row, and per-point bounds use every window of ``seq_len`` consecutive rows.
+
+        Returns
+        -------
+        self : BeastTokenizer
+        """
+        c = self.config
+        x = xp.to_numpy64(xp.as_float_array(actions, "actions"))
+        if x.ndim == 3 and x.shape[1:] == (c.seq_len, c.action_dim):
+            samples = x.reshape(-1, c.action_dim)
+        elif x.ndim == 2 and x.shape[1] == c.action_dim:
+            samples = x
+            if x.shape[0] < c.seq_len:
+                raise ValueError(
+                    f"`actions` of shape (S, D) expected S >= seq_len = {c.seq_len} consecutive steps, "
+                    f"got {x.shape}"
+                )
+        else:
+            raise ValueError(
+                f"`actions` expected shape (B, {c.seq_len}, {c.action_dim}) or (S, {c.action_dim}), "
+                f"got {x.shape}"
+            )
+        if samples.shape[0] == 0:
+            raise ValueError(f"`actions` expected at least one chunk, got shape {x.shape}")
+        xp.check_finite(x, "actions")
+        if c.normalize:
+            low_q = np.full(c.action_dim, c.low_quantile)
+            high_q = np.full(c.action_dim, c.high_quantile)
+            low_q[self._grip], high_q[self._grip] = 0.0, 1.0
+            normalizer = RangeNormalizer.fit(samples, low_q, high_q)
+        else:
+            normalizer = RangeNormalizer(-np.ones(c.action_dim), np.ones(c.action_dim))
+        N, D = c.num_basis, c.action_dim
+        low, high = -np.ones((N, D)), np.ones((N, D))
+        if c.bounds == "per_point":
+            low[:, self._joint], high[:, self._joint] = np.inf, -np.inf
+            for chunk in _iter_chunks(x, c.seq_len, _FIT_BATCH):
+                ctrl = self._operators[0][0] @ normalizer.normalize(chunk)[..., self._joint]  # (b, N, J)
+                low[:, self._joint] = np.minimum(low[:, self._joint], ctrl.min(0))
+                high[:, self._joint] = np.maximum(high[:, self._joint], ctrl.max(0))
+            # The first point may be fixed to any executed action: cover the data range too.
+            norm_samples = normalizer.normalize(samples)[:, self._joint]
+            low[0, self._joint] = np.minimum(low[0, self._joint], norm_samples.min(0))
+            high[0, self._joint] = np.maximum(high[0, self._joint], norm_samples.max(0))
+        self._fitted = _FittedState(normalizer, low, high)
+        self._is_fitted = True
+        return self
+
+    # ------------------------------------------------------------------ encoding
+    def encode_continuous(
+        self,
+        actions: ArrayLike | Array,
+        init_action: ArrayLike | Array | None = None,
+        *,
+        init_velocity: ArrayLike | Array | None = None,
+        duration: float | None = None,
+    ) -> Array:
+        """Fit control points (continuous BEAST tokens) to raw action chunks.
+
+        Parameters
+        ----------
+        actions : ndarray or Tensor, shape (..., T, D)
+            Raw actions; ``T = seq_len`` steps at ``u = t / T``.
+        init_action : ndarray or Tensor, shape (..., D) or (D,), optional
+            Last executed action (raw units), at ``u = 0``. The first control point of every
+            non-gripper DoF is fixed to it and the others are fitted to the residual (§4.2).
+        init_velocity : ndarray or Tensor, shape (..., D) or (D,), optional
+            Velocity at ``u = 0`` in raw units per second; fixes the second control point
+            too, so velocity is continuous across chunks (C1). Needs ``init_action``,
+            ``duration`` and ``degree >= 1``.
+        duration : float, optional
+            Seconds spanned by ``u`` in ``[0, 1]``, i.e. ``seq_len / control_hz``.
+
+        Returns
+        -------
+        control_points : same type as ``actions``, shape (..., N, D)
+            Normalised units; gripper DoFs hold their ``gripper_encoding`` values in [-1, 1].
+        """
+        ctrl, batch = self._encode(actions, init_action, init_velocity, duration)
+        return ctrl.reshape(*batch, self.num_basis, self.action_dim)
+
+    def encode(
+        self,
+        actions: ArrayLike | Array,
+        init_action: ArrayLike | Array | None = None,
+        *,
+        init_velocity: ArrayLike | Array | None = None,
+        duration: float | None = None,
+    ) -> Array:
+        """Tokenize raw action chunks.
+
+        Parameters
+        ----------
+        actions, init_action, init_velocity, duration
+            As in :meth:`encode_continuous`.
+
+        Returns
+        -------
+        tokens : ndarray or Tensor of int64, shape (..., N * D), values in [0, vocab_size)
+            Token ``k * D + d`` is control point ``k`` of DoF ``d``. Control points outside
+            the fitted bounds are clamped to the first or last bin.
+        """
+        ctrl, batch = self._encode(actions, init_action, init_velocity, duration)
+        low, step = self._quantizer(ctrl)
+        tokens = xp.rint_clip((ctrl - low) / step, 0, self.vocab_size - 1)
+        return tokens.reshape(*batch, self.num_tokens)
+
+    __call__ = encode
+
+    def _quantizer(self, like: Array) -> tuple[Array, Array]:
+        state = self._state()
+
+        def step() -> NDArray:
+            return np.maximum(state.control_high - state.control_low, 1e-12) / (self.vocab_size - 1)
+
+        key = (id(state),)
+        return (
+            self._cache.get(("low", *key), like, lambda: state.control_low),
+            self._cache.get(("step", *key), like, step),
+        )
+
+    def _encode(
+        self, actions: Any, init_action: Any, init_velocity: Any, duration: float | None
+    ) -> tuple[Array, tuple[int, ...]]:
+        c = self.config
+        state = self._state()
+        x = xp.as_float_array(actions, "actions")
+        batch = xp.check_trailing_shape(x, "actions", (c.seq_len, c.action_dim), "(batch..., seq_len, action_dim)")
+        xp.check_finite(x, "actions")
+        x = state.normalizer.normalize(x.reshape(-1, c.seq_len, c.action_dim))  # (B, T, D)
+        fixed, _ = self._fixed_points(x, batch, init_action, init_velocity, duration)
+        W, G = self._operator(len(fixed), x)
+        if fixed:
+            anchor = xp.cat([f[:, None, :] for f in fixed], axis=1)  # (B, k, D)
+            ctrl = xp.cat([anchor, W @ x - G @ anchor], axis=1)  # (B, N, D)
+        else:
+            ctrl = W @ x  # (B, N, D)
+        if self._grip:
+            ctrl[..., self._grip] = self._encode_gripper(x[..., self._grip])
+        return ctrl, batch
+
+    def _operator(self, k: int, like: Array) -> tuple[Array, Array]:
+        W, G = self._operators[k]
+        return self._cache.get(("W", k), like, lambda: W), self._cache.get(("G", k), like, lambda: G)
+
+    def _fixed_points(
+        self, x: Array, batch: tuple[int, ...], init_action: Any, init_velocity: Any, duration: float | None
+    ) -> tuple[list[Array], Array | None]:
+        """Normalised fixed leading control points, each (B, D), and the raw init_action (B, D)."""
+        if init_action is None:
+            if init_velocity is not None:
+                raise ValueError("`init_velocity` needs `init_action` as well")
+            return [], None
+        raw = self._check_vector(init_action, "init_action", batch, x)
+        c0 = self.normalizer.normalize(raw)
+        if init_velocity is None:
+            return [c0], raw
+        if self.config.degree < 1 or self.config.num_basis < 2:
+            raise ValueError(
+                f"`init_velocity` needs degree >= 1 and num_basis >= 2, got degree {self.config.degree}, "
+                f"num_basis {self.config.num_basis}"
+            )
+        v = self._check_vector(init_velocity, "init_velocity", batch, x)
+        d0, d1 = self._start_slope
+        v_u = v * (_check_duration(duration) / self.normalizer.scale_like(v))  # normalised units per u
+        return [c0, (v_u - d0 * c0) / d1], raw
+
+    def _check_vector(self, value: Any, name: str, batch: tuple[int, ...], like: Array) -> Array:
+        """A per-chunk vector of shape batch + (D,) or (D,), as (B, D) in the backend of ``like``."""
+        D = self.config.action_dim
+        if xp.is_tensor(like):
+            import torch
+
+            v = torch.as_tensor(value, dtype=like.dtype, device=like.device)
+        else:
+            v = xp.as_float_array(value, name)
+            if xp.is_tensor(v):
+                raise TypeError(f"`{name}` expected a NumPy array like `actions`, got a torch.Tensor")
+            v = v.astype(like.dtype)
+        if tuple(v.shape) not in ((D,), (*batch, D)):
+            raise ValueError(f"`{name}` expected shape {(*batch, D)} or ({D},), got {tuple(v.shape)}")
+        xp.check_finite(v, name)
+        B = int(np.prod(batch, dtype=np.int64))
+        v = v.reshape(-1, D)
+        return v.expand(B, D) if xp.is_tensor(v) else np.broadcast_to(v, (B, D))
+
+    def _encode_gripper(self, g: Array) -> Array:
+        """Gripper control values (B, N, G) from normalised gripper signals (B, T, G)."""
+        if self.config.gripper_encoding == "segments":
+            return self._cache.get(("segments",), g, lambda: self._segment_operator) @ g
+        T, N = self.config.seq_len, self.config.num_basis
+        state = g >= 0
+        level = xp.astype_like(state[:, :1], g) * 2 - 1  # (B, 1, G) state at the first step
+        if N == 1:
+            return level
+        flips = state[:, 1:] != state[:, :-1]  # (B, T-1, G): switch between steps t and t+1
+        rank = flips.cumsum(1)  # k-th switch has rank k
+        ks = self._cache.get(("ranks",), g, lambda: np.arange(1, N, dtype=np.float64))
+        mids = self._cache.get(("mids",), g, lambda: (np.arange(1, T) + 0.5) / T)
+        nth = flips[..., None] & (xp.astype_like(rank, g)[..., None] == ks)  # (B, T-1, G, N-1)
+        tau = (xp.astype_like(nth, g) * mids[:, None, None]).sum(1)  # (B, G, N-1)
+        tau = xp.where(nth.any(1), tau, 1.0)  # no switch: u = 1
+        return xp.cat([level, (2 * tau - 1).swapaxes(1, 2)], axis=1)
+
+    # ------------------------------------------------------------------ decoding
+    def decode(
+        self,
+        tokens: ArrayLike | Array,
+        init_action: ArrayLike | Array | None = None,
+        *,
+        init_velocity: ArrayLike | Array | None = None,
+        times: ArrayLike | None = None,
+        derivative: int = 0,
+        duration: float | None = None,
+        dtype: Any = None,
+    ) -> Array:
+        """Actions (or their time derivatives) from tokens.
+
+        Every integer token sequence of length ``N * D`` with values in ``[0, vocab_size)``
+        decodes: model output never makes this fail.
+
+        Parameters
+        ----------
+        tokens : ndarray or Tensor of ints, shape (..., N * D)
+        init_action : ndarray or Tensor, shape (..., D) or (D,), optional
+            Last executed action (raw units). Overrides the first control point of every
+            non-gripper DoF, so the curve at ``u = 0`` equals it exactly.
+        init_velocity : ndarray or Tensor, shape (..., D) or (D,), optional
+            Raw units per second at ``u = 0``; overrides the second control point (C1).
+        times : array_like, shape (U,), optional
+            Spline parameters in ``[0, 1]`` to evaluate; default :attr:`times`. Any rate
+            works: ``np.arange(1, 1001) / 1000`` resamples a chunk at 1000 points.
+        derivative : int, optional
+            0: positions (raw units); 1: velocity; 2: acceleration, ... in raw units per
+            second**derivative. Gripper DoFs are piecewise constant and give 0.
+        duration : float, optional
+            Seconds spanned by ``u`` in ``[0, 1]`` (``seq_len / control_hz``); needed when
+            ``derivative > 0`` or ``init_velocity`` is given.
+        dtype : optional
+            Float dtype of the result; default float64 for NumPy and torch's default dtype
+            for tensors.
+
+        Returns
+        -------
+        actions : ndarray or Tensor (like ``tokens``), shape (..., U, D)
+        """
+        c = self.config
+        tokens = xp.check_int_tokens(tokens, "tokens", self.num_tokens, c.vocab_size)
+        batch = tuple(tokens.shape[:-1])
+        if xp.is_tensor(tokens):
+            import torch
+
+            values = tokens.to(dtype or torch.get_default_dtype())
+        else:
+            values = tokens.astype(dtype or np.float64)
+        values = values.reshape(-1, c.num_basis, c.action_dim)
+        low, step = self._quantizer(values)
+        ctrl = low + values * step
+        return self._decode(ctrl, batch, init_action, init_velocity, times, derivative, duration)
+
+    def decode_continuous(
+        self,
+        control_points: ArrayLike | Array,
+        init_action: ArrayLike | Array | None = None,
+        *,
+        init_velocity: ArrayLike | Array | None = None,
+        times: ArrayLike | None = None,
+        derivative: int = 0,
+        duration: float | None = None,
+    ) -> Array:
+        """Actions (or derivatives) from continuous tokens of shape (..., N, D), normalised units.
+
+        The arguments after ``control_points`` are those of :meth:`decode`; the result has
+        the type, device and dtype of ``control_points`` and shape (..., U, D).
+        """
+        c = self.config
+        ctrl = xp.as_float_array(control_points, "control_points")
+        batch = xp.check_trailing_shape(ctrl, "control_points", (c.num_basis, c.action_dim), "(batch..., num_basis, action_dim)")
+        xp.check_finite(ctrl, "control_points")
+        ctrl = ctrl.reshape(-1, c.num_basis, c.action_dim)
+        ctrl = ctrl.clone() if xp.is_tensor(ctrl) else ctrl.copy()
+        return self._decode(ctrl, batch, init_action, init_velocity, times, derivative, duration)
+
+    def _decode(
+        self,
+        ctrl: Array,
+        batch: tuple[int, ...],
+        init_action: Any,
+        init_velocity: Any,
+        times: ArrayLike | None,
+        derivative: int,
+        duration: float | None,
+    ) -> Array:
+        c = self.config
+        normalizer = self._state().normalizer
+        if isinstance(derivative, bool) or not isinstance(derivative, (int, np.integer)) or derivative < 0:
+            raise ValueError(f"`derivative` expected an int >= 0, got {derivative!r}")
+        if derivative > 0:
+            duration = _check_duration(duration)
+        u = self._times if times is None else _check_times(times)
+        fixed, raw_init = self._fixed_points(ctrl, batch, init_action, init_velocity, duration)
+        if fixed:
+            rows = ctrl[:, : len(fixed)]  # (B, k, D) view
+            for k, value in enumerate(fixed):
+                rows[:, k, self._joint] = value[:, self._joint]
+        basis = self._basis(u, derivative, ctrl)  # (U, N)
+        if derivative:
+            out = (basis @ ctrl) * (normalizer.scale_like(ctrl) / duration**derivative)
+        elif fixed:
+            # Partition of unity: y(u) = c0 + Phi(u) @ (c - c0), and Phi(0) @ (c - c0) is an
+            # exact 0, so the curve returns init_action bit for bit at u = 0.
+            out = raw_init[:, None, :] + (basis @ (ctrl - ctrl[:, :1])) * normalizer.scale_like(ctrl)
+        else:
+            out = normalizer.unnormalize(basis @ ctrl)
+        if self._grip:
+            # Piecewise constant: zero derivative away from the switches.
+            out[..., self._grip] = 0 if derivative else normalizer.unnormalize(
+                self._decode_gripper(ctrl[..., self._grip], u), self._grip
+            )
+        return out.reshape(*batch, len(u), c.action_dim)
+
+    def _basis(self, u: NDArray[np.float64], derivative: int, like: Array) -> Array:
+        c = self.config
+        key = ("basis", u.tobytes(), derivative)
+        return self._cache.get(key, like, lambda: design_matrix(u, c.num_basis, c.degree, derivative=derivative))
+
+    def _decode_gripper(self, cg: Array, u: NDArray[np.float64]) -> Array:
+        """Normalised gripper values (B, U, G) from gripper control values (B, N, G)."""
+        if self.config.gripper_encoding == "segments":
+            return self._cache.get(("seg_basis", u.tobytes()), cg, lambda: design_matrix(u, self.num_basis, 0)) @ cg
+        level = xp.astype_like(cg[:, :1] >= 0, cg) * 2 - 1  # (B, 1, G)
+        tau = (cg[:, 1:] + 1) / 2  # (B, N-1, G)
+        times = self._cache.get(("u", u.tobytes()), cg, lambda: u)
+        count = (times[None, :, None, None] > tau[:, None]).sum(2)  # (B, U, G) switches before u
+        return level * (1 - 2 * xp.astype_like(count % 2, cg))
+
+    # ------------------------------------------------------------------ VLM vocabularies
+    def to_vlm_ids(self, tokens: ArrayLike | Array, vlm_vocab_size: int, *, offset: int | None = None) -> Array:
+        """Map BEAST tokens onto ``vocab_size`` consecutive ids of a language model's vocabulary.
+
+        Parameters
+        ----------
+        tokens : ints, shape (..., N * D)
+        vlm_vocab_size : int
+            Size of the language model's vocabulary.
+        offset : int, optional
+            First id used; default ``vlm_vocab_size - vocab_size`` (the last ids, which
+            OpenVLA and FAST also overwrite). Token ``v`` maps to ``offset + v``.
+        """
+        offset = self._vlm_offset(vlm_vocab_size, offset)
+        return xp.check_int_tokens(tokens, "tokens", self.num_tokens, self.vocab_size) + offset
+
+    def from_vlm_ids(self, ids: ArrayLike | Array, vlm_vocab_size: int, *, offset: int | None = None) -> Array:
+        """Inverse of :meth:`to_vlm_ids`; ids outside the action range raise ``ValueError``.
+
+        Restrict the model's logits to ``offset + [0, vocab_size)`` so this never fails.
+        """
+        offset = self._vlm_offset(vlm_vocab_size, offset)
+        if xp.is_tensor(ids):
+            shifted = ids - offset
+        else:
+            ids = np.asarray(ids)
+            if ids.dtype.kind not in "iu":
+                raise TypeError(f"`ids` expected integer ids, got dtype {ids.dtype}")
+            shifted = ids.astype(np.int64) - offset
+        try:
+            return xp.check_int_tokens(shifted, "ids - offset", self.num_tokens, self.vocab_size)
+        except ValueError as exc:
+            raise ValueError(f"`ids` expected action ids in [{offset}, {offset + self.vocab_size}): {exc}") from None
+
+    def _vlm_offset(self, vlm_vocab_size: int, offset: int | None) -> int:
+        if vlm_vocab_size < self.vocab_size:
+            raise ValueError(f"`vlm_vocab_size` expected >= vocab_size = {self.vocab_size}, got {vlm_vocab_size}")
+        offset = vlm_vocab_size - self.vocab_size if offset is None else int(offset)
+        if not 0 <= offset <= vlm_vocab_size - self.vocab_size:
+            raise ValueError(f"`offset` expected in [0, {vlm_vocab_size - self.vocab_size}], got {offset}")
+        return offset
+
+    # ------------------------------------------------------------------ persistence
+    def to_dict(self) -> dict[str, Any]:
+        """Readable description: class tag, format version, config and fitted statistics."""
+        return {
+            "tokenizer_class": type(self).__name__,
+            "format_version": FORMAT_VERSION,
+            "config": self.config.to_dict(),
+            "fitted": self._fitted.to_dict() if self._is_fitted else None,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], **overrides: Any) -> BeastTokenizer:
+        """Rebuild a tokenizer from :meth:`to_dict`; ``overrides`` replace config fields."""
+        if not isinstance(data, dict) or data.get("tokenizer_class") != cls.__name__:
+            got = data.get("tokenizer_class") if isinstance(data, dict) else type(data).__name__
+            raise ValueError(f"`tokenizer_class` expected {cls.__name__!r}, got {got!r}")
+        if data.get("format_version") != FORMAT_VERSION:
+            raise ValueError(f"`format_version` expected {FORMAT_VERSION}, got {data.get('format_version')!r}")
+        try:
+            config = BeastConfig.from_dict({**data["config"], **overrides})
+        except KeyError as exc:
+            raise ValueError(f"tokenizer description is missing the key {exc}") from None
+        self = cls.from_config(config)
+        fitted = data.get("fitted")
+        if fitted is not None:
+            try:
+                normalizer = RangeNormalizer.from_dict(fitted["normalizer"])
+                low = np.asarray(fitted["control_low"], dtype=np.float64)
+                high = np.asarray(fitted["control_high"], dtype=np.float64)
+            except (KeyError, TypeError, ValueError) as exc:
+                raise ValueError(f"fitted statistics are corrupt: {exc}") from None
+            shape = (config.num_basis, config.action_dim)
+            if normalizer.low.shape != (config.action_dim,) or low.shape != shape or high.shape != shape:
+                raise ValueError(
+                    f"fitted statistics expected normalizer ({config.action_dim},) and bounds {shape}, "
+                    f"got {normalizer.low.shape}, {low.shape}, {high.shape}; refit after changing the shape"
+                )
+            if not (np.isfinite(low).all() and np.isfinite(high).all()) or (high < low).any():
+                raise ValueError("fitted control-point bounds expected finite values with high >= low")
+            self._fitted = _FittedState(normalizer, low, high)
+            self._is_fitted = True
+        return self
+
+    def save_pretrained(self, save_directory: str | os.PathLike) -> Path:
+        """Write ``tokenizer_config.json`` (indent 2, sorted keys) atomically; return its path."""
+        directory = Path(save_directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        path = directory / CONFIG_NAME
+        text = json.dumps(self.to_dict(), indent=2, sort_keys=True) + "\n"
+        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{CONFIG_NAME}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+    @classmethod
+    def from_pretrained(cls, pretrained_path: str | os.PathLike, **overrides: Any) -> BeastTokenizer:
+        """Load a tokenizer written by :meth:`save_pretrained` (a folder or the JSON file)."""
+        path = Path(pretrained_path)
+        if path.is_dir():
+            path = path / CONFIG_NAME
+        if not path.is_file():
+            raise ValueError(f"`pretrained_path` expected a folder with {CONFIG_NAME}, got {pretrained_path} (not found)")
+        try:
+            data = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{path} is not valid JSON: {exc}") from None
+        return cls.from_dict(data, **overrides)
+
+
+def _check_duration(duration: float | None) -> float:
+    if duration is None:
+        raise ValueError("`duration` (seconds spanned by one chunk, seq_len / control_hz) is required here")
+    duration = float(duration)
+    if not np.isfinite(duration) or duration <= 0:
+        raise ValueError(f"`duration` expected seconds > 0, got {duration}")
+    return duration
+
+
+def _check_times(times: ArrayLike) -> NDArray[np.float64]:
+    u = np.asarray(xp.to_numpy64(times) if xp.is_tensor(times) else times, dtype=np.float64)
+    if u.ndim != 1 or u.size == 0:
+        raise ValueError(f"`times` expected a non-empty 1-D array of spline parameters, got shape {u.shape}")
+    if not np.isfinite(u).all() or u.min() < 0 or u.max() > 1:
+        raise ValueError(f"`times` expected finite values in [0, 1], got min {np.nanmin(u):.6g}, max {np.nanmax(u):.6g}")
+    return u
+
+
+def _iter_chunks(x: NDArray[np.float64], seq_len: int, batch: int):
+    """Chunks (b, T, D) of ``x``: given chunks, or every window of consecutive rows."""
+    if x.ndim == 3:
+        for start in range(0, x.shape[0], batch):
+            yield x[start : start + batch]
+        return
+    windows = np.lib.stride_tricks.sliding_window_view(x, seq_len, axis=0)  # (S-T+1, D, T)
+    for start in range(0, windows.shape[0], batch):
+        yield np.ascontiguousarray(windows[start : start + batch].transpose(0, 2, 1))
+
+
+class NumBasisSuggestion(NamedTuple):
+    """Result of :func:`suggest_num_basis`: the chosen ``N`` and the MSE of every ``N`` tried."""
+
+    num_basis: int
+    mse: dict[int, float]
+
+
+def suggest_num_basis(
+    actions: ArrayLike | Array,
+    seq_len: int | None = None,
+    *,
+    degree: int = 4,
+    threshold: float = 1e-2,
+    candidates: list[int] | range | None = None,
+    quantized: bool = True,
+    **tokenizer_options: Any,
+) -> NumBasisSuggestion:
+    """Smallest number of control points whose reconstruction MSE is below ``threshold``.
+
+    The paper's appendix heuristic: fit BEAST on a sample of chunks (100 or more), measure the
+    reconstruction MSE in normalised units and take the smallest ``N`` under 1e-2.
+
+    Parameters
+    ----------
+    actions : ndarray or Tensor, shape (B, T, D) or (S, D)
+        Raw chunks, or consecutive actions cut into every window of ``seq_len`` steps.
+    seq_len : int, optional
+        Steps per chunk; taken from ``actions`` when it is 3-D.
+    degree : int
+        B-spline degree.
+    threshold : float
+        MSE bound in normalised units (actions mapped to about ``[-1, 1]``).
+    candidates : iterable of int, optional
+        Values of ``N`` to try; default every ``N`` from ``degree + 1`` to ``seq_len``.
+    quantized : bool
+        Measure the token round trip (True) or the continuous fit alone (False).
+    **tokenizer_options
+        Passed to :class:`BeastTokenizer` (``vocab_size``, ``gripper_dims``, ``ridge``, ...).
+
+    Returns
+    -------
+    NumBasisSuggestion
+        ``(num_basis, mse)``; ``mse`` maps every ``N`` tried to its MSE. If no ``N`` meets the
+        threshold, ``num_basis`` is the one with the lowest MSE and a warning is issued.
+    """
+    x = xp.to_numpy64(xp.as_float_array(actions, "actions"))
+    xp.check_finite(x, "actions")
+    if x.ndim == 3:
+        if seq_len is not None and seq_len != x.shape[1]:
+            raise ValueError(f"`seq_len` expected {x.shape[1]} to match actions of shape {x.shape}, got {seq_len}")
+        seq_len, chunks = x.shape[1], x
+    elif x.ndim == 2:
+        if seq_len is None:
+            raise ValueError("`seq_len` is required when `actions` has shape (S, D)")
+        if x.shape[0] < seq_len:
+            raise ValueError(f"`actions` expected at least seq_len = {seq_len} rows, got shape {x.shape}")
+        chunks = np.concatenate(list(_iter_chunks(x, seq_len, _FIT_BATCH)))
+    else:
+        raise ValueError(f"`actions` expected shape (B, T, D) or (S, D), got {x.shape}")
+    if not threshold > 0:
+        raise ValueError(f"`threshold` expected > 0, got {threshold}")
+    candidates = list(range(degree + 1, seq_len + 1) if candidates is None else candidates)
+    if not candidates:
+        raise ValueError("`candidates` expected at least one value")
+    mse: dict[int, float] = {}
+    for n in sorted(set(candidates)):
+        tok = BeastTokenizer(x.shape[-1], seq_len, n, degree, **tokenizer_options).fit(chunks)
+        recon = tok.decode(tok.encode(chunks)) if quantized else tok.decode_continuous(tok.encode_continuous(chunks))
+        norm = tok.normalizer
+        mse[n] = float(np.mean((norm.normalize(recon) - norm.normalize(chunks)) ** 2))
+    good = [n for n in mse if mse[n] < threshold]
+    if good:
+        return NumBasisSuggestion(min(good), mse)
+    import warnings
+
+    best = min(mse, key=mse.get)
+    warnings.warn(
+        f"no num_basis in {sorted(mse)} reaches MSE < {threshold}; returning the best, {best} "
+        f"(MSE {mse[best]:.3g})",
+        stacklevel=2,
+    )
+    return NumBasisSuggestion(best, mse)
