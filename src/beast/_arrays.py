@@ -7,12 +7,12 @@ inputs. Arrays are summarised in messages (shape, min/max, first bad index), nev
 from __future__ import annotations
 
 from collections import OrderedDict
-from typing import Any, Union
+from typing import Any
 
 import numpy as np
 import torch
 
-Array = Union[np.ndarray, torch.Tensor]
+Array = np.ndarray | torch.Tensor
 
 
 class NotFittedError(ValueError):
@@ -61,8 +61,7 @@ def check_trailing_shape(x: Array, name: str, trailing: tuple[int, ...], symbols
     k = len(trailing)
     if x.ndim < k or tuple(x.shape[x.ndim - k :]) != trailing:
         raise ValueError(
-            f"`{name}` expected shape (..., {', '.join(map(str, trailing))}) {symbols}, "
-            f"got {tuple(x.shape)}"
+            f"`{name}` expected shape (..., {', '.join(map(str, trailing))}) {symbols}, got {tuple(x.shape)}"
         )
     return tuple(x.shape[: x.ndim - k])
 
@@ -83,9 +82,7 @@ def check_int_tokens(tokens: Any, name: str, length: int, vocab_size: int) -> Ar
             flat = tokens.reshape(-1, length)
             bad = (flat < 0) | (flat >= vocab_size)
             row = int((torch.nonzero(bad.any(1)) if is_tensor(bad) else np.argwhere(bad.any(1)))[0, 0])
-            raise ValueError(
-                f"`{name}` expected ints in [0, {vocab_size}), got min {lo}, max {hi} (batch row {row})"
-            )
+            raise ValueError(f"`{name}` expected ints in [0, {vocab_size}), got min {lo}, max {hi} (batch row {row})")
     return tokens
 
 

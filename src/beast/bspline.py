@@ -63,10 +63,11 @@ def clamped_uniform_knots(num_basis: int, degree: int) -> NDArray[np.float64]:
     if degree < 0:
         raise ValueError(f"`degree` expected an integer >= 0, got {degree}")
     if num_basis < degree + 1:
-        raise ValueError(
-            f"`num_basis` expected >= degree + 1 = {degree + 1} for degree {degree}, got {num_basis}"
-        )
-    interior = np.linspace(0.0, 1.0, num_basis - degree + 1)[1:-1]
+        raise ValueError(f"`num_basis` expected >= degree + 1 = {degree + 1} for degree {degree}, got {num_basis}")
+    # j / M by division (not linspace) so that a sample t / T that equals a knot in exact
+    # arithmetic equals it in floating point too (division is correctly rounded).
+    pieces = num_basis - degree
+    interior = np.arange(1, pieces, dtype=np.float64) / pieces
     return np.concatenate([np.zeros(degree + 1), interior, np.ones(degree + 1)])
 
 
@@ -145,9 +146,7 @@ def design_matrix(
     if u.ndim != 1:
         raise ValueError(f"`u` expected a 1-D array of spline parameters, got shape {u.shape}")
     if u.size and (not np.isfinite(u).all() or u.min() < 0.0 or u.max() > 1.0):
-        raise ValueError(
-            f"`u` expected finite values in [0, 1], got min {np.nanmin(u):.6g}, max {np.nanmax(u):.6g}"
-        )
+        raise ValueError(f"`u` expected finite values in [0, 1], got min {np.nanmin(u):.6g}, max {np.nanmax(u):.6g}")
     if derivative < 0:
         raise ValueError(f"`derivative` expected an integer >= 0, got {derivative}")
     knots = clamped_uniform_knots(num_basis, degree)

@@ -58,7 +58,9 @@ class RangeNormalizer:
         self._half = np.where(half < RANGE_EPS / 2, 1.0, half)
 
     @classmethod
-    def fit(cls, samples: ArrayLike, low_quantile: ArrayLike = 0.01, high_quantile: ArrayLike = 0.99) -> RangeNormalizer:
+    def fit(
+        cls, samples: ArrayLike, low_quantile: ArrayLike = 0.01, high_quantile: ArrayLike = 0.99
+    ) -> RangeNormalizer:
         """Fit per-dimension quantile bounds.
 
         Parameters

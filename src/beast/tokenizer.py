@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -67,6 +67,9 @@ class BeastConfig:
             min/max of each control point over the fitted chunks, as the official code.
             ``"unit"``: ``[-1, 1]`` for every point, as the paper implies. See the README
             for the measurement behind the default.
+        bounds_margin: With ``"per_point"``, widen each fitted range by this fraction on
+            each side, so chunks unseen in ``fit`` are not clamped (0.1 cuts held-out MSE
+            about 3x at 256 bins for a 1.2x coarser step; README).
         gripper_encoding: ``"switches"`` (default): token 0 is the gripper state at the first
             step, tokens 1..N-1 the times of up to ``N - 1`` state switches (exact switch
             timing to 1/(vocab_size-1) of a chunk). ``"segments"``: a degree-0 spline with
@@ -84,6 +87,7 @@ class BeastConfig:
     low_quantile: float = 0.01
     high_quantile: float = 0.99
     bounds: str = "per_point"
+    bounds_margin: float = 0.1
     gripper_encoding: str = "switches"
 
     def __post_init__(self) -> None:
@@ -98,9 +102,7 @@ class BeastConfig:
         if self.degree < 0:
             raise ValueError(f"`degree` expected >= 0, got {self.degree}")
         if self.num_basis < self.degree + 1:
-            raise ValueError(
-                f"`num_basis` expected >= degree + 1 = {self.degree + 1}, got {self.num_basis}"
-            )
+            raise ValueError(f"`num_basis` expected >= degree + 1 = {self.degree + 1}, got {self.num_basis}")
         if self.num_basis > self.seq_len:
             raise ValueError(
                 f"`num_basis` expected <= seq_len = {self.seq_len} (T samples cannot determine more "
@@ -115,6 +117,8 @@ class BeastConfig:
                 "`low_quantile`, `high_quantile` expected 0 <= low < high <= 1, "
                 f"got {self.low_quantile}, {self.high_quantile}"
             )
+        if not np.isfinite(self.bounds_margin) or self.bounds_margin < 0:
+            raise ValueError(f"`bounds_margin` expected a finite value >= 0, got {self.bounds_margin}")
         if self.bounds not in BOUNDS_MODES:
             raise ValueError(f"`bounds` expected one of {BOUNDS_MODES}, got {self.bounds!r}")
         if self.gripper_encoding not in GRIPPER_ENCODINGS:
@@ -124,9 +128,7 @@ class BeastConfig:
             if isinstance(d, bool) or not isinstance(d, (int, np.integer)):
                 raise TypeError(f"`gripper_dims` expected ints, got {type(d).__name__} {d!r}")
             if not -self.action_dim <= d < self.action_dim:
-                raise ValueError(
-                    f"`gripper_dims` expected indices in [-{self.action_dim}, {self.action_dim}), got {d}"
-                )
+                raise ValueError(f"`gripper_dims` expected indices in [-{self.action_dim}, {self.action_dim}), got {d}")
             dims.append(int(d) % self.action_dim)
         if len(set(dims)) != len(dims):
             raise ValueError(f"`gripper_dims` expected distinct DoFs, got {tuple(self.gripper_dims)}")
@@ -173,7 +175,7 @@ class BeastTokenizer:
         See :class:`BeastConfig`.
     **options
         The remaining :class:`BeastConfig` fields (``normalize``, ``low_quantile``,
-        ``high_quantile``, ``bounds``, ``gripper_encoding``), keyword-only.
+        ``high_quantile``, ``bounds``, ``bounds_margin``, ``gripper_encoding``), keyword-only.
 
     Notes
     -----
@@ -250,9 +252,7 @@ class BeastTokenizer:
         self._cache = xp.ConstantCache()
         self._fitted: _FittedState | None = None
         if not config.normalize:
-            self._fitted = _FittedState(
-                RangeNormalizer(-np.ones(D), np.ones(D)), -np.ones((N, D)), np.ones((N, D))
-            )
+            self._fitted = _FittedState(RangeNormalizer(-np.ones(D), np.ones(D)), -np.ones((N, D)), np.ones((N, D)))
         self._is_fitted = False
 
     # ------------------------------------------------------------------ properties
@@ -350,13 +350,11 @@ class BeastTokenizer:
             samples = x
             if x.shape[0] < c.seq_len:
                 raise ValueError(
-                    f"`actions` of shape (S, D) expected S >= seq_len = {c.seq_len} consecutive steps, "
-                    f"got {x.shape}"
+                    f"`actions` of shape (S, D) expected S >= seq_len = {c.seq_len} consecutive steps, got {x.shape}"
                 )
         else:
             raise ValueError(
-                f"`actions` expected shape (B, {c.seq_len}, {c.action_dim}) or (S, {c.action_dim}), "
-                f"got {x.shape}"
+                f"`actions` expected shape (B, {c.seq_len}, {c.action_dim}) or (S, {c.action_dim}), got {x.shape}"
             )
         if samples.shape[0] == 0:
             raise ValueError(f"`actions` expected at least one chunk, got shape {x.shape}")
@@ -380,6 +378,9 @@ class BeastTokenizer:
             norm_samples = normalizer.normalize(samples)[:, self._joint]
             low[0, self._joint] = np.minimum(low[0, self._joint], norm_samples.min(0))
             high[0, self._joint] = np.maximum(high[0, self._joint], norm_samples.max(0))
+            pad = c.bounds_margin * (high - low)
+            low[:, self._joint] -= pad[:, self._joint]
+            high[:, self._joint] += pad[:, self._joint]
         self._fitted = _FittedState(normalizer, low, high)
         self._is_fitted = True
         return self
@@ -613,7 +614,9 @@ class BeastTokenizer:
         """
         c = self.config
         ctrl = xp.as_float_array(control_points, "control_points")
-        batch = xp.check_trailing_shape(ctrl, "control_points", (c.num_basis, c.action_dim), "(batch..., num_basis, action_dim)")
+        batch = xp.check_trailing_shape(
+            ctrl, "control_points", (c.num_basis, c.action_dim), "(batch..., num_basis, action_dim)"
+        )
         xp.check_finite(ctrl, "control_points")
         ctrl = ctrl.reshape(-1, c.num_basis, c.action_dim)
         ctrl = ctrl.clone() if xp.is_tensor(ctrl) else ctrl.copy()
@@ -652,8 +655,8 @@ class BeastTokenizer:
             out = normalizer.unnormalize(basis @ ctrl)
         if self._grip:
             # Piecewise constant: zero derivative away from the switches.
-            out[..., self._grip] = 0 if derivative else normalizer.unnormalize(
-                self._decode_gripper(ctrl[..., self._grip], u), self._grip
+            out[..., self._grip] = (
+                0 if derivative else normalizer.unnormalize(self._decode_gripper(ctrl[..., self._grip], u), self._grip)
             )
         return out.reshape(*batch, len(u), c.action_dim)
 
@@ -782,7 +785,9 @@ class BeastTokenizer:
         if path.is_dir():
             path = path / CONFIG_NAME
         if not path.is_file():
-            raise ValueError(f"`pretrained_path` expected a folder with {CONFIG_NAME}, got {pretrained_path} (not found)")
+            raise ValueError(
+                f"`pretrained_path` expected a folder with {CONFIG_NAME}, got {pretrained_path} (not found)"
+            )
         try:
             data = json.loads(path.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
@@ -804,7 +809,9 @@ def _check_times(times: ArrayLike) -> NDArray[np.float64]:
     if u.ndim != 1 or u.size == 0:
         raise ValueError(f"`times` expected a non-empty 1-D array of spline parameters, got shape {u.shape}")
     if not np.isfinite(u).all() or u.min() < 0 or u.max() > 1:
-        raise ValueError(f"`times` expected finite values in [0, 1], got min {np.nanmin(u):.6g}, max {np.nanmax(u):.6g}")
+        raise ValueError(
+            f"`times` expected finite values in [0, 1], got min {np.nanmin(u):.6g}, max {np.nanmax(u):.6g}"
+        )
     return u
 
 
@@ -896,8 +903,7 @@ def suggest_num_basis(
 
     best = min(mse, key=mse.get)
     warnings.warn(
-        f"no num_basis in {sorted(mse)} reaches MSE < {threshold}; returning the best, {best} "
-        f"(MSE {mse[best]:.3g})",
+        f"no num_basis in {sorted(mse)} reaches MSE < {threshold}; returning the best, {best} (MSE {mse[best]:.3g})",
         stacklevel=2,
     )
     return NumBasisSuggestion(best, mse)

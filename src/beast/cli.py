@@ -1,0 +1,92 @@
+"""The ``beast`` command line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.table import Table
+
+import beast
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, help="BEAST action tokenizer tools.")
+console = Console()
+
+
+def _version(value: bool) -> None:
+    if value:
+        console.print(f"beast-tokenizer {beast.__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")
+    ] = False,
+) -> None:
+    """BEAST: B-spline Encoded Action Sequence Tokenizer."""
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option(help="Folder for demo.png and demo.json.")] = Path("outputs/demo"),
+    num_basis: Annotated[int, typer.Option(help="Control points per DoF for the plots.")] = 10,
+    seed: Annotated[int, typer.Option(help="Seed of the data and the simulated token noise.")] = 0,
+) -> None:
+    """Fit BEAST on built-in smooth chunks; print tokens and errors; plot continuity."""
+    from beast.experiments.demo import DemoSettings, run_demo
+
+    run_demo(out, DemoSettings(num_basis=num_basis, seed=seed), console)
+
+
+def _load_actions(path: Path, key: str | None) -> np.ndarray:
+    if not path.is_file():
+        raise typer.BadParameter(f"{path} does not exist", param_hint="DATA")
+    data = np.load(path, allow_pickle=False)
+    if isinstance(data, np.lib.npyio.NpzFile):
+        names = list(data.keys())
+        if key is None and len(names) != 1:
+            raise typer.BadParameter(f"{path} holds {names}; choose one with --key", param_hint="--key")
+        return data[key or names[0]]
+    return data
+
+
+@app.command("suggest-n")
+def suggest_n(
+    data: Annotated[Path, typer.Argument(help=".npy (or .npz) of raw actions, shape (B, T, D) or (S, D).")],
+    seq_len: Annotated[int | None, typer.Option(help="Steps per chunk; required for (S, D) data.")] = None,
+    degree: Annotated[int, typer.Option(help="B-spline degree.")] = 4,
+    threshold: Annotated[float, typer.Option(help="MSE bound in normalised units.")] = 1e-2,
+    gripper_dims: Annotated[
+        list[int] | None, typer.Option("--gripper-dim", help="A binary gripper DoF (repeatable).")
+    ] = None,
+    key: Annotated[str | None, typer.Option(help="Array name inside an .npz file.")] = None,
+) -> None:
+    """Smallest number of control points with reconstruction MSE under the threshold (paper appendix)."""
+    actions = _load_actions(data, key)
+    try:
+        n, mse = beast.suggest_num_basis(
+            actions, seq_len, degree=degree, threshold=threshold, gripper_dims=tuple(gripper_dims or ())
+        )
+    except (ValueError, TypeError) as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+    table = Table(title=f"Reconstruction MSE (normalised units) per N, threshold {threshold:g}")
+    table.add_column("N", justify="right")
+    table.add_column("MSE", justify="right")
+    for k, v in mse.items():
+        table.add_row(str(k), f"{v:.3g}", style="bold green" if k == n else None)
+    console.print(table)
+    console.print(f"suggested num_basis: [bold]{n}[/bold]")
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

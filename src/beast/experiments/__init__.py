@@ -1,0 +1,1 @@
+"""Experiments and demos, each runnable from the ``beast`` command line."""
