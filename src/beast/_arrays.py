@@ -6,6 +6,7 @@ inputs. Arrays are summarised in messages (shape, min/max, first bad index), nev
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 from typing import Any
 
@@ -47,11 +48,14 @@ def as_float_array(x: Any, name: str) -> Array:
 
 def check_finite(x: Array, name: str) -> None:
     """Raise ``ValueError`` saying how many values are NaN/inf and where the first one is."""
-    finite = torch.isfinite(x) if is_tensor(x) else np.isfinite(x)
-    if bool(finite.all()):
+    # One reduction decides; NaN and inf always reach the sum (a finite overflow only costs
+    # the detailed scan below, which then finds nothing).
+    if math.isfinite(float(x.sum())):
         return
-    bad = ~finite
+    bad = ~(torch.isfinite(x) if is_tensor(x) else np.isfinite(x))
     count = int(bad.sum())
+    if count == 0:
+        return
     first = tuple(int(i) for i in (torch.nonzero(bad)[0] if is_tensor(x) else np.argwhere(bad)[0]))
     raise ValueError(f"`{name}` expected finite values, got {count} NaN or inf (first at index {first})")
 
@@ -86,11 +90,23 @@ def check_int_tokens(tokens: Any, name: str, length: int, vocab_size: int) -> Ar
     return tokens
 
 
-def rint_clip(x: Array, low: float, high: float) -> Array:
-    """Round half to even, clip to [low, high] and return int64."""
+def rint_clip_(x: Array, low: float, high: float) -> Array:
+    """Round half to even and clip to [low, high] in place (``x`` is scratch); return int64."""
     if is_tensor(x):
-        return torch.round(x).clamp_(low, high).to(torch.int64)
-    return np.clip(np.rint(x), low, high).astype(np.int64)
+        return x.round_().clamp_(low, high).to(torch.int64)
+    np.rint(x, out=x)
+    np.clip(x, low, high, out=x)
+    return x.astype(np.int64)
+
+
+def affine_(x: Array, scale: Array | float, offset: Array) -> Array:
+    """``x * scale + offset`` in place (``x`` is scratch); returns ``x``."""
+    if is_tensor(x):
+        return (x if isinstance(scale, float) and scale == 1.0 else x.mul_(scale)).add_(offset)
+    if not (isinstance(scale, float) and scale == 1.0):
+        x *= scale
+    x += offset
+    return x
 
 
 def clip(x: Array, low: Any, high: Any) -> Array:

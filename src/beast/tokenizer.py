@@ -383,6 +383,7 @@ class BeastTokenizer:
             high[:, self._joint] += pad[:, self._joint]
         self._fitted = _FittedState(normalizer, low, high)
         self._is_fitted = True
+        self._cache = xp.ConstantCache()
         return self
 
     # ------------------------------------------------------------------ encoding
@@ -415,7 +416,7 @@ class BeastTokenizer:
         control_points : same type as ``actions``, shape (..., N, D)
             Normalised units; gripper DoFs hold their ``gripper_encoding`` values in [-1, 1].
         """
-        ctrl, batch = self._encode(actions, init_action, init_velocity, duration)
+        ctrl, batch = self._encode(actions, init_action, init_velocity, duration, to_bins=False)
         return ctrl.reshape(*batch, self.num_basis, self.action_dim)
 
     def encode(
@@ -439,70 +440,92 @@ class BeastTokenizer:
             Token ``k * D + d`` is control point ``k`` of DoF ``d``. Control points outside
             the fitted bounds are clamped to the first or last bin.
         """
-        ctrl, batch = self._encode(actions, init_action, init_velocity, duration)
-        low, step = self._quantizer(ctrl)
-        tokens = xp.rint_clip((ctrl - low) / step, 0, self.vocab_size - 1)
-        return tokens.reshape(*batch, self.num_tokens)
+        bins, batch = self._encode(actions, init_action, init_velocity, duration, to_bins=True)
+        return xp.rint_clip_(bins, 0, self.vocab_size - 1).reshape(*batch, self.num_tokens)
 
     __call__ = encode
 
-    def _quantizer(self, like: Array) -> tuple[Array, Array]:
+    def _constant(self, name: str, like: Array, make: Any) -> Array:
+        """A float64 constant (computed once by ``make``) in the backend, device and dtype of ``like``."""
+        return self._cache.get((name,), like, make)
+
+    def _quantizer_np(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(1 / step, -low / step)``, each (N, D): ``bins = ctrl * scale + offset``."""
         state = self._state()
+        step = np.maximum(state.control_high - state.control_low, 1e-12) / (self.vocab_size - 1)
+        return 1.0 / step, -state.control_low / step
 
-        def step() -> NDArray:
-            return np.maximum(state.control_high - state.control_low, 1e-12) / (self.vocab_size - 1)
-
-        key = (id(state),)
+    def _dequantizer(self, like: Array) -> tuple[Array, Array]:
+        """``(step * half, low * half + center)``, each (N, D): raw control points from bins."""
+        state = self._state()
+        q_scale, q_offset = self._quantizer_np()
+        half, center = state.normalizer.scale, state.normalizer.unnormalize(np.zeros(self.action_dim))
         return (
-            self._cache.get(("low", *key), like, lambda: state.control_low),
-            self._cache.get(("step", *key), like, step),
+            self._constant("dequant_scale", like, lambda: half / q_scale),
+            self._constant("dequant_offset", like, lambda: -q_offset / q_scale * half + center),
         )
 
     def _encode(
-        self, actions: Any, init_action: Any, init_velocity: Any, duration: float | None
+        self, actions: Any, init_action: Any, init_velocity: Any, duration: float | None, *, to_bins: bool
     ) -> tuple[Array, tuple[int, ...]]:
+        """Normalised control points (B, N, D), or with ``to_bins`` their fractional bin indices."""
         c = self.config
-        state = self._state()
+        normalizer = self._state().normalizer
         x = xp.as_float_array(actions, "actions")
         batch = xp.check_trailing_shape(x, "actions", (c.seq_len, c.action_dim), "(batch..., seq_len, action_dim)")
         xp.check_finite(x, "actions")
-        x = state.normalizer.normalize(x.reshape(-1, c.seq_len, c.action_dim))  # (B, T, D)
-        fixed, _ = self._fixed_points(x, batch, init_action, init_velocity, duration)
-        W, G = self._operator(len(fixed), x)
+        x = x.reshape(-1, c.seq_len, c.action_dim)  # (B, T, D) raw
+        fixed = [normalizer.normalize(f) for f in self._fixed_raw(x, batch, init_action, init_velocity, duration)]
+        k = len(fixed)
+        W, G = self._operators[k]
+        # Normalisation is per DoF and the fit is per time step, so they commute: fit the raw
+        # chunk, then normalise the few control points (W @ 1 carries the centre).
+        center = normalizer.unnormalize(np.zeros(c.action_dim))
+        scale = 1.0 / normalizer.scale
+        offset = -W.sum(1)[:, None] * center * scale  # (N-k, D)
+        ctrl = self._constant(f"W{k}", x, lambda: W) @ x  # (B, N-k, D) raw
+        if to_bins and not fixed and not self._grip:
+            # Hot path: normalisation and quantisation folded into one affine map.
+            q_scale, q_offset = self._quantizer_np()
+            a = self._constant("bins_scale0", x, lambda: scale * q_scale)
+            b = self._constant("bins_offset0", x, lambda: offset * q_scale + q_offset)
+            return xp.affine_(ctrl, a, b), batch
+        ctrl = xp.affine_(
+            ctrl, self._constant("inv_half", x, lambda: scale), self._constant(f"offset{k}", x, lambda: offset)
+        )
         if fixed:
             anchor = xp.cat([f[:, None, :] for f in fixed], axis=1)  # (B, k, D)
-            ctrl = xp.cat([anchor, W @ x - G @ anchor], axis=1)  # (B, N, D)
-        else:
-            ctrl = W @ x  # (B, N, D)
+            ctrl = xp.cat([anchor, ctrl - self._constant(f"G{k}", x, lambda: G) @ anchor], axis=1)  # (B, N, D)
         if self._grip:
-            ctrl[..., self._grip] = self._encode_gripper(x[..., self._grip])
+            ctrl[..., self._grip] = self._encode_gripper(normalizer.normalize(x[..., self._grip], self._grip))
+        if to_bins:
+            q_scale, q_offset = self._quantizer_np()
+            ctrl = ctrl * self._constant("quant_scale", x, lambda: q_scale) + self._constant(
+                "quant_offset", x, lambda: q_offset
+            )
         return ctrl, batch
 
-    def _operator(self, k: int, like: Array) -> tuple[Array, Array]:
-        W, G = self._operators[k]
-        return self._cache.get(("W", k), like, lambda: W), self._cache.get(("G", k), like, lambda: G)
-
-    def _fixed_points(
-        self, x: Array, batch: tuple[int, ...], init_action: Any, init_velocity: Any, duration: float | None
-    ) -> tuple[list[Array], Array | None]:
-        """Normalised fixed leading control points, each (B, D), and the raw init_action (B, D)."""
+    def _fixed_raw(
+        self, like: Array, batch: tuple[int, ...], init_action: Any, init_velocity: Any, duration: float | None
+    ) -> list[Array]:
+        """Fixed leading control points in raw units, each (B, D): ``[c0]`` or ``[c0, c1]``."""
         if init_action is None:
             if init_velocity is not None:
                 raise ValueError("`init_velocity` needs `init_action` as well")
-            return [], None
-        raw = self._check_vector(init_action, "init_action", batch, x)
-        c0 = self.normalizer.normalize(raw)
+            return []
+        c0 = self._check_vector(init_action, "init_action", batch, like)
         if init_velocity is None:
-            return [c0], raw
+            return [c0]
         if self.config.degree < 1 or self.config.num_basis < 2:
             raise ValueError(
                 f"`init_velocity` needs degree >= 1 and num_basis >= 2, got degree {self.config.degree}, "
                 f"num_basis {self.config.num_basis}"
             )
-        v = self._check_vector(init_velocity, "init_velocity", batch, x)
+        v = self._check_vector(init_velocity, "init_velocity", batch, like)
+        # y'(0) = (d0 c0 + d1 c1) / duration per second; d0 + d1 = 0, so raw and normalised
+        # control points obey the same relation.
         d0, d1 = self._start_slope
-        v_u = v * (_check_duration(duration) / self.normalizer.scale_like(v))  # normalised units per u
-        return [c0, (v_u - d0 * c0) / d1], raw
+        return [c0, (v * _check_duration(duration) - d0 * c0) / d1]
 
     def _check_vector(self, value: Any, name: str, batch: tuple[int, ...], like: Array) -> Array:
         """A per-chunk vector of shape batch + (D,) or (D,), as (B, D) in the backend of ``like``."""
@@ -586,16 +609,25 @@ class BeastTokenizer:
         c = self.config
         tokens = xp.check_int_tokens(tokens, "tokens", self.num_tokens, c.vocab_size)
         batch = tuple(tokens.shape[:-1])
+        tokens = tokens.reshape(-1, c.num_basis, c.action_dim)  # (B, N, D) bins
         if xp.is_tensor(tokens):
             import torch
 
-            values = tokens.to(dtype or torch.get_default_dtype())
+            like = torch.empty(0, dtype=dtype or torch.get_default_dtype(), device=tokens.device)
         else:
-            values = tokens.astype(dtype or np.float64)
-        values = values.reshape(-1, c.num_basis, c.action_dim)
-        low, step = self._quantizer(values)
-        ctrl = low + values * step
-        return self._decode(ctrl, batch, init_action, init_velocity, times, derivative, duration)
+            like = np.empty(0, dtype=dtype or np.float64)
+        scale, offset = self._dequantizer(like)
+        # (B, N, D) raw; the product converts the ints in the same pass
+        product = tokens * scale if xp.is_tensor(tokens) else np.multiply(tokens, scale, dtype=like.dtype)
+        ctrl = xp.affine_(product, 1.0, offset)
+        grip = None
+        if self._grip:
+            g = self._grip
+            q_scale, q_offset = self._quantizer_np()
+            grip = tokens[..., g] * self._constant("grip_step", like, lambda: 1.0 / q_scale[:, g])
+            grip = grip.astype(like.dtype) if not xp.is_tensor(grip) else grip
+            grip = xp.affine_(grip, 1.0, self._constant("grip_low", like, lambda: -q_offset[:, g] / q_scale[:, g]))
+        return self._decode(ctrl, grip, batch, init_action, init_velocity, times, derivative, duration)
 
     def decode_continuous(
         self,
@@ -618,13 +650,17 @@ class BeastTokenizer:
             ctrl, "control_points", (c.num_basis, c.action_dim), "(batch..., num_basis, action_dim)"
         )
         xp.check_finite(ctrl, "control_points")
-        ctrl = ctrl.reshape(-1, c.num_basis, c.action_dim)
-        ctrl = ctrl.clone() if xp.is_tensor(ctrl) else ctrl.copy()
-        return self._decode(ctrl, batch, init_action, init_velocity, times, derivative, duration)
+        ctrl = ctrl.reshape(-1, c.num_basis, c.action_dim)  # (B, N, D) normalised
+        normalizer = self._state().normalizer
+        grip = ctrl[..., self._grip] if self._grip else None
+        return self._decode(
+            normalizer.unnormalize(ctrl), grip, batch, init_action, init_velocity, times, derivative, duration
+        )
 
     def _decode(
         self,
         ctrl: Array,
+        grip: Array | None,
         batch: tuple[int, ...],
         init_action: Any,
         init_velocity: Any,
@@ -632,31 +668,34 @@ class BeastTokenizer:
         derivative: int,
         duration: float | None,
     ) -> Array:
+        """Evaluate raw control points ``ctrl`` (B, N, D), a fresh array this may modify.
+
+        Raw control points suffice: by the partition of unity, unnormalising the curve and
+        unnormalising its control points are the same. ``grip`` holds the gripper DoFs'
+        normalised control values (B, N, G).
+        """
         c = self.config
-        normalizer = self._state().normalizer
         if isinstance(derivative, bool) or not isinstance(derivative, (int, np.integer)) or derivative < 0:
             raise ValueError(f"`derivative` expected an int >= 0, got {derivative!r}")
         if derivative > 0:
             duration = _check_duration(duration)
         u = self._times if times is None else _check_times(times)
-        fixed, raw_init = self._fixed_points(ctrl, batch, init_action, init_velocity, duration)
-        if fixed:
-            rows = ctrl[:, : len(fixed)]  # (B, k, D) view
-            for k, value in enumerate(fixed):
-                rows[:, k, self._joint] = value[:, self._joint]
+        fixed = self._fixed_raw(ctrl, batch, init_action, init_velocity, duration)
+        for k, value in enumerate(fixed):
+            ctrl[:, k, self._joint] = value[:, self._joint]
         basis = self._basis(u, derivative, ctrl)  # (U, N)
         if derivative:
-            out = (basis @ ctrl) * (normalizer.scale_like(ctrl) / duration**derivative)
+            out = (basis @ ctrl) / duration**derivative
         elif fixed:
-            # Partition of unity: y(u) = c0 + Phi(u) @ (c - c0), and Phi(0) @ (c - c0) is an
-            # exact 0, so the curve returns init_action bit for bit at u = 0.
-            out = raw_init[:, None, :] + (basis @ (ctrl - ctrl[:, :1])) * normalizer.scale_like(ctrl)
+            # y(u) = c0 + Phi(u) @ (c - c0), and Phi(0) @ (c - c0) is an exact 0: the curve
+            # returns init_action bit for bit at u = 0.
+            out = fixed[0][:, None, :] + basis @ (ctrl - ctrl[:, :1])
         else:
-            out = normalizer.unnormalize(basis @ ctrl)
-        if self._grip:
+            out = basis @ ctrl  # (B, U, D)
+        if grip is not None:
             # Piecewise constant: zero derivative away from the switches.
             out[..., self._grip] = (
-                0 if derivative else normalizer.unnormalize(self._decode_gripper(ctrl[..., self._grip], u), self._grip)
+                0 if derivative else self._state().normalizer.unnormalize(self._decode_gripper(grip, u), self._grip)
             )
         return out.reshape(*batch, len(u), c.action_dim)
 
