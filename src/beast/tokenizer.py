@@ -251,9 +251,10 @@ class BeastTokenizer:
         self._segment_operator = ridge_projection(design_matrix(self._times, N, 0), config.ridge)
         self._cache = xp.ConstantCache()
         self._fitted: _FittedState | None = None
-        if not config.normalize:
-            self._fitted = _FittedState(RangeNormalizer(-np.ones(D), np.ones(D)), -np.ones((N, D)), np.ones((N, D)))
         self._is_fitted = False
+        if not config.normalize:
+            unit = _FittedState(RangeNormalizer(-np.ones(D), np.ones(D)), -np.ones((N, D)), np.ones((N, D)))
+            self._set_state(unit, fitted=False)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -381,9 +382,7 @@ class BeastTokenizer:
             pad = c.bounds_margin * (high - low)
             low[:, self._joint] -= pad[:, self._joint]
             high[:, self._joint] += pad[:, self._joint]
-        self._fitted = _FittedState(normalizer, low, high)
-        self._is_fitted = True
-        self._cache = xp.ConstantCache()
+        self._set_state(_FittedState(normalizer, low, high), fitted=True)
         return self
 
     # ------------------------------------------------------------------ encoding
@@ -445,25 +444,35 @@ class BeastTokenizer:
 
     __call__ = encode
 
-    def _constant(self, name: str, like: Array, make: Any) -> Array:
-        """A float64 constant (computed once by ``make``) in the backend, device and dtype of ``like``."""
-        return self._cache.get((name,), like, make)
+    def _set_state(self, state: _FittedState, *, fitted: bool) -> None:
+        """Install fitted statistics and the constants derived from them (float64 NumPy)."""
+        self._fitted, self._is_fitted = state, fitted
+        self._cache = xp.ConstantCache()
+        c = self.config
+        half = state.normalizer.scale
+        center = state.normalizer.unnormalize(np.zeros(c.action_dim))
+        step = np.maximum(state.control_high - state.control_low, 1e-12) / (c.vocab_size - 1)
+        # bins = ctrl * q_scale + q_offset maps normalised control points to bin indices.
+        q_scale, q_offset = 1.0 / step, -state.control_low / step
+        consts = {"inv_half": 1.0 / half, "q_scale": q_scale, "q_offset": q_offset}
+        for k, (W, G) in self._operators.items():
+            # Normalisation is per DoF and the fit is per time step, so they commute: fit the
+            # raw chunk, then normalise its few control points (W @ 1 carries the centre).
+            consts[f"W{k}"], consts[f"G{k}"] = W, G
+            consts[f"offset{k}"] = -W.sum(1)[:, None] * center / half  # (N-k, D)
+        consts["bins_scale0"] = q_scale / half
+        consts["bins_offset0"] = consts["offset0"] * q_scale + q_offset
+        consts["dequant_scale"] = half * step  # raw control points from bins
+        consts["dequant_offset"] = state.control_low * half + center
+        g = self._grip
+        consts["grip_step"], consts["grip_low"] = step[:, g], state.control_low[:, g]
+        self._consts = consts
 
-    def _quantizer_np(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``(1 / step, -low / step)``, each (N, D): ``bins = ctrl * scale + offset``."""
-        state = self._state()
-        step = np.maximum(state.control_high - state.control_low, 1e-12) / (self.vocab_size - 1)
-        return 1.0 / step, -state.control_low / step
-
-    def _dequantizer(self, like: Array) -> tuple[Array, Array]:
-        """``(step * half, low * half + center)``, each (N, D): raw control points from bins."""
-        state = self._state()
-        q_scale, q_offset = self._quantizer_np()
-        half, center = state.normalizer.scale, state.normalizer.unnormalize(np.zeros(self.action_dim))
-        return (
-            self._constant("dequant_scale", like, lambda: half / q_scale),
-            self._constant("dequant_offset", like, lambda: -q_offset / q_scale * half + center),
-        )
+    def _constant(self, name: str, like: Array) -> Array:
+        """A derived constant in the backend, device and float dtype of ``like`` (converted once)."""
+        if self._fitted is None:
+            self._state()  # raises NotFittedError
+        return self._cache.get((name,), like, lambda: self._consts[name])
 
     def _encode(
         self, actions: Any, init_action: Any, init_velocity: Any, duration: float | None, *, to_bins: bool
@@ -477,32 +486,18 @@ class BeastTokenizer:
         x = x.reshape(-1, c.seq_len, c.action_dim)  # (B, T, D) raw
         fixed = [normalizer.normalize(f) for f in self._fixed_raw(x, batch, init_action, init_velocity, duration)]
         k = len(fixed)
-        W, G = self._operators[k]
-        # Normalisation is per DoF and the fit is per time step, so they commute: fit the raw
-        # chunk, then normalise the few control points (W @ 1 carries the centre).
-        center = normalizer.unnormalize(np.zeros(c.action_dim))
-        scale = 1.0 / normalizer.scale
-        offset = -W.sum(1)[:, None] * center * scale  # (N-k, D)
-        ctrl = self._constant(f"W{k}", x, lambda: W) @ x  # (B, N-k, D) raw
+        ctrl = self._constant(f"W{k}", x) @ x  # (B, N-k, D) raw
         if to_bins and not fixed and not self._grip:
             # Hot path: normalisation and quantisation folded into one affine map.
-            q_scale, q_offset = self._quantizer_np()
-            a = self._constant("bins_scale0", x, lambda: scale * q_scale)
-            b = self._constant("bins_offset0", x, lambda: offset * q_scale + q_offset)
-            return xp.affine_(ctrl, a, b), batch
-        ctrl = xp.affine_(
-            ctrl, self._constant("inv_half", x, lambda: scale), self._constant(f"offset{k}", x, lambda: offset)
-        )
+            return xp.affine_(ctrl, self._constant("bins_scale0", x), self._constant("bins_offset0", x)), batch
+        ctrl = xp.affine_(ctrl, self._constant("inv_half", x), self._constant(f"offset{k}", x))
         if fixed:
             anchor = xp.cat([f[:, None, :] for f in fixed], axis=1)  # (B, k, D)
-            ctrl = xp.cat([anchor, ctrl - self._constant(f"G{k}", x, lambda: G) @ anchor], axis=1)  # (B, N, D)
+            ctrl = xp.cat([anchor, ctrl - self._constant(f"G{k}", x) @ anchor], axis=1)  # (B, N, D)
         if self._grip:
             ctrl[..., self._grip] = self._encode_gripper(normalizer.normalize(x[..., self._grip], self._grip))
         if to_bins:
-            q_scale, q_offset = self._quantizer_np()
-            ctrl = ctrl * self._constant("quant_scale", x, lambda: q_scale) + self._constant(
-                "quant_offset", x, lambda: q_offset
-            )
+            ctrl = xp.affine_(ctrl, self._constant("q_scale", x), self._constant("q_offset", x))
         return ctrl, batch
 
     def _fixed_raw(
@@ -616,17 +611,18 @@ class BeastTokenizer:
             like = torch.empty(0, dtype=dtype or torch.get_default_dtype(), device=tokens.device)
         else:
             like = np.empty(0, dtype=dtype or np.float64)
-        scale, offset = self._dequantizer(like)
+        scale, offset = self._constant("dequant_scale", like), self._constant("dequant_offset", like)
         # (B, N, D) raw; the product converts the ints in the same pass
         product = tokens * scale if xp.is_tensor(tokens) else np.multiply(tokens, scale, dtype=like.dtype)
         ctrl = xp.affine_(product, 1.0, offset)
         grip = None
         if self._grip:
             g = self._grip
-            q_scale, q_offset = self._quantizer_np()
-            grip = tokens[..., g] * self._constant("grip_step", like, lambda: 1.0 / q_scale[:, g])
-            grip = grip.astype(like.dtype) if not xp.is_tensor(grip) else grip
-            grip = xp.affine_(grip, 1.0, self._constant("grip_low", like, lambda: -q_offset[:, g] / q_scale[:, g]))
+            step = self._constant("grip_step", like)
+            product = (
+                tokens[..., g] * step if xp.is_tensor(tokens) else np.multiply(tokens[..., g], step, dtype=like.dtype)
+            )
+            grip = xp.affine_(product, 1.0, self._constant("grip_low", like))  # normalised
         return self._decode(ctrl, grip, batch, init_action, init_velocity, times, derivative, duration)
 
     def decode_continuous(
@@ -795,8 +791,7 @@ class BeastTokenizer:
                 )
             if not (np.isfinite(low).all() and np.isfinite(high).all()) or (high < low).any():
                 raise ValueError("fitted control-point bounds expected finite values with high >= low")
-            self._fitted = _FittedState(normalizer, low, high)
-            self._is_fitted = True
+            self._set_state(_FittedState(normalizer, low, high), fitted=True)
         return self
 
     def save_pretrained(self, save_directory: str | os.PathLike) -> Path:
