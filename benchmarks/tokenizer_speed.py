@@ -74,9 +74,9 @@ def main() -> None:
                 repeats = {1: 400, 256: 100, 4096: 30}[B]
                 t = _median_us(
                     {
-                        "encode": lambda x=x: tok.encode(x),
+                        "encode": lambda x=x, tok=tok: tok.encode(x),
                         "enc_mm": lambda x=x, w=w: w @ x,
-                        "decode": lambda tokens=tokens: tok.decode(tokens),
+                        "decode": lambda tokens=tokens, tok=tok: tok.decode(tokens),
                         "dec_mm": lambda ctrl=ctrl, phi=phi: phi @ ctrl,
                     },
                     repeats,
