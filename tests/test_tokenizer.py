@@ -363,7 +363,7 @@ def test_wrong_shapes(tokenizer, chunks):
         tokenizer.decode(np.zeros((2, 31), dtype=int))
     with pytest.raises(ValueError, match="`control_points` expected shape"):
         tokenizer.decode_continuous(np.zeros((2, 7, 4)))
-    with pytest.raises(ValueError, match=r"`actions` expected shape \(B, 20, 4\) or \(S, 4\)"):
+    with pytest.raises(ValueError, match=r"`actions` expected shape \(B, 20, 4\) with B >= 1, or \(S, 4\)"):
         BeastTokenizer(4, 20, 8).fit(np.zeros((5, 3)))
 
 

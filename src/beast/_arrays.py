@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -88,6 +89,36 @@ def check_int_tokens(tokens: Any, name: str, length: int, vocab_size: int) -> Ar
             row = int((torch.nonzero(bad.any(1)) if is_tensor(bad) else np.argwhere(bad.any(1)))[0, 0])
             raise ValueError(f"`{name}` expected ints in [0, {vocab_size}), got min {lo}, max {hi} (batch row {row})")
     return tokens
+
+
+def fit_input(actions: Any, seq_len: int, action_dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """Validate training actions; return them as float64 and as a (S, D) table of samples.
+
+    ``actions`` is (B, T, D) chunks or (S, D) consecutive actions with ``S >= seq_len``.
+    """
+    x = to_numpy64(as_float_array(actions, "actions"))
+    if x.ndim == 3 and x.shape[1:] == (seq_len, action_dim) and x.shape[0] > 0:
+        samples = x.reshape(-1, action_dim)
+    elif x.ndim == 2 and x.shape[1] == action_dim and x.shape[0] >= seq_len:
+        samples = x
+    else:
+        raise ValueError(
+            f"`actions` expected shape (B, {seq_len}, {action_dim}) with B >= 1, or (S, {action_dim}) with "
+            f"S >= seq_len = {seq_len} consecutive steps, got {x.shape}"
+        )
+    check_finite(x, "actions")
+    return x, samples
+
+
+def iter_chunks(x: np.ndarray, seq_len: int, batch: int) -> Iterator[np.ndarray]:
+    """Chunks (b, T, D) of ``x``: given chunks (B, T, D), or every window of consecutive rows of (S, D)."""
+    if x.ndim == 3:
+        for start in range(0, x.shape[0], batch):
+            yield x[start : start + batch]
+        return
+    windows = np.lib.stride_tricks.sliding_window_view(x, seq_len, axis=0)  # (S-T+1, D, T)
+    for start in range(0, windows.shape[0], batch):
+        yield np.ascontiguousarray(windows[start : start + batch].transpose(0, 2, 1))
 
 
 def rint_clip_(x: Array, low: float, high: float) -> Array:

@@ -17,9 +17,7 @@ A chunk therefore spans ``duration = T / control_hz`` seconds of ``u``.
 
 from __future__ import annotations
 
-import json
 import os
-import tempfile
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -29,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from beast import _arrays as xp
 from beast._arrays import Array, NotFittedError
+from beast._io import check_header, read_config, write_json_atomic
 from beast.bspline import check_schoenberg_whitney, clamped_uniform_knots, design_matrix, ridge_projection
 from beast.normalization import RangeNormalizer
 
@@ -344,22 +343,7 @@ class BeastTokenizer:
         self : BeastTokenizer
         """
         c = self.config
-        x = xp.to_numpy64(xp.as_float_array(actions, "actions"))
-        if x.ndim == 3 and x.shape[1:] == (c.seq_len, c.action_dim):
-            samples = x.reshape(-1, c.action_dim)
-        elif x.ndim == 2 and x.shape[1] == c.action_dim:
-            samples = x
-            if x.shape[0] < c.seq_len:
-                raise ValueError(
-                    f"`actions` of shape (S, D) expected S >= seq_len = {c.seq_len} consecutive steps, got {x.shape}"
-                )
-        else:
-            raise ValueError(
-                f"`actions` expected shape (B, {c.seq_len}, {c.action_dim}) or (S, {c.action_dim}), got {x.shape}"
-            )
-        if samples.shape[0] == 0:
-            raise ValueError(f"`actions` expected at least one chunk, got shape {x.shape}")
-        xp.check_finite(x, "actions")
+        x, samples = xp.fit_input(actions, c.seq_len, c.action_dim)
         if c.normalize:
             low_q = np.full(c.action_dim, c.low_quantile)
             high_q = np.full(c.action_dim, c.high_quantile)
@@ -371,7 +355,7 @@ class BeastTokenizer:
         low, high = -np.ones((N, D)), np.ones((N, D))
         if c.bounds == "per_point":
             low[:, self._joint], high[:, self._joint] = np.inf, -np.inf
-            for chunk in _iter_chunks(x, c.seq_len, _FIT_BATCH):
+            for chunk in xp.iter_chunks(x, c.seq_len, _FIT_BATCH):
                 ctrl = self._operators[0][0] @ normalizer.normalize(chunk)[..., self._joint]  # (b, N, J)
                 low[:, self._joint] = np.minimum(low[:, self._joint], ctrl.min(0))
                 high[:, self._joint] = np.maximum(high[:, self._joint], ctrl.max(0))
@@ -765,11 +749,7 @@ class BeastTokenizer:
     @classmethod
     def from_dict(cls, data: dict[str, Any], **overrides: Any) -> BeastTokenizer:
         """Rebuild a tokenizer from :meth:`to_dict`; ``overrides`` replace config fields."""
-        if not isinstance(data, dict) or data.get("tokenizer_class") != cls.__name__:
-            got = data.get("tokenizer_class") if isinstance(data, dict) else type(data).__name__
-            raise ValueError(f"`tokenizer_class` expected {cls.__name__!r}, got {got!r}")
-        if data.get("format_version") != FORMAT_VERSION:
-            raise ValueError(f"`format_version` expected {FORMAT_VERSION}, got {data.get('format_version')!r}")
+        check_header(data, cls.__name__, FORMAT_VERSION)
         try:
             config = BeastConfig.from_dict({**data["config"], **overrides})
         except KeyError as exc:
@@ -799,33 +779,13 @@ class BeastTokenizer:
         directory = Path(save_directory)
         directory.mkdir(parents=True, exist_ok=True)
         path = directory / CONFIG_NAME
-        text = json.dumps(self.to_dict(), indent=2, sort_keys=True) + "\n"
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{CONFIG_NAME}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w") as fh:
-                fh.write(text)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        write_json_atomic(path, self.to_dict())
         return path
 
     @classmethod
     def from_pretrained(cls, pretrained_path: str | os.PathLike, **overrides: Any) -> BeastTokenizer:
         """Load a tokenizer written by :meth:`save_pretrained` (a folder or the JSON file)."""
-        path = Path(pretrained_path)
-        if path.is_dir():
-            path = path / CONFIG_NAME
-        if not path.is_file():
-            raise ValueError(
-                f"`pretrained_path` expected a folder with {CONFIG_NAME}, got {pretrained_path} (not found)"
-            )
-        try:
-            data = json.loads(path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise ValueError(f"{path} is not valid JSON: {exc}") from None
+        data, _ = read_config(pretrained_path, CONFIG_NAME)
         return cls.from_dict(data, **overrides)
 
 
@@ -847,17 +807,6 @@ def _check_times(times: ArrayLike) -> NDArray[np.float64]:
             f"`times` expected finite values in [0, 1], got min {np.nanmin(u):.6g}, max {np.nanmax(u):.6g}"
         )
     return u
-
-
-def _iter_chunks(x: NDArray[np.float64], seq_len: int, batch: int):
-    """Chunks (b, T, D) of ``x``: given chunks, or every window of consecutive rows."""
-    if x.ndim == 3:
-        for start in range(0, x.shape[0], batch):
-            yield x[start : start + batch]
-        return
-    windows = np.lib.stride_tricks.sliding_window_view(x, seq_len, axis=0)  # (S-T+1, D, T)
-    for start in range(0, windows.shape[0], batch):
-        yield np.ascontiguousarray(windows[start : start + batch].transpose(0, 2, 1))
 
 
 class NumBasisSuggestion(NamedTuple):
@@ -916,7 +865,7 @@ def suggest_num_basis(
             raise ValueError("`seq_len` is required when `actions` has shape (S, D)")
         if x.shape[0] < seq_len:
             raise ValueError(f"`actions` expected at least seq_len = {seq_len} rows, got shape {x.shape}")
-        chunks = np.concatenate(list(_iter_chunks(x, seq_len, _FIT_BATCH)))
+        chunks = np.concatenate(list(xp.iter_chunks(x, seq_len, _FIT_BATCH)))
     else:
         raise ValueError(f"`actions` expected shape (B, T, D) or (S, D), got {x.shape}")
     if not threshold > 0:
