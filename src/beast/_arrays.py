@@ -130,6 +130,28 @@ def rint_clip_(x: Array, low: float, high: float) -> Array:
     return x.astype(np.int64)
 
 
+def floor_clip_(x: Array, low: float, high: float) -> Array:
+    """Floor and clip to [low, high] in place (``x`` is scratch); return int64."""
+    if is_tensor(x):
+        return x.floor_().clamp_(low, high).to(torch.int64)
+    np.floor(x, out=x)
+    np.clip(x, low, high, out=x)
+    return x.astype(np.int64)
+
+
+def empty_float(like: Array, dtype: Any = None) -> Array:
+    """An empty float array on ``like``'s backend and device: ``dtype``, or float64 / torch's default."""
+    if is_tensor(like):
+        return torch.empty(0, dtype=dtype or torch.get_default_dtype(), device=like.device)
+    return np.empty(0, dtype=dtype or np.float64)
+
+
+def as_float_like(x: Array, dtype: Any = None) -> Array:
+    """``x`` (e.g. integer tokens) converted to the float dtype of :func:`empty_float`."""
+    target = empty_float(x, dtype)
+    return x.to(target.dtype) if is_tensor(x) else x.astype(target.dtype)
+
+
 def affine_(x: Array, scale: Array | float, offset: Array) -> Array:
     """``x * scale + offset`` in place (``x`` is scratch); returns ``x``."""
     if is_tensor(x):

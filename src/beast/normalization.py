@@ -117,5 +117,12 @@ class RangeNormalizer:
         return {"low": self.low.tolist(), "high": self.high.tolist()}
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> RangeNormalizer:
-        return cls(np.asarray(data["low"]), np.asarray(data["high"]))
+    def from_dict(cls, data: dict[str, Any], action_dim: int | None = None) -> RangeNormalizer:
+        """Inverse of :meth:`to_dict`; with ``action_dim``, also check the number of DoFs."""
+        try:
+            norm = cls(np.asarray(data["low"], dtype=np.float64), np.asarray(data["high"], dtype=np.float64))
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"normalizer statistics are corrupt: {exc!r}") from None
+        if action_dim is not None and norm.low.shape != (action_dim,):
+            raise ValueError(f"normalizer statistics expected shape ({action_dim},), got {norm.low.shape}")
+        return norm

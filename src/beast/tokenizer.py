@@ -18,7 +18,7 @@ A chunk therefore spans ``duration = T / control_hz`` seconds of ``u``.
 from __future__ import annotations
 
 import os
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from beast import _arrays as xp
 from beast._arrays import Array, NotFittedError
+from beast._config import check_ints, check_quantiles, config_from_dict
 from beast._io import check_header, read_config, write_json_atomic
 from beast.bspline import check_schoenberg_whitney, clamped_uniform_knots, design_matrix, ridge_projection
 from beast.normalization import RangeNormalizer
@@ -90,16 +91,7 @@ class BeastConfig:
     gripper_encoding: str = "switches"
 
     def __post_init__(self) -> None:
-        for name in ("action_dim", "seq_len", "num_basis", "degree", "vocab_size"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                raise TypeError(f"`{name}` expected an int, got {type(value).__name__} {value!r}")
-        if self.action_dim < 1:
-            raise ValueError(f"`action_dim` expected >= 1, got {self.action_dim}")
-        if self.seq_len < 1:
-            raise ValueError(f"`seq_len` expected >= 1, got {self.seq_len}")
-        if self.degree < 0:
-            raise ValueError(f"`degree` expected >= 0, got {self.degree}")
+        check_ints(self, {"action_dim": 1, "seq_len": 1, "num_basis": 1, "degree": 0, "vocab_size": 2})
         if self.num_basis < self.degree + 1:
             raise ValueError(f"`num_basis` expected >= degree + 1 = {self.degree + 1}, got {self.num_basis}")
         if self.num_basis > self.seq_len:
@@ -107,15 +99,9 @@ class BeastConfig:
                 f"`num_basis` expected <= seq_len = {self.seq_len} (T samples cannot determine more "
                 f"control points), got {self.num_basis}"
             )
-        if self.vocab_size < 2:
-            raise ValueError(f"`vocab_size` expected >= 2, got {self.vocab_size}")
         if not np.isfinite(self.ridge) or self.ridge < 0:
             raise ValueError(f"`ridge` expected a finite value >= 0, got {self.ridge}")
-        if not 0 <= self.low_quantile < self.high_quantile <= 1:
-            raise ValueError(
-                "`low_quantile`, `high_quantile` expected 0 <= low < high <= 1, "
-                f"got {self.low_quantile}, {self.high_quantile}"
-            )
+        check_quantiles(self.low_quantile, self.high_quantile)
         if not np.isfinite(self.bounds_margin) or self.bounds_margin < 0:
             raise ValueError(f"`bounds_margin` expected a finite value >= 0, got {self.bounds_margin}")
         if self.bounds not in BOUNDS_MODES:
@@ -141,14 +127,7 @@ class BeastConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> BeastConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"`config` has unknown keys {unknown}; expected a subset of {sorted(known)}")
-        data = dict(data)
-        if "gripper_dims" in data:
-            data["gripper_dims"] = tuple(data["gripper_dims"])
-        return cls(**data)
+        return config_from_dict(cls, data, tuple_fields=("gripper_dims",))
 
 
 @dataclass
@@ -284,6 +263,15 @@ class BeastTokenizer:
     def num_tokens(self) -> int:
         """Tokens per chunk, ``N * D`` (always the same)."""
         return self.config.num_basis * self.config.action_dim
+
+    @property
+    def fixed_num_tokens(self) -> int:
+        """Tokens per chunk, ``N * D`` (the :class:`beast.ActionTokenizer` name for :attr:`num_tokens`)."""
+        return self.num_tokens
+
+    def token_lengths(self, tokens: ArrayLike | Array) -> np.ndarray:
+        """Tokens of each encoded chunk: ``N * D`` for every row of ``tokens`` (..., N * D)."""
+        return np.full(np.shape(tokens)[:-1], self.num_tokens, dtype=np.int64)
 
     @property
     def times(self) -> NDArray[np.float64]:
@@ -589,12 +577,7 @@ class BeastTokenizer:
         tokens = xp.check_int_tokens(tokens, "tokens", self.num_tokens, c.vocab_size)
         batch = tuple(tokens.shape[:-1])
         tokens = tokens.reshape(-1, c.num_basis, c.action_dim)  # (B, N, D) bins
-        if xp.is_tensor(tokens):
-            import torch
-
-            like = torch.empty(0, dtype=dtype or torch.get_default_dtype(), device=tokens.device)
-        else:
-            like = np.empty(0, dtype=dtype or np.float64)
+        like = xp.empty_float(tokens, dtype)
         scale, offset = self._constant("dequant_scale", like), self._constant("dequant_offset", like)
         # (B, N, D) raw; the product converts the ints in the same pass
         product = tokens * scale if xp.is_tensor(tokens) else np.multiply(tokens, scale, dtype=like.dtype)

@@ -1,0 +1,76 @@
+"""The interface every action tokenizer here follows, and a loader that dispatches on it."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from beast._io import read_config
+
+__all__ = ["CONFIG_NAME", "ActionTokenizer", "load_tokenizer"]
+
+CONFIG_NAME = "tokenizer_config.json"
+
+
+@runtime_checkable
+class ActionTokenizer(Protocol):
+    """What BEAST, binning and FAST tokenizers share.
+
+    Attributes
+    ----------
+    action_dim, seq_len : int
+        ``D`` and ``T`` of the chunks ``(..., T, D)`` it tokenizes.
+    vocab_size : int
+        Token ids are in ``[0, vocab_size)``.
+    fixed_num_tokens : int or None
+        Tokens per chunk when every chunk gives the same number (BEAST: ``N * D``, binning:
+        ``T * D``); ``None`` for variable-length tokenizers (FAST), whose ``encode`` returns a
+        list of 1-D arrays.
+    is_fitted : bool
+    """
+
+    @property
+    def action_dim(self) -> int: ...
+
+    @property
+    def seq_len(self) -> int: ...
+
+    @property
+    def vocab_size(self) -> int: ...
+
+    @property
+    def fixed_num_tokens(self) -> int | None: ...
+
+    @property
+    def is_fitted(self) -> bool: ...
+
+    def fit(self, actions: Any) -> ActionTokenizer: ...
+
+    def encode(self, actions: Any) -> Any: ...
+
+    def __call__(self, actions: Any) -> Any: ...
+
+    def decode(self, tokens: Any) -> Any: ...
+
+    def token_lengths(self, tokens: Any) -> np.ndarray: ...
+
+    def save_pretrained(self, save_directory: str | os.PathLike) -> Path: ...
+
+    @classmethod
+    def from_pretrained(cls, pretrained_path: str | os.PathLike, **overrides: Any) -> ActionTokenizer: ...
+
+
+def load_tokenizer(pretrained_path: str | os.PathLike, **overrides: Any) -> ActionTokenizer:
+    """Load any tokenizer saved by ``save_pretrained``, choosing the class from its ``tokenizer_class``."""
+    from beast.baselines import BinningTokenizer, FastTokenizer
+    from beast.tokenizer import BeastTokenizer
+
+    classes = {cls.__name__: cls for cls in (BeastTokenizer, BinningTokenizer, FastTokenizer)}
+    data, _ = read_config(pretrained_path, CONFIG_NAME)
+    name = data.get("tokenizer_class")
+    if name not in classes:
+        raise ValueError(f"`tokenizer_class` expected one of {sorted(classes)}, got {name!r}")
+    return classes[name].from_pretrained(pretrained_path, **overrides)
