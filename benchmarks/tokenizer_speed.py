@@ -16,8 +16,6 @@ Times are medians over repetitions, in microseconds. Run:
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import numpy as np
 import torch
@@ -26,21 +24,7 @@ from rich.table import Table
 
 from beast import BeastTokenizer
 from beast.data import smooth_chunks
-
-
-def _median_us(fns: dict, repeats: int, sync) -> dict[str, float]:
-    """Median time per call of each function, interleaved so load spikes hit all alike."""
-    for fn in fns.values():
-        fn()
-    samples: dict[str, list[float]] = {k: [] for k in fns}
-    for _ in range(repeats):
-        for name, fn in fns.items():
-            sync()
-            t0 = time.perf_counter()
-            fn()
-            sync()
-            samples[name].append(time.perf_counter() - t0)
-    return {k: 1e6 * statistics.median(v) for k, v in samples.items()}
+from beast.experiments.timing import median_seconds
 
 
 def main() -> None:
@@ -72,7 +56,7 @@ def main() -> None:
                 tokens = tok.encode(x)
                 ctrl = tok.encode_continuous(x)
                 repeats = {1: 400, 256: 100, 4096: 30}[B]
-                t = _median_us(
+                t = median_seconds(
                     {
                         "encode": lambda x=x, tok=tok: tok.encode(x),
                         "enc_mm": lambda x=x, w=w: w @ x,
@@ -82,6 +66,7 @@ def main() -> None:
                     repeats,
                     sync,
                 )
+                t = {k: 1e6 * v for k, v in t.items()}
                 table.add_row(
                     f"{backend}" + (f" ({device.type})" if backend == "torch" else ""),
                     str(T),

@@ -43,6 +43,48 @@ def demo(
     run_demo(out, DemoSettings(num_basis=num_basis, seed=seed), console)
 
 
+@app.command()
+def compare(
+    data: Annotated[
+        Path | None,
+        typer.Option(help="Episodes: .npy/.npz (episodes, steps, D) or one array per episode, ACT HDF5, or a folder."),
+    ] = None,
+    key: Annotated[str | None, typer.Option(help="Array name inside an .npz file.")] = None,
+    seq_len: Annotated[int, typer.Option(help="Steps per chunk T.")] = 50,
+    num_basis: Annotated[list[int] | None, typer.Option(help="BEAST control points per DoF (repeatable).")] = None,
+    stride: Annotated[int, typer.Option(help="Steps between sliding windows.")] = 5,
+    gripper_dims: Annotated[
+        list[int] | None, typer.Option("--gripper-dim", help="A binary gripper DoF (repeatable).")
+    ] = None,
+    episodes: Annotated[int, typer.Option(help="Built-in data: number of episodes.")] = 64,
+    steps: Annotated[int, typer.Option(help="Built-in data: steps per episode.")] = 400,
+    timing_repeats: Annotated[int, typer.Option(help="Interleaved rounds per timing.")] = 15,
+    out: Annotated[Path, typer.Option(help="Folder for compare.md, compare.json and compare.png.")] = Path(
+        "outputs/compare"
+    ),
+) -> None:
+    """Compare BEAST, Binning+AC and FAST on the same episodes: tokens, error, continuity, speed, robustness."""
+    from beast.data import load_episodes
+    from beast.experiments.compare import CompareSettings, default_episodes, run_compare
+
+    settings = CompareSettings(
+        seq_len=seq_len,
+        num_basis=num_basis or [5, 10, 15],
+        stride=stride,
+        gripper_dims=tuple(gripper_dims or ()),
+        timing_repeats=timing_repeats,
+    )
+    try:
+        if data is None:
+            eps, name = default_episodes(episodes, steps), f"built-in synthetic episodes ({episodes} x {steps} x 7)"
+        else:
+            eps, name = load_episodes(data, key), str(data)
+        run_compare(eps, out, settings, data_name=name, console=console)
+    except (ValueError, TypeError) as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+
+
 def _load_actions(path: Path, key: str | None) -> np.ndarray:
     if not path.is_file():
         raise typer.BadParameter(f"{path} does not exist", param_hint="DATA")

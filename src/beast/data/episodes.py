@@ -1,0 +1,131 @@
+"""Episodes of actions from files or the built-in generator, and chunks cut from them."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from beast.data.synthetic import smooth_chunks
+
+__all__ = ["load_episodes", "sliding_chunks", "synthetic_episodes"]
+
+HDF5_SUFFIXES = (".h5", ".hdf5")
+
+
+def synthetic_episodes(
+    num_episodes: int = 64,
+    num_steps: int = 400,
+    action_dim: int = 7,
+    *,
+    chunk_len: int = 50,
+    seed: int = 0,
+    gripper_dims: Sequence[int] = (),
+) -> list[NDArray[np.float64]]:
+    """Smooth multi-DoF episodes: :func:`smooth_chunks` stretched over ``num_steps / chunk_len`` chunks.
+
+    Each DoF is a sum of sines with 0.2 to 1.5 cycles per ``chunk_len`` steps, so a chunk of
+    ``chunk_len`` steps looks like one of :func:`smooth_chunks`; 400 steps is an ALOHA episode at
+    50 Hz. Returns ``num_episodes`` arrays of shape (num_steps, action_dim).
+    """
+    x = smooth_chunks(
+        num_episodes, num_steps, action_dim, seed=seed, span=num_steps / chunk_len, gripper_dims=gripper_dims
+    )
+    return list(x)
+
+
+def _natural_key(name: str) -> list:
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", name)]
+
+
+def _episodes_from_array(arr: np.ndarray, source: str) -> list[np.ndarray]:
+    if arr.dtype == object:
+        raise ValueError(f"{source}: object arrays are not loaded (no pickle); save one array per episode in an .npz")
+    if arr.ndim == 3:
+        return list(arr)
+    if arr.ndim == 2:
+        return [arr]
+    raise ValueError(f"{source}: expected actions of shape (episodes, steps, D) or (steps, D), got {arr.shape}")
+
+
+def _episodes_from_hdf5(path: Path) -> list[np.ndarray]:
+    try:
+        import h5py
+    except ImportError as exc:
+        raise RuntimeError("reading HDF5 needs h5py: pip install 'beast-tokenizer[data]'") from exc
+    episodes = []
+    with h5py.File(path, "r") as f:
+        if "action" in f:  # one episode per file, ACT's layout
+            return [np.asarray(f["action"], dtype=np.float64)]
+        for name in sorted(f, key=_natural_key):  # episodes as groups holding /action
+            group = f[name]
+            if isinstance(group, h5py.Group) and "action" in group:
+                episodes.append(np.asarray(group["action"], dtype=np.float64))
+    if not episodes:
+        raise ValueError(f"{path}: expected an /action dataset (ACT's layout) or groups that hold one")
+    return episodes
+
+
+def load_episodes(path: str | Path, key: str | None = None) -> list[NDArray[np.float64]]:
+    """Episodes of raw actions, each (steps, D), from a file or folder.
+
+    Accepted:
+
+    * ``.npy``: shape (episodes, steps, D), or (steps, D) for one episode;
+    * ``.npz``: the array ``key``; else its only array; else every array is one episode (names in
+      natural order, e.g. ``episode_0, episode_1, ...``);
+    * ``.h5`` / ``.hdf5`` in ACT's layout: ``/action`` (one episode), or groups each holding
+      ``action``;
+    * a folder: every ``.h5`` / ``.hdf5`` file in it (ACT writes ``episode_<i>.hdf5``).
+    """
+    path = Path(path)
+    if path.is_dir():
+        files = sorted((p for p in path.iterdir() if p.suffix in HDF5_SUFFIXES), key=lambda p: _natural_key(p.name))
+        if not files:
+            raise ValueError(f"{path}: expected .h5 or .hdf5 episode files in this folder, found none")
+        episodes = [ep for f in files for ep in _episodes_from_hdf5(f)]
+    elif not path.is_file():
+        raise ValueError(f"`path` expected an existing file or folder, got {path}")
+    elif path.suffix in HDF5_SUFFIXES:
+        episodes = _episodes_from_hdf5(path)
+    elif path.suffix == ".npy":
+        episodes = _episodes_from_array(np.load(path, allow_pickle=False), str(path))
+    elif path.suffix == ".npz":
+        with np.load(path, allow_pickle=False) as data:
+            names = sorted(data.keys(), key=_natural_key)
+            if key is not None:
+                if key not in names:
+                    raise ValueError(f"{path}: no array {key!r}; it holds {names}")
+                episodes = _episodes_from_array(data[key], f"{path}[{key}]")
+            elif len(names) == 1:
+                episodes = _episodes_from_array(data[names[0]], str(path))
+            else:
+                episodes = [data[n] for n in names]
+    else:
+        raise ValueError(f"`path` expected .npy, .npz, .h5 or .hdf5 (or a folder), got {path.suffix!r}")
+    episodes = [np.asarray(ep, dtype=np.float64) for ep in episodes]
+    dims = {ep.shape[-1] if ep.ndim == 2 else None for ep in episodes}
+    if len(dims) != 1 or None in dims:
+        shapes = sorted({ep.shape for ep in episodes})[:4]
+        raise ValueError(f"{path}: expected 2-D episodes (steps, D) with one D, got shapes {shapes}")
+    return episodes
+
+
+def sliding_chunks(episodes: Sequence[np.ndarray], seq_len: int, stride: int = 1) -> NDArray[np.float64]:
+    """Every window of ``seq_len`` consecutive actions, every ``stride`` steps, of every episode: (B, T, D).
+
+    Windows never cross episodes; episodes shorter than ``seq_len`` give none.
+    """
+    if stride < 1:
+        raise ValueError(f"`stride` expected >= 1, got {stride}")
+    parts = []
+    for ep in episodes:
+        if len(ep) >= seq_len:
+            windows = np.lib.stride_tricks.sliding_window_view(ep, seq_len, axis=0)[::stride]  # (W, D, T)
+            parts.append(windows.transpose(0, 2, 1))
+    if not parts:
+        raise ValueError(f"no episode has seq_len = {seq_len} steps (longest: {max(len(e) for e in episodes)})")
+    return np.ascontiguousarray(np.concatenate(parts))

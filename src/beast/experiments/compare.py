@@ -1,0 +1,342 @@
+"""``beast compare``: BEAST against binning and FAST on the same episodes, side by side.
+
+Protocol
+--------
+* Episodes are split by episode: the last 20% (at least one) are held out. Every tokenizer is
+  fitted on chunks cut from the training episodes with a sliding window and measured on the
+  held-out ones, all in normalised units of one shared quantile normaliser (1st/99th
+  percentiles of the training actions map to -1 and +1).
+* Reconstruction: every held-out window, encoded and decoded.
+* Episodes back to back: each held-out episode is cut into consecutive chunks (steps
+  ``1..T``, ``T+1..2T``, ...; step 0 is the action executed before the first chunk), each chunk
+  is encoded and decoded, and the decoded chunks are laid end to end. The *jump* at a boundary
+  is how far the decoded step across it differs from the true step (mean and max over
+  boundaries and DoFs). BEAST runs with and without ``init_action``: encoded from the true
+  action before the chunk, as in training, and decoded from the previously *decoded* action,
+  as on a robot. Smoothness is the mean squared jerk (third difference) of the decoded
+  episodes over that of the ground truth.
+* Speed: encode and decode time per chunk at batch 1 and 256, all in the same run.
+* Robustness: one token of each held-out encoding is replaced by a random id in the vocabulary;
+  the fraction of chunks that no longer decode, and the error of those that do.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from beast.baselines import BinningTokenizer, FastTokenizer
+from beast.data import sliding_chunks, synthetic_episodes
+from beast.experiments.timing import median_seconds
+from beast.normalization import RangeNormalizer
+from beast.tokenizer import BeastTokenizer
+
+__all__ = ["CompareSettings", "run_compare"]
+
+
+@dataclass
+class CompareSettings:
+    """Args:
+    seq_len: steps per chunk ``T``.
+    num_basis: BEAST control points per DoF to compare (one row each, with and without init_action).
+    stride: steps between consecutive sliding windows.
+    gripper_dims: binary gripper DoFs (BEAST's switch encoding; the baselines treat them as any DoF).
+    fast_scale, fast_vocab_size: FAST's settings (the paper's 10 and 1024).
+    test_fraction: share of the episodes held out.
+    timing_repeats: interleaved rounds per timing.
+    seed: seed of the token substitutions.
+    """
+
+    seq_len: int = 50
+    num_basis: list[int] = field(default_factory=lambda: [5, 10, 15])
+    stride: int = 5
+    gripper_dims: tuple[int, ...] = ()
+    fast_scale: float = 10.0
+    fast_vocab_size: int = 1024
+    test_fraction: float = 0.2
+    timing_repeats: int = 15
+    seed: int = 0
+
+
+def _split(episodes: list[np.ndarray], fraction: float) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    if len(episodes) == 1:  # one long episode: hold out its end
+        ep = episodes[0]
+        cut = int(len(ep) * (1 - fraction))
+        return [ep[:cut]], [ep[cut:]]
+    n_test = max(1, round(len(episodes) * fraction))
+    return episodes[:-n_test], episodes[-n_test:]
+
+
+class _Row:
+    """One compared tokenizer: how to encode and decode a batch, and chunk by chunk with continuity."""
+
+    def __init__(self, name: str, tok: Any, use_init: bool = False) -> None:
+        self.name, self.tok, self.use_init = name, tok, use_init
+
+    def encode(self, chunks: np.ndarray, init: np.ndarray | None = None) -> Any:
+        return self.tok.encode(chunks, init) if self.use_init else self.tok.encode(chunks)
+
+    def decode(self, tokens: Any, init: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Decoded chunks (B, T, D) and a validity mask (B,)."""
+        if isinstance(self.tok, FastTokenizer):
+            return self.tok.decode(tokens, on_error="mask")
+        out = self.tok.decode(tokens, init) if self.use_init else self.tok.decode(tokens)
+        return out, np.ones(len(out), dtype=bool)
+
+    def substitute(self, tokens: Any, rng: np.random.Generator) -> Any:
+        """A copy of the encodings with one random token of each replaced by a random id."""
+        vocab = self.tok.vocab_size
+        if isinstance(tokens, list):
+            out = [t.copy() for t in tokens]
+            for t in out:
+                t[rng.integers(len(t))] = rng.integers(vocab)
+            return out
+        out = tokens.copy()
+        rows = np.arange(len(out))
+        out[rows, rng.integers(0, out.shape[1], len(out))] = rng.integers(0, vocab, len(out))
+        return out
+
+
+def _episode_back_to_back(row: _Row, episode: np.ndarray, T: int) -> np.ndarray:
+    """Decoded episode (K*T, D) of consecutive chunks after step 0; NaN where a chunk fails."""
+    K = (len(episode) - 1) // T
+    chunks = episode[1 : 1 + K * T].reshape(K, T, -1)
+    if not row.use_init:
+        decoded, _ = row.decode(row.encode(chunks))
+        return decoded.reshape(K * T, -1)
+    # Encoded from the true previous action, decoded from the previous decoded (executed) one.
+    tokens = row.encode(chunks, episode[np.arange(K) * T])
+    out, last = [], episode[0]
+    for k in range(K):
+        decoded, _ = row.decode(tokens[k], last)
+        out.append(decoded)
+        last = decoded[-1]
+    return np.concatenate(out)
+
+
+def _jerk(x: np.ndarray) -> float:
+    return float(np.nanmean(np.diff(x, n=3, axis=0) ** 2))
+
+
+def run_compare(
+    episodes: list[np.ndarray],
+    out_dir: str | Path,
+    settings: CompareSettings | None = None,
+    *,
+    data_name: str = "built-in synthetic episodes",
+    console: Console | None = None,
+) -> dict:
+    """Fit and measure every tokenizer; write ``compare.md``, ``compare.json`` and ``compare.png``."""
+    s = settings or CompareSettings()
+    console = console or Console()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    T = s.seq_len
+    D = episodes[0].shape[1]
+    train_eps, test_eps = _split(episodes, s.test_fraction)
+    test_eps = [ep for ep in test_eps if len(ep) > T]
+    if not test_eps:
+        raise ValueError(f"no held-out episode is longer than seq_len = {T} steps")
+    train = sliding_chunks(train_eps, T, s.stride)
+    test = sliding_chunks(test_eps, T, s.stride)
+    norm = RangeNormalizer.fit(np.concatenate(train_eps), 0.01, 0.99)
+    console.print(
+        f"{data_name}: {len(train_eps)} training / {len(test_eps)} held-out episodes, "
+        f"{len(train)} / {len(test)} chunks of {T} x {D}"
+    )
+
+    rows: list[_Row] = []
+    with console.status("fitting tokenizers"):
+        for n in s.num_basis:
+            tok = BeastTokenizer(D, T, n, gripper_dims=s.gripper_dims).fit(train)
+            rows += [_Row(f"BEAST N={n}", tok), _Row(f"BEAST N={n} + init_action", tok, use_init=True)]
+        rows.append(_Row("Binning+AC", BinningTokenizer(D, T).fit(train)))
+        rows.append(_Row("FAST", FastTokenizer(D, T, s.fast_vocab_size, scale=s.fast_scale).fit(train)))
+
+    rng = np.random.default_rng(s.seed)
+    batch256 = test[np.arange(256) % len(test)]
+    results = []
+    for row in rows:
+        tokens = row.encode(test, test[:, 0] if row.use_init else None)
+        lengths = row.tok.token_lengths(tokens)
+        decoded, valid = row.decode(tokens, test[:, 0] if row.use_init else None)
+        err = norm.normalize(decoded[valid]) - norm.normalize(test[valid])
+        flawed, flawed_valid = row.decode(row.substitute(tokens, rng), test[:, 0] if row.use_init else None)
+        flawed_err = norm.normalize(flawed[flawed_valid]) - norm.normalize(test[flawed_valid])
+        jumps, jerk_ratio = [], []
+        for ep in test_eps:
+            dec = norm.normalize(_episode_back_to_back(row, ep, T))
+            gt = norm.normalize(ep[1 : 1 + len(dec)])
+            boundary = np.arange(T, len(dec), T)
+            jumps.append(np.abs((dec[boundary] - dec[boundary - 1]) - (gt[boundary] - gt[boundary - 1])))
+            jerk_ratio.append(_jerk(dec) / _jerk(gt))
+        jumps = np.concatenate(jumps) if jumps else np.zeros((0, D))
+        results.append(
+            {
+                "name": row.name,
+                "tokens_mean": float(lengths.mean()),
+                "tokens_min": int(lengths.min()),
+                "tokens_max": int(lengths.max()),
+                "compression_vs_binning": T * D / float(lengths.mean()),
+                "mse": float(np.mean(err**2)),
+                "max_abs_err": float(np.abs(err).max()),
+                "decode_failures_clean": float(1 - valid.mean()),
+                "jump_mean": float(np.nanmean(jumps)) if jumps.size else float("nan"),
+                "jump_max": float(np.nanmax(jumps)) if jumps.size else float("nan"),
+                "jerk_ratio": float(np.nanmean(jerk_ratio)),
+                "substitution_failures": float(1 - flawed_valid.mean()),
+                "substitution_mse": float(np.mean(flawed_err**2)) if flawed_valid.any() else float("nan"),
+            }
+        )
+
+    # No spinner here: its refresh thread would compete with the timed calls.
+    console.print("timing encode and decode ...")
+    timing = _time_rows([r for r in rows if not r.use_init], test[:1], batch256, s.timing_repeats)
+    for res in results:
+        res.update(timing[res["name"].replace(" + init_action", "")])
+
+    payload = {
+        "data": data_name,
+        "settings": asdict(s),
+        "episodes": {"train": len(train_eps), "test": len(test_eps)},
+        "chunks": {"train": len(train), "test": len(test)},
+        "rows": results,
+    }
+    payload = json.loads(json.dumps(payload))  # plain JSON types, as a reader of the file gets them
+    (out / "compare.json").write_text(json.dumps(payload, indent=2, sort_keys=True) + "\n")
+    (out / "compare.md").write_text(_markdown(payload))
+    _print(console, results)
+    _plot(out / "compare.png", rows, test_eps[0], norm, T)
+    console.print(f"Wrote {out / 'compare.md'}, {out / 'compare.json'} and {out / 'compare.png'}")
+    return payload
+
+
+def _time_rows(rows: list[_Row], one: np.ndarray, many: np.ndarray, repeats: int) -> dict[str, dict[str, float]]:
+    """Microseconds per chunk; batch 1 gets 10x the rounds (its calls are short and noisier).
+
+    One timing block per tokenizer: FAST's Rust thread pool spins for a while after each call
+    and, interleaved, would slow whatever runs next on a small machine.
+    """
+    timing: dict[str, dict[str, float]] = {row.name: {} for row in rows}
+    for row in rows:
+        for label, batch, rounds in (("1", one, 10 * repeats), ("256", many, repeats)):
+            tokens = row.encode(batch)
+            fns = {
+                f"encode_us_b{label}": lambda row=row, batch=batch: row.encode(batch),
+                f"decode_us_b{label}": lambda row=row, tokens=tokens: row.decode(tokens),
+            }
+            for metric, seconds in median_seconds(fns, rounds).items():
+                timing[row.name][metric] = 1e6 * seconds / len(batch)
+    return timing
+
+
+COLUMNS = [
+    ("tokenizer", "name", "{}"),
+    ("tokens mean [min, max]", None, None),
+    ("compression vs Binning+AC", "compression_vs_binning", "{:.1f}x"),
+    ("MSE", "mse", "{:.2e}"),
+    ("max abs err", "max_abs_err", "{:.3f}"),
+    ("jump mean / max", None, None),
+    ("jerk / true jerk", "jerk_ratio", "{:.2f}"),
+    ("enc us/chunk b1 / b256", None, None),
+    ("dec us/chunk b1 / b256", None, None),
+    ("fail after 1 substitution", "substitution_failures", "{:.1%}"),
+    ("MSE after 1 substitution", "substitution_mse", "{:.2e}"),
+]
+
+
+def _cells(res: dict) -> list[str]:
+    cells = []
+    for _, key, fmt in COLUMNS:
+        if key is not None:
+            cells.append(fmt.format(res[key]))
+        elif _ == "tokens mean [min, max]":
+            cells.append(f"{res['tokens_mean']:.1f} [{res['tokens_min']}, {res['tokens_max']}]")
+        elif _ == "jump mean / max":
+            cells.append(f"{res['jump_mean']:.4f} / {res['jump_max']:.3f}")
+        elif _.startswith("enc"):
+            cells.append(f"{res['encode_us_b1']:.1f} / {res['encode_us_b256']:.2f}")
+        else:
+            cells.append(f"{res['decode_us_b1']:.1f} / {res['decode_us_b256']:.2f}")
+    return cells
+
+
+def _markdown(payload: dict) -> str:
+    s = payload["settings"]
+    lines = [
+        "# Tokenizer comparison",
+        "",
+        f"Data: {payload['data']}; {payload['episodes']['train']} training / {payload['episodes']['test']} held-out "
+        f"episodes; {payload['chunks']['train']} / {payload['chunks']['test']} chunks of {s['seq_len']} steps "
+        f"(stride {s['stride']}). Errors in normalised units (1st/99th training percentiles map to -1 and +1). "
+        f"FAST: scale {s['fast_scale']:g}, BPE vocabulary {s['fast_vocab_size']}.",
+        "",
+        "| " + " | ".join(c[0] for c in COLUMNS) + " |",
+        "|" + "---|" * len(COLUMNS),
+    ]
+    lines += ["| " + " | ".join(_cells(r)) + " |" for r in payload["rows"]]
+    lines += [
+        "",
+        "Jump: error of the decoded step across a chunk boundary when an episode is decoded chunk by chunk. "
+        "Substitution: one token of each held-out encoding replaced by a random id; a failure is a chunk "
+        "that no longer decodes (FAST: wrong number of coefficients). BEAST and binning decode every sequence.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+CONSOLE_COLUMNS = (0, 1, 3, 5, 7, 9)  # the rest is in compare.md
+
+
+def _print(console: Console, results: list[dict]) -> None:
+    table = Table(title="Tokenizer comparison (held-out data, normalised units; all columns in compare.md)")
+    for i in CONSOLE_COLUMNS:
+        table.add_column(COLUMNS[i][0], justify="right")
+    for res in results:
+        cells = _cells(res)
+        table.add_row(*(cells[i] for i in CONSOLE_COLUMNS))
+    console.print(table)
+
+
+def _plot(path: Path, rows: list[_Row], episode: np.ndarray, norm: RangeNormalizer, T: int) -> None:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as exc:
+        raise RuntimeError("the comparison plot needs matplotlib: pip install 'beast-tokenizer[plot]'") from exc
+    shown = [r for r in rows if r.name.startswith("BEAST N=10") or not r.name.startswith("BEAST")]
+    if not any(r.name.startswith("BEAST N=10") for r in rows):
+        shown = rows[:2] + [r for r in rows if not r.name.startswith("BEAST")]
+    boundary = T if len(episode) <= 2 * T + 1 else 2 * T
+    window = slice(max(boundary - 10, 0), boundary + 10)
+    steps = np.arange(1, len(episode))
+    fig, axes = plt.subplots(2, len(shown), figsize=(4.2 * len(shown), 6.5), squeeze=False, constrained_layout=True)
+    for i, row in enumerate(shown):
+        dec = norm.normalize(_episode_back_to_back(row, episode, T))
+        gt = norm.normalize(episode[1:])
+        for j, d in enumerate((0, 1 % episode.shape[1])):
+            ax = axes[j, i]
+            ax.plot(steps[window], gt[window, d], "o", ms=3, color="tab:orange", label="ground truth")
+            ax.plot(steps[: len(dec)][window], dec[window, d], ".-", color="tab:blue", lw=1.2, ms=4, label="decoded")
+            ax.axvline(boundary + 0.5, color="gray", ls=":", lw=1)
+            ax.set_title(f"{row.name}, DoF {d}", fontsize=9)
+            ax.set_xlabel("step")
+            if i == 0:
+                ax.set_ylabel("normalised action")
+            ax.legend(fontsize=7)
+    fig.suptitle(f"One held-out episode decoded chunk by chunk (T = {T}), zoomed on a chunk boundary")
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def default_episodes(num_episodes: int = 64, num_steps: int = 400, action_dim: int = 7) -> list[np.ndarray]:
+    """The built-in data: smooth 7-DoF episodes of 400 steps (ALOHA's length at 50 Hz)."""
+    return synthetic_episodes(num_episodes, num_steps, action_dim, seed=0)
