@@ -1,3 +1,5 @@
+import os
+
 import numpy as np
 import pytest
 from hypothesis import settings
@@ -6,7 +8,10 @@ from beast import BeastTokenizer
 from beast.data import smooth_chunks
 
 settings.register_profile("default", max_examples=40, deadline=None)
-settings.load_profile("default")
+# CI explores the same examples every run, so a red CI always reproduces.
+settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True)
+settings.register_profile("thorough", max_examples=1000, deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci" if os.environ.get("CI") else "default"))
 
 
 @pytest.fixture(scope="session")

@@ -129,8 +129,10 @@ def test_derivatives_match_finite_differences(tokenizer, chunks, seed, derivativ
     rng = np.random.default_rng(seed)
     tokens = tokenizer.encode(chunks[rng.integers(0, len(chunks), 2)])
     duration = 0.4
-    u = rng.uniform(0.1, 0.9, 5)
     h = 1e-3
+    u = rng.uniform(0.1, 0.9, 20)
+    # Central differences straddling a knot see the jump of the next-higher derivative.
+    u = u[np.min(np.abs(u[:, None] - tokenizer.knots[None]), axis=1) > 2 * h][:5]
 
     def f(times, r):
         return tokenizer.decode(tokens, times=times, derivative=r, duration=duration)[..., :3]
