@@ -85,6 +85,45 @@ def compare(
         raise typer.Exit(2) from None
 
 
+@app.command()
+def toy(
+    quick: Annotated[bool, typer.Option(help="Small run (the test suite's): 400 chunks, 150 steps per model.")] = False,
+    seed: Annotated[int, typer.Option(help="Seed of data, initialisation and batches.")] = 0,
+    out: Annotated[Path, typer.Option(help="Folder for results.json and toy.png.")] = Path("outputs/toy"),
+    steps: Annotated[int | None, typer.Option(help="Training steps per model [8000].")] = None,
+    num_train: Annotated[int | None, typer.Option(help="Training chunks [2000].")] = None,
+    num_test: Annotated[int | None, typer.Option(help="Three-chunk test sequences [200].")] = None,
+    num_basis: Annotated[int | None, typer.Option(help="BEAST control points [5].")] = None,
+    batch_size: Annotated[int | None, typer.Option(help="Batch size [32].")] = None,
+    lr: Annotated[float | None, typer.Option(help="Peak AdamW learning rate [1e-3].")] = None,
+    d_model: Annotated[int | None, typer.Option(help="Transformer width [64].")] = None,
+    n_layer: Annotated[int | None, typer.Option(help="Transformer blocks [4].")] = None,
+    n_head: Annotated[int | None, typer.Option(help="Attention heads [4].")] = None,
+    dropout: Annotated[float | None, typer.Option(help="Dropout [0].")] = None,
+    threads: Annotated[int | None, typer.Option(help="torch CPU threads [2].")] = None,
+) -> None:
+    """The paper's toy task (§5.1): BEAST, BEAST (PD), Binning+AC and Binning with one transformer."""
+    from dataclasses import replace
+
+    from beast.experiments.toy import ToySettings, run_toy
+
+    settings = ToySettings.quick(seed) if quick else ToySettings(seed=seed)
+    given = dict(
+        steps=steps,
+        num_train=num_train,
+        num_test=num_test,
+        num_basis=num_basis,
+        batch_size=batch_size,
+        lr=lr,
+        d_model=d_model,
+        n_layer=n_layer,
+        n_head=n_head,
+        dropout=dropout,
+        threads=threads,
+    )
+    run_toy(out, replace(settings, **{k: v for k, v in given.items() if v is not None}), console)
+
+
 def _load_actions(path: Path, key: str | None) -> np.ndarray:
     if not path.is_file():
         raise typer.BadParameter(f"{path} does not exist", param_hint="DATA")

@@ -1,0 +1,150 @@
+"""A plain pre-LayerNorm transformer over embeddings, causal or bidirectional, with a KV cache.
+
+It takes and returns embeddings, so each model decides its own inputs (context, token,
+query embeddings) and heads; positions are learned. In the style of nanoGPT.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+__all__ = ["KVCache", "Transformer", "TransformerConfig"]
+
+
+@dataclass
+class TransformerConfig:
+    """Args:
+    d_model: embedding width.
+    n_layer: transformer blocks.
+    n_head: attention heads; must divide ``d_model``.
+    mlp_ratio: hidden width of the MLP over ``d_model``.
+    dropout: dropout on attention weights and residual branches.
+    max_len: longest sequence (learned positions).
+    """
+
+    d_model: int = 64
+    n_layer: int = 4
+    n_head: int = 4
+    mlp_ratio: int = 4
+    dropout: float = 0.0
+    max_len: int = 128
+
+    def __post_init__(self) -> None:
+        if self.d_model % self.n_head:
+            raise ValueError(f"`d_model` ({self.d_model}) expected a multiple of `n_head` ({self.n_head})")
+
+
+class KVCache:
+    """Keys and values of every layer for the positions seen so far (incremental decoding)."""
+
+    def __init__(self) -> None:
+        self.keys: list[torch.Tensor] = []
+        self.values: list[torch.Tensor] = []
+
+    def __len__(self) -> int:
+        """Cached positions (of the first layer: during a forward pass later layers lag behind)."""
+        return self.length(0)
+
+    def length(self, layer: int) -> int:
+        return self.keys[layer].shape[2] if layer < len(self.keys) else 0
+
+    def update(self, layer: int, k: torch.Tensor, v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Append (B, H, S, hd) keys and values for ``layer``; return all of them so far."""
+        if layer == len(self.keys):
+            self.keys.append(k)
+            self.values.append(v)
+        else:
+            self.keys[layer] = torch.cat([self.keys[layer], k], dim=2)
+            self.values[layer] = torch.cat([self.values[layer], v], dim=2)
+        return self.keys[layer], self.values[layer]
+
+
+class SelfAttention(nn.Module):
+    def __init__(self, cfg: TransformerConfig) -> None:
+        super().__init__()
+        self.n_head = cfg.n_head
+        self.qkv = nn.Linear(cfg.d_model, 3 * cfg.d_model)
+        self.proj = nn.Linear(cfg.d_model, cfg.d_model)
+        self.dropout = cfg.dropout
+        self.resid_dropout = nn.Dropout(cfg.dropout)
+
+    def forward(self, x: torch.Tensor, causal: bool, cache: KVCache | None, layer: int) -> torch.Tensor:
+        B, S, C = x.shape
+        q, k, v = self.qkv(x).split(C, dim=2)
+        q, k, v = (t.view(B, S, self.n_head, C // self.n_head).transpose(1, 2) for t in (q, k, v))  # (B, H, S, hd)
+        past = cache.length(layer) if cache is not None else 0
+        if cache is not None:
+            k, v = cache.update(layer, k, v)  # (B, H, past + S, hd)
+        mask, is_causal = None, False
+        if causal and S > 1:
+            if past == 0:
+                is_causal = True
+            else:  # new queries see every cached position and the new ones up to themselves
+                mask = torch.ones(S, past + S, dtype=torch.bool, device=x.device).tril(diagonal=past)
+        y = F.scaled_dot_product_attention(
+            q, k, v, attn_mask=mask, is_causal=is_causal, dropout_p=self.dropout if self.training else 0.0
+        )
+        y = y.transpose(1, 2).reshape(B, S, C)  # (B, S, C)
+        return self.resid_dropout(self.proj(y))
+
+
+class Block(nn.Module):
+    def __init__(self, cfg: TransformerConfig) -> None:
+        super().__init__()
+        self.ln1 = nn.LayerNorm(cfg.d_model)
+        self.attn = SelfAttention(cfg)
+        self.ln2 = nn.LayerNorm(cfg.d_model)
+        self.mlp = nn.Sequential(
+            nn.Linear(cfg.d_model, cfg.mlp_ratio * cfg.d_model),
+            nn.GELU(),
+            nn.Linear(cfg.mlp_ratio * cfg.d_model, cfg.d_model),
+            nn.Dropout(cfg.dropout),
+        )
+
+    def forward(self, x: torch.Tensor, causal: bool, cache: KVCache | None, layer: int) -> torch.Tensor:
+        x = x + self.attn(self.ln1(x), causal, cache, layer)
+        return x + self.mlp(self.ln2(x))
+
+
+class Transformer(nn.Module):
+    """Embeddings (B, S, d_model) in, contextualised embeddings (B, S, d_model) out.
+
+    ``causal=True`` masks attention to earlier positions (autoregressive models);
+    ``causal=False`` is fully bidirectional (parallel decoding). With a ``cache``, the input
+    continues the cached sequence: positions and attention pick up where it stopped.
+    """
+
+    def __init__(self, cfg: TransformerConfig) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.pos = nn.Embedding(cfg.max_len, cfg.d_model)
+        self.drop = nn.Dropout(cfg.dropout)
+        self.blocks = nn.ModuleList(Block(cfg) for _ in range(cfg.n_layer))
+        self.ln_f = nn.LayerNorm(cfg.d_model)
+        self.apply(init_weights)
+        for name, p in self.named_parameters():  # GPT-2: scale residual projections by depth
+            if name.endswith(("attn.proj.weight", "mlp.2.weight")):
+                nn.init.normal_(p, mean=0.0, std=0.02 / math.sqrt(2 * cfg.n_layer))
+
+    def forward(self, x: torch.Tensor, *, causal: bool = True, cache: KVCache | None = None) -> torch.Tensor:
+        S = x.shape[1]
+        start = len(cache) if cache is not None else 0
+        if start + S > self.cfg.max_len:
+            raise ValueError(f"sequence of {start + S} positions exceeds max_len = {self.cfg.max_len}")
+        x = self.drop(x + self.pos(torch.arange(start, start + S, device=x.device)))
+        for i, block in enumerate(self.blocks):
+            x = block(x, causal, cache, i)
+        return self.ln_f(x)
+
+
+def init_weights(module: nn.Module) -> None:
+    """Normal(0, 0.02) weights and zero biases for linear and embedding layers (GPT-2)."""
+    if isinstance(module, (nn.Linear, nn.Embedding)):
+        nn.init.normal_(module.weight, mean=0.0, std=0.02)
+        if isinstance(module, nn.Linear) and module.bias is not None:
+            nn.init.zeros_(module.bias)
