@@ -28,7 +28,7 @@ def test_causal_and_bidirectional_attention():
     model = Transformer(TransformerConfig(d_model=32, n_layer=2, n_head=4)).eval()
     x = torch.randn(2, 6, 32)
     later = x.clone()
-    later[:, -1] += 5.0  # change only the last input
+    later[:, -1] = torch.randn(2, 32)  # change only the last input (not by a constant: LayerNorm removes that)
     assert torch.equal(model(x, causal=True)[:, :-1], model(later, causal=True)[:, :-1])
     assert (model(x, causal=False)[:, :-1] - model(later, causal=False)[:, :-1]).abs().max() > 1e-4
     with pytest.raises(ValueError, match="max_len"):

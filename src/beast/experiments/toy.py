@@ -317,6 +317,9 @@ def run_toy(out_dir: str | Path, settings: ToySettings | None = None, console: C
                     "name": v.name,
                     "mse_mean": float(mse_first.mean()),
                     "mse_std": float(mse_first.std()),
+                    "mse_median": float(np.median(mse_first)),
+                    "mse_p95": float(np.percentile(mse_first, 95)),
+                    "share_mse_above_0.01": float(np.mean(mse_first > 0.01)),
                     "mse_three_chunks_mean": float(mse_all.mean()),
                     "mse_three_chunks_std": float(mse_all.std()),
                     "tokens_per_sequence": v.tokens_per_sequence,
@@ -331,21 +334,38 @@ def run_toy(out_dir: str | Path, settings: ToySettings | None = None, console: C
             )
     result = {"settings": asdict(s), "rows": rows}
     (out / "results.json").write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
+    np.savez_compressed(
+        out / "predictions.npz",
+        context=test_ctx,
+        targets=test_y,
+        **{v.name.replace(" ", "_").replace("(", "").replace(")", ""): predictions[v.name] for v in variants},
+    )
     _print(console, rows)
     _plot(out / "toy.png", predictions, test_ctx, test_y, s)
-    console.print(f"Wrote {out / 'results.json'} and {out / 'toy.png'}")
+    console.print(f"Wrote {out / 'results.json'}, {out / 'predictions.npz'} and {out / 'toy.png'}")
     return result
 
 
 def _print(console: Console, rows: list[dict]) -> None:
     table = Table(title="Toy task (§5.1): MSE on the test sequences' first chunk, mean ± std")
-    for col in ("tokenizer", "MSE (ours)", "MSE (paper)", "3-chunk MSE", "tokens", "passes", "jump", "train s"):
+    for col in (
+        "tokenizer",
+        "MSE (ours)",
+        "median",
+        "MSE (paper)",
+        "3-chunk MSE",
+        "tokens",
+        "passes",
+        "jump",
+        "train s",
+    ):
         table.add_column(col, justify="right")
     for r in rows:
         paper = "-" if r["paper_mse_mean"] is None else f"{r['paper_mse_mean']:.4f} ± {r['paper_mse_std']:.4f}"
         table.add_row(
             r["name"],
             f"{r['mse_mean']:.4f} ± {r['mse_std']:.4f}",
+            f"{r['mse_median']:.2e}",
             paper,
             f"{r['mse_three_chunks_mean']:.4f}",
             str(r["tokens_per_sequence"]),
