@@ -8,11 +8,10 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from beast._base import CONFIG_NAME
 from beast._io import read_config
 
-__all__ = ["CONFIG_NAME", "ActionTokenizer", "load_tokenizer"]
-
-CONFIG_NAME = "tokenizer_config.json"
+__all__ = ["ActionTokenizer", "load_tokenizer"]
 
 
 @runtime_checkable

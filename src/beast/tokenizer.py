@@ -17,7 +17,6 @@ A chunk therefore spans ``duration = T / control_hz`` seconds of ``u``.
 
 from __future__ import annotations
 
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -27,15 +26,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from beast import _arrays as xp
 from beast._arrays import Array, NotFittedError
+from beast._base import TokenizerBase
 from beast._config import check_ints, check_quantiles, config_from_dict
-from beast._io import check_header, read_config, write_json_atomic
 from beast.bspline import check_schoenberg_whitney, clamped_uniform_knots, design_matrix, ridge_projection
 from beast.normalization import RangeNormalizer
 
 __all__ = ["BeastConfig", "BeastTokenizer", "NumBasisSuggestion", "suggest_num_basis"]
 
-CONFIG_NAME = "tokenizer_config.json"
-FORMAT_VERSION = 1
 BOUNDS_MODES = ("per_point", "unit")
 GRIPPER_ENCODINGS = ("switches", "segments")
 # Chunks encoded per batch while fitting bounds, to keep memory flat on large datasets.
@@ -144,7 +141,7 @@ class _FittedState:
         }
 
 
-class BeastTokenizer:
+class BeastTokenizer(TokenizerBase):
     """B-spline action tokenizer: ``(..., T, D)`` actions to ``(..., N*D)`` tokens and back.
 
     Parameters
@@ -176,6 +173,8 @@ class BeastTokenizer:
     >>> bool(np.abs(tok.decode(tokens) - chunks[0]).max() < 0.01)
     True
     """
+
+    config_class = BeastConfig
 
     def __init__(
         self,
@@ -236,24 +235,12 @@ class BeastTokenizer:
 
     # ------------------------------------------------------------------ properties
     @property
-    def action_dim(self) -> int:
-        return self.config.action_dim
-
-    @property
-    def seq_len(self) -> int:
-        return self.config.seq_len
-
-    @property
     def num_basis(self) -> int:
         return self.config.num_basis
 
     @property
     def degree(self) -> int:
         return self.config.degree
-
-    @property
-    def vocab_size(self) -> int:
-        return self.config.vocab_size
 
     @property
     def gripper_dims(self) -> tuple[int, ...]:
@@ -282,11 +269,6 @@ class BeastTokenizer:
     def knots(self) -> NDArray[np.float64]:
         """Clamped uniform knot vector, shape (N + P + 1,)."""
         return clamped_uniform_knots(self.config.num_basis, self.config.degree)
-
-    @property
-    def is_fitted(self) -> bool:
-        """True once ``fit`` ran (or loaded fitted statistics)."""
-        return self._is_fitted
 
     @property
     def normalizer(self) -> RangeNormalizer:
@@ -720,24 +702,14 @@ class BeastTokenizer:
         return offset
 
     # ------------------------------------------------------------------ persistence
-    def to_dict(self) -> dict[str, Any]:
-        """Readable description: class tag, format version, config and fitted statistics."""
-        return {
-            "tokenizer_class": type(self).__name__,
-            "format_version": FORMAT_VERSION,
-            "config": self.config.to_dict(),
-            "fitted": self._fitted.to_dict() if self._is_fitted else None,
-        }
+    def _fitted_dict(self) -> dict[str, Any]:
+        return self._fitted.to_dict()
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], **overrides: Any) -> BeastTokenizer:
         """Rebuild a tokenizer from :meth:`to_dict`; ``overrides`` replace config fields."""
-        check_header(data, cls.__name__, FORMAT_VERSION)
-        try:
-            config = BeastConfig.from_dict({**data["config"], **overrides})
-        except KeyError as exc:
-            raise ValueError(f"tokenizer description is missing the key {exc}") from None
-        self = cls.from_config(config)
+        self = cls.from_config(cls._config_from_description(data, overrides))
+        config = self.config
         fitted = data.get("fitted")
         if fitted is not None:
             try:
@@ -757,18 +729,8 @@ class BeastTokenizer:
             self._set_state(_FittedState(normalizer, low, high), fitted=True)
         return self
 
-    def save_pretrained(self, save_directory: str | os.PathLike) -> Path:
-        """Write ``tokenizer_config.json`` (indent 2, sorted keys) atomically; return its path."""
-        directory = Path(save_directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        path = directory / CONFIG_NAME
-        write_json_atomic(path, self.to_dict())
-        return path
-
     @classmethod
-    def from_pretrained(cls, pretrained_path: str | os.PathLike, **overrides: Any) -> BeastTokenizer:
-        """Load a tokenizer written by :meth:`save_pretrained` (a folder or the JSON file)."""
-        data, _ = read_config(pretrained_path, CONFIG_NAME)
+    def _from_description(cls, data: dict[str, Any], folder: Path, **overrides: Any) -> BeastTokenizer:
         return cls.from_dict(data, **overrides)
 
 

@@ -10,7 +10,6 @@ for step ``t`` and DoF ``d``.
 
 from __future__ import annotations
 
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -20,14 +19,11 @@ from numpy.typing import ArrayLike
 
 from beast import _arrays as xp
 from beast._arrays import Array, NotFittedError
+from beast._base import TokenizerBase
 from beast._config import check_ints, check_quantiles, config_from_dict
-from beast._io import check_header, read_config, write_json_atomic
-from beast.interface import CONFIG_NAME
 from beast.normalization import RangeNormalizer
 
 __all__ = ["BinningConfig", "BinningTokenizer"]
-
-FORMAT_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -59,7 +55,7 @@ class BinningConfig:
         return config_from_dict(cls, data)
 
 
-class BinningTokenizer:
+class BinningTokenizer(TokenizerBase):
     """Uniform binning of every action value: ``(..., T, D)`` to ``(..., T * D)`` tokens.
 
     Parameters
@@ -78,6 +74,8 @@ class BinningTokenizer:
     (30,)
     """
 
+    config_class = BinningConfig
+
     def __init__(self, action_dim: int, seq_len: int = 1, vocab_size: int = 256, **options: Any) -> None:
         self.config = BinningConfig(action_dim, seq_len, vocab_size, **options)
         self.normalizer: RangeNormalizer | None = None
@@ -86,27 +84,11 @@ class BinningTokenizer:
         self._is_fitted = False
 
     @property
-    def action_dim(self) -> int:
-        return self.config.action_dim
-
-    @property
-    def seq_len(self) -> int:
-        return self.config.seq_len
-
-    @property
-    def vocab_size(self) -> int:
-        return self.config.vocab_size
-
-    @property
     def fixed_num_tokens(self) -> int:
         """Tokens per chunk, ``T * D``."""
         return self.config.seq_len * self.config.action_dim
 
     num_tokens = fixed_num_tokens
-
-    @property
-    def is_fitted(self) -> bool:
-        return self._is_fitted
 
     def __repr__(self) -> str:
         c = self.config
@@ -163,30 +145,12 @@ class BinningTokenizer:
         """Tokens of each encoded chunk: ``T * D`` for every row of ``tokens`` (..., T * D)."""
         return np.full(np.shape(tokens)[:-1], self.fixed_num_tokens, dtype=np.int64)
 
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "tokenizer_class": type(self).__name__,
-            "format_version": FORMAT_VERSION,
-            "config": self.config.to_dict(),
-            "fitted": {"normalizer": self.normalizer.to_dict()} if self._is_fitted else None,
-        }
-
-    def save_pretrained(self, save_directory: str | os.PathLike) -> Path:
-        """Write ``tokenizer_config.json`` atomically; return its path."""
-        directory = Path(save_directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        write_json_atomic(directory / CONFIG_NAME, self.to_dict())
-        return directory / CONFIG_NAME
+    def _fitted_dict(self) -> dict[str, Any]:
+        return {"normalizer": self.normalizer.to_dict()}
 
     @classmethod
-    def from_pretrained(cls, pretrained_path: str | os.PathLike, **overrides: Any) -> BinningTokenizer:
-        """Load a tokenizer written by :meth:`save_pretrained`; ``overrides`` replace config fields."""
-        data, _ = read_config(pretrained_path, CONFIG_NAME)
-        check_header(data, cls.__name__, FORMAT_VERSION)
-        try:
-            config = BinningConfig.from_dict({**data["config"], **overrides})
-        except KeyError as exc:
-            raise ValueError(f"tokenizer description is missing the key {exc}") from None
+    def _from_description(cls, data: dict[str, Any], folder: Path, **overrides: Any) -> BinningTokenizer:
+        config = cls._config_from_description(data, overrides)
         self = cls(**config.to_dict())
         if data.get("fitted") is not None:
             try:

@@ -27,7 +27,6 @@ Where we depart from the published processor, and why
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -40,14 +39,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from beast import _arrays as xp
 from beast._arrays import Array, NotFittedError
+from beast._base import TokenizerBase
 from beast._config import check_ints, check_quantiles, config_from_dict
-from beast._io import check_header, read_config, write_json_atomic, write_text_atomic
-from beast.interface import CONFIG_NAME
+from beast._io import write_text_atomic
 from beast.normalization import RangeNormalizer
 
 __all__ = ["FastConfig", "FastTokenizer"]
 
-FORMAT_VERSION = 1
 BPE_NAME = "bpe_tokenizer.json"
 # First code point of Unicode's supplementary private-use plane 15 (65534 code points): one
 # character per integer coefficient, none with special meaning to any tokenizer stage.
@@ -90,7 +88,7 @@ class FastConfig:
         return config_from_dict(cls, data)
 
 
-class FastTokenizer:
+class FastTokenizer(TokenizerBase):
     """DCT + BPE action tokenizer with variable-length output.
 
     ``encode`` returns one 1-D int64 array per chunk (a list for batched input);
@@ -116,6 +114,8 @@ class FastTokenizer:
     True
     """
 
+    config_class = FastConfig
+
     def __init__(self, action_dim: int, seq_len: int, vocab_size: int = 1024, **options: Any) -> None:
         self.config = FastConfig(action_dim, seq_len, vocab_size, **options)
         self._normalizer: RangeNormalizer | None = None
@@ -125,14 +125,6 @@ class FastTokenizer:
 
     # ------------------------------------------------------------------ properties
     @property
-    def action_dim(self) -> int:
-        return self.config.action_dim
-
-    @property
-    def seq_len(self) -> int:
-        return self.config.seq_len
-
-    @property
     def vocab_size(self) -> int:
         """Ids are in ``[0, vocab_size)``: the trained vocabulary, or the configured bound before ``fit``."""
         return self._bpe.get_vocab_size() if self._bpe is not None else self.config.vocab_size
@@ -141,10 +133,6 @@ class FastTokenizer:
     def fixed_num_tokens(self) -> None:
         """FAST chunks have variable length: see :meth:`token_lengths`."""
         return None
-
-    @property
-    def is_fitted(self) -> bool:
-        return self._is_fitted
 
     @property
     def normalizer(self) -> RangeNormalizer:
@@ -355,42 +343,23 @@ class FastTokenizer:
         return (out, valid) if on_error == "mask" else out
 
     # ------------------------------------------------------------------ persistence
-    def to_dict(self) -> dict[str, Any]:
-        fitted = None
-        if self._is_fitted:
-            fitted = {
-                "normalizer": self._normalizer.to_dict(),
-                "min_token": self._min_token,
-                "max_token": self._max_token,
-                "bpe_file": BPE_NAME,
-            }
+    def _fitted_dict(self) -> dict[str, Any]:
         return {
-            "tokenizer_class": type(self).__name__,
-            "format_version": FORMAT_VERSION,
-            "config": self.config.to_dict(),
-            "fitted": fitted,
+            "normalizer": self._normalizer.to_dict(),
+            "min_token": self._min_token,
+            "max_token": self._max_token,
+            "bpe_file": BPE_NAME,
         }
 
-    def save_pretrained(self, save_directory: str | os.PathLike) -> Path:
-        """Write ``tokenizer_config.json`` and the BPE (``bpe_tokenizer.json``), each atomically."""
-        directory = Path(save_directory)
-        directory.mkdir(parents=True, exist_ok=True)
+    def _save_files(self, directory: Path) -> None:
         if self._is_fitted:
             write_text_atomic(directory / BPE_NAME, self._bpe.to_str(pretty=True) + "\n")
-        write_json_atomic(directory / CONFIG_NAME, self.to_dict())
-        return directory / CONFIG_NAME
 
     @classmethod
-    def from_pretrained(cls, pretrained_path: str | os.PathLike, **overrides: Any) -> FastTokenizer:
-        """Load a tokenizer written by :meth:`save_pretrained`; ``overrides`` replace config fields."""
+    def _from_description(cls, data: dict[str, Any], folder: Path, **overrides: Any) -> FastTokenizer:
         from tokenizers import Tokenizer
 
-        data, folder = read_config(pretrained_path, CONFIG_NAME)
-        check_header(data, cls.__name__, FORMAT_VERSION)
-        try:
-            config = FastConfig.from_dict({**data["config"], **overrides})
-        except KeyError as exc:
-            raise ValueError(f"tokenizer description is missing the key {exc}") from None
+        config = cls._config_from_description(data, overrides)
         self = cls(**config.to_dict())
         fitted = data.get("fitted")
         if fitted is not None:

@@ -1,0 +1,83 @@
+"""Plumbing every tokenizer shares: config-backed properties and the saved description."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, ClassVar
+
+from beast._io import check_header, read_config, write_json_atomic
+
+CONFIG_NAME = "tokenizer_config.json"
+
+
+class TokenizerBase:
+    """Base of :class:`beast.BeastTokenizer` and the baselines.
+
+    Subclasses set ``config_class`` (a dataclass with ``to_dict``/``from_dict`` and the fields
+    ``action_dim``, ``seq_len``, ``vocab_size``), ``self.config`` and ``self._is_fitted``, and
+    implement ``_fitted_dict`` and ``_from_description``.
+    """
+
+    config_class: ClassVar[type]
+    format_version: ClassVar[int] = 1
+    config: Any
+    _is_fitted: bool
+
+    @property
+    def action_dim(self) -> int:
+        return self.config.action_dim
+
+    @property
+    def seq_len(self) -> int:
+        return self.config.seq_len
+
+    @property
+    def vocab_size(self) -> int:
+        return self.config.vocab_size
+
+    @property
+    def is_fitted(self) -> bool:
+        """True once ``fit`` ran (or fitted statistics were loaded)."""
+        return self._is_fitted
+
+    def _fitted_dict(self) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def to_dict(self) -> dict[str, Any]:
+        """Readable description: class tag, format version, config and fitted statistics (or None)."""
+        return {
+            "tokenizer_class": type(self).__name__,
+            "format_version": self.format_version,
+            "config": self.config.to_dict(),
+            "fitted": self._fitted_dict() if self._is_fitted else None,
+        }
+
+    def _save_files(self, directory: Path) -> None:
+        """Files besides the config (written first, so a config never points at a missing file)."""
+
+    def save_pretrained(self, save_directory: str | os.PathLike) -> Path:
+        """Write ``tokenizer_config.json`` (indent 2, sorted keys) and any other files, atomically."""
+        directory = Path(save_directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        self._save_files(directory)
+        write_json_atomic(directory / CONFIG_NAME, self.to_dict())
+        return directory / CONFIG_NAME
+
+    @classmethod
+    def _config_from_description(cls, data: dict[str, Any], overrides: dict[str, Any]) -> Any:
+        check_header(data, cls.__name__, cls.format_version)
+        try:
+            return cls.config_class.from_dict({**data["config"], **overrides})
+        except KeyError as exc:
+            raise ValueError(f"tokenizer description is missing the key {exc}") from None
+
+    @classmethod
+    def _from_description(cls, data: dict[str, Any], folder: Path, **overrides: Any) -> Any:
+        raise NotImplementedError
+
+    @classmethod
+    def from_pretrained(cls, pretrained_path: str | os.PathLike, **overrides: Any) -> Any:
+        """Load what :meth:`save_pretrained` wrote (a folder or its JSON); ``overrides`` replace config fields."""
+        data, folder = read_config(pretrained_path, CONFIG_NAME)
+        return cls._from_description(data, folder, **overrides)
