@@ -1,0 +1,1 @@
+"""Simulated environments (extra ``[sim]``): ALOHA on gym-aloha's MuJoCo models."""
