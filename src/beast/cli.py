@@ -124,6 +124,56 @@ def toy(
     run_toy(out, replace(settings, **{k: v for k, v in given.items() if v is not None}), console)
 
 
+@app.command("record-demos")
+def record_demos(
+    task: Annotated[str, typer.Option(help="transfer_cube or insertion.")] = "transfer_cube",
+    episodes: Annotated[int, typer.Option(help="Successful episodes to keep.")] = 50,
+    obs: Annotated[str, typer.Option(help="state or pixels.")] = "state",
+    image_size: Annotated[str, typer.Option(help="HxW of the camera images (pixels).")] = "120x160",
+    cameras: Annotated[list[str] | None, typer.Option("--camera", help="Camera to record (repeatable) [top].")] = None,
+    noise: Annotated[float, typer.Option(help="Uniform waypoint noise, metres.")] = 0.0,
+    seed: Annotated[int, typer.Option(help="First episode seed; episode k of the attempts uses seed + k.")] = 0,
+    out: Annotated[Path | None, typer.Option(help="HDF5 file [data/aloha_<task>.h5].")] = None,
+) -> None:
+    """Scripted ALOHA demonstrations (end-effector script, joint-space replay), kept when the replay succeeds."""
+    import importlib.metadata as md
+
+    from rich.progress import Progress
+
+    from beast.data.hdf5 import write_episodes
+    from beast.envs.scripted import record_episode
+
+    try:
+        h, w = (int(v) for v in image_size.lower().split("x"))
+    except ValueError:
+        raise typer.BadParameter(
+            f"expected HxW such as 120x160, got {image_size!r}", param_hint="--image-size"
+        ) from None
+    out = out or Path(f"data/aloha_{task}.h5")
+    kept, seeds, attempts = [], [], 0
+    with Progress(console=console) as progress:
+        bar = progress.add_task(f"recording {task}", total=episodes)
+        while len(kept) < episodes and attempts < 2 * episodes + 10:
+            demo = record_episode(
+                task, seed + attempts, obs=obs, cameras=tuple(cameras or ("top",)), image_size=(h, w), noise=noise
+            )
+            attempts += 1
+            if demo.success:
+                kept.append(
+                    dict(
+                        action=demo.action, qpos=demo.qpos, qvel=demo.qvel, env_state=demo.env_state, images=demo.images
+                    )
+                )
+                seeds.append(seed + attempts - 1)
+                progress.advance(bar)
+    versions = {f"version_{p}": md.version(p) for p in ("mujoco", "dm-control", "gym-aloha", "beast-tokenizer")}
+    attrs = dict(task=task, fps=50, obs=obs, noise=noise, seeds=np.array(seeds), attempts=attempts, **versions)
+    write_episodes(out, kept, attrs)
+    console.print(f"{len(kept)} of {attempts} scripted episodes succeeded; wrote {out}")
+    if len(kept) < episodes:
+        raise typer.Exit(1)
+
+
 def _load_actions(path: Path, key: str | None) -> np.ndarray:
     if not path.is_file():
         raise typer.BadParameter(f"{path} does not exist", param_hint="DATA")

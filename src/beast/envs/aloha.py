@@ -26,18 +26,11 @@ What differs from ``gym_aloha.AlohaEnv``, and why
 
 from __future__ import annotations
 
-import os
 from typing import Any, ClassVar
-
-import numpy as np
-
-# Before dm_control is imported: a display-free OpenGL backend.
-os.environ.setdefault("MUJOCO_GL", "egl")
-if os.environ["MUJOCO_GL"] in ("egl", "osmesa"):
-    os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
 import gymnasium as gym
 import mujoco
+import numpy as np
 from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
 from gym_aloha.constants import ASSETS_DIR, DT, START_ARM_POSE
