@@ -174,6 +174,38 @@ def record_demos(
         raise typer.Exit(1)
 
 
+@app.command("eval")
+def eval_policy(
+    policy: Annotated[str, typer.Option(help="Built-in policy: scripted (oracle) or mean-replay.")] = "scripted",
+    task: Annotated[str, typer.Option(help="transfer_cube or insertion.")] = "transfer_cube",
+    episodes: Annotated[int, typer.Option(help="Episodes to run.")] = 50,
+    seed: Annotated[int, typer.Option(help="First evaluation seed (demonstrations use 0, 1, ...).")] = 1000,
+    steps_per_replan: Annotated[int | None, typer.Option(help="Actions executed per chunk [whole chunk].")] = None,
+    data: Annotated[Path | None, typer.Option(help="Demonstrations for mean-replay.")] = None,
+    workers: Annotated[int, typer.Option(help="Parallel worker processes.")] = 1,
+    out: Annotated[Path, typer.Option(help="Folder for eval.json.")] = Path("outputs/eval"),
+) -> None:
+    """Evaluate a policy on an ALOHA task: success rate with a 95% Wilson interval, reward stages, latency."""
+    from functools import partial
+
+    from beast.envs.evaluate import evaluate, make_policy
+
+    make = partial(make_policy, policy, task, steps_per_replan, str(data) if data else None)
+    try:
+        make()  # fail early on bad arguments, before any worker starts
+        result = evaluate(
+            make, task, episodes=episodes, seed=seed, steps_per_replan=steps_per_replan, workers=workers, out_dir=out
+        )
+    except (ValueError, TypeError) as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+    low, high = result["success_rate_95ci"]
+    console.print(
+        f"{policy} on {task}: success {result['success_rate']:.0%} (95% CI {low:.0%}–{high:.0%}) over "
+        f"{result['episodes']} episodes, {result['wall_seconds']:.1f} s; wrote {out / 'eval.json'}"
+    )
+
+
 def _load_actions(path: Path, key: str | None) -> np.ndarray:
     if not path.is_file():
         raise typer.BadParameter(f"{path} does not exist", param_hint="DATA")

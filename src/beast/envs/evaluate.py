@@ -1,0 +1,191 @@
+"""Evaluation harness: run a chunking policy on an ALOHA task and report success with its uncertainty.
+
+A policy follows :class:`Policy`: ``reset()`` at the start of an episode and
+``predict_chunk(obs) -> (T, 14)`` absolute joint positions. The harness executes
+``steps_per_replan`` actions of each chunk (all of it by default), then asks again, until the
+task reaches its maximum reward or 400 steps pass. Evaluation seeds start at 1000 by default,
+away from the demonstration seeds (0, 1, ... in ``beast record-demos``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from beast.envs.aloha import EPISODE_STEPS, AlohaEnv
+
+__all__ = ["MeanReplayPolicy", "Policy", "ScriptedPolicy", "evaluate", "make_policy", "wilson_interval"]
+
+
+@runtime_checkable
+class Policy(Protocol):
+    def reset(self) -> None: ...
+
+    def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray: ...
+
+
+class _OpenLoop:
+    """Plays a fixed (400, 14) joint trajectory chunk by chunk, advancing by what the harness executes."""
+
+    def __init__(self, chunk_size: int, steps_per_replan: int | None) -> None:
+        self.chunk_size = chunk_size
+        self.advance = steps_per_replan or chunk_size
+        self._plan: np.ndarray | None = None
+        self._t = 0
+
+    def reset(self) -> None:
+        self._plan, self._t = None, 0
+
+    def _make_plan(self, obs: dict[str, Any]) -> np.ndarray:
+        raise NotImplementedError
+
+    def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
+        if self._plan is None:
+            self._plan = self._make_plan(obs)
+        chunk = self._plan[self._t : self._t + self.chunk_size]
+        if len(chunk) < self.chunk_size:  # past the script's end: hold the last pose
+            chunk = np.concatenate([chunk, np.repeat(self._plan[-1:], self.chunk_size - len(chunk), 0)])
+        self._t += self.advance
+        return chunk
+
+
+class ScriptedPolicy(_OpenLoop):
+    """Oracle: the scripted demonstration for the object pose seen at reset (scores like the demos)."""
+
+    def __init__(self, task: str, chunk_size: int = 100, steps_per_replan: int | None = None) -> None:
+        super().__init__(chunk_size, steps_per_replan)
+        self.task = task
+
+    def _make_plan(self, obs: dict[str, Any]) -> np.ndarray:
+        from beast.envs.scripted import scripted_joint_trajectory
+
+        return scripted_joint_trajectory(self.task, obs["env_state"])[0]
+
+
+class MeanReplayPolicy(_OpenLoop):
+    """Sanity check: the mean joint trajectory of the demonstrations, ignoring the scene (scores low)."""
+
+    def __init__(self, data: str | Path, chunk_size: int = 100, steps_per_replan: int | None = None) -> None:
+        from beast.data import load_episodes
+
+        super().__init__(chunk_size, steps_per_replan)
+        episodes = load_episodes(data)
+        length = min(len(e) for e in episodes)
+        self.mean = np.mean([e[:length] for e in episodes], axis=0)
+
+    def _make_plan(self, obs: dict[str, Any]) -> np.ndarray:
+        return self.mean
+
+
+def make_policy(name: str, task: str, steps_per_replan: int | None = None, data: str | None = None) -> Policy:
+    """A named built-in policy: ``scripted`` (oracle) or ``mean-replay`` (needs ``data``)."""
+    if name == "scripted":
+        return ScriptedPolicy(task, steps_per_replan=steps_per_replan)
+    if name == "mean-replay":
+        if data is None:
+            raise ValueError("`data` (demonstrations file) is required for the mean-replay policy")
+        return MeanReplayPolicy(data, steps_per_replan=steps_per_replan)
+    raise ValueError(f"`policy` expected 'scripted' or 'mean-replay', got {name!r}")
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a success rate (95% for z = 1.96)."""
+    if trials == 0:
+        return 0.0, 1.0
+    p = successes / trials
+    centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass
+class _Job:
+    make: Callable[[], Policy]
+    task: str
+    seed: int
+    steps_per_replan: int | None
+    obs: str
+    image_size: tuple[int, int]
+
+
+def _run_episode(job: _Job) -> dict[str, Any]:
+    policy = job.make()
+    env = AlohaEnv(job.task, job.obs, image_size=job.image_size)
+    obs, _ = env.reset(seed=job.seed)
+    policy.reset()
+    best, t, latencies = 0.0, 0, []
+    while t < EPISODE_STEPS and best < env.max_reward:
+        start = time.perf_counter()
+        chunk = np.asarray(policy.predict_chunk(obs), dtype=np.float64)
+        latencies.append(time.perf_counter() - start)
+        if chunk.ndim != 2 or chunk.shape[1] != 14 or len(chunk) == 0:
+            raise ValueError(f"`predict_chunk` expected an array of shape (T, 14), got {chunk.shape}")
+        for action in chunk[: job.steps_per_replan or len(chunk)]:
+            obs, reward, terminated, truncated, _ = env.step(action)
+            best, t = max(best, reward), t + 1
+            if terminated or truncated:
+                break
+    env.close()
+    return {
+        "seed": job.seed,
+        "max_reward": best,
+        "success": bool(best >= env.max_reward),
+        "steps": t,
+        "latency_ms": 1e3 * float(np.mean(latencies)),
+    }
+
+
+def evaluate(
+    make: Callable[[], Policy],
+    task: str,
+    *,
+    episodes: int = 50,
+    seed: int = 1000,
+    steps_per_replan: int | None = None,
+    obs: str = "state",
+    image_size: tuple[int, int] = (120, 160),
+    workers: int = 1,
+    out_dir: str | Path | None = None,
+) -> dict[str, Any]:
+    """Run ``episodes`` episodes (seeds ``seed, seed + 1, ...``); return and optionally write ``eval.json``.
+
+    ``make`` builds a fresh policy (in each worker process when ``workers > 1``: it must be
+    picklable, e.g. a ``functools.partial``). Results do not depend on ``workers``.
+    """
+    jobs = [_Job(make, task, seed + i, steps_per_replan, obs, image_size) for i in range(episodes)]
+    start = time.perf_counter()
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            rows = list(pool.map(_run_episode, jobs))
+    else:
+        rows = [_run_episode(job) for job in jobs]
+    wall = time.perf_counter() - start
+    successes = sum(r["success"] for r in rows)
+    low, high = wilson_interval(successes, len(rows))
+    rewards = np.array([r["max_reward"] for r in rows])
+    result = {
+        "task": task,
+        "episodes": len(rows),
+        "success_rate": successes / max(len(rows), 1),
+        "success_rate_95ci": [low, high],
+        "reward_stages_reached": {str(k): float(np.mean(rewards >= k)) for k in range(1, 5)},
+        "mean_max_reward": float(rewards.mean()) if len(rows) else 0.0,
+        "wall_seconds": wall,
+        "policy_latency_ms": float(np.mean([r["latency_ms"] for r in rows])) if rows else 0.0,
+        "seeds": [seed, seed + episodes - 1],
+        "steps_per_replan": steps_per_replan,
+        "per_episode": rows,
+    }
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "eval.json").write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
+    return result

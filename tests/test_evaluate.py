@@ -1,0 +1,61 @@
+"""The evaluation harness on a tiny episode budget (needs [sim])."""
+
+import json
+from functools import partial
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+evaluate_mod = pytest.importorskip("beast.envs.evaluate", reason="needs the [sim] extra")
+from beast.cli import app  # noqa: E402
+
+
+def test_wilson_interval():
+    low, high = evaluate_mod.wilson_interval(8, 10)
+    assert low == pytest.approx(0.4902, abs=1e-4) and high == pytest.approx(0.9433, abs=1e-4)
+    assert evaluate_mod.wilson_interval(0, 10)[0] == 0 and evaluate_mod.wilson_interval(10, 10)[1] == 1
+
+
+def test_oracle_succeeds_and_workers_do_not_change_results(tmp_path):
+    make = partial(evaluate_mod.make_policy, "scripted", "transfer_cube", 50)
+    one = evaluate_mod.evaluate(make, "transfer_cube", episodes=2, seed=1000, steps_per_replan=50)
+    two = evaluate_mod.evaluate(make, "transfer_cube", episodes=2, seed=1000, steps_per_replan=50, workers=2)
+    assert one["success_rate"] == 1.0 and one["reward_stages_reached"]["4"] == 1.0
+    strip = lambda r: [{k: v for k, v in e.items() if k != "latency_ms"} for e in r["per_episode"]]  # noqa: E731
+    assert strip(one) == strip(two)
+
+
+def test_mean_replay_scores_low(tmp_path):
+    from beast.data.hdf5 import write_episodes
+    from beast.envs.scripted import record_episode
+
+    demos = [record_episode("transfer_cube", seed) for seed in (0, 1)]
+    path = write_episodes(
+        tmp_path / "d.h5",
+        [dict(action=d.action, qpos=d.qpos, qvel=d.qvel, env_state=d.env_state) for d in demos],
+        {"task": "transfer_cube"},
+    )
+    result = CliRunner().invoke(
+        app,
+        ["eval", "--policy", "mean-replay", "--data", str(path), "--episodes", "2", "--out", str(tmp_path / "ev")],
+    )
+    assert result.exit_code == 0, result.output
+    data = json.loads((tmp_path / "ev" / "eval.json").read_text())
+    assert data["success_rate"] == 0.0 and len(data["per_episode"]) == 2
+    assert data["seeds"] == [1000, 1001]
+
+
+def test_bad_policy_and_bad_chunks():
+    with pytest.raises(ValueError, match="policy"):
+        evaluate_mod.make_policy("ppo", "transfer_cube")
+
+    class Broken:
+        def reset(self):
+            pass
+
+        def predict_chunk(self, obs):
+            return np.zeros(14)
+
+    with pytest.raises(ValueError, match=r"shape \(T, 14\)"):
+        evaluate_mod.evaluate(Broken, "transfer_cube", episodes=1)
