@@ -162,10 +162,6 @@ def affine_(x: Array, scale: Array | float, offset: Array) -> Array:
     return x
 
 
-def clip(x: Array, low: Any, high: Any) -> Array:
-    return torch.clamp(x, low, high) if is_tensor(x) else np.clip(x, low, high)
-
-
 def where(cond: Array, a: Any, b: Any) -> Array:
     return torch.where(cond, a, b) if is_tensor(cond) else np.where(cond, a, b)
 
