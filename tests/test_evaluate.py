@@ -59,3 +59,18 @@ def test_bad_policy_and_bad_chunks():
 
     with pytest.raises(ValueError, match=r"shape \(T, 14\)"):
         evaluate_mod.evaluate(Broken, "transfer_cube", episodes=1)
+
+
+def test_videos_of_the_first_episodes(tmp_path):
+    import av
+
+    make = partial(evaluate_mod.make_policy, "scripted", "transfer_cube", None)
+    result = evaluate_mod.evaluate(
+        make, "transfer_cube", episodes=2, seed=1000, out_dir=tmp_path, videos=1, video_size=(48, 64)
+    )
+    assert sorted(p.name for p in (tmp_path / "videos").iterdir()) == ["episode_1000.mp4"]
+    with av.open(str(tmp_path / "videos" / "episode_1000.mp4")) as container:
+        frames = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
+    assert len(frames) == result["per_episode"][0]["steps"] + 1 and frames[0].shape == (48, 64, 3)
+    with pytest.raises(ValueError, match="out_dir"):
+        evaluate_mod.evaluate(make, "transfer_cube", episodes=1, videos=1)

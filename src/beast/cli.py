@@ -183,7 +183,8 @@ def eval_policy(
     steps_per_replan: Annotated[int | None, typer.Option(help="Actions executed per chunk [whole chunk].")] = None,
     data: Annotated[Path | None, typer.Option(help="Demonstrations for mean-replay.")] = None,
     workers: Annotated[int, typer.Option(help="Parallel worker processes.")] = 1,
-    out: Annotated[Path, typer.Option(help="Folder for eval.json.")] = Path("outputs/eval"),
+    video: Annotated[int, typer.Option(help="Write mp4 videos of the first N episodes.")] = 0,
+    out: Annotated[Path, typer.Option(help="Folder for eval.json (and videos/).")] = Path("outputs/eval"),
 ) -> None:
     """Evaluate a policy on an ALOHA task: success rate with a 95% Wilson interval, reward stages, latency."""
     from functools import partial
@@ -194,7 +195,14 @@ def eval_policy(
     try:
         make()  # fail early on bad arguments, before any worker starts
         result = evaluate(
-            make, task, episodes=episodes, seed=seed, steps_per_replan=steps_per_replan, workers=workers, out_dir=out
+            make,
+            task,
+            episodes=episodes,
+            seed=seed,
+            steps_per_replan=steps_per_replan,
+            workers=workers,
+            out_dir=out,
+            videos=video,
         )
     except (ValueError, TypeError) as exc:
         console.print(f"[red]error:[/red] {exc}")

@@ -114,6 +114,12 @@ class _Job:
     steps_per_replan: int | None
     obs: str
     image_size: tuple[int, int]
+    video: Path | None = None  # write an mp4 of the top camera here
+    video_size: tuple[int, int] = (240, 320)
+
+
+def _frame(env: AlohaEnv, size: tuple[int, int]) -> np.ndarray:
+    return env.physics.render(height=size[0], width=size[1], camera_id="top")
 
 
 def _run_episode(job: _Job) -> dict[str, Any]:
@@ -122,6 +128,7 @@ def _run_episode(job: _Job) -> dict[str, Any]:
     obs, _ = env.reset(seed=job.seed)
     policy.reset()
     best, t, latencies = 0.0, 0, []
+    frames = [_frame(env, job.video_size)] if job.video else []
     while t < EPISODE_STEPS and best < env.max_reward:
         start = time.perf_counter()
         chunk = np.asarray(policy.predict_chunk(obs), dtype=np.float64)
@@ -131,9 +138,15 @@ def _run_episode(job: _Job) -> dict[str, Any]:
         for action in chunk[: job.steps_per_replan or len(chunk)]:
             obs, reward, terminated, truncated, _ = env.step(action)
             best, t = max(best, reward), t + 1
+            if job.video:
+                frames.append(_frame(env, job.video_size))
             if terminated or truncated:
                 break
     env.close()
+    if job.video:
+        from beast.envs.video import write_video
+
+        write_video(job.video, np.stack(frames))
     return {
         "seed": job.seed,
         "max_reward": best,
@@ -154,13 +167,31 @@ def evaluate(
     image_size: tuple[int, int] = (120, 160),
     workers: int = 1,
     out_dir: str | Path | None = None,
+    videos: int = 0,
+    video_size: tuple[int, int] = (240, 320),
 ) -> dict[str, Any]:
     """Run ``episodes`` episodes (seeds ``seed, seed + 1, ...``); return and optionally write ``eval.json``.
 
     ``make`` builds a fresh policy (in each worker process when ``workers > 1``: it must be
-    picklable, e.g. a ``functools.partial``). Results do not depend on ``workers``.
+    picklable, e.g. a ``functools.partial``). Results do not depend on ``workers``. The first
+    ``videos`` episodes are also rendered (top camera, ``video_size``) to
+    ``out_dir/videos/episode_<seed>.mp4``.
     """
-    jobs = [_Job(make, task, seed + i, steps_per_replan, obs, image_size) for i in range(episodes)]
+    if videos and out_dir is None:
+        raise ValueError("`videos` needs `out_dir` to write them to")
+    jobs = [
+        _Job(
+            make,
+            task,
+            seed + i,
+            steps_per_replan,
+            obs,
+            image_size,
+            Path(out_dir) / "videos" / f"episode_{seed + i}.mp4" if i < videos else None,
+            video_size,
+        )
+        for i in range(episodes)
+    ]
     start = time.perf_counter()
     if workers > 1:
         with ProcessPoolExecutor(workers) as pool:
