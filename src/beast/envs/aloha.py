@@ -145,7 +145,9 @@ class AlohaEnv(gym.Env):
         if len(image_size) != 2 or min(image_size) < 1:
             raise ValueError(f"`image_size` expected (H, W) with positive sides, got {image_size}")
         xml, task_cls, pose_dim = TASKS[task]
-        self.task_name, self.obs_type, self._seed = task, obs, seed
+        self.task_name, self.obs_type = task, obs
+        self._seed = seed  # used by the first reset without a seed only
+
         physics = dm_mujoco.Physics.from_xml_path(str(ASSETS_DIR / xml))
         apply_physics_fixes(physics)
         fast_rendering(physics)
@@ -173,11 +175,13 @@ class AlohaEnv(gym.Env):
         """Reset with the object pose drawn from ``seed`` (or ``options["object_pose"]``)."""
         super().reset(seed=seed)
         seed = self._seed if seed is None else seed
+        if seed is None:  # reproducible through gymnasium's own seeding of np_random
+            seed = int(self.np_random.integers(2**31))
         pose = (options or {}).get("object_pose")
         self._task.object_pose = (
             sample_object_pose(self.task_name, seed) if pose is None else np.asarray(pose, dtype=np.float64)
         )
-        self._steps = 0
+        self._steps, self._seed = 0, None
         timestep = self._env.reset()
         return self._format(timestep.observation), {"is_success": False, "object_pose": self._task.object_pose.copy()}
 
