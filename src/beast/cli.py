@@ -214,6 +214,22 @@ def eval_policy(
     )
 
 
+@app.command("to-lerobot")
+def to_lerobot(
+    data: Annotated[Path, typer.Argument(help="HDF5 file written by beast record-demos.")],
+    out: Annotated[Path, typer.Argument(help="Empty folder for the LeRobot v3 dataset.")],
+) -> None:
+    """Convert recorded demonstrations to a LeRobot v3 folder (parquet + mp4 per camera)."""
+    from beast.data.lerobot import hdf5_to_lerobot_v3
+
+    try:
+        hdf5_to_lerobot_v3(data, out)
+    except (ValueError, OSError) as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+    console.print(f"wrote {out}")
+
+
 def _load_actions(path: Path, key: str | None) -> np.ndarray:
     if not path.is_file():
         raise typer.BadParameter(f"{path} does not exist", param_hint="DATA")

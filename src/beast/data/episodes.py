@@ -79,9 +79,14 @@ def load_episodes(path: str | Path, key: str | None = None) -> list[NDArray[np.f
       natural order, e.g. ``episode_0, episode_1, ...``);
     * ``.h5`` / ``.hdf5`` in ACT's layout: ``/action`` (one episode), or groups each holding
       ``action``;
-    * a folder: every ``.h5`` / ``.hdf5`` file in it (ACT writes ``episode_<i>.hdf5``).
+    * a folder: a LeRobot v3 dataset (``meta/info.json``; its ``action`` column), or every
+      ``.h5`` / ``.hdf5`` file in it (ACT writes ``episode_<i>.hdf5``).
     """
     path = Path(path)
+    if path.is_dir() and (path / "meta" / "info.json").is_file():  # a LeRobot v3 folder
+        from beast.data.lerobot import read_lerobot_v3
+
+        return [ep["action"] for ep in read_lerobot_v3(path, videos=False)]
     if path.is_dir():
         files = sorted((p for p in path.iterdir() if p.suffix in HDF5_SUFFIXES), key=lambda p: _natural_key(p.name))
         if not files:
