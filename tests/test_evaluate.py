@@ -74,3 +74,28 @@ def test_videos_of_the_first_episodes(tmp_path):
     assert len(frames) == result["per_episode"][0]["steps"] + 1 and frames[0].shape == (48, 64, 3)
     with pytest.raises(ValueError, match="out_dir"):
         evaluate_mod.evaluate(make, "transfer_cube", episodes=1, videos=1)
+
+
+def test_eval_loads_a_checkpoint_folder(tmp_path):
+    (tmp_path / "ckpt").mkdir()
+    spec = {"factory": "beast.envs.evaluate:ScriptedPolicy", "kwargs": {"task": "insertion"}}
+    (tmp_path / "ckpt" / "policy.json").write_text(json.dumps(spec))
+    result = CliRunner().invoke(
+        app,
+        [
+            "eval",
+            "--checkpoint",
+            str(tmp_path / "ckpt"),
+            "--task",
+            "insertion",
+            "--episodes",
+            "1",
+            "--out",
+            str(tmp_path / "ev"),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    assert json.loads((tmp_path / "ev" / "eval.json").read_text())["success_rate"] == 1.0
+    (tmp_path / "ckpt" / "policy.json").write_text(json.dumps({"factory": "beast.nothing:here"}))
+    bad = CliRunner().invoke(app, ["eval", "--checkpoint", str(tmp_path / "ckpt"), "--out", str(tmp_path / "ev")])
+    assert bad.exit_code == 2 and "policy.json" in bad.output

@@ -177,6 +177,9 @@ def record_demos(
 @app.command("eval")
 def eval_policy(
     policy: Annotated[str, typer.Option(help="Built-in policy: scripted (oracle) or mean-replay.")] = "scripted",
+    checkpoint: Annotated[
+        Path | None, typer.Option(help="Folder with a policy.json (trained policies); overrides --policy.")
+    ] = None,
     task: Annotated[str, typer.Option(help="transfer_cube or insertion.")] = "transfer_cube",
     episodes: Annotated[int, typer.Option(help="Episodes to run.")] = 50,
     seed: Annotated[int, typer.Option(help="First evaluation seed (demonstrations use 0, 1, ...).")] = 1000,
@@ -189,9 +192,12 @@ def eval_policy(
     """Evaluate a policy on an ALOHA task: success rate with a 95% Wilson interval, reward stages, latency."""
     from functools import partial
 
-    from beast.envs.evaluate import evaluate, make_policy
+    from beast.envs.evaluate import evaluate, load_policy, make_policy
 
-    make = partial(make_policy, policy, task, steps_per_replan, str(data) if data else None)
+    if checkpoint is not None:
+        make, policy = partial(load_policy, str(checkpoint)), str(checkpoint)
+    else:
+        make = partial(make_policy, policy, task, steps_per_replan, str(data) if data else None)
     try:
         make()  # fail early on bad arguments, before any worker starts
         result = evaluate(

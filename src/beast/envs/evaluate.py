@@ -22,7 +22,19 @@ import numpy as np
 
 from beast.envs.aloha import EPISODE_STEPS, AlohaEnv
 
-__all__ = ["MeanReplayPolicy", "Policy", "ScriptedPolicy", "evaluate", "make_policy", "wilson_interval"]
+__all__ = [
+    "POLICY_FILE",
+    "MeanReplayPolicy",
+    "Policy",
+    "ScriptedPolicy",
+    "evaluate",
+    "load_policy",
+    "make_policy",
+    "wilson_interval",
+]
+
+# A checkpoint folder names the callable that builds its policy (written by the training code).
+POLICY_FILE = "policy.json"
 
 
 @runtime_checkable
@@ -94,6 +106,34 @@ def make_policy(name: str, task: str, steps_per_replan: int | None = None, data:
             raise ValueError("`data` (demonstrations file) is required for the mean-replay policy")
         return MeanReplayPolicy(data, steps_per_replan=steps_per_replan)
     raise ValueError(f"`policy` expected 'scripted' or 'mean-replay', got {name!r}")
+
+
+def load_policy(checkpoint: str | Path) -> Policy:
+    """Build the policy a checkpoint folder describes in ``policy.json``.
+
+    The file holds ``{"factory": "package.module:callable", "kwargs": {...}}``; the callable is
+    called with ``kwargs`` (and ``checkpoint_dir=<folder>`` when it takes that argument) and must
+    return an object with ``reset()`` and ``predict_chunk(obs)``.
+    """
+    import importlib
+    import inspect
+
+    folder = Path(checkpoint)
+    try:
+        spec = json.loads((folder / POLICY_FILE).read_text())
+        module_name, _, attr = spec["factory"].partition(":")
+        factory = getattr(importlib.import_module(module_name), attr)
+    except (OSError, json.JSONDecodeError, KeyError, ValueError, ImportError, AttributeError) as exc:
+        raise ValueError(
+            f"`checkpoint` {folder} expected a readable {POLICY_FILE} naming a policy factory: {exc}"
+        ) from None
+    kwargs = dict(spec.get("kwargs", {}))
+    if "checkpoint_dir" in inspect.signature(factory).parameters:
+        kwargs["checkpoint_dir"] = str(folder)
+    policy = factory(**kwargs)
+    if not isinstance(policy, Policy):
+        raise TypeError(f"{spec['factory']} returned {type(policy).__name__}, which has no reset()/predict_chunk()")
+    return policy
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
