@@ -139,10 +139,8 @@ def test_derivatives_match_finite_differences(tokenizer, chunks, seed, derivativ
 
     fd = (f(u + h, derivative - 1) - f(u - h, derivative - 1)) / (2 * h * duration)
     np.testing.assert_allclose(f(u, derivative), fd, rtol=1e-3, atol=1e-3 * np.abs(fd).max())
-    assert (
-        not f(u, derivative).any()
-        or not tokenizer.decode(tokens, times=u, derivative=derivative, duration=1.0)[..., 3].any()
-    )
+    gripper = tokenizer.decode(tokens, times=u, derivative=derivative, duration=duration)[..., 3]
+    np.testing.assert_array_equal(gripper, 0)  # piecewise constant
 
 
 # ---------------------------------------------------------------- continuity

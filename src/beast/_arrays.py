@@ -121,20 +121,11 @@ def iter_chunks(x: np.ndarray, seq_len: int, batch: int) -> Iterator[np.ndarray]
         yield np.ascontiguousarray(windows[start : start + batch].transpose(0, 2, 1))
 
 
-def rint_clip_(x: Array, low: float, high: float) -> Array:
-    """Round half to even and clip to [low, high] in place (``x`` is scratch); return int64."""
+def quantize_(x: Array, low: float, high: float, *, floor: bool = False) -> Array:
+    """Round half to even (or floor), clip to [low, high] in place (``x`` is scratch); return int64."""
     if is_tensor(x):
-        return x.round_().clamp_(low, high).to(torch.int64)
-    np.rint(x, out=x)
-    np.clip(x, low, high, out=x)
-    return x.astype(np.int64)
-
-
-def floor_clip_(x: Array, low: float, high: float) -> Array:
-    """Floor and clip to [low, high] in place (``x`` is scratch); return int64."""
-    if is_tensor(x):
-        return x.floor_().clamp_(low, high).to(torch.int64)
-    np.floor(x, out=x)
+        return (x.floor_() if floor else x.round_()).clamp_(low, high).to(torch.int64)
+    (np.floor if floor else np.rint)(x, out=x)
     np.clip(x, low, high, out=x)
     return x.astype(np.int64)
 

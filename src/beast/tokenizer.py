@@ -394,7 +394,7 @@ class BeastTokenizer(TokenizerBase):
             the fitted bounds are clamped to the first or last bin.
         """
         bins, batch = self._encode(actions, init_action, init_velocity, duration, to_bins=True)
-        return xp.rint_clip_(bins, 0, self.vocab_size - 1).reshape(*batch, self.num_tokens)
+        return xp.quantize_(bins, 0, self.vocab_size - 1).reshape(*batch, self.num_tokens)
 
     __call__ = encode
 

@@ -124,7 +124,7 @@ class BinningTokenizer(TokenizerBase):
         batch = xp.check_trailing_shape(x, "actions", (c.seq_len, c.action_dim), "(batch..., seq_len, action_dim)")
         xp.check_finite(x, "actions")
         y = self._normalizer().normalize(x)
-        bins = xp.floor_clip_(xp.affine_(y, c.vocab_size / 2, c.vocab_size / 2), 0, c.vocab_size - 1)
+        bins = xp.quantize_(xp.affine_(y, c.vocab_size / 2, c.vocab_size / 2), 0, c.vocab_size - 1, floor=True)
         return bins.reshape(*batch, self.fixed_num_tokens)
 
     __call__ = encode

@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from beast._io import write_json_atomic
+
 __all__ = ["hdf5_to_lerobot_v3", "read_lerobot_v3", "write_lerobot_v3"]
 
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
@@ -123,7 +125,7 @@ def write_lerobot_v3(
             "std": values.std(0).tolist(),
             "count": [len(values)],
         }
-    (root / "meta/stats.json").write_text(json.dumps(stats, indent=2, sort_keys=True) + "\n")
+    write_json_atomic(root / "meta/stats.json", stats)
     info = {
         "codebase_version": "v3.0",
         "robot_type": robot_type,

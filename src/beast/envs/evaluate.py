@@ -20,6 +20,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from beast._io import write_json_atomic
 from beast.envs.aloha import EPISODE_STEPS, AlohaEnv
 
 __all__ = [
@@ -258,5 +259,5 @@ def evaluate(
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "eval.json").write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
+        write_json_atomic(out / "eval.json", result)
     return result

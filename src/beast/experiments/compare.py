@@ -31,8 +31,10 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from beast._io import write_json_atomic
 from beast.baselines import BinningTokenizer, FastTokenizer
 from beast.data import sliding_chunks, synthetic_episodes
+from beast.experiments._plotting import pyplot
 from beast.experiments.timing import median_seconds
 from beast.normalization import RangeNormalizer
 from beast.tokenizer import BeastTokenizer
@@ -209,7 +211,7 @@ def run_compare(
         "rows": results,
     }
     payload = json.loads(json.dumps(payload))  # plain JSON types, as a reader of the file gets them
-    (out / "compare.json").write_text(json.dumps(payload, indent=2, sort_keys=True) + "\n")
+    write_json_atomic(out / "compare.json", payload)
     (out / "compare.md").write_text(_markdown(payload))
     _print(console, results)
     _plot(out / "compare.png", rows, test_eps[0], norm, T)
@@ -305,13 +307,7 @@ def _print(console: Console, results: list[dict]) -> None:
 
 
 def _plot(path: Path, rows: list[_Row], episode: np.ndarray, norm: RangeNormalizer, T: int) -> None:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as exc:
-        raise RuntimeError("the comparison plot needs matplotlib: pip install 'beast-tokenizer[plot]'") from exc
+    plt = pyplot("the comparison plot")
     shown = [r for r in rows if r.name.startswith("BEAST N=10") or not r.name.startswith("BEAST")]
     if not any(r.name.startswith("BEAST N=10") for r in rows):
         shown = rows[:2] + [r for r in rows if not r.name.startswith("BEAST")]

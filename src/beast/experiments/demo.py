@@ -9,7 +9,6 @@ independently, with C0 continuity (``init_action`` = last executed action) or wi
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +16,9 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from beast._io import write_json_atomic
 from beast.data import smooth_chunks
+from beast.experiments._plotting import pyplot
 from beast.tokenizer import BeastTokenizer
 
 __all__ = ["DemoSettings", "run_demo"]
@@ -163,7 +164,7 @@ def run_demo(out_dir: str | Path, settings: DemoSettings | None = None, console:
     png = out / "demo.png"
     _plot(png, tok, test[0], long, runs, T, s)
     results = {"settings": s.__dict__, "reconstruction": errors, "boundaries": jumps, "tokens": tokens.tolist()}
-    (out / "demo.json").write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
+    write_json_atomic(out / "demo.json", results)
     console.print(f"Figure written to [bold]{png.resolve()}[/bold]; numbers in {(out / 'demo.json').resolve()}")
     return results
 
@@ -171,13 +172,7 @@ def run_demo(out_dir: str | Path, settings: DemoSettings | None = None, console:
 def _plot(
     path: Path, tok: BeastTokenizer, chunk: np.ndarray, long: np.ndarray, runs: dict, T: int, s: DemoSettings
 ) -> None:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as exc:
-        raise RuntimeError("the demo plot needs matplotlib: pip install 'beast-tokenizer[plot]'") from exc
+    plt = pyplot("the demo plot")
     D = s.action_dim
     fig, axes = plt.subplots(3, 4, figsize=(18, 11), constrained_layout=True)
     step = np.arange(1, T + 1)

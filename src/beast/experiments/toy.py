@@ -32,7 +32,6 @@ Our reading of the setup (the paper leaves these open; every choice is an option
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -46,7 +45,9 @@ from rich.table import Table
 from scipy.interpolate import CubicSpline
 from torch import nn
 
+from beast._io import write_json_atomic
 from beast.baselines import BinningTokenizer
+from beast.experiments._plotting import pyplot
 from beast.models import KVCache, Transformer, TransformerConfig
 from beast.tokenizer import BeastTokenizer
 
@@ -333,7 +334,7 @@ def run_toy(out_dir: str | Path, settings: ToySettings | None = None, console: C
                 }
             )
     result = {"settings": asdict(s), "rows": rows}
-    (out / "results.json").write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
+    write_json_atomic(out / "results.json", result)
     np.savez_compressed(
         out / "predictions.npz",
         context=test_ctx,
@@ -377,13 +378,7 @@ def _print(console: Console, rows: list[dict]) -> None:
 
 
 def _plot(path: Path, predictions: dict, context: np.ndarray, targets: np.ndarray, s: ToySettings) -> None:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as exc:
-        raise RuntimeError("the toy figure needs matplotlib: pip install 'beast-tokenizer[plot]'") from exc
+    plt = pyplot("the toy figure")
     names = ["BEAST", "Binning+AC", "Binning"]
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.2), sharey=True, constrained_layout=True)
     u = np.concatenate([[0.0], np.arange(1, s.num_chunks * s.seq_len + 1) / s.seq_len])
