@@ -99,3 +99,39 @@ def test_eval_loads_a_checkpoint_folder(tmp_path):
     (tmp_path / "ckpt" / "policy.json").write_text(json.dumps({"factory": "beast.nothing:here"}))
     bad = CliRunner().invoke(app, ["eval", "--checkpoint", str(tmp_path / "ckpt"), "--out", str(tmp_path / "ev")])
     assert bad.exit_code == 2 and "policy.json" in bad.output
+
+
+def test_smoothness_metrics():
+    t = np.arange(20)[:, None] * np.ones((1, 14))
+    linear = 0.01 * t
+    m = evaluate_mod.smoothness(linear, [10])
+    assert m["mean_squared_jerk"] == pytest.approx(0, abs=1e-6) and m["step_change"] == pytest.approx(0.01)
+    jumped = linear.copy()
+    jumped[10:, :6] += 0.5  # a jump into the second chunk on the left arm
+    m = evaluate_mod.smoothness(jumped, [10])
+    assert m["boundary_jump"] == pytest.approx(0.01 + 0.5 * 6 / 12) and m["mean_squared_jerk"] > 1e6
+    gripper_only = linear.copy()
+    gripper_only[10:, 6] += 0.5  # grippers are excluded
+    assert evaluate_mod.smoothness(gripper_only, [10])["boundary_jump"] == pytest.approx(0.01)
+
+
+def test_trained_checkpoint_through_beast_train_and_eval(demos_h5, tmp_path):
+    """`beast train` then `beast eval --checkpoint` on the real simulator (1 short episode)."""
+    run = tmp_path / "run"
+    tiny = [
+        "policy.hidden_dim=32", "policy.n_heads=4", "policy.dim_feedforward=64", "policy.n_encoder_layers=1",
+        "policy.n_decoder_layers=1", "policy.n_vae_encoder_layers=1", "policy.chunk_size=20", "policy.num_basis=6",
+        "train.batch_size=4", "train.log_every=1",
+    ]  # fmt: skip
+    args = ["train", "--policy", "beast-act", "--data", str(demos_h5), "--out", str(run), "--steps", "2", *tiny]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    bad = CliRunner().invoke(app, ["train", "--policy", "beast-act", "--data", str(demos_h5), "--out", str(run)])
+    assert bad.exit_code == 2 and "already holds" in " ".join(bad.output.split())
+    out = tmp_path / "eval"
+    args = ["eval", "--checkpoint", str(run), "--episodes", "1", "--steps-per-replan", "10", "--out", str(out)]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    ev = json.loads((out / "eval.json").read_text())
+    assert ev["episodes"] == 1 and ev["per_episode"][0]["steps"] == 400
+    assert np.isfinite(ev["mean_squared_jerk"]) and np.isfinite(ev["boundary_jump"])

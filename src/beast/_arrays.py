@@ -51,7 +51,7 @@ def check_finite(x: Array, name: str) -> None:
     """Raise ``ValueError`` saying how many values are NaN/inf and where the first one is."""
     # One reduction decides; NaN and inf always reach the sum (a finite overflow only costs
     # the detailed scan below, which then finds nothing).
-    if math.isfinite(float(x.sum())):
+    if math.isfinite(float((x.detach() if is_tensor(x) else x).sum())):
         return
     bad = ~(torch.isfinite(x) if is_tensor(x) else np.isfinite(x))
     count = int(bad.sum())

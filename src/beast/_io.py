@@ -8,6 +8,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+# A checkpoint folder names the callable that builds its policy (read by `beast eval --checkpoint`).
+POLICY_FILE = "policy.json"
+
 
 def write_text_atomic(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file and ``os.replace``: never half a file."""

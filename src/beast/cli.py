@@ -184,6 +184,9 @@ def eval_policy(
     episodes: Annotated[int, typer.Option(help="Episodes to run.")] = 50,
     seed: Annotated[int, typer.Option(help="First evaluation seed (demonstrations use 0, 1, ...).")] = 1000,
     steps_per_replan: Annotated[int | None, typer.Option(help="Actions executed per chunk [whole chunk].")] = None,
+    temporal_ensemble: Annotated[
+        float | None, typer.Option(help="Trained policies: ACT's temporal ensembling with this coefficient (0.01).")
+    ] = None,
     data: Annotated[Path | None, typer.Option(help="Demonstrations for mean-replay.")] = None,
     workers: Annotated[int, typer.Option(help="Parallel worker processes.")] = 1,
     video: Annotated[int, typer.Option(help="Write mp4 videos of the first N episodes.")] = 0,
@@ -194,8 +197,10 @@ def eval_policy(
 
     from beast.envs.evaluate import evaluate, load_policy, make_policy
 
-    if checkpoint is not None:
-        make, policy = partial(load_policy, str(checkpoint)), str(checkpoint)
+    if checkpoint is not None:  # the policy replans itself; the harness executes what it returns
+        kwargs = {"replan_every": steps_per_replan, "temporal_ensemble_coeff": temporal_ensemble}
+        make, policy = partial(load_policy, str(checkpoint), **kwargs), str(checkpoint)
+        steps_per_replan = None
     else:
         make = partial(make_policy, policy, task, steps_per_replan, str(data) if data else None)
     try:
@@ -217,6 +222,50 @@ def eval_policy(
     console.print(
         f"{policy} on {task}: success {result['success_rate']:.0%} (95% CI {low:.0%}–{high:.0%}) over "
         f"{result['episodes']} episodes, {result['wall_seconds']:.1f} s; wrote {out / 'eval.json'}"
+    )
+
+
+@app.command("train", context_settings={"allow_extra_args": True, "ignore_unknown_options": False})
+def train_policy(
+    ctx: typer.Context,
+    policy: Annotated[str, typer.Option(help="act or beast-act.")],
+    data: Annotated[Path, typer.Option(help="Demonstrations: ACT-layout HDF5 or a LeRobot v3 folder.")],
+    out: Annotated[Path, typer.Option(help="Run folder (checkpoints, configs, metrics.csv, loss.png).")],
+    steps: Annotated[int | None, typer.Option(help="Total optimiser steps [the preset's].")] = None,
+    resume: Annotated[bool, typer.Option(help="Continue the run in --out from its newest checkpoint.")] = False,
+    preset: Annotated[str, typer.Option(help="default (ACT's published), cpu or paper.")] = "default",
+    config: Annotated[
+        Path | None, typer.Option(help='JSON {"train": {...}, "policy": {...}} applied over the preset.')
+    ] = None,
+) -> None:
+    """Train a policy; extra KEY=VALUE arguments override config fields (train.lr=1e-4 policy.num_basis=10)."""
+    import json
+    import logging
+
+    from beast.policies import make_configs
+    from beast.training import train
+
+    overrides = {}
+    for item in ctx.args:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise typer.BadParameter(f"expected KEY=VALUE, got {item!r}", param_hint="overrides")
+        overrides[key] = value
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    try:
+        policy_cfg = train_cfg = None
+        if not resume:
+            extra = json.loads(config.read_text()) if config else None
+            policy_cfg, train_cfg = make_configs(policy, preset=preset, config=extra, overrides=overrides)
+        elif overrides or config:
+            raise ValueError("--resume continues with the saved configs; only --steps may change")
+        result = train(policy, data, out, policy_config=policy_cfg, train_config=train_cfg, resume=resume, steps=steps)
+    except (ValueError, TypeError, json.JSONDecodeError) as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+    console.print(
+        f"trained {policy} to step {result.step} in {result.wall_seconds:.0f} s (final loss {result.final_loss:.4f}); "
+        f"wrote {out} (metrics.csv, loss.png, checkpoints/)"
     )
 
 

@@ -19,8 +19,9 @@ from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+from gym_aloha.constants import DT
 
-from beast._io import write_json_atomic
+from beast._io import POLICY_FILE, write_json_atomic
 from beast.envs.aloha import EPISODE_STEPS, AlohaEnv
 
 __all__ = [
@@ -31,11 +32,11 @@ __all__ = [
     "evaluate",
     "load_policy",
     "make_policy",
+    "smoothness",
     "wilson_interval",
 ]
 
-# A checkpoint folder names the callable that builds its policy (written by the training code).
-POLICY_FILE = "policy.json"
+GRIPPER_DIMS = (6, 13)  # ALOHA's left and right gripper actions
 
 
 @runtime_checkable
@@ -109,12 +110,13 @@ def make_policy(name: str, task: str, steps_per_replan: int | None = None, data:
     raise ValueError(f"`policy` expected 'scripted' or 'mean-replay', got {name!r}")
 
 
-def load_policy(checkpoint: str | Path) -> Policy:
+def load_policy(checkpoint: str | Path, **overrides: Any) -> Policy:
     """Build the policy a checkpoint folder describes in ``policy.json``.
 
     The file holds ``{"factory": "package.module:callable", "kwargs": {...}}``; the callable is
-    called with ``kwargs`` (and ``checkpoint_dir=<folder>`` when it takes that argument) and must
-    return an object with ``reset()`` and ``predict_chunk(obs)``.
+    called with ``kwargs`` updated by the ``overrides`` that are not ``None`` (and
+    ``checkpoint_dir=<folder>`` when it takes that argument) and must return an object with
+    ``reset()`` and ``predict_chunk(obs)``.
     """
     import importlib
     import inspect
@@ -128,7 +130,7 @@ def load_policy(checkpoint: str | Path) -> Policy:
         raise ValueError(
             f"`checkpoint` {folder} expected a readable {POLICY_FILE} naming a policy factory: {exc}"
         ) from None
-    kwargs = dict(spec.get("kwargs", {}))
+    kwargs = {**spec.get("kwargs", {}), **{k: v for k, v in overrides.items() if v is not None}}
     if "checkpoint_dir" in inspect.signature(factory).parameters:
         kwargs["checkpoint_dir"] = str(folder)
     policy = factory(**kwargs)
@@ -168,7 +170,7 @@ def _run_episode(job: _Job) -> dict[str, Any]:
     env = AlohaEnv(job.task, job.obs, image_size=job.image_size)
     obs, _ = env.reset(seed=job.seed)
     policy.reset()
-    best, t, latencies = 0.0, 0, []
+    best, t, latencies, executed, starts = 0.0, 0, [], [], []
     frames = [_frame(env, job.video_size)] if job.video else []
     while t < EPISODE_STEPS and best < env.max_reward:
         start = time.perf_counter()
@@ -176,8 +178,10 @@ def _run_episode(job: _Job) -> dict[str, Any]:
         latencies.append(time.perf_counter() - start)
         if chunk.ndim != 2 or chunk.shape[1] != 14 or len(chunk) == 0:
             raise ValueError(f"`predict_chunk` expected an array of shape (T, 14), got {chunk.shape}")
+        starts.append(t)
         for action in chunk[: job.steps_per_replan or len(chunk)]:
             obs, reward, terminated, truncated, _ = env.step(action)
+            executed.append(action)
             best, t = max(best, reward), t + 1
             if job.video:
                 frames.append(_frame(env, job.video_size))
@@ -194,6 +198,30 @@ def _run_episode(job: _Job) -> dict[str, Any]:
         "success": bool(best >= env.max_reward),
         "steps": t,
         "latency_ms": 1e3 * float(np.mean(latencies)),
+        **smoothness(np.array(executed), starts[1:]),
+    }
+
+
+def smoothness(actions: np.ndarray, chunk_starts: list[int]) -> dict[str, float]:
+    """Smoothness of an executed joint trajectory (grippers excluded).
+
+    ``mean_squared_jerk``: mean of the squared third finite difference of the arm joints,
+    (rad/s^3)^2 at the 50 Hz control rate. ``boundary_jump``: mean absolute change of the
+    arm joints from the last action of a chunk to the first of the next, rad; ``step_change``:
+    the same between consecutive actions inside chunks, for scale.
+    """
+    arm = [d for d in range(actions.shape[1]) if d not in GRIPPER_DIMS] if actions.ndim == 2 else []
+    if len(actions) < 4:
+        return {"mean_squared_jerk": float("nan"), "boundary_jump": float("nan"), "step_change": float("nan")}
+    a = actions[:, arm]
+    jerk = np.diff(a, n=3, axis=0) / DT**3
+    change = np.abs(np.diff(a, axis=0)).mean(1)  # change[i]: from step i to i + 1
+    boundary = np.zeros(len(change), dtype=bool)
+    boundary[[s - 1 for s in chunk_starts if 0 < s <= len(change)]] = True
+    return {
+        "mean_squared_jerk": float(np.mean(jerk**2)),
+        "boundary_jump": float(change[boundary].mean()) if boundary.any() else float("nan"),
+        "step_change": float(change[~boundary].mean()) if (~boundary).any() else float("nan"),
     }
 
 
@@ -252,6 +280,7 @@ def evaluate(
         "mean_max_reward": float(rewards.mean()) if len(rows) else 0.0,
         "wall_seconds": wall,
         "policy_latency_ms": float(np.mean([r["latency_ms"] for r in rows])) if rows else 0.0,
+        **{k: float(np.nanmean([r[k] for r in rows])) for k in ("mean_squared_jerk", "boundary_jump", "step_change")},
         "seeds": [seed, seed + episodes - 1],
         "steps_per_replan": steps_per_replan,
         "per_episode": rows,

@@ -1,0 +1,187 @@
+"""Demonstrations with observations, and training chunks cut from them as ACT does.
+
+A sample is a start step ``t`` of an episode: the observation at ``t`` and the next
+``chunk_size`` actions. Chunks that run past the episode end are padded with the last action
+(holding the pose, which a spline can fit) and flagged in ``action_is_pad``, so losses skip
+those steps. ``prev_action`` is the action executed before ``t`` (the joint positions at
+``t = 0``): BEAST fixes its first control point to it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from beast.data.episodes import HDF5_SUFFIXES, _natural_key
+
+__all__ = ["ChunkDataset", "Episode", "load_demonstrations"]
+
+
+@dataclass
+class Episode:
+    """One demonstration: ``action``, ``qpos`` (S, 14), ``env_state`` (S, E), ``images[camera]`` (S, H, W, 3) uint8."""
+
+    action: np.ndarray
+    qpos: np.ndarray
+    env_state: np.ndarray | None = None
+    images: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.action)
+
+
+def _read_hdf5(path: Path, cameras: Sequence[str]) -> list[Episode]:
+    try:
+        import h5py
+    except ImportError as exc:
+        raise RuntimeError("reading HDF5 needs h5py: pip install 'beast-tokenizer[data]'") from exc
+    with h5py.File(path, "r") as f:
+        groups = [f] if "action" in f else [f[k] for k in sorted(f, key=_natural_key) if "action" in f[k]]
+        if not groups:
+            raise ValueError(f"{path}: expected ACT's layout (/action and /observations/qpos), found neither")
+        episodes = []
+        for g in groups:
+            obs = g["observations"]
+            available = list(obs["images"]) if "images" in obs else []
+            missing = [c for c in cameras if c not in available]
+            if missing:
+                raise ValueError(f"{path}: cameras {missing} are not in the data (it has {available})")
+            episodes.append(
+                Episode(
+                    action=np.asarray(g["action"], dtype=np.float32),
+                    qpos=np.asarray(obs["qpos"], dtype=np.float32),
+                    env_state=np.asarray(obs["env_state"], dtype=np.float32) if "env_state" in obs else None,
+                    images={c: np.asarray(obs["images"][c]) for c in cameras},
+                )
+            )
+    return episodes
+
+
+def load_demonstrations(path: str | Path, *, cameras: Sequence[str] = ()) -> list[Episode]:
+    """Episodes with observations from ACT-layout HDF5 (a file, or a folder of files) or a LeRobot v3 folder.
+
+    Only the ``cameras`` asked for are read (decoding video is the slow part).
+    """
+    path = Path(path)
+    if path.is_dir() and (path / "meta" / "info.json").is_file():
+        from beast.data.lerobot import read_lerobot_v3
+
+        episodes = []
+        for ep in read_lerobot_v3(path, videos=bool(cameras)):
+            if "qpos" not in ep:
+                raise ValueError(f"{path}: expected an observation.state column for the joint positions")
+            missing = [c for c in cameras if c not in ep.get("images", {})]
+            if missing:
+                have = sorted(ep.get("images", {}))
+                raise ValueError(f"{path}: cameras {missing} are not in the data (it has {have})")
+            episodes.append(
+                Episode(
+                    ep["action"].astype(np.float32),
+                    ep["qpos"].astype(np.float32),
+                    ep["env_state"].astype(np.float32) if "env_state" in ep else None,
+                    {c: ep["images"][c] for c in cameras},
+                )
+            )
+        return episodes
+    if path.is_dir():
+        files = sorted((p for p in path.iterdir() if p.suffix in HDF5_SUFFIXES), key=lambda p: _natural_key(p.name))
+        if not files:
+            raise ValueError(f"{path}: expected .h5/.hdf5 files or a LeRobot v3 dataset, found neither")
+        return [ep for f in files for ep in _read_hdf5(f, cameras)]
+    if path.suffix in HDF5_SUFFIXES and path.is_file():
+        return _read_hdf5(path, cameras)
+    raise ValueError(f"`data` expected an ACT-layout .h5/.hdf5 file or a LeRobot v3 folder, got {path}")
+
+
+class ChunkDataset:
+    """Every (episode, start step) pair of ``episodes``, served as batches of tensors.
+
+    Parameters
+    ----------
+    episodes : list of Episode
+    chunk_size : int
+        T actions per sample.
+    cameras : sequence of str
+        Images to include, stacked as ``images`` (B, C, 3, H, W) uint8.
+    """
+
+    def __init__(self, episodes: Sequence[Episode], chunk_size: int, *, cameras: Sequence[str] = ()) -> None:
+        if not episodes:
+            raise ValueError("`episodes` expected at least one episode, got none")
+        if chunk_size < 1:
+            raise ValueError(f"`chunk_size` expected >= 1, got {chunk_size}")
+        dims = {(ep.action.shape[1], ep.qpos.shape[1]) for ep in episodes}
+        if len(dims) != 1:
+            raise ValueError(f"`episodes` expected one (action_dim, state_dim) for all, got {sorted(dims)}")
+        self.episodes, self.chunk_size, self.cameras = list(episodes), chunk_size, tuple(cameras)
+        self.index = np.array([(e, t) for e, ep in enumerate(self.episodes) for t in range(len(ep))], dtype=np.int64)
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    @property
+    def action_dim(self) -> int:
+        return self.episodes[0].action.shape[1]
+
+    @property
+    def state_dim(self) -> int:
+        return self.episodes[0].qpos.shape[1]
+
+    @property
+    def env_state_dim(self) -> int:
+        env = self.episodes[0].env_state
+        return 0 if env is None else env.shape[1]
+
+    @property
+    def image_size(self) -> tuple[int, int] | None:
+        if not self.cameras:
+            return None
+        return tuple(self.episodes[0].images[self.cameras[0]].shape[1:3])
+
+    def stats(self) -> dict[str, dict[str, np.ndarray]]:
+        """Mean and std of ``qpos``, ``action`` and ``env_state`` over every step of every episode."""
+        out = {}
+        for key in ("qpos", "action", "env_state"):
+            parts = [getattr(ep, key) for ep in self.episodes if getattr(ep, key) is not None]
+            if parts:
+                x = np.concatenate(parts).astype(np.float64)
+                out[key] = {"mean": x.mean(0), "std": x.std(0)}
+        return out
+
+    def all_actions(self) -> np.ndarray:
+        """Every action of every episode laid end to end, (S, D) float64 (for fitting a tokenizer)."""
+        return np.concatenate([ep.action for ep in self.episodes]).astype(np.float64)
+
+    def batch(self, rows: np.ndarray) -> dict[str, torch.Tensor]:
+        """The samples ``self.index[rows]`` as a dict of CPU tensors (float32; ``images`` uint8)."""
+        T = self.chunk_size
+        qpos, env, action, pad, prev, images = [], [], [], [], [], []
+        for e, t in self.index[rows]:
+            ep = self.episodes[e]
+            chunk = ep.action[t : t + T]
+            n = len(chunk)
+            if n < T:
+                chunk = np.concatenate([chunk, np.repeat(chunk[-1:], T - n, axis=0)])
+            action.append(chunk)
+            pad.append(np.arange(T) >= n)
+            qpos.append(ep.qpos[t])
+            prev.append(ep.action[t - 1] if t > 0 else ep.qpos[0])
+            if ep.env_state is not None:
+                env.append(ep.env_state[t])
+            if self.cameras:
+                images.append(np.stack([ep.images[c][t] for c in self.cameras]))
+        out = {
+            "qpos": torch.from_numpy(np.stack(qpos)),
+            "action": torch.from_numpy(np.stack(action)),
+            "action_is_pad": torch.from_numpy(np.stack(pad)),
+            "prev_action": torch.from_numpy(np.stack(prev)),
+        }
+        if env:
+            out["env_state"] = torch.from_numpy(np.stack(env))
+        if images:
+            out["images"] = torch.from_numpy(np.stack(images)).permute(0, 1, 4, 2, 3).contiguous()  # (B, C, 3, H, W)
+        return out

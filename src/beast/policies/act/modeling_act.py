@@ -1,0 +1,259 @@
+"""ACT and BEAST-ACT networks: a CVAE over action chunks with a transformer encoder-decoder.
+
+One module serves both policies; they differ only in the decoder queries and what the head
+predicts. ACT: ``chunk_size`` queries, one normalised action each (mean/std units), L1 loss on
+the non-padded steps. BEAST-ACT: ``num_basis`` queries, one control point of every DoF each
+(the continuous BEAST tokens), decoded to the chunk by the fitted :class:`~beast.BeastTokenizer`
+with the first control point fixed to the last executed action.
+
+Batches are dicts of tensors in raw units: ``qpos`` (B, S); ``env_state`` (B, E) with
+``obs="state"``; ``images`` (B, C, 3, H, W) uint8 or float in [0, 1] with ``obs="pixels"``;
+for training also ``action`` (B, T, D), ``action_is_pad`` (B, T) bool and ``prev_action``
+(B, D), the action executed just before the chunk (the joint positions at an episode start).
+"""
+
+from __future__ import annotations
+
+import math
+from contextlib import nullcontext
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from beast.models.resnet import ResNet18, load_resnet_weights
+from beast.policies.act.configuration_act import ACTConfig, BeastACTConfig
+from beast.tokenizer import BeastTokenizer
+
+__all__ = ["ACTPolicy", "Standardizer"]
+
+# ACT clips the standard deviations it divides by.
+MIN_STD = 1e-2
+
+
+class Standardizer(nn.Module):
+    """(x - mean) / std per dimension; the statistics are buffers, so they are saved with the weights."""
+
+    def __init__(self, dim: int) -> None:
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(dim))
+        self.register_buffer("std", torch.ones(dim))
+
+    def set_stats(self, mean: np.ndarray, std: np.ndarray) -> None:
+        self.mean.copy_(torch.as_tensor(mean, dtype=self.mean.dtype))
+        self.std.copy_(torch.as_tensor(np.maximum(std, MIN_STD), dtype=self.std.dtype))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.mean) / self.std
+
+    def inverse(self, y: torch.Tensor) -> torch.Tensor:
+        return y * self.std + self.mean
+
+
+def sinusoid_table(length: int, dim: int) -> torch.Tensor:
+    """(length, dim) sine/cosine position codes of the transformer paper."""
+    pos = torch.arange(length, dtype=torch.float32)[:, None]
+    freq = torch.exp(torch.arange(0, dim, 2, dtype=torch.float32) * (-math.log(10000.0) / dim))
+    table = torch.zeros(length, dim)
+    table[:, 0::2] = torch.sin(pos * freq)
+    table[:, 1::2] = torch.cos(pos * freq[: dim // 2])
+    return table
+
+
+def sinusoid_2d(h: int, w: int, dim: int) -> torch.Tensor:
+    """(h * w, dim) codes of a feature map: half the channels for rows, half for columns (DETR)."""
+    rows = sinusoid_table(h, dim // 2)[:, None, :].expand(h, w, dim // 2)
+    cols = sinusoid_table(w, dim - dim // 2)[None, :, :].expand(h, w, dim - dim // 2)
+    return torch.cat([rows, cols], dim=-1).reshape(h * w, dim)
+
+
+def _encoder(cfg: ACTConfig, layers: int) -> nn.TransformerEncoder:
+    layer = nn.TransformerEncoderLayer(
+        cfg.hidden_dim, cfg.n_heads, cfg.dim_feedforward, cfg.dropout, batch_first=True, norm_first=cfg.pre_norm
+    )
+    return nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
+
+
+class ACTPolicy(nn.Module):
+    """ACT (``ACTConfig``) or BEAST-ACT (``BeastACTConfig``).
+
+    ``forward(batch) -> (loss, info)`` for training; :meth:`predict_action_chunk` for
+    inference (raw joint positions, latent zero). A BEAST-ACT policy needs its fitted
+    ``tokenizer``; its ``seq_len`` must be ``chunk_size``.
+    """
+
+    def __init__(self, config: ACTConfig, tokenizer: BeastTokenizer | None = None) -> None:
+        super().__init__()
+        cfg = self.config = config
+        self.is_beast = isinstance(config, BeastACTConfig)
+        if self.is_beast:
+            if tokenizer is None:
+                raise ValueError("BEAST-ACT expected a fitted `tokenizer` (BeastTokenizer), got None")
+            tc = tokenizer.config
+            expected = (cfg.action_dim, cfg.chunk_size, cfg.num_basis, cfg.degree, cfg.gripper_dims)
+            got = (tc.action_dim, tc.seq_len, tc.num_basis, tc.degree, tuple(tc.gripper_dims))
+            if expected != got:
+                raise ValueError(
+                    "`tokenizer` expected (action_dim, seq_len, num_basis, degree, gripper_dims) = "
+                    f"{expected}, got {got}"
+                )
+        self.tokenizer = tokenizer
+        H, D = cfg.hidden_dim, cfg.action_dim
+        self.qpos_norm = Standardizer(cfg.state_dim)
+        self.action_norm = Standardizer(D)  # ACT's action units; BEAST-ACT uses the tokenizer's
+        # Observation tokens: [latent, qpos, env_state | image cells...]
+        self.latent_proj = nn.Linear(cfg.latent_dim, H)
+        self.qpos_proj = nn.Linear(cfg.state_dim, H)
+        n_tokens = 2
+        if cfg.obs == "state":
+            if cfg.env_state_dim < 1:
+                raise ValueError(f"`env_state_dim` expected >= 1 with obs='state', got {cfg.env_state_dim}")
+            self.env_norm = Standardizer(cfg.env_state_dim)
+            self.env_proj = nn.Sequential(nn.Linear(cfg.env_state_dim, H), nn.ReLU(), nn.Linear(H, H))
+            n_tokens = 3
+        else:
+            self.backbone = ResNet18(norm=cfg.backbone_norm)
+            if cfg.backbone_weights:
+                load_resnet_weights(self.backbone, cfg.backbone_weights)
+            self.feature_proj = nn.Conv2d(self.backbone.out_channels, H, 1)
+            self.camera_embed = nn.Embedding(len(cfg.cameras), H)
+            h, w = (math.ceil(s / 32) for s in cfg.image_size)
+            self.register_buffer("image_pos", sinusoid_2d(h, w, H), persistent=False)
+        self.token_pos = nn.Embedding(n_tokens, H)
+        self.encoder = _encoder(cfg, cfg.n_encoder_layers)
+        dec_layer = nn.TransformerDecoderLayer(
+            H, cfg.n_heads, cfg.dim_feedforward, cfg.dropout, batch_first=True, norm_first=cfg.pre_norm
+        )
+        self.decoder = nn.TransformerDecoder(dec_layer, cfg.n_decoder_layers, norm=nn.LayerNorm(H))
+        self.queries = nn.Embedding(cfg.output_len, H)
+        self.head = nn.Linear(H, D)
+        if cfg.use_vae:  # CVAE encoder over [CLS, qpos, target sequence]
+            self.vae_cls = nn.Embedding(1, H)
+            self.vae_qpos = nn.Linear(cfg.state_dim, H)
+            self.vae_target = nn.Linear(D, H)
+            self.register_buffer("vae_pos", sinusoid_table(cfg.output_len + 2, H), persistent=False)
+            self.vae_encoder = _encoder(cfg, cfg.n_vae_encoder_layers)
+            self.vae_out = nn.Linear(H, 2 * cfg.latent_dim)
+
+    # ------------------------------------------------------------------ statistics
+    def set_normalization(self, stats: dict[str, dict[str, np.ndarray]]) -> None:
+        """Install mean/std of ``qpos``, ``action`` and (state setting) ``env_state``, from the training data."""
+        self.qpos_norm.set_stats(stats["qpos"]["mean"], stats["qpos"]["std"])
+        self.action_norm.set_stats(stats["action"]["mean"], stats["action"]["std"])
+        if self.config.obs == "state":
+            self.env_norm.set_stats(stats["env_state"]["mean"], stats["env_state"]["std"])
+
+    # ------------------------------------------------------------------ network
+    def _observation_tokens(self, batch: dict[str, torch.Tensor], z: torch.Tensor) -> torch.Tensor:
+        cfg = self.config
+        qpos = self.qpos_norm(batch["qpos"])
+        tokens = [self.latent_proj(z), self.qpos_proj(qpos)]
+        if cfg.obs == "state":
+            tokens.append(self.env_proj(self.env_norm(batch["env_state"])))
+        x = torch.stack(tokens, dim=1) + self.token_pos.weight  # (B, 2 or 3, H)
+        if cfg.obs == "pixels":
+            images = batch["images"]
+            if images.dtype == torch.uint8:
+                images = images.float() / 255.0
+            B, C = images.shape[:2]
+            feats = self.feature_proj(self.backbone(images.flatten(0, 1)))  # (B*C, H, h, w)
+            feats = feats.flatten(2).transpose(1, 2)  # (B*C, h*w, H)
+            feats = feats + self.image_pos[: feats.shape[1]]
+            feats = feats.view(B, C, -1, feats.shape[-1]) + self.camera_embed.weight[:, None, :]
+            x = torch.cat([x, feats.flatten(1, 2)], dim=1)  # (B, 2 + C*h*w, H)
+        return x
+
+    def _decode(self, batch: dict[str, torch.Tensor], z: torch.Tensor) -> torch.Tensor:
+        memory = self.encoder(self._observation_tokens(batch, z))
+        queries = self.queries.weight.unsqueeze(0).expand(z.shape[0], -1, -1)  # (B, Q, H)
+        return self.head(self.decoder(queries, memory))  # (B, Q, D)
+
+    def _posterior(
+        self, qpos: torch.Tensor, target: torch.Tensor, pad: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        B = qpos.shape[0]
+        x = torch.cat(
+            [
+                self.vae_cls.weight.expand(B, 1, -1),
+                self.vae_qpos(self.qpos_norm(qpos)).unsqueeze(1),
+                self.vae_target(target),
+            ],
+            dim=1,
+        )  # (B, 2 + Q, H)
+        x = x + self.vae_pos[: x.shape[1]]
+        mask = None
+        if pad is not None:
+            mask = torch.cat([torch.zeros(B, 2, dtype=torch.bool, device=pad.device), pad], dim=1)
+        h = self.vae_encoder(x, src_key_padding_mask=mask)[:, 0]
+        mu, logvar = self.vae_out(h).chunk(2, dim=-1)  # (B, latent) each
+        return mu, logvar
+
+    # ------------------------------------------------------------------ training
+    def _targets(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """What the head predicts, (B, Q, D), and the padding mask of the CVAE encoder."""
+        if not self.is_beast:
+            return self.action_norm(batch["action"]), batch["action_is_pad"]
+        with torch.no_grad():
+            ctrl = self.tokenizer.encode_continuous(batch["action"], init_action=batch["prev_action"])
+        return ctrl.to(batch["action"].dtype), None
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
+        """Training loss (reconstruction L1 + kl_weight * KL) and its parts as floats."""
+        cfg = self.config
+        target, vae_pad = self._targets(batch)
+        B = target.shape[0]
+        if cfg.use_vae:
+            mu, logvar = self._posterior(batch["qpos"], target, vae_pad)
+            z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar)
+            kl = (-0.5 * (1 + logvar - mu.pow(2) - logvar.exp())).sum(-1).mean()
+        else:
+            z = target.new_zeros(B, cfg.latent_dim)
+            kl = target.new_zeros(())
+        pred = self._decode(batch, z)  # (B, Q, D)
+        valid = (~batch["action_is_pad"]).unsqueeze(-1).to(pred.dtype)  # (B, T, 1)
+        info: dict[str, torch.Tensor] = {}
+        if not self.is_beast:
+            recon = (F.l1_loss(pred, target, reduction="none") * valid).sum() / (valid.sum() * pred.shape[-1])
+        else:
+            recon = pred.new_zeros(())
+            if cfg.beast_loss in ("control_points", "both"):
+                # The first point of every non-gripper DoF is fixed by init_action: no loss there.
+                weight = torch.ones_like(pred)
+                joints = [d for d in range(cfg.action_dim) if d not in cfg.gripper_dims]
+                weight[:, 0, joints] = 0.0
+                info["l1_control_points"] = (F.l1_loss(pred, target, reduction="none") * weight).sum() / weight.sum()
+                recon = recon + info["l1_control_points"]
+            uses_actions = cfg.beast_loss in ("actions", "both")
+            with nullcontext() if uses_actions else torch.no_grad():  # always reported, for comparisons
+                info["l1_actions"] = self._action_l1(pred, batch, valid)
+            if uses_actions:
+                recon = recon + info["l1_actions"]
+        loss = recon + cfg.kl_weight * kl
+        info.update(l1=recon, kl=kl)
+        return loss, {k: float(v.detach()) for k, v in info.items()}
+
+    def _action_l1(self, ctrl: torch.Tensor, batch: dict[str, torch.Tensor], valid: torch.Tensor) -> torch.Tensor:
+        """L1 between decoded and demonstrated chunks, in the tokenizer's normalised units, padding masked."""
+        tok = self.tokenizer
+        decoded = tok.decode_continuous(ctrl, init_action=batch["prev_action"])  # (B, T, D) raw
+        scale = tok.normalizer.scale_like(decoded)
+        err = (decoded - batch["action"]).abs() / scale
+        return (err * valid).sum() / (valid.sum() * ctrl.shape[-1])
+
+    # ------------------------------------------------------------------ inference
+    @torch.no_grad()
+    def predict_action_chunk(
+        self, batch: dict[str, torch.Tensor], init_action: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """Raw joint-position chunks (B, T, D) for a batch of observations, latent zero.
+
+        ``init_action`` (B, D): the last executed actions (BEAST-ACT fixes the first control
+        point to them; default: ``qpos``). ACT ignores it.
+        """
+        qpos = batch["qpos"]
+        z = qpos.new_zeros(qpos.shape[0], self.config.latent_dim)
+        pred = self._decode(batch, z)
+        if not self.is_beast:
+            return self.action_norm.inverse(pred)
+        return self.tokenizer.decode_continuous(pred, init_action=qpos if init_action is None else init_action)

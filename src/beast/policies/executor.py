@@ -1,0 +1,113 @@
+"""Running a chunk-predicting policy step by step: replanning, continuity and temporal ensembling."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+__all__ = ["ChunkExecutor"]
+
+
+class ChunkExecutor:
+    """Turns a model that predicts action chunks into a controller.
+
+    Every ``replan_every`` steps it predicts a chunk of T actions from the current observation
+    and executes its first ``replan_every`` actions. The last executed action is passed to the
+    model as ``init_action``: BEAST fixes its first control point there, so consecutive
+    chunks join without a jump. With ``temporal_ensemble_coeff`` it predicts at every step
+    and executes the average of all predictions for the current step, weighted by
+    ``exp(-coeff * i)`` with ``i = 0`` for the oldest (ACT's temporal ensembling).
+
+    Parameters
+    ----------
+    model : nn.Module
+        Has ``config`` (``chunk_size``, ``obs``, ``cameras``, ``image_size``) and
+        ``predict_action_chunk(batch, init_action) -> (B, T, D)`` raw actions.
+    replan_every : int, optional
+        Actions executed per chunk; default the whole chunk.
+    temporal_ensemble_coeff : float, optional
+        Enables temporal ensembling (implies replanning every step).
+
+    It follows the evaluation harness's ``Policy`` protocol (``reset``, ``predict_chunk``) and
+    LeRobot's ``select_action`` (one action per call, for a robot's control loop).
+    """
+
+    def __init__(
+        self, model: nn.Module, *, replan_every: int | None = None, temporal_ensemble_coeff: float | None = None
+    ) -> None:
+        cfg = model.config
+        if replan_every is not None and not 1 <= replan_every <= cfg.chunk_size:
+            raise ValueError(f"`replan_every` expected in [1, {cfg.chunk_size}], got {replan_every}")
+        if temporal_ensemble_coeff is not None and not math.isfinite(temporal_ensemble_coeff):
+            raise ValueError(f"`temporal_ensemble_coeff` expected a finite number, got {temporal_ensemble_coeff}")
+        self.model = model.eval()
+        self.replan_every = 1 if temporal_ensemble_coeff is not None else (replan_every or cfg.chunk_size)
+        self.temporal_ensemble_coeff = temporal_ensemble_coeff
+        self.device = next(model.parameters()).device
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous episode (call at every reset of the environment)."""
+        self._last_action: np.ndarray | None = None
+        self._queue: deque[np.ndarray] = deque()
+        self._history: deque[tuple[int, np.ndarray]] = deque()  # (start step, chunk) for ensembling
+        self._t = 0
+
+    def _batch(self, obs: dict[str, Any]) -> dict[str, torch.Tensor]:
+        cfg = self.model.config
+        qpos = np.asarray(obs["qpos"], dtype=np.float32)
+        if qpos.shape != (cfg.state_dim,):
+            raise ValueError(f"`obs['qpos']` expected shape ({cfg.state_dim},), got {qpos.shape}")
+        batch = {"qpos": torch.from_numpy(qpos)[None]}
+        if cfg.obs == "state":
+            env = np.asarray(obs["env_state"], dtype=np.float32)
+            if env.shape != (cfg.env_state_dim,):
+                raise ValueError(f"`obs['env_state']` expected shape ({cfg.env_state_dim},), got {env.shape}")
+            batch["env_state"] = torch.from_numpy(env)[None]
+        else:
+            images = obs.get("images", {})
+            frames = []
+            for cam in cfg.cameras:
+                if cam not in images:
+                    raise ValueError(f"`obs['images']` expected camera {cam!r}, got {sorted(images)}")
+                frame = np.asarray(images[cam])
+                want = (*cfg.image_size, 3)
+                if frame.shape != want:
+                    raise ValueError(f"`obs['images'][{cam!r}]` expected shape {want}, got {frame.shape}")
+                frames.append(frame)
+            batch["images"] = torch.from_numpy(np.stack(frames)).permute(0, 3, 1, 2)[None]  # (1, C, 3, H, W)
+        return {k: v.to(self.device) for k, v in batch.items()}
+
+    def _predict(self, obs: dict[str, Any]) -> np.ndarray:
+        init = self._last_action if self._last_action is not None else np.asarray(obs["qpos"])
+        init_t = torch.as_tensor(np.asarray(init, dtype=np.float32), device=self.device)[None]
+        chunk = self.model.predict_action_chunk(self._batch(obs), init_action=init_t)[0]
+        return chunk.float().cpu().numpy().astype(np.float64)  # (T, D)
+
+    def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
+        """The next actions to execute, (replan_every, D) raw joint positions (one row when ensembling)."""
+        chunk = self._predict(obs)
+        if self.temporal_ensemble_coeff is None:
+            out = chunk[: self.replan_every]
+        else:
+            T = len(chunk)
+            self._history.append((self._t, chunk))
+            while self._history and self._history[0][0] + T <= self._t:
+                self._history.popleft()
+            preds = np.stack([c[self._t - start] for start, c in self._history])  # oldest first
+            weights = np.exp(-self.temporal_ensemble_coeff * np.arange(len(preds)))
+            out = (weights[:, None] * preds).sum(0, keepdims=True) / weights.sum()
+        self._t += len(out)
+        self._last_action = out[-1]
+        return out
+
+    def select_action(self, obs: dict[str, Any]) -> np.ndarray:
+        """One action (D,) for this control step, replanning when the current chunk is used up."""
+        if not self._queue:
+            self._queue.extend(self.predict_chunk(obs))
+        return self._queue.popleft()

@@ -1,0 +1,135 @@
+"""Names, presets and builders of the trainable policies, and loading a trained one for inference."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from torch import nn
+
+from beast.policies.act import PRESETS as ACT_PRESETS
+from beast.policies.act import ACTConfig, ACTPolicy, BeastACTConfig
+from beast.tokenizer import BeastTokenizer
+from beast.training.config import TrainConfig
+
+__all__ = ["POLICIES", "PolicySpec", "build_policy", "fit_tokenizer", "load_trained_policy", "make_configs"]
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """A trainable policy: its config class, how to build the module, and its presets."""
+
+    config_class: type
+    build: Callable[[Any, BeastTokenizer | None], nn.Module]
+    presets: Mapping[str, Mapping[str, Mapping[str, Any]]]
+    uses_tokenizer: bool
+
+
+POLICIES: dict[str, PolicySpec] = {
+    "act": PolicySpec(ACTConfig, ACTPolicy, ACT_PRESETS, uses_tokenizer=False),
+    "beast-act": PolicySpec(BeastACTConfig, ACTPolicy, ACT_PRESETS, uses_tokenizer=True),
+}
+
+
+def _spec(policy: str) -> PolicySpec:
+    if policy not in POLICIES:
+        raise ValueError(f"`policy` expected one of {sorted(POLICIES)}, got {policy!r}")
+    return POLICIES[policy]
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text  # a bare string such as pixels
+
+
+def make_configs(
+    policy: str,
+    *,
+    preset: str = "default",
+    config: Mapping[str, Mapping[str, Any]] | None = None,
+    overrides: Mapping[str, str] | None = None,
+) -> tuple[Any, TrainConfig]:
+    """Policy and training configs: the preset, then ``config`` (``{"train": ..., "policy": ...}``), then ``overrides``.
+
+    ``overrides`` map ``train.<field>``, ``policy.<field>`` or a bare field name (when only one
+    of the two configs has it) to a JSON value or a bare string, as ``beast train key=value``
+    passes them.
+    """
+    spec = _spec(policy)
+    if preset not in spec.presets:
+        raise ValueError(f"`preset` expected one of {sorted(spec.presets)}, got {preset!r}")
+    parts = {k: dict(v) for k, v in spec.presets[preset].items()}
+    for section, values in (config or {}).items():
+        if section not in ("train", "policy"):
+            raise ValueError(f"`config` expected sections 'train' and 'policy', got {section!r}")
+        parts.setdefault(section, {}).update(values)
+    train_fields = set(TrainConfig.__dataclass_fields__)
+    policy_fields = {n for n, f in spec.config_class.__dataclass_fields__.items() if f.init}
+    for key, text in (overrides or {}).items():
+        section, _, name = key.rpartition(".")
+        if not section:
+            owners = [s for s, names in (("train", train_fields), ("policy", policy_fields)) if name in names]
+            if len(owners) != 1:
+                raise ValueError(
+                    f"override {key!r} expected a field of the train or the {policy} config"
+                    + (" (it is in both: write train.NAME or policy.NAME)" if owners else "")
+                )
+            section = owners[0]
+        if section not in ("train", "policy"):
+            raise ValueError(f"override {key!r} expected the prefix 'train.' or 'policy.'")
+        parts.setdefault(section, {})[name] = _parse_value(text)
+    policy_cfg = spec.config_class.from_dict({"type": policy, **parts.get("policy", {})})
+    return policy_cfg, TrainConfig.from_dict(parts.get("train", {}))
+
+
+def fit_tokenizer(config: Any, actions: np.ndarray) -> BeastTokenizer | None:
+    """The BEAST tokenizer a policy config asks for, fitted on training actions (S, D); ``None`` for ACT."""
+    if not isinstance(config, BeastACTConfig):
+        return None
+    tok = BeastTokenizer(
+        action_dim=config.action_dim,
+        seq_len=config.chunk_size,
+        num_basis=config.num_basis,
+        degree=config.degree,
+        gripper_dims=config.gripper_dims,
+    )
+    return tok.fit(actions)
+
+
+def build_policy(config: Any, tokenizer: BeastTokenizer | None = None) -> nn.Module:
+    """The module of a policy config (randomly initialised)."""
+    return _spec(config.type).build(config, tokenizer)
+
+
+def load_trained_policy(
+    checkpoint_dir: str | Path,
+    *,
+    replan_every: int | None = None,
+    temporal_ensemble_coeff: float | None = None,
+    device: str = "cpu",
+    use_ema: bool = True,
+) -> Any:
+    """A trained policy as a :class:`~beast.policies.ChunkExecutor` (``reset``, ``predict_chunk``, ``select_action``).
+
+    Loads the latest checkpoint of a ``beast train`` output folder (the EMA weights when
+    there are some and ``use_ema``). ``replan_every`` / ``temporal_ensemble_coeff`` override
+    the policy config's inference settings.
+    """
+    from beast.policies.executor import ChunkExecutor
+    from beast.training.checkpoint import load_model
+
+    model = load_model(checkpoint_dir, device=device, use_ema=use_ema)
+    cfg = model.config
+    return ChunkExecutor(
+        model,
+        replan_every=replan_every if replan_every is not None else cfg.replan_every,
+        temporal_ensemble_coeff=(
+            temporal_ensemble_coeff if temporal_ensemble_coeff is not None else cfg.temporal_ensemble_coeff
+        ),
+    )

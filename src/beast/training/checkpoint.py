@@ -1,0 +1,119 @@
+"""Checkpoint folders of ``beast train``, written so that a crash never leaves a broken one.
+
+Layout of an output folder::
+
+    config.json          policy + train config (readable, written once)
+    policy.json          how ``beast eval --checkpoint`` builds the policy
+    normalization.json   mean/std of the training data (also inside the weights)
+    tokenizer/           the fitted BEAST tokenizer (BEAST policies)
+    checkpoints/step_<n>/model.safetensors, ema.safetensors, optimizer.pt, trainer_state.json
+    checkpoints/latest   name of the newest complete checkpoint
+    metrics.csv, loss.png
+
+A checkpoint is written into a temporary folder and renamed into place, then ``latest`` is
+replaced atomically: whatever is named by ``latest`` is complete.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import torch
+from safetensors.torch import load_file, save_file
+from torch import nn
+
+from beast._io import write_json_atomic, write_text_atomic
+
+__all__ = ["latest_checkpoint", "load_model", "read_run_config", "save_checkpoint"]
+
+FORMAT_VERSION = 1
+CONFIG_FILE = "config.json"
+TOKENIZER_DIR = "tokenizer"
+
+
+def _state(module: nn.Module) -> dict[str, torch.Tensor]:
+    return {k: v.detach().contiguous().cpu() for k, v in module.state_dict().items()}
+
+
+def save_checkpoint(
+    out_dir: Path,
+    step: int,
+    model: nn.Module,
+    optimizer: torch.optim.Optimizer,
+    extra: dict[str, Any],
+    *,
+    ema: nn.Module | None = None,
+    scaler_state: dict[str, Any] | None = None,
+    keep: int = 2,
+) -> Path:
+    """Write ``checkpoints/step_<step>`` atomically, point ``latest`` at it, keep the ``keep`` newest."""
+    root = out_dir / "checkpoints"
+    root.mkdir(parents=True, exist_ok=True)
+    name = f"step_{step:07d}"
+    tmp = Path(tempfile.mkdtemp(dir=root, prefix=f".{name}."))
+    try:
+        save_file(_state(model), str(tmp / "model.safetensors"))
+        if ema is not None:
+            save_file(_state(ema), str(tmp / "ema.safetensors"))
+        torch.save({"optimizer": optimizer.state_dict(), "scaler": scaler_state}, tmp / "optimizer.pt")
+        write_json_atomic(tmp / "trainer_state.json", {"step": step, **extra})
+        final = root / name
+        if final.exists():
+            shutil.rmtree(final)
+        os.replace(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    write_text_atomic(root / "latest", name + "\n")
+    for old in sorted(p for p in root.glob("step_*") if p.is_dir())[:-keep]:
+        shutil.rmtree(old)
+    return final
+
+
+def latest_checkpoint(out_dir: str | Path) -> Path | None:
+    """The newest complete checkpoint folder of a run, or ``None`` before the first one."""
+    pointer = Path(out_dir) / "checkpoints" / "latest"
+    if not pointer.is_file():
+        return None
+    folder = pointer.parent / pointer.read_text().strip()
+    return folder if folder.is_dir() else None
+
+
+def read_run_config(out_dir: str | Path) -> dict[str, Any]:
+    """The ``config.json`` of a run folder."""
+    path = Path(out_dir) / CONFIG_FILE
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"`checkpoint_dir` {out_dir} expected a beast train run with {CONFIG_FILE}: {exc}") from None
+    if data.get("format_version") != FORMAT_VERSION:
+        raise ValueError(f"{path}: `format_version` expected {FORMAT_VERSION}, got {data.get('format_version')!r}")
+    return data
+
+
+def load_model(out_dir: str | Path, *, device: str = "cpu", use_ema: bool = True) -> nn.Module:
+    """The trained module of a run folder's newest checkpoint, in eval mode on ``device``."""
+    from beast.policies.registry import POLICIES, build_policy
+    from beast.tokenizer import BeastTokenizer
+
+    out_dir = Path(out_dir)
+    data = read_run_config(out_dir)
+    spec = POLICIES.get(data["policy"].get("type"))
+    if spec is None:
+        raise ValueError(f"{out_dir}: unknown policy type {data['policy'].get('type')!r}")
+    config = spec.config_class.from_dict(data["policy"])
+    tokenizer = BeastTokenizer.from_pretrained(out_dir / TOKENIZER_DIR) if spec.uses_tokenizer else None
+    model = build_policy(config, tokenizer)
+    ckpt = latest_checkpoint(out_dir)
+    if ckpt is None:
+        raise ValueError(f"`checkpoint_dir` {out_dir} has no complete checkpoint yet (checkpoints/latest)")
+    weights = ckpt / "ema.safetensors"
+    if not (use_ema and weights.is_file()):
+        weights = ckpt / "model.safetensors"
+    model.load_state_dict(load_file(str(weights)))
+    return model.to(device).eval()

@@ -1,0 +1,380 @@
+"""``beast train``: one training loop for every policy, resumable, single- or multi-process.
+
+Multi-GPU and multi-node runs go through ``torchrun`` (PyTorch's DDP launcher): started by
+``torchrun --nproc_per_node K -m beast.cli train ...``, each process trains on its own
+batches, gradients are averaged by ``DistributedDataParallel``, and rank 0 writes the files.
+
+Reproducibility: the batch of step ``s`` and the random numbers of the model (dropout, the
+CVAE sample) are drawn from generators seeded by ``(seed, s, rank)``, so a resumed run
+continues exactly like an uninterrupted one on the same device.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import math
+import os
+import time
+from contextlib import nullcontext
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from safetensors.torch import load_file
+from torch import nn
+
+from beast._io import POLICY_FILE, write_json_atomic, write_text_atomic
+from beast.data.chunks import ChunkDataset, load_demonstrations
+from beast.training.checkpoint import (
+    CONFIG_FILE,
+    FORMAT_VERSION,
+    TOKENIZER_DIR,
+    latest_checkpoint,
+    read_run_config,
+    save_checkpoint,
+)
+from beast.training.config import TrainConfig
+
+__all__ = ["TrainResult", "lr_factor", "train"]
+
+logger = logging.getLogger(__name__)
+
+VAL_SAMPLES = 256
+
+
+def lr_factor(step: int, cfg: TrainConfig) -> float:
+    """Multiplier of the learning rate at ``step`` (0-based): linear warm-up, then cosine to ``final_lr_fraction``."""
+    if step < cfg.warmup_steps:
+        return (step + 1) / cfg.warmup_steps
+    span = max(cfg.steps - cfg.warmup_steps, 1)
+    progress = min((step - cfg.warmup_steps) / span, 1.0)
+    return cfg.final_lr_fraction + (1 - cfg.final_lr_fraction) * 0.5 * (1 + math.cos(math.pi * progress))
+
+
+@dataclass
+class TrainResult:
+    out_dir: Path
+    step: int
+    final_loss: float
+    wall_seconds: float
+    history: list[dict[str, float]] = field(default_factory=list)
+
+
+def _device(name: str, local_rank: int) -> torch.device:
+    if name == "auto":
+        return torch.device(f"cuda:{local_rank}" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def _autocast(amp: str, device: torch.device) -> tuple[Any, bool]:
+    """The autocast context and whether to scale the loss (fp16)."""
+    if amp == "auto":
+        amp = "bf16" if device.type == "cuda" and torch.cuda.is_bf16_supported() else "none"
+    if amp == "none":
+        return nullcontext(), False
+    dtype = torch.bfloat16 if amp == "bf16" else torch.float16
+    return torch.autocast(device.type, dtype=dtype), amp == "fp16"
+
+
+def _param_groups(model: nn.Module, cfg: TrainConfig) -> list[dict[str, Any]]:
+    backbone = [p for n, p in model.named_parameters() if n.startswith("backbone.")]
+    rest = [p for n, p in model.named_parameters() if not n.startswith("backbone.")]
+    groups = [{"params": rest, "lr": cfg.lr, "base_lr": cfg.lr}]
+    if backbone:
+        groups.append({"params": backbone, "lr": cfg.lr_backbone, "base_lr": cfg.lr_backbone})
+    return groups
+
+
+def _write_metrics(path: Path, rows: list[dict[str, float]]) -> None:
+    columns = sorted({k for r in rows for k in r}, key=lambda k: (k != "step", k))
+    lines = [",".join(columns)] + [",".join(f"{r.get(c, ''):.6g}" if c in r else "" for c in columns) for r in rows]
+    write_text_atomic(path, "\n".join(lines) + "\n")
+
+
+def _read_metrics(path: Path, up_to: int) -> list[dict[str, float]]:
+    if not path.is_file():
+        return []
+    with path.open() as fh:
+        rows = [{k: float(v) for k, v in r.items() if v != ""} for r in csv.DictReader(fh)]
+    return [r for r in rows if r["step"] <= up_to]
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    return json.loads(path.read_text())
+
+
+def plot_losses(rows: list[dict[str, float]], path: Path) -> bool:
+    """Loss curve PNG from the metrics rows; ``False`` when matplotlib is not installed."""
+    try:
+        from beast.experiments._plotting import pyplot
+
+        plt = pyplot("the loss curve")
+    except RuntimeError:
+        return False
+    fig, ax = plt.subplots(figsize=(7, 4))
+    steps = [r["step"] for r in rows]
+    for key in ("loss", "l1", "val_l1"):
+        pts = [(r["step"], r[key]) for r in rows if key in r]
+        if pts:
+            ax.plot(*zip(*pts, strict=True), label=key, marker="o" if key.startswith("val") else None)
+    ax.set_yscale("log")
+    ax.set_xlabel("step")
+    ax.set_title(f"training loss ({int(max(steps, default=0))} steps)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def train(
+    policy: str,
+    data: str | Path,
+    out_dir: str | Path,
+    *,
+    policy_config: Any = None,
+    train_config: TrainConfig | None = None,
+    resume: bool = False,
+    steps: int | None = None,
+    progress: bool = True,
+) -> TrainResult:
+    """Train ``policy`` on the demonstrations ``data`` into ``out_dir``.
+
+    Parameters
+    ----------
+    policy : str
+        A name of :data:`beast.policies.POLICIES`.
+    data : path
+        ACT-layout HDF5 (file or folder) or a LeRobot v3 folder.
+    out_dir : path
+        Run folder (see :mod:`beast.training.checkpoint`); must not hold a run unless ``resume``.
+    policy_config, train_config
+        From :func:`beast.policies.make_configs`. The data's dimensions (joint, object-pose,
+        action, image sizes) replace those fields of ``policy_config``.
+    resume : bool
+        Continue the run in ``out_dir`` from its newest checkpoint with its saved configs.
+    steps : int, optional
+        Total steps (with ``resume``: extend or shorten the saved schedule's end).
+    """
+    from beast.policies.registry import POLICIES, build_policy, fit_tokenizer  # the registry imports TrainConfig
+
+    out = Path(out_dir)
+    rank, world = int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1))
+    local_rank = int(os.environ.get("LOCAL_RANK", 0))
+    if resume:
+        saved = read_run_config(out)
+        if saved["policy"]["type"] != policy:
+            raise ValueError(f"`policy` expected {saved['policy']['type']!r} to resume {out}, got {policy!r}")
+        spec = POLICIES[policy]
+        policy_config = spec.config_class.from_dict(saved["policy"])
+        train_config = TrainConfig.from_dict(saved["train"])
+    else:
+        if (out / CONFIG_FILE).exists():
+            raise ValueError(f"`out_dir` {out} already holds a run: pass resume=True (--resume) or another folder")
+        spec = POLICIES[policy] if policy in POLICIES else None
+        if spec is None:
+            raise ValueError(f"`policy` expected one of {sorted(POLICIES)}, got {policy!r}")
+        if policy_config is None or train_config is None:
+            raise ValueError("`policy_config` and `train_config` are required for a new run (see make_configs)")
+    cfg = train_config if steps is None else TrainConfig.from_dict({**train_config.to_dict(), "steps": steps})
+    if cfg.num_threads:
+        torch.set_num_threads(cfg.num_threads)
+    device = _device(cfg.device, local_rank)
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
+    if device.type == "cuda":
+        torch.cuda.set_device(device)
+
+    cameras = policy_config.cameras if policy_config.obs == "pixels" else ()
+    episodes = load_demonstrations(data, cameras=cameras)
+    if cfg.val_episodes >= len(episodes):
+        raise ValueError(f"`val_episodes` expected < {len(episodes)} episodes in {data}, got {cfg.val_episodes}")
+    split = len(episodes) - cfg.val_episodes
+    train_set = ChunkDataset(episodes[:split], policy_config.chunk_size, cameras=cameras)
+    val_set = ChunkDataset(episodes[split:], policy_config.chunk_size, cameras=cameras) if cfg.val_episodes else None
+    if not resume:
+        changes = dict(
+            state_dim=train_set.state_dim, env_state_dim=train_set.env_state_dim, action_dim=train_set.action_dim
+        )
+        if cameras:
+            changes["image_size"] = train_set.image_size
+        policy_config = policy_config.updated(**changes)
+
+    torch.manual_seed(cfg.seed)
+    if resume:
+        from beast.tokenizer import BeastTokenizer
+
+        tokenizer = BeastTokenizer.from_pretrained(out / TOKENIZER_DIR) if spec.uses_tokenizer else None
+    else:
+        tokenizer = fit_tokenizer(policy_config, train_set.all_actions())
+    model = build_policy(policy_config, tokenizer)
+    stats = train_set.stats()
+    model.set_normalization(stats)
+    model.to(device)
+    ema = None
+    if cfg.ema_decay is not None:
+        from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+        ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema_decay), use_buffers=True)
+    optimizer = torch.optim.AdamW(_param_groups(model, cfg), betas=cfg.betas, weight_decay=cfg.weight_decay)
+    autocast, scale_loss = _autocast(cfg.amp, device)
+    scaler = torch.amp.GradScaler(device.type, enabled=scale_loss)
+
+    start = 0
+    if resume:
+        ckpt = latest_checkpoint(out)
+        if ckpt is None:
+            raise ValueError(f"`out_dir` {out} has no complete checkpoint to resume from")
+        model.load_state_dict(load_file(str(ckpt / "model.safetensors")))
+        opt_state = torch.load(ckpt / "optimizer.pt", map_location=device, weights_only=True)
+        optimizer.load_state_dict(opt_state["optimizer"])
+        if opt_state.get("scaler"):
+            scaler.load_state_dict(opt_state["scaler"])
+        if ema is not None:
+            ema.module.load_state_dict(load_file(str(ckpt / "ema.safetensors")))
+            ema.n_averaged.fill_(_read_json(ckpt / "trainer_state.json").get("ema_n_averaged", 0))
+        start = _read_json(ckpt / "trainer_state.json")["step"]
+    elif rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+        if tokenizer is not None:
+            tokenizer.save_pretrained(out / TOKENIZER_DIR)
+        readable = {k: {s: v.tolist() for s, v in d.items()} for k, d in stats.items()}
+        write_json_atomic(out / "normalization.json", readable)
+        write_json_atomic(out / POLICY_FILE, {"factory": "beast.policies:load_trained_policy", "kwargs": {}})
+        write_json_atomic(
+            out / CONFIG_FILE,
+            {
+                "format_version": FORMAT_VERSION,
+                "policy": policy_config.to_dict(),
+                "train": cfg.to_dict(),
+                "data": str(data),
+                "episodes": {"train": split, "val": cfg.val_episodes},
+            },
+        )
+    if resume and steps is not None and rank == 0:
+        saved = read_run_config(out)
+        write_json_atomic(out / CONFIG_FILE, {**saved, "train": cfg.to_dict()})
+
+    net: nn.Module = model
+    if world > 1:
+        net = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
+
+    metrics_path = out / "metrics.csv"
+    history = _read_metrics(metrics_path, start) if rank == 0 else []
+    n_params = sum(p.numel() for p in model.parameters())
+    logger.info("%s: %.2fM parameters, %d train samples, world size %d", policy, n_params / 1e6, len(train_set), world)
+
+    def save(step: int) -> None:
+        if rank != 0:
+            return
+        extra = {"ema_n_averaged": int(ema.n_averaged) if ema is not None else 0, "world_size": world}
+        save_checkpoint(
+            out, step, model, optimizer, extra, ema=ema.module if ema is not None else None,
+            scaler_state=scaler.state_dict() if scale_loss else None, keep=cfg.keep_checkpoints,
+        )  # fmt: skip
+        _write_metrics(metrics_path, history)
+
+    bar = _progress(progress and rank == 0, policy, start, cfg.steps)
+    window: dict[str, list[float]] = {}
+    t0, last_log_time, last_log_step = time.perf_counter(), time.perf_counter(), start
+    loss_value = float("nan")
+    for step in range(start, cfg.steps):
+        net.train()
+        rng = np.random.default_rng([cfg.seed, step, rank])
+        torch.manual_seed(int(rng.integers(2**62)))
+        rows = rng.integers(len(train_set), size=cfg.batch_size)
+        batch = {k: v.to(device, non_blocking=True) for k, v in train_set.batch(rows).items()}
+        factor = lr_factor(step, cfg)
+        for group in optimizer.param_groups:
+            group["lr"] = group["base_lr"] * factor
+        with autocast:
+            loss, info = net(batch)
+        optimizer.zero_grad(set_to_none=True)
+        scaler.scale(loss).backward()
+        scaler.unscale_(optimizer)
+        grad_norm = torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip if cfg.grad_clip > 0 else math.inf)
+        scaler.step(optimizer)
+        scaler.update()
+        if ema is not None:
+            ema.update_parameters(model)
+        loss_value = float(loss.detach())
+        if not math.isfinite(loss_value):
+            raise FloatingPointError(f"loss became {loss_value} at step {step + 1}; the last checkpoint is intact")
+        for k, v in {"loss": loss_value, **info, "grad_norm": float(grad_norm)}.items():
+            window.setdefault(k, []).append(v)
+        done = step + 1
+        if done % cfg.log_every == 0 or done == cfg.steps:
+            row = {k: float(np.mean(v)) for k, v in window.items()}
+            if world > 1:
+                means = torch.tensor(list(row.values()), dtype=torch.float64, device=device)
+                dist.all_reduce(means)
+                row = dict(zip(row, (means / world).tolist(), strict=True))
+            now = time.perf_counter()
+            row.update(step=done, lr=cfg.lr * factor, steps_per_s=(done - last_log_step) / (now - last_log_time))
+            last_log_time, last_log_step, window = now, done, {}
+            if val_set is not None and (done % cfg.val_every == 0 or done == cfg.steps):
+                row["val_l1"] = _validate(model, val_set, device, autocast, cfg.seed)
+            history.append(row)
+            bar.update(done, row)
+        if done % cfg.save_every == 0 or done == cfg.steps:
+            save(done)
+    bar.close()
+    wall = time.perf_counter() - t0
+    if rank == 0 and history:
+        plot_losses(history, out / "loss.png")
+    if world > 1:
+        dist.barrier()
+    return TrainResult(out, cfg.steps, loss_value, wall, history)
+
+
+@torch.no_grad()
+def _validate(model: nn.Module, val_set: ChunkDataset, device: torch.device, autocast: Any, seed: int) -> float:
+    """Mean L1 of the predicted chunks on fixed held-out samples (eval mode, fixed CVAE noise).
+
+    The policy's ``l1_actions`` when it reports one (BEAST: decoded actions, whatever the
+    training loss), else its reconstruction ``l1``.
+    """
+    model.eval()
+    rows = np.random.default_rng([seed, 2**31]).permutation(len(val_set))[:VAL_SAMPLES]
+    state = torch.random.get_rng_state()
+    torch.manual_seed(seed)
+    values = []
+    for part in np.array_split(rows, max(1, len(rows) // 64)):
+        batch = {k: v.to(device) for k, v in val_set.batch(part).items()}
+        with autocast:
+            _, info = model(batch)
+        values.append(info.get("l1_actions", info["l1"]) * len(part))
+    torch.random.set_rng_state(state)
+    return float(sum(values) / len(rows))
+
+
+class _progress:
+    """A rich progress bar showing loss and steps/s (a no-op when disabled)."""
+
+    def __init__(self, enabled: bool, name: str, start: int, total: int) -> None:
+        self._bar = None
+        if enabled:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self._bar = Progress(
+                TextColumn(f"train {name}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
+                TimeRemainingColumn(),
+            )  # fmt: skip
+            self._task = self._bar.add_task(name, total=total, completed=start, info="")
+            self._bar.start()
+
+    def update(self, step: int, row: dict[str, float]) -> None:
+        if self._bar is not None:
+            info = f"loss {row['loss']:.4f}  {row['steps_per_s']:.1f} steps/s"
+            if "val_l1" in row:
+                info += f"  val_l1 {row['val_l1']:.4f}"
+            self._bar.update(self._task, completed=step, info=info)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.stop()

@@ -1,0 +1,149 @@
+"""ACT and BEAST-ACT networks: shapes, the CVAE path, losses, inference and config checks."""
+
+import numpy as np
+import pytest
+import torch
+
+from beast import BeastTokenizer
+from beast.data.chunks import ChunkDataset, load_demonstrations
+from beast.policies import build_policy, fit_tokenizer, make_configs
+from beast.policies.act import ACTConfig, ACTPolicy, BeastACTConfig
+
+TINY = dict(hidden_dim=32, n_heads=4, dim_feedforward=64, n_encoder_layers=1, n_decoder_layers=2, n_vae_encoder_layers=1)
+CHUNK = 16
+
+
+def _make(policy: str, demos_h5, obs: str = "state", **extra):
+    cameras = ("top",) if obs == "pixels" else ()
+    ds = ChunkDataset(load_demonstrations(demos_h5, cameras=cameras), CHUNK, cameras=cameras)
+    overrides = {f"policy.{k}": str(v).lower() if isinstance(v, bool) else str(v) for k, v in {**TINY, **extra}.items()}
+    cfg, _ = make_configs(policy, overrides={"policy.chunk_size": str(CHUNK), "policy.obs": obs, **overrides})
+    cfg = cfg.updated(env_state_dim=ds.env_state_dim, image_size=ds.image_size or cfg.image_size)
+    tok = fit_tokenizer(cfg, ds.all_actions())
+    model = build_policy(cfg, tok)
+    model.set_normalization(ds.stats())
+    return model, ds
+
+
+@pytest.mark.parametrize("policy", ["act", "beast-act"])
+@pytest.mark.parametrize("obs", ["state", "pixels"])
+def test_forward_backward_shapes(policy, obs, demos_h5):
+    extra = {"num_basis": 6} if policy == "beast-act" else {}
+    model, ds = _make(policy, demos_h5, obs, **extra)
+    batch = ds.batch(np.arange(0, len(ds), 7))  # includes padded chunks at the episode ends
+    assert batch["action_is_pad"].any()
+    loss, info = model(batch)
+    assert loss.ndim == 0 and torch.isfinite(loss) and {"l1", "kl"} <= set(info)
+    loss.backward()
+    grads = [p.grad for p in model.parameters() if p.requires_grad]
+    assert all(g is not None for g in grads) and sum(float(g.abs().sum()) for g in grads) > 0
+    chunk = model.eval().predict_action_chunk({k: v[:3] for k, v in batch.items()})
+    assert chunk.shape == (3, CHUNK, 14) and chunk.dtype == torch.float32
+
+
+def test_decoder_queries_are_the_beast_control_points(demos_h5):
+    act, _ = _make("act", demos_h5)
+    beast_act, _ = _make("beast-act", demos_h5, num_basis=6)
+    assert act.queries.weight.shape[0] == CHUNK and beast_act.queries.weight.shape[0] == 6
+
+
+def test_cvae_posterior_and_prior(demos_h5):
+    model, ds = _make("act", demos_h5)
+    batch = ds.batch(np.arange(8))
+    torch.manual_seed(0)
+    _, info = model(batch)
+    assert info["kl"] > 0
+    # The posterior depends on the demonstrated actions; at inference the latent is zero.
+    mu1, _ = model._posterior(batch["qpos"], model.action_norm(batch["action"]), batch["action_is_pad"])
+    mu2, _ = model._posterior(batch["qpos"], model.action_norm(batch["action"] + 0.3), batch["action_is_pad"])
+    assert not torch.allclose(mu1, mu2)
+    model.eval()
+    assert torch.equal(model.predict_action_chunk(batch), model.predict_action_chunk(batch))
+    no_vae, _ = _make("act", demos_h5, use_vae=False)
+    assert model(batch)[1]["kl"] > 0 and no_vae(batch)[1]["kl"] == 0
+
+
+def test_act_loss_ignores_padded_steps(demos_h5):
+    model, ds = _make("act", demos_h5, use_vae=False)
+    model.eval()
+    batch = ds.batch(np.array([len(ds) - 3]))  # the last steps of an episode: mostly padding
+    assert batch["action_is_pad"].sum() == CHUNK - 3
+    changed = {**batch, "action": batch["action"].clone()}
+    changed["action"][:, 3:] += 5.0
+    assert model(batch)[1]["l1"] == pytest.approx(model(changed)[1]["l1"])
+
+
+@pytest.mark.parametrize("loss", ["actions", "control_points", "both"])
+def test_beast_act_losses(loss, demos_h5):
+    model, ds = _make("beast-act", demos_h5, num_basis=6, beast_loss=loss)
+    _, info = model(ds.batch(np.arange(8)))
+    assert "l1_actions" in info  # reported whatever the loss, for comparisons
+    if loss == "both":
+        assert info["l1"] == pytest.approx(info["l1_actions"] + info["l1_control_points"], rel=1e-5)
+    elif loss == "actions":
+        assert info["l1"] == pytest.approx(info["l1_actions"])
+    else:
+        assert info["l1"] == pytest.approx(info["l1_control_points"])
+
+
+def test_beast_act_chunk_starts_at_init_action(demos_h5):
+    model, ds = _make("beast-act", demos_h5, num_basis=6)
+    model.eval()
+    batch = ds.batch(np.arange(4))
+    init = batch["prev_action"] + 0.05
+    z = torch.zeros(4, model.config.latent_dim)
+    ctrl = model._decode(batch, z)
+    at_zero = model.tokenizer.decode_continuous(ctrl, init_action=init, times=[0.0])[:, 0]
+    torch.testing.assert_close(at_zero, init)
+    chunk = model.predict_action_chunk(batch, init_action=init)
+    torch.testing.assert_close(chunk, model.tokenizer.decode_continuous(ctrl, init_action=init))
+
+
+def test_beast_act_needs_a_matching_tokenizer():
+    cfg = BeastACTConfig(env_state_dim=7, chunk_size=CHUNK, num_basis=6, **TINY)
+    with pytest.raises(ValueError, match="tokenizer"):
+        ACTPolicy(cfg)
+    wrong = BeastTokenizer(action_dim=14, seq_len=CHUNK, num_basis=7)
+    with pytest.raises(ValueError, match="num_basis"):
+        ACTPolicy(cfg, wrong)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(obs="video"), "obs"),
+        (dict(hidden_dim=30, n_heads=4), "n_heads"),
+        (dict(replan_every=0), "replan_every"),
+        (dict(dropout=1.0), "dropout"),
+        (dict(obs="pixels", cameras=()), "cameras"),
+    ],
+)
+def test_config_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        ACTConfig(**kwargs)
+
+
+def test_beast_config_errors_and_round_trip():
+    with pytest.raises(ValueError, match="num_basis"):
+        BeastACTConfig(chunk_size=10, num_basis=20)
+    with pytest.raises(ValueError, match="beast_loss"):
+        BeastACTConfig(beast_loss="mse")
+    cfg = BeastACTConfig(num_basis=10, gripper_dims=(6, 13), cameras=("top", "angle"))
+    assert ACTConfig.from_dict(cfg.to_dict()) == cfg
+    with pytest.raises(ValueError, match="unknown"):
+        ACTConfig.from_dict({"type": "act", "hiden_dim": 3})
+
+
+def test_make_configs_presets_and_overrides():
+    policy, train = make_configs("beast-act", preset="cpu", overrides={"lr": "3e-4", "policy.num_basis": "10"})
+    assert policy.hidden_dim == 128 and policy.num_basis == 10 and train.lr == 3e-4 and train.steps == 3000
+    policy, _ = make_configs("act", preset="paper")
+    assert policy.obs == "pixels" and policy.cameras == ("top",)
+    with pytest.raises(ValueError, match="policy"):
+        make_configs("diffusion")
+    with pytest.raises(ValueError, match="preset"):
+        make_configs("act", preset="huge")
+    with pytest.raises(ValueError, match="hiden_dim"):
+        make_configs("act", overrides={"hiden_dim": "3"})
+    with pytest.raises(ValueError, match="unknown"):
+        make_configs("act", overrides={"policy.num_basis": "3"})  # a BEAST-ACT field

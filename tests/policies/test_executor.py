@@ -1,0 +1,79 @@
+"""ChunkExecutor: replanning, init_action continuity, temporal ensembling, select_action."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from beast.policies import ChunkExecutor
+
+
+class _Recorder(nn.Module):
+    """A fake policy: chunk k is ``init_action + (k * 100 + step)``; records every init_action."""
+
+    def __init__(self, chunk_size=5, state_dim=3):
+        super().__init__()
+        self.config = SimpleNamespace(chunk_size=chunk_size, obs="state", state_dim=state_dim, env_state_dim=2)
+        self.w = nn.Parameter(torch.zeros(1))
+        self.inits, self.calls = [], 0
+
+    def predict_action_chunk(self, batch, init_action=None):
+        self.inits.append(init_action.clone())
+        T = self.config.chunk_size
+        offsets = self.calls * 100 + torch.arange(1, T + 1, dtype=torch.float32)[:, None]
+        self.calls += 1
+        return (init_action[:, None, :] + offsets)  # (1, T, D)
+
+
+def _obs(q=0.0):
+    return {"qpos": np.full(3, q), "env_state": np.zeros(2)}
+
+
+def test_replans_and_passes_the_last_executed_action():
+    model = _Recorder()
+    ex = ChunkExecutor(model, replan_every=2)
+    first = ex.predict_chunk(_obs(1.0))
+    assert first.shape == (2, 3)
+    torch.testing.assert_close(model.inits[0], torch.full((1, 3), 1.0))  # the joints at the start
+    second = ex.predict_chunk(_obs(7.0))
+    torch.testing.assert_close(model.inits[1][0], torch.as_tensor(first[-1], dtype=torch.float32))
+    assert second[0, 0] == first[-1, 0] + 101
+    ex.reset()
+    ex.predict_chunk(_obs(3.0))
+    torch.testing.assert_close(model.inits[-1], torch.full((1, 3), 3.0))
+
+
+def test_select_action_executes_whole_chunks_by_default():
+    model = _Recorder(chunk_size=4)
+    ex = ChunkExecutor(model)
+    actions = [ex.select_action(_obs()) for _ in range(8)]
+    assert model.calls == 2 and all(a.shape == (3,) for a in actions)
+    assert actions[4][0] == actions[3][0] + 101  # the second chunk started from the last executed action
+
+
+def test_temporal_ensembling_averages_overlapping_predictions():
+    model = _Recorder(chunk_size=3, state_dim=1)
+    model.config.env_state_dim = 1
+    ex = ChunkExecutor(model, temporal_ensemble_coeff=0.5)
+    obs = {"qpos": np.zeros(1), "env_state": np.zeros(1)}
+    a0 = ex.predict_chunk(obs)
+    assert a0.shape == (1, 1) and a0[0, 0] == 1.0  # one prediction: its first step
+    a1 = ex.predict_chunk(obs)
+    # step 1 is covered by chunk 0 (value 0 + 2) and chunk 1 (init a0 = 1, value 1 + 101)
+    w = np.exp(-0.5 * np.arange(2))
+    assert a1[0, 0] == pytest.approx((w[0] * 2 + w[1] * 102) / w.sum())
+    for _ in range(3):
+        ex.predict_chunk(obs)
+    assert len(ex._history) == 3  # predictions older than the chunk are dropped
+
+
+def test_checks_observations():
+    ex = ChunkExecutor(_Recorder())
+    with pytest.raises(ValueError, match="qpos"):
+        ex.predict_chunk({"qpos": np.zeros(4), "env_state": np.zeros(2)})
+    with pytest.raises(ValueError, match="env_state"):
+        ex.predict_chunk({"qpos": np.zeros(3), "env_state": np.zeros(5)})
+    with pytest.raises(ValueError, match="replan_every"):
+        ChunkExecutor(_Recorder(), replan_every=6)
