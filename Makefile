@@ -11,15 +11,17 @@ TORCH_SPEC ?= torch==2.13.0
 $(VENV)/.base: pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet "$(TORCH_SPEC)"
-	$(PY) -m pip install --quiet -e ".[plot]"
+	$(PY) -m pip install --quiet -e ".[sim,plot]"
 	touch $@
 
 $(VENV)/.dev: $(VENV)/.base
 	$(PY) -m pip install --quiet -e ".[dev]"
 	touch $@
 
+# The tokenizer demo (seconds), then the whole loop: demonstrations, BEAST-ACT, evaluation.
 demo: $(VENV)/.base
 	$(VENV)/bin/beast demo --out outputs/demo
+	$(VENV)/bin/beast pipeline --out outputs/pipeline
 
 test: $(VENV)/.dev
 	$(PY) -m ruff check src tests benchmarks

@@ -136,12 +136,7 @@ def record_demos(
     out: Annotated[Path | None, typer.Option(help="HDF5 file [data/aloha_<task>.h5].")] = None,
 ) -> None:
     """Scripted ALOHA demonstrations (end-effector script, joint-space replay), kept when the replay succeeds."""
-    import importlib.metadata as md
-
-    from rich.progress import Progress
-
-    from beast.data.hdf5 import write_episodes
-    from beast.envs.scripted import record_episode
+    from beast.envs.scripted import record_demonstrations
 
     try:
         h, w = (int(v) for v in image_size.lower().split("x"))
@@ -150,27 +145,11 @@ def record_demos(
             f"expected HxW such as 120x160, got {image_size!r}", param_hint="--image-size"
         ) from None
     out = out or Path(f"data/aloha_{task}.h5")
-    kept, seeds, attempts = [], [], 0
-    with Progress(console=console) as progress:
-        bar = progress.add_task(f"recording {task}", total=episodes)
-        while len(kept) < episodes and attempts < 2 * episodes + 10:
-            demo = record_episode(
-                task, seed + attempts, obs=obs, cameras=tuple(cameras or ("top",)), image_size=(h, w), noise=noise
-            )
-            attempts += 1
-            if demo.success:
-                kept.append(
-                    dict(
-                        action=demo.action, qpos=demo.qpos, qvel=demo.qvel, env_state=demo.env_state, images=demo.images
-                    )
-                )
-                seeds.append(seed + attempts - 1)
-                progress.advance(bar)
-    versions = {f"version_{p}": md.version(p) for p in ("mujoco", "dm-control", "gym-aloha", "beast-tokenizer")}
-    attrs = dict(task=task, fps=50, obs=obs, noise=noise, seeds=np.array(seeds), attempts=attempts, **versions)
-    write_episodes(out, kept, attrs)
-    console.print(f"{len(kept)} of {attempts} scripted episodes succeeded; wrote {out}")
-    if len(kept) < episodes:
+    kept, attempts = record_demonstrations(
+        task, episodes, out, obs=obs, cameras=tuple(cameras or ("top",)), image_size=(h, w), noise=noise, seed=seed
+    )
+    console.print(f"{kept} of {attempts} scripted episodes succeeded; wrote {out}")
+    if kept < episodes:
         raise typer.Exit(1)
 
 
@@ -267,6 +246,30 @@ def train_policy(
         f"trained {policy} to step {result.step} in {result.wall_seconds:.0f} s (final loss {result.final_loss:.4f}); "
         f"wrote {out} (metrics.csv, loss.png, checkpoints/)"
     )
+
+
+@app.command()
+def pipeline(
+    out: Annotated[Path, typer.Option(help="Folder for demonstrations, the run and the evaluation.")] = Path(
+        "outputs/pipeline"
+    ),
+    task: Annotated[str, typer.Option(help="transfer_cube or insertion.")] = "transfer_cube",
+    demonstrations: Annotated[int, typer.Option(help="Scripted demonstrations to record.")] = 20,
+    steps: Annotated[int, typer.Option(help="BEAST-ACT training steps.")] = 2000,
+    eval_episodes: Annotated[int, typer.Option(help="Evaluation episodes.")] = 10,
+    workers: Annotated[int, typer.Option(help="Evaluation processes.")] = 2,
+) -> None:
+    """Record demonstrations, train BEAST-ACT (CPU preset), evaluate it, write a video: the whole loop."""
+    from beast.experiments.pipeline import PipelineSettings, run_pipeline
+
+    settings = PipelineSettings(
+        task=task, demonstrations=demonstrations, steps=steps, eval_episodes=eval_episodes, workers=workers
+    )
+    try:
+        run_pipeline(out, settings, console)
+    except (ValueError, TypeError) as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
 
 
 @app.command("to-lerobot")

@@ -16,6 +16,7 @@ at (0, 0.5, 0.25); insertion: meet at (0, 0.5, 0.15), 7.15 mm lift of the peg).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -36,7 +37,7 @@ from scipy.spatial.transform import Rotation
 
 from beast.envs.aloha import EPISODE_STEPS, AlohaEnv, apply_physics_fixes, sample_object_pose
 
-__all__ = ["Demonstration", "WaypointPolicy", "record_episode", "scripted_joint_trajectory"]
+__all__ = ["Demonstration", "WaypointPolicy", "record_demonstrations", "record_episode", "scripted_joint_trajectory"]
 
 
 def _rotate(quat_wxyz: np.ndarray, axis: str, degrees: float) -> np.ndarray:
@@ -270,3 +271,47 @@ def record_episode(
         pose,
         bool(rewards.max() >= env.max_reward),
     )
+
+
+def record_demonstrations(
+    task: str,
+    episodes: int,
+    out: str | Path,
+    *,
+    obs: str = "state",
+    cameras: tuple[str, ...] = ("top",),
+    image_size: tuple[int, int] = (120, 160),
+    noise: float = 0.0,
+    seed: int = 0,
+    progress: bool = True,
+) -> tuple[int, int]:
+    """Record ``episodes`` successful scripted episodes into an ACT-layout HDF5 file ``out``.
+
+    Attempt ``k`` uses seed ``seed + k``; failed replays are dropped, and at most
+    ``2 * episodes + 10`` attempts are made. The file's attributes record the task, fps,
+    kept seeds and package versions. Returns (kept, attempts).
+    """
+    import importlib.metadata as md
+
+    from rich.progress import Progress
+
+    from beast.data.hdf5 import write_episodes
+
+    kept, seeds, attempts = [], [], 0
+    with Progress(disable=not progress) as bar:
+        job = bar.add_task(f"recording {task}", total=episodes)
+        while len(kept) < episodes and attempts < 2 * episodes + 10:
+            demo = record_episode(task, seed + attempts, obs=obs, cameras=cameras, image_size=image_size, noise=noise)
+            attempts += 1
+            if demo.success:
+                kept.append(
+                    dict(
+                        action=demo.action, qpos=demo.qpos, qvel=demo.qvel, env_state=demo.env_state, images=demo.images
+                    )
+                )
+                seeds.append(seed + attempts - 1)
+                bar.advance(job)
+    versions = {f"version_{p}": md.version(p) for p in ("mujoco", "dm-control", "gym-aloha", "beast-tokenizer")}
+    attrs = dict(task=task, fps=50, obs=obs, noise=noise, seeds=np.array(seeds), attempts=attempts, **versions)
+    write_episodes(out, kept, attrs)
+    return len(kept), attempts

@@ -225,7 +225,7 @@ def train(
     autocast, scale_loss = _autocast(cfg.amp, device)
     scaler = torch.amp.GradScaler(device.type, enabled=scale_loss)
 
-    start = 0
+    start, seconds_before = 0, 0.0
     if resume:
         ckpt = latest_checkpoint(out)
         if ckpt is None:
@@ -238,7 +238,8 @@ def train(
         if ema is not None:
             ema.module.load_state_dict(load_file(str(ckpt / "ema.safetensors")))
             ema.n_averaged.fill_(_read_json(ckpt / "trainer_state.json").get("ema_n_averaged", 0))
-        start = _read_json(ckpt / "trainer_state.json")["step"]
+        resumed = _read_json(ckpt / "trainer_state.json")
+        start, seconds_before = resumed["step"], resumed.get("train_seconds", 0.0)
     elif rank == 0:
         out.mkdir(parents=True, exist_ok=True)
         if tokenizer is not None:
@@ -272,7 +273,11 @@ def train(
     def save(step: int) -> None:
         if rank != 0:
             return
-        extra = {"ema_n_averaged": int(ema.n_averaged) if ema is not None else 0, "world_size": world}
+        extra = {
+            "ema_n_averaged": int(ema.n_averaged) if ema is not None else 0,
+            "world_size": world,
+            "train_seconds": seconds_before + time.perf_counter() - t0,  # over every resume
+        }
         save_checkpoint(
             out, step, model, optimizer, extra, ema=ema.module if ema is not None else None,
             scaler_state=scaler.state_dict() if scale_loss else None, keep=cfg.keep_checkpoints,

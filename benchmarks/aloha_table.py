@@ -1,0 +1,105 @@
+"""Summarise an `aloha_policies.sh` output folder: Markdown table, results.json and results.png.
+
+    .venv/bin/python benchmarks/aloha_table.py outputs/aloha_policies
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from beast._io import write_json_atomic
+from beast.experiments._plotting import pyplot
+from beast.training.checkpoint import latest_checkpoint
+
+# Figure 4 of the paper: success over 500 episodes, top camera, ACT's training budget.
+PAPER = {("act", "transfer_cube"): 0.83, ("beast-act", "transfer_cube"): 0.83, ("act", "insertion"): 0.21,
+         ("beast-act", "insertion"): 0.23}  # fmt: skip
+NAMES = {"act": "ACT", "beast-act": "BEAST-ACT"}
+
+
+def collect(root: Path) -> list[dict]:
+    rows = []
+    for task in ("transfer_cube", "insertion"):
+        for policy in ("act", "beast-act"):
+            run = root / f"{policy}_{task}"
+            for variant, folder in (("", "eval"), (" + temporal ensembling", "eval_te")):
+                path = run / folder / "eval.json"
+                if not path.is_file():
+                    continue
+                ev = json.loads(path.read_text())
+                state = json.loads((latest_checkpoint(run) / "trainer_state.json").read_text())
+                cfg = json.loads((run / "config.json").read_text())
+                rows.append(
+                    dict(
+                        task=task,
+                        policy=policy,
+                        name=NAMES[policy] + variant,
+                        outputs=cfg["policy"].get("num_basis", cfg["policy"]["chunk_size"]),
+                        steps=state["step"],
+                        train_minutes=state["train_seconds"] / 60,
+                        success=ev["success_rate"],
+                        ci=ev["success_rate_95ci"],
+                        stages=ev["reward_stages_reached"],
+                        jerk=ev["mean_squared_jerk"],
+                        boundary_jump=ev["boundary_jump"],
+                        step_change=ev["step_change"],
+                        latency_ms=ev["policy_latency_ms"],
+                        episodes=ev["episodes"],
+                        paper=None if variant else PAPER[(policy, task)],
+                    )
+                )
+    return rows
+
+
+def markdown(rows: list[dict]) -> str:
+    head = (
+        "| task | policy | outputs | success (95% CI) | paper | reward stages 1/2/3/4 | squared jerk | "
+        "boundary jump / step (mrad) | latency per call (ms) | train (min) |\n|" + "---|" * 10
+    )
+    lines = [head]
+    for r in rows:
+        stages = "/".join(f"{100 * r['stages'][k]:.0f}" for k in ("1", "2", "3", "4"))
+        paper = f"{100 * r['paper']:.0f}%" if r["paper"] is not None else "–"
+        lines.append(
+            f"| {r['task']} | {r['name']} | {r['outputs']} | {100 * r['success']:.0f}% "
+            f"({100 * r['ci'][0]:.0f}–{100 * r['ci'][1]:.0f}) | {paper} | {stages} | {r['jerk']:.3g} | "
+            f"{1e3 * r['boundary_jump']:.1f} / {1e3 * r['step_change']:.1f} | {r['latency_ms']:.1f} | "
+            f"{r['train_minutes']:.1f} |"
+        )
+    return "\n".join(lines)
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    plt = pyplot("the ALOHA results plot")
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for ax, task in zip(axes, ("transfer_cube", "insertion"), strict=True):
+        sub = [r for r in rows if r["task"] == task]
+        x = range(len(sub))
+        err = [[100 * (r["success"] - r["ci"][0]) for r in sub], [100 * (r["ci"][1] - r["success"]) for r in sub]]
+        ax.bar(x, [100 * r["success"] for r in sub], yerr=err, capsize=4, color="tab:blue", label="ours (CPU preset)")
+        paper = [(i, 100 * r["paper"]) for i, r in enumerate(sub) if r["paper"] is not None]
+        if paper:
+            ax.scatter(*zip(*paper, strict=True), color="tab:red", marker="_", s=600, label="paper (500 episodes)")
+        ax.set_xticks(list(x), [r["name"].replace(" + ", "\n+ ") for r in sub])
+        ax.set_ylim(0, 105)
+        ax.set_title(task)
+        ax.set_ylabel("success rate (%)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(root: Path) -> None:
+    rows = collect(root)
+    table = markdown(rows)
+    print(table)
+    write_json_atomic(root / "results.json", {"rows": rows, "markdown": table})
+    plot(rows, root / "results.png")
+    print(f"wrote {root / 'results.json'} and {root / 'results.png'}")
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1] if len(sys.argv) > 1 else "outputs/aloha_policies"))
