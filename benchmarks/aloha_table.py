@@ -1,6 +1,6 @@
 """Summarise an `aloha_policies.sh` output folder: Markdown table, results.json and results.png.
 
-    .venv/bin/python benchmarks/aloha_table.py outputs/aloha_policies
+.venv/bin/python benchmarks/aloha_table.py outputs/aloha_policies
 """
 
 from __future__ import annotations

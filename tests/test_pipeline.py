@@ -5,7 +5,7 @@ import json
 import pytest
 
 pytest.importorskip("gym_aloha", reason="needs the [sim] extra")
-from beast.experiments.pipeline import PipelineSettings, run_pipeline  # noqa: E402
+from beast.experiments.pipeline import PipelineSettings, run_pipeline
 
 
 def test_pipeline_records_trains_evaluates_and_resumes(tmp_path):

@@ -9,7 +9,9 @@ from beast.data.chunks import ChunkDataset, load_demonstrations
 from beast.policies import build_policy, fit_tokenizer, make_configs
 from beast.policies.act import ACTConfig, ACTPolicy, BeastACTConfig
 
-TINY = dict(hidden_dim=32, n_heads=4, dim_feedforward=64, n_encoder_layers=1, n_decoder_layers=2, n_vae_encoder_layers=1)
+TINY = dict(
+    hidden_dim=32, n_heads=4, dim_feedforward=64, n_encoder_layers=1, n_decoder_layers=2, n_vae_encoder_layers=1
+)
 CHUNK = 16
 
 

@@ -24,7 +24,7 @@ class _Recorder(nn.Module):
         T = self.config.chunk_size
         offsets = self.calls * 100 + torch.arange(1, T + 1, dtype=torch.float32)[:, None]
         self.calls += 1
-        return (init_action[:, None, :] + offsets)  # (1, T, D)
+        return init_action[:, None, :] + offsets  # (1, T, D)
 
 
 def _obs(q=0.0):

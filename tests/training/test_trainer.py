@@ -101,7 +101,7 @@ def test_run_folder_contents_and_guards(demos_h5, tmp_path):
     assert [r["step"] for r in result.history if "val_l1" in r] == [2, 4]
     with pytest.raises(ValueError, match="already holds a run"):
         train("beast-act", demos_h5, run, policy_config=pcfg, train_config=tcfg, progress=False)
-    with pytest.raises(ValueError, match="no complete checkpoint|config.json"):
+    with pytest.raises(ValueError, match=r"no complete checkpoint|config\.json"):
         train("beast-act", demos_h5, tmp_path / "empty", resume=True, progress=False)
     with pytest.raises(ValueError, match="val_episodes"):
         bad = TrainConfig.from_dict({**tcfg.to_dict(), "val_episodes": 4})
