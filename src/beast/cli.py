@@ -153,6 +153,19 @@ def record_demos(
         raise typer.Exit(1)
 
 
+def _observations_of(checkpoint: Path) -> dict:
+    """What a trained policy observes (obs type, cameras, image size), from its run folder's config.json."""
+    import json
+
+    try:
+        cfg = json.loads((checkpoint / "config.json").read_text()).get("policy", {})
+    except (OSError, json.JSONDecodeError):
+        return {}  # not a beast train folder: the policy.json factory decides, state observations
+    if cfg.get("obs") != "pixels":
+        return {}
+    return {"obs": "pixels", "cameras": tuple(cfg["cameras"]), "image_size": tuple(cfg["image_size"])}
+
+
 @app.command("eval")
 def eval_policy(
     policy: Annotated[str, typer.Option(help="Built-in policy: scripted (oracle) or mean-replay.")] = "scripted",
@@ -176,10 +189,12 @@ def eval_policy(
 
     from beast.envs.evaluate import evaluate, load_policy, make_policy
 
+    sensing = {}
     if checkpoint is not None:  # the policy replans itself; the harness executes what it returns
         kwargs = {"replan_every": steps_per_replan, "temporal_ensemble_coeff": temporal_ensemble}
         make, policy = partial(load_policy, str(checkpoint), **kwargs), str(checkpoint)
         steps_per_replan = None
+        sensing = _observations_of(checkpoint)
     else:
         make = partial(make_policy, policy, task, steps_per_replan, str(data) if data else None)
     try:
@@ -193,6 +208,7 @@ def eval_policy(
             workers=workers,
             out_dir=out,
             videos=video,
+            **sensing,
         )
     except (ValueError, TypeError) as exc:
         console.print(f"[red]error:[/red] {exc}")

@@ -157,6 +157,7 @@ class _Job:
     steps_per_replan: int | None
     obs: str
     image_size: tuple[int, int]
+    cameras: tuple[str, ...] = ("top",)
     video: Path | None = None  # write an mp4 of the top camera here
     video_size: tuple[int, int] = (240, 320)
 
@@ -167,7 +168,7 @@ def _frame(env: AlohaEnv, size: tuple[int, int]) -> np.ndarray:
 
 def _run_episode(job: _Job) -> dict[str, Any]:
     policy = job.make()
-    env = AlohaEnv(job.task, job.obs, image_size=job.image_size)
+    env = AlohaEnv(job.task, job.obs, cameras=job.cameras, image_size=job.image_size)
     obs, _ = env.reset(seed=job.seed)
     policy.reset()
     best, t, latencies, executed, starts = 0.0, 0, [], [], []
@@ -234,6 +235,7 @@ def evaluate(
     steps_per_replan: int | None = None,
     obs: str = "state",
     image_size: tuple[int, int] = (120, 160),
+    cameras: tuple[str, ...] = ("top",),
     workers: int = 1,
     out_dir: str | Path | None = None,
     videos: int = 0,
@@ -255,9 +257,10 @@ def evaluate(
             seed + i,
             steps_per_replan,
             obs,
-            image_size,
+            tuple(image_size),
+            tuple(cameras),
             Path(out_dir) / "videos" / f"episode_{seed + i}.mp4" if i < videos else None,
-            video_size,
+            tuple(video_size),
         )
         for i in range(episodes)
     ]

@@ -282,7 +282,6 @@ def train(
             out, step, model, optimizer, extra, ema=ema.module if ema is not None else None,
             scaler_state=scaler.state_dict() if scale_loss else None, keep=cfg.keep_checkpoints,
         )  # fmt: skip
-        _write_metrics(metrics_path, history)
 
     bar = _progress(progress and rank == 0, policy, start, cfg.steps)
     window: dict[str, list[float]] = {}
@@ -325,6 +324,8 @@ def train(
             if val_set is not None and (done % cfg.val_every == 0 or done == cfg.steps):
                 row["val_l1"] = _validate(model, val_set, device, autocast, cfg.seed)
             history.append(row)
+            if rank == 0:
+                _write_metrics(metrics_path, history)
             bar.update(done, row)
         if done % cfg.save_every == 0 or done == cfg.steps:
             save(done)
