@@ -179,6 +179,9 @@ def eval_policy(
     temporal_ensemble: Annotated[
         float | None, typer.Option(help="Trained policies: ACT's temporal ensembling with this coefficient (0.01).")
     ] = None,
+    match_velocity: Annotated[
+        bool, typer.Option(help="Trained BEAST policies: continuous velocity at replanning too (C1).")
+    ] = False,
     data: Annotated[Path | None, typer.Option(help="Demonstrations for mean-replay.")] = None,
     workers: Annotated[int, typer.Option(help="Parallel worker processes.")] = 1,
     video: Annotated[int, typer.Option(help="Write mp4 videos of the first N episodes.")] = 0,
@@ -191,7 +194,11 @@ def eval_policy(
 
     sensing = {}
     if checkpoint is not None:  # the policy replans itself; the harness executes what it returns
-        kwargs = {"replan_every": steps_per_replan, "temporal_ensemble_coeff": temporal_ensemble}
+        kwargs = {
+            "replan_every": steps_per_replan,
+            "temporal_ensemble_coeff": temporal_ensemble,
+            "match_velocity": match_velocity or None,
+        }
         make, policy = partial(load_policy, str(checkpoint), **kwargs), str(checkpoint)
         steps_per_replan = None
         sensing = _observations_of(checkpoint)

@@ -149,3 +149,21 @@ def test_make_configs_presets_and_overrides():
         make_configs("act", overrides={"hiden_dim": "3"})
     with pytest.raises(ValueError, match="unknown"):
         make_configs("act", overrides={"policy.num_basis": "3"})  # a BEAST-ACT field
+
+
+def test_beast_act_velocity_continuity(demos_h5):
+    model, ds = _make("beast-act", demos_h5, num_basis=6)
+    model.eval()
+    batch = ds.batch(np.arange(2))
+    init, velocity = batch["prev_action"], torch.full((2, 14), 0.3)
+    ctrl = model._decode(batch, torch.zeros(2, model.config.latent_dim))
+    duration = CHUNK / model.config.control_hz
+    tok = model.tokenizer
+    start = tok.decode_continuous(
+        ctrl, init_action=init, init_velocity=velocity, duration=duration, times=[0.0], derivative=1
+    )
+    torch.testing.assert_close(start[:, 0], velocity)
+    chunk = model.predict_action_chunk(batch, init_action=init, init_velocity=velocity)
+    torch.testing.assert_close(
+        chunk, tok.decode_continuous(ctrl, init_action=init, init_velocity=velocity, duration=duration)
+    )

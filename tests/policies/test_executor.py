@@ -77,3 +77,18 @@ def test_checks_observations():
         ex.predict_chunk({"qpos": np.zeros(3), "env_state": np.zeros(5)})
     with pytest.raises(ValueError, match="replan_every"):
         ChunkExecutor(_Recorder(), replan_every=6)
+
+
+def test_match_velocity_passes_the_executed_velocity():
+    class _WithVelocity(_Recorder):
+        def predict_action_chunk(self, batch, init_action=None, init_velocity=None):
+            self.velocities = [*getattr(self, "velocities", []), init_velocity]
+            return super().predict_action_chunk(batch, init_action)
+
+    model = _WithVelocity()
+    model.config.control_hz = 50.0
+    ex = ChunkExecutor(model, replan_every=3, match_velocity=True)
+    first = ex.predict_chunk(_obs())
+    ex.predict_chunk(_obs())
+    assert model.velocities[0] is None  # nothing executed yet
+    torch.testing.assert_close(model.velocities[1][0], torch.as_tensor((first[-1] - first[-2]) * 50.0).float())

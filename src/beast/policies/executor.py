@@ -32,13 +32,22 @@ class ChunkExecutor:
         Actions executed per chunk; default the whole chunk.
     temporal_ensemble_coeff : float, optional
         Enables temporal ensembling (implies replanning every step).
+    match_velocity : bool
+        Also pass the velocity of the last two executed actions as ``init_velocity``
+        (``model.config.control_hz``): BEAST then fixes its second control point too, so the
+        velocity is continuous across chunks (C1) as well as the position.
 
     It follows the evaluation harness's ``Policy`` protocol (``reset``, ``predict_chunk``) and
     LeRobot's ``select_action`` (one action per call, for a robot's control loop).
     """
 
     def __init__(
-        self, model: nn.Module, *, replan_every: int | None = None, temporal_ensemble_coeff: float | None = None
+        self,
+        model: nn.Module,
+        *,
+        replan_every: int | None = None,
+        temporal_ensemble_coeff: float | None = None,
+        match_velocity: bool = False,
     ) -> None:
         cfg = model.config
         if replan_every is not None and not 1 <= replan_every <= cfg.chunk_size:
@@ -48,12 +57,14 @@ class ChunkExecutor:
         self.model = model.eval()
         self.replan_every = 1 if temporal_ensemble_coeff is not None else (replan_every or cfg.chunk_size)
         self.temporal_ensemble_coeff = temporal_ensemble_coeff
+        self.match_velocity = match_velocity
         self.device = next(model.parameters()).device
         self.reset()
 
     def reset(self) -> None:
         """Forget the previous episode (call at every reset of the environment)."""
         self._last_action: np.ndarray | None = None
+        self._velocity: np.ndarray | None = None  # of the last two executed actions, units per second
         self._queue: deque[np.ndarray] = deque()
         self._history: deque[tuple[int, np.ndarray]] = deque()  # (start step, chunk) for ensembling
         self._t = 0
@@ -85,8 +96,10 @@ class ChunkExecutor:
 
     def _predict(self, obs: dict[str, Any]) -> np.ndarray:
         init = self._last_action if self._last_action is not None else np.asarray(obs["qpos"])
-        init_t = torch.as_tensor(np.asarray(init, dtype=np.float32), device=self.device)[None]
-        chunk = self.model.predict_action_chunk(self._batch(obs), init_action=init_t)[0]
+        kwargs = {"init_action": torch.as_tensor(np.asarray(init, dtype=np.float32), device=self.device)[None]}
+        if self.match_velocity and self._velocity is not None:
+            kwargs["init_velocity"] = torch.as_tensor(self._velocity.astype(np.float32), device=self.device)[None]
+        chunk = self.model.predict_action_chunk(self._batch(obs), **kwargs)[0]
         return chunk.float().cpu().numpy().astype(np.float64)  # (T, D)
 
     def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
@@ -103,6 +116,9 @@ class ChunkExecutor:
             weights = np.exp(-self.temporal_ensemble_coeff * np.arange(len(preds)))
             out = (weights[:, None] * preds).sum(0, keepdims=True) / weights.sum()
         self._t += len(out)
+        previous = out[-2] if len(out) > 1 else self._last_action
+        if self.match_velocity and previous is not None:
+            self._velocity = (out[-1] - previous) * self.model.config.control_hz
         self._last_action = out[-1]
         return out
 

@@ -112,6 +112,7 @@ def load_trained_policy(
     *,
     replan_every: int | None = None,
     temporal_ensemble_coeff: float | None = None,
+    match_velocity: bool = False,
     device: str = "cpu",
     use_ema: bool = True,
 ) -> Any:
@@ -119,7 +120,7 @@ def load_trained_policy(
 
     Loads the latest checkpoint of a ``beast train`` output folder (the EMA weights when
     there are some and ``use_ema``). ``replan_every`` / ``temporal_ensemble_coeff`` override
-    the policy config's inference settings.
+    the policy config's inference settings; ``match_velocity`` see :class:`ChunkExecutor`.
     """
     from beast.policies.executor import ChunkExecutor
     from beast.training.checkpoint import load_model
@@ -132,4 +133,5 @@ def load_trained_policy(
         temporal_ensemble_coeff=(
             temporal_ensemble_coeff if temporal_ensemble_coeff is not None else cfg.temporal_ensemble_coeff
         ),
+        match_velocity=match_velocity,
     )

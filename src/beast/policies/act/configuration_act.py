@@ -27,7 +27,9 @@ class ACTConfig:
         backbone_weights: optional torchvision ResNet-18 state dict file.
     Output
         action_dim: D.
-        chunk_size: T actions per chunk (0.02 s each at 50 Hz).
+        chunk_size: T actions per chunk.
+        control_hz: control rate of the actions (ALOHA: 50 Hz); a chunk spans
+            ``chunk_size / control_hz`` seconds.
     Network
         hidden_dim, n_heads, dim_feedforward, n_encoder_layers, n_decoder_layers, dropout,
         pre_norm: the transformer (post-norm as ACT by default).
@@ -48,6 +50,7 @@ class ACTConfig:
     backbone_weights: str | None = None
     action_dim: int = 14
     chunk_size: int = 100
+    control_hz: float = 50.0
     hidden_dim: int = 512
     n_heads: int = 8
     dim_feedforward: int = 3200

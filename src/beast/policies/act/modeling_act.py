@@ -244,16 +244,27 @@ class ACTPolicy(nn.Module):
     # ------------------------------------------------------------------ inference
     @torch.no_grad()
     def predict_action_chunk(
-        self, batch: dict[str, torch.Tensor], init_action: torch.Tensor | None = None
+        self,
+        batch: dict[str, torch.Tensor],
+        init_action: torch.Tensor | None = None,
+        init_velocity: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Raw joint-position chunks (B, T, D) for a batch of observations, latent zero.
 
         ``init_action`` (B, D): the last executed actions (BEAST-ACT fixes the first control
-        point to them; default: ``qpos``). ACT ignores it.
+        point to them; default: ``qpos``). ``init_velocity`` (B, D), raw units per second:
+        BEAST-ACT also fixes the second control point so the velocity is continuous (C1).
+        ACT ignores both.
         """
+        cfg = self.config
         qpos = batch["qpos"]
-        z = qpos.new_zeros(qpos.shape[0], self.config.latent_dim)
+        z = qpos.new_zeros(qpos.shape[0], cfg.latent_dim)
         pred = self._decode(batch, z)
         if not self.is_beast:
             return self.action_norm.inverse(pred)
-        return self.tokenizer.decode_continuous(pred, init_action=qpos if init_action is None else init_action)
+        return self.tokenizer.decode_continuous(
+            pred,
+            init_action=qpos if init_action is None else init_action,
+            init_velocity=init_velocity,
+            duration=cfg.chunk_size / cfg.control_hz if init_velocity is not None else None,
+        )
