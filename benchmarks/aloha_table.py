@@ -17,6 +17,7 @@ from beast.training.checkpoint import latest_checkpoint
 PAPER = {("act", "transfer_cube"): 0.83, ("beast-act", "transfer_cube"): 0.83, ("act", "insertion"): 0.21,
          ("beast-act", "insertion"): 0.23}  # fmt: skip
 NAMES = {"act": "ACT", "beast-act": "BEAST-ACT"}
+VARIANTS = (("", "eval"), (" + temporal ensembling", "eval_te"), (" + C1 (--match-velocity)", "eval_c1"))
 
 
 def collect(root: Path) -> list[dict]:
@@ -24,7 +25,7 @@ def collect(root: Path) -> list[dict]:
     for task in ("transfer_cube", "insertion"):
         for policy in ("act", "beast-act"):
             run = root / f"{policy}_{task}"
-            for variant, folder in (("", "eval"), (" + temporal ensembling", "eval_te")):
+            for variant, folder in VARIANTS:
                 path = run / folder / "eval.json"
                 if not path.is_file():
                     continue
