@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # ACT vs BEAST-ACT on ALOHA sim, state setting, CPU preset: train both policies on both tasks
 # with the same budget and seed, evaluate each on 100 episodes (seeds 1000-1099, disjoint from
-# the demonstration seeds), then write the table. Two lanes of one thread each on 2 cores.
+# the demonstration seeds) under the same execution protocols, then write the table.
+# Two lanes of one thread each on 2 cores.
 #   bash benchmarks/aloha_policies.sh [STEPS] [OUT]
 set -euo pipefail
 STEPS=${1:-3000}
@@ -11,6 +12,12 @@ mkdir -p "$OUT"
 for task in transfer_cube insertion; do
   [ -f "data/aloha_${task}.h5" ] || "$BEAST" record-demos --task "$task" --episodes 50 --out "data/aloha_${task}.h5"
 done
+evaluate() {  # policy task folder [eval options...]
+  local run="$OUT/$1_$2" task=$2 folder=$3
+  shift 3
+  OMP_NUM_THREADS=1 "$BEAST" eval --checkpoint "$run" --task "$task" --episodes 100 --out "$run/$folder" "$@" \
+    > "$run.$folder.log" 2>&1
+}
 lane() {  # policy
   for task in transfer_cube insertion; do
     run="$OUT/$1_$task"
@@ -20,11 +27,16 @@ lane() {  # policy
       "$BEAST" train --policy "$1" --data "data/aloha_${task}.h5" --out "$run" --preset cpu --steps "$STEPS" \
         train.num_threads=1 > "$run.train.log" 2>&1
     fi
-    OMP_NUM_THREADS=1 "$BEAST" eval --checkpoint "$run" --task "$task" --episodes 100 --out "$run/eval" --video 2 \
-      > "$run.eval.log" 2>&1
+    evaluate "$1" "$task" eval --video 2                      # execute whole chunks (100 actions)
+    evaluate "$1" "$task" eval_replan50 --steps-per-replan 50  # replan every 50 actions
+    if [ "$1" = beast-act ]; then                              # C1 continuity at replanning (beyond the paper)
+      evaluate "$1" "$task" eval_c1 --match-velocity
+      evaluate "$1" "$task" eval_replan50_c1 --steps-per-replan 50 --match-velocity
+    fi
   done
 }
 lane beast-act & lane act & wait
-OMP_NUM_THREADS=1 "$BEAST" eval --checkpoint "$OUT/act_transfer_cube" --task transfer_cube --episodes 100 \
-  --temporal-ensemble 0.01 --workers 2 --out "$OUT/act_transfer_cube/eval_te" > "$OUT/act_transfer_cube.eval_te.log" 2>&1
+for task in transfer_cube insertion; do  # ACT's temporal ensembling: a prediction every step
+  evaluate act "$task" eval_te --temporal-ensemble 0.01 --workers 2
+done
 .venv/bin/python benchmarks/aloha_table.py "$OUT"

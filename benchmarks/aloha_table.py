@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -17,7 +18,14 @@ from beast.training.checkpoint import latest_checkpoint
 PAPER = {("act", "transfer_cube"): 0.83, ("beast-act", "transfer_cube"): 0.83, ("act", "insertion"): 0.21,
          ("beast-act", "insertion"): 0.23}  # fmt: skip
 NAMES = {"act": "ACT", "beast-act": "BEAST-ACT"}
-VARIANTS = (("", "eval"), (" + temporal ensembling", "eval_te"), (" + C1 (--match-velocity)", "eval_c1"))
+# (name suffix, eval folder, actions executed per prediction)
+VARIANTS = (
+    ("", "eval", "100"),
+    (" + C1", "eval_c1", "100"),
+    ("", "eval_replan50", "50"),
+    (" + C1", "eval_replan50_c1", "50"),
+    (" + temporal ensembling", "eval_te", "1 (TE)"),
+)
 
 
 def collect(root: Path) -> list[dict]:
@@ -25,7 +33,7 @@ def collect(root: Path) -> list[dict]:
     for task in ("transfer_cube", "insertion"):
         for policy in ("act", "beast-act"):
             run = root / f"{policy}_{task}"
-            for variant, folder in VARIANTS:
+            for variant, folder, replan in VARIANTS:
                 path = run / folder / "eval.json"
                 if not path.is_file():
                     continue
@@ -37,6 +45,7 @@ def collect(root: Path) -> list[dict]:
                         task=task,
                         policy=policy,
                         name=NAMES[policy] + variant,
+                        replan=replan,
                         outputs=cfg["policy"].get("num_basis", cfg["policy"]["chunk_size"]),
                         steps=state["step"],
                         train_minutes=state["train_seconds"] / 60,
@@ -48,25 +57,29 @@ def collect(root: Path) -> list[dict]:
                         step_change=ev["step_change"],
                         latency_ms=ev["policy_latency_ms"],
                         episodes=ev["episodes"],
-                        paper=None if variant else PAPER[(policy, task)],
+                        paper=PAPER[(policy, task)] if folder == "eval" else None,
                     )
                 )
     return rows
 
 
+def _mrad(value: float) -> str:
+    return "–" if math.isnan(value) else f"{1e3 * value:.1f}"  # no in-chunk steps when replanning every step
+
+
 def markdown(rows: list[dict]) -> str:
     head = (
-        "| task | policy | outputs | success (95% CI) | paper | reward stages 1/2/3/4 | squared jerk | "
-        "boundary jump / step (mrad) | latency per call (ms) | train (min) |\n|" + "---|" * 10
+        "| task | policy | outputs | executed per prediction | success (95% CI) | paper | reward stages 1/2/3/4 | "
+        "squared jerk | boundary jump / step (mrad) | latency per call (ms) | train (min) |\n|" + "---|" * 11
     )
     lines = [head]
     for r in rows:
         stages = "/".join(f"{100 * r['stages'][k]:.0f}" for k in ("1", "2", "3", "4"))
         paper = f"{100 * r['paper']:.0f}%" if r["paper"] is not None else "–"
         lines.append(
-            f"| {r['task']} | {r['name']} | {r['outputs']} | {100 * r['success']:.0f}% "
+            f"| {r['task']} | {r['name']} | {r['outputs']} | {r['replan']} | {100 * r['success']:.0f}% "
             f"({100 * r['ci'][0]:.0f}–{100 * r['ci'][1]:.0f}) | {paper} | {stages} | {r['jerk']:.3g} | "
-            f"{1e3 * r['boundary_jump']:.1f} / {1e3 * r['step_change']:.1f} | {r['latency_ms']:.1f} | "
+            f"{_mrad(r['boundary_jump'])} / {_mrad(r['step_change'])} | {r['latency_ms']:.1f} | "
             f"{r['train_minutes']:.1f} |"
         )
     return "\n".join(lines)
@@ -74,7 +87,7 @@ def markdown(rows: list[dict]) -> str:
 
 def plot(rows: list[dict], path: Path) -> None:
     plt = pyplot("the ALOHA results plot")
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.2))
     for ax, task in zip(axes, ("transfer_cube", "insertion"), strict=True):
         sub = [r for r in rows if r["task"] == task]
         x = range(len(sub))
@@ -83,7 +96,7 @@ def plot(rows: list[dict], path: Path) -> None:
         paper = [(i, 100 * r["paper"]) for i, r in enumerate(sub) if r["paper"] is not None]
         if paper:
             ax.scatter(*zip(*paper, strict=True), color="tab:red", marker="_", s=600, label="paper (500 episodes)")
-        ax.set_xticks(list(x), [r["name"].replace(" + ", "\n+ ") for r in sub])
+        ax.set_xticks(list(x), [f"{r['name']}\nevery {r['replan']}".replace(" + ", "\n+ ") for r in sub], fontsize=7)
         ax.set_ylim(0, 105)
         ax.set_title(task)
         ax.set_ylabel("success rate (%)")
