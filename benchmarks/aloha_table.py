@@ -92,15 +92,19 @@ def plot(rows: list[dict], path: Path) -> None:
         sub = [r for r in rows if r["task"] == task]
         x = range(len(sub))
         err = [[100 * (r["success"] - r["ci"][0]) for r in sub], [100 * (r["ci"][1] - r["success"]) for r in sub]]
-        ax.bar(x, [100 * r["success"] for r in sub], yerr=err, capsize=4, color="tab:blue", label="ours (CPU preset)")
+        colors = ["tab:orange" if r["policy"] == "act" else "tab:blue" for r in sub]
+        ax.bar(x, [100 * r["success"] for r in sub], yerr=err, capsize=4, color=colors)
         paper = [(i, 100 * r["paper"]) for i, r in enumerate(sub) if r["paper"] is not None]
         if paper:
             ax.scatter(*zip(*paper, strict=True), color="tab:red", marker="_", s=600, label="paper (500 episodes)")
-        ax.set_xticks(list(x), [f"{r['name']}\nevery {r['replan']}".replace(" + ", "\n+ ") for r in sub], fontsize=7)
+        labels = [f"{r['name']}\nevery {r['replan']}".replace(" + temporal ensembling", " + TE") for r in sub]
+        ax.set_xticks(list(x), [label.replace(" + ", "\n+ ") for label in labels], fontsize=7)
         ax.set_ylim(0, 105)
         ax.set_title(task)
         ax.set_ylabel("success rate (%)")
-    axes[0].legend(loc="upper right", fontsize=8)
+    axes[1].legend(loc="upper left", fontsize=8)
+    title = "ALOHA sim, state observations, CPU preset, 100 episodes (95% CI); ACT orange, BEAST-ACT blue"
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -233,7 +233,7 @@ def train_policy(
     policy: Annotated[str, typer.Option(help="act or beast-act.")],
     data: Annotated[Path, typer.Option(help="Demonstrations: ACT-layout HDF5 or a LeRobot v3 folder.")],
     out: Annotated[Path, typer.Option(help="Run folder (checkpoints, configs, metrics.csv, loss.png).")],
-    steps: Annotated[int | None, typer.Option(help="Total optimiser steps [the preset's].")] = None,
+    steps: Annotated[int | None, typer.Option(help="Total optimiser steps (default: the preset's).")] = None,
     resume: Annotated[bool, typer.Option(help="Continue the run in --out from its newest checkpoint.")] = False,
     preset: Annotated[str, typer.Option(help="default (ACT's published), cpu or paper.")] = "default",
     config: Annotated[
