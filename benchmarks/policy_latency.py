@@ -22,7 +22,7 @@ from beast.data.chunks import ChunkDataset, load_demonstrations
 from beast.training.checkpoint import load_model
 
 
-def main(runs: list[str], calls: int = 200, threads: int = 2) -> None:
+def main(runs: list[str], calls: int = 200, threads: int = 1) -> None:
     torch.set_num_threads(threads)
     models, batches = [], []
     for run in runs:
