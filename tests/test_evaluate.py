@@ -135,3 +135,20 @@ def test_trained_checkpoint_through_beast_train_and_eval(demos_h5, tmp_path):
     ev = json.loads((out / "eval.json").read_text())
     assert ev["episodes"] == 1 and ev["per_episode"][0]["steps"] == 400
     assert np.isfinite(ev["mean_squared_jerk"]) and np.isfinite(ev["boundary_jump"])
+
+
+def test_workers_after_torch_has_run(demos_h5, tmp_path):
+    """Parallel evaluation right after training in the same process (fork after OpenMP used to hang)."""
+    import torch
+
+    from beast.policies import make_configs
+    from beast.training import train
+
+    torch.ones(256, 256) @ torch.ones(256, 256)  # start torch's thread pool in this process
+    overrides = {"steps": "1", "policy.chunk_size": "20", "policy.num_basis": "6", "policy.hidden_dim": "32",
+                 "policy.n_heads": "4", "policy.dim_feedforward": "64"}  # fmt: skip
+    pcfg, tcfg = make_configs("beast-act", preset="cpu", overrides=overrides)
+    train("beast-act", demos_h5, tmp_path / "run", policy_config=pcfg, train_config=tcfg, progress=False)
+    make = partial(evaluate_mod.load_policy, str(tmp_path / "run"))
+    result = evaluate_mod.evaluate(make, "transfer_cube", episodes=2, workers=2)
+    assert result["episodes"] == 2

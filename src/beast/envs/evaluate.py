@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -266,7 +267,8 @@ def evaluate(
     ]
     start = time.perf_counter()
     if workers > 1:
-        with ProcessPoolExecutor(workers) as pool:
+        # Fresh interpreters: forking a process whose torch/OpenMP threads have run can deadlock.
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
             rows = list(pool.map(_run_episode, jobs))
     else:
         rows = [_run_episode(job) for job in jobs]

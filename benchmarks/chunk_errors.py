@@ -1,0 +1,47 @@
+"""Teacher-forced chunk errors of trained ACT and BEAST-ACT runs on fresh scripted demonstrations.
+
+    .venv/bin/python benchmarks/chunk_errors.py insertion [RUNS_DIR]
+
+Records 10 demonstrations with seeds 5000-5009 (unseen in training), predicts the chunk at the
+start steps 0/100/200/300 from the demonstrated observations (the action before the chunk as
+``init_action``), and prints the mean absolute error of the arm joints in mrad: per start step,
+and within the first chunk per range of steps.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from beast.data.chunks import ChunkDataset, load_demonstrations
+from beast.envs.scripted import record_demonstrations
+from beast.training.checkpoint import load_model
+
+ARM = [0, 1, 2, 3, 4, 5, 7, 8, 9, 10, 11, 12]
+RANGES = ((0, 10), (10, 40), (40, 70), (70, 100))
+
+
+def main(task: str, runs: Path) -> None:
+    torch.set_num_threads(1)
+    path = Path(tempfile.mkdtemp()) / f"fresh_{task}.h5"
+    record_demonstrations(task, 10, path, seed=5000, progress=False)
+    data = ChunkDataset(load_demonstrations(path), 100)
+    for policy in ("act", "beast-act"):
+        model = load_model(runs / f"{policy}_{task}")
+        starts, first = {}, None
+        for t in (0, 100, 200, 300):
+            batch = data.batch(np.flatnonzero(data.index[:, 1] == t))
+            err = (model.predict_action_chunk(batch, init_action=batch["prev_action"]) - batch["action"]).abs()
+            starts[t] = round(1e3 * float(err[..., ARM].mean()), 1)
+            if t == 0:
+                first = [round(1e3 * float(err[:, a:b][..., ARM].mean()), 1) for a, b in RANGES]
+        print(f"{task} {policy}: at chunk starts {starts} mrad; first chunk, steps {RANGES}: {first} mrad")
+
+
+if __name__ == "__main__":
+    task = sys.argv[1] if len(sys.argv) > 1 else "insertion"
+    main(task, Path(sys.argv[2]) if len(sys.argv) > 2 else Path("outputs/aloha_policies"))
