@@ -155,11 +155,11 @@ def record_demos(
 
 def _observations_of(checkpoint: Path) -> dict:
     """What a trained policy observes (obs type, cameras, image size), from its run folder's config.json."""
-    import json
+    from beast.training.checkpoint import read_run_config
 
     try:
-        cfg = json.loads((checkpoint / "config.json").read_text()).get("policy", {})
-    except (OSError, json.JSONDecodeError):
+        cfg = read_run_config(checkpoint)["policy"]
+    except ValueError:
         return {}  # not a beast train folder: the policy.json factory decides, state observations
     if cfg.get("obs") != "pixels":
         return {}
