@@ -1,12 +1,16 @@
 #!/usr/bin/env bash
-# ACT vs BEAST-ACT on ALOHA sim, state setting, CPU preset: train both policies on both tasks
-# with the same budget and seed, evaluate each on 100 episodes (seeds 1000-1099, disjoint from
-# the demonstration seeds) under the same execution protocols, then write the table.
-# Two lanes of one thread each on 2 cores.
-#   bash benchmarks/aloha_policies.sh [STEPS] [OUT]
+# Policies on ALOHA sim, state setting, CPU preset: train each on both tasks with the same
+# budget and seed, evaluate each on 100 episodes (seeds 1000-1099, disjoint from the
+# demonstration seeds) under the same execution protocols, then write the table.
+# One lane of one thread per policy, run side by side (2 cores: two policies at a time).
+#   bash benchmarks/aloha_policies.sh [STEPS] [OUT] [POLICY ...]
+# POLICY: act, beast-act (default: both), beast-d, beast-d-ar, binning-ar.
 set -euo pipefail
 STEPS=${1:-3000}
 OUT=${2:-outputs/aloha_policies}
+shift $(( $# < 2 ? $# : 2 ))
+LANES=("$@")
+[ $# -gt 0 ] || LANES=(act beast-act)
 BEAST=${BEAST:-.venv/bin/beast}
 mkdir -p "$OUT"
 for task in transfer_cube insertion; do
@@ -18,25 +22,38 @@ evaluate() {  # policy task folder [eval options...]
   OMP_NUM_THREADS=1 "$BEAST" eval --checkpoint "$run" --task "$task" --episodes 100 --out "$run/$folder" "$@" \
     > "$run.$folder.log" 2>&1
 }
-lane() {  # policy
+train_args() {  # run name -> beast train --policy and overrides
+  case $1 in
+    beast-d-ar) echo "beast-d policy.decoding=autoregressive" ;;
+    binning-ar) echo "beast-d policy.action_tokens=binning policy.decoding=autoregressive" ;;
+    *) echo "$1" ;;
+  esac
+}
+lane() {  # run name
+  read -r policy overrides <<< "$(train_args "$1")"
   for task in transfer_cube insertion; do
     run="$OUT/$1_$task"
     if [ -f "$run/config.json" ]; then  # an interrupted (or finished) run: continue it
-      "$BEAST" train --policy "$1" --data "data/aloha_${task}.h5" --out "$run" --resume --steps "$STEPS" > "$run.train.log" 2>&1
+      "$BEAST" train --policy "$policy" --data "data/aloha_${task}.h5" --out "$run" --resume --steps "$STEPS" \
+        > "$run.train.log" 2>&1
     else
-      "$BEAST" train --policy "$1" --data "data/aloha_${task}.h5" --out "$run" --preset cpu --steps "$STEPS" \
-        train.num_threads=1 > "$run.train.log" 2>&1
+      # shellcheck disable=SC2086  # the overrides are separate words
+      "$BEAST" train --policy "$policy" --data "data/aloha_${task}.h5" --out "$run" --preset cpu --steps "$STEPS" \
+        train.num_threads=1 $overrides > "$run.train.log" 2>&1
     fi
     evaluate "$1" "$task" eval --video 2                      # execute whole chunks (100 actions)
     evaluate "$1" "$task" eval_replan50 --steps-per-replan 50  # replan every 50 actions
-    if [ "$1" = beast-act ]; then                              # C1 continuity at replanning (beyond the paper)
+    if [ "$1" = beast-act ] || [ "$1" = beast-d ]; then       # C1 continuity at replanning (beyond the paper)
       evaluate "$1" "$task" eval_c1 --match-velocity
       evaluate "$1" "$task" eval_replan50_c1 --steps-per-replan 50 --match-velocity
     fi
   done
 }
-lane beast-act & lane act & wait
-for task in transfer_cube insertion; do  # ACT's temporal ensembling: a prediction every step
-  evaluate act "$task" eval_te --temporal-ensemble 0.01 --workers 2
-done
+for name in "${LANES[@]}"; do lane "$name" & done
+wait
+if [[ " ${LANES[*]} " == *" act "* ]]; then
+  for task in transfer_cube insertion; do  # ACT's temporal ensembling: a prediction every step
+    evaluate act "$task" eval_te --temporal-ensemble 0.01 --workers 2
+  done
+fi
 .venv/bin/python benchmarks/aloha_table.py "$OUT"

@@ -230,7 +230,7 @@ def eval_policy(
 @app.command("train", context_settings={"allow_extra_args": True, "ignore_unknown_options": False})
 def train_policy(
     ctx: typer.Context,
-    policy: Annotated[str, typer.Option(help="act or beast-act.")],
+    policy: Annotated[str, typer.Option(help="act, beast-act or beast-d (see beast.policies).")],
     data: Annotated[Path, typer.Option(help="Demonstrations: ACT-layout HDF5 or a LeRobot v3 folder.")],
     out: Annotated[Path, typer.Option(help="Run folder (checkpoints, configs, metrics.csv, loss.png).")],
     steps: Annotated[int | None, typer.Option(help="Total optimiser steps (default: the preset's).")] = None,
@@ -293,6 +293,40 @@ def pipeline(
     except (ValueError, TypeError) as exc:
         console.print(f"[red]error:[/red] {exc}")
         raise typer.Exit(2) from None
+
+
+@app.command("bench-inference")
+def bench_inference(
+    policies: Annotated[
+        str, typer.Option(help="Comma-separated: act, beast-act, beast-d, beast-d-ar, binning-ar.")
+    ] = "act,beast-act,beast-d,beast-d-ar,binning-ar",
+    preset: Annotated[str, typer.Option(help="Policy sizes: cpu or default (the papers').")] = "cpu",
+    obs: Annotated[str, typer.Option(help="state or pixels.")] = "state",
+    image_size: Annotated[str, typer.Option(help="HxW of the camera images with --obs pixels.")] = "120x160",
+    batch_size: Annotated[int, typer.Option(help="Observations per call.")] = 1,
+    repeats: Annotated[int, typer.Option(help="Timed calls per policy.")] = 10,
+    device: Annotated[str, typer.Option(help="cpu or cuda.")] = "cpu",
+    amp: Annotated[str, typer.Option(help="none or bf16 (autocast).")] = "none",
+    threads: Annotated[int | None, typer.Option(help="CPU threads.")] = None,
+    out: Annotated[Path, typer.Option(help="Folder for inference.json and inference.png.")] = Path(
+        "outputs/bench_inference"
+    ),
+) -> None:
+    """Latency per chunk and throughput (actions/s) of every policy, timed side by side (random weights)."""
+    from beast.experiments.inference import InferenceBenchSettings, markdown, run_inference_benchmark
+
+    try:
+        h, w = (int(v) for v in image_size.lower().split("x"))
+        settings = InferenceBenchSettings(
+            policies=tuple(p.strip() for p in policies.split(",") if p.strip()), preset=preset, obs=obs,
+            image_size=(h, w), batch_size=batch_size, repeats=repeats, device=device, amp=amp, threads=threads,
+        )  # fmt: skip
+        result = run_inference_benchmark(settings, out)
+    except (ValueError, TypeError) as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+    typer.echo(markdown(result))
+    console.print(f"wrote {out}/inference.json and inference.png")
 
 
 @app.command("to-lerobot")

@@ -5,6 +5,9 @@
 
 * ``act``: ACT (Zhao et al. 2023), predicting T actions.
 * ``beast-act``: the same network predicting N continuous BEAST tokens.
+* ``beast-d``: BEAST-D, a small transformer predicting N·D discrete BEAST tokens in one
+  bidirectional pass; ``decoding="autoregressive"`` is BEAST-AR, ``action_tokens="binning"``
+  with it Binning-AR.
 """
 
 from beast.policies.executor import ChunkExecutor
@@ -13,6 +16,7 @@ from beast.policies.registry import (
     PolicySpec,
     build_policy,
     fit_tokenizer,
+    load_tokenizer,
     load_trained_policy,
     make_configs,
 )
@@ -23,6 +27,7 @@ __all__ = [
     "PolicySpec",
     "build_policy",
     "fit_tokenizer",
+    "load_tokenizer",
     "load_trained_policy",
     "make_configs",
 ]

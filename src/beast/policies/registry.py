@@ -11,27 +11,49 @@ from typing import Any
 import numpy as np
 from torch import nn
 
+from beast._base import TokenizerBase
 from beast.policies.act import PRESETS as ACT_PRESETS
 from beast.policies.act import ACTConfig, ACTPolicy, BeastACTConfig
+from beast.policies.beast_d import PRESETS as BEAST_D_PRESETS
+from beast.policies.beast_d import BeastDConfig, BeastDPolicy
+from beast.policies.beast_d import make_tokenizer as beast_d_tokenizer
 from beast.tokenizer import BeastTokenizer
 from beast.training.config import TrainConfig
 
-__all__ = ["POLICIES", "PolicySpec", "build_policy", "fit_tokenizer", "load_trained_policy", "make_configs"]
+__all__ = [
+    "POLICIES",
+    "PolicySpec",
+    "build_policy",
+    "fit_tokenizer",
+    "load_tokenizer",
+    "load_trained_policy",
+    "make_configs",
+]
 
 
 @dataclass(frozen=True)
 class PolicySpec:
-    """A trainable policy: its config class, how to build the module, and its presets."""
+    """A trainable policy: its config class, how to build the module, its presets and its action tokenizer.
+
+    ``tokenizer(config)`` returns the unfitted tokenizer the policy needs, or ``None``.
+    """
 
     config_class: type
-    build: Callable[[Any, BeastTokenizer | None], nn.Module]
+    build: Callable[[Any, TokenizerBase | None], nn.Module]
     presets: Mapping[str, Mapping[str, Mapping[str, Any]]]
-    uses_tokenizer: bool
+    tokenizer: Callable[[Any], TokenizerBase | None]
+
+
+def _beast_act_tokenizer(config: BeastACTConfig) -> BeastTokenizer:
+    return BeastTokenizer(
+        config.action_dim, config.chunk_size, config.num_basis, config.degree, gripper_dims=config.gripper_dims
+    )
 
 
 POLICIES: dict[str, PolicySpec] = {
-    "act": PolicySpec(ACTConfig, ACTPolicy, ACT_PRESETS, uses_tokenizer=False),
-    "beast-act": PolicySpec(BeastACTConfig, ACTPolicy, ACT_PRESETS, uses_tokenizer=True),
+    "act": PolicySpec(ACTConfig, ACTPolicy, ACT_PRESETS, tokenizer=lambda config: None),
+    "beast-act": PolicySpec(BeastACTConfig, ACTPolicy, ACT_PRESETS, tokenizer=_beast_act_tokenizer),
+    "beast-d": PolicySpec(BeastDConfig, BeastDPolicy, BEAST_D_PRESETS, tokenizer=beast_d_tokenizer),
 }
 
 
@@ -88,18 +110,16 @@ def make_configs(
     return policy_cfg, TrainConfig.from_dict(parts.get("train", {}))
 
 
-def fit_tokenizer(config: Any, actions: np.ndarray) -> BeastTokenizer | None:
-    """The BEAST tokenizer a policy config asks for, fitted on training actions (S, D); ``None`` for ACT."""
-    if not isinstance(config, BeastACTConfig):
-        return None
-    tok = BeastTokenizer(
-        action_dim=config.action_dim,
-        seq_len=config.chunk_size,
-        num_basis=config.num_basis,
-        degree=config.degree,
-        gripper_dims=config.gripper_dims,
-    )
-    return tok.fit(actions)
+def fit_tokenizer(config: Any, actions: np.ndarray) -> TokenizerBase | None:
+    """The tokenizer a policy config asks for, fitted on training actions (S, D); ``None`` for ACT."""
+    tok = _spec(config.type).tokenizer(config)
+    return None if tok is None else tok.fit(actions)
+
+
+def load_tokenizer(config: Any, folder: str | Path) -> TokenizerBase | None:
+    """The fitted tokenizer of a policy config saved in ``folder`` (``save_pretrained``); ``None`` for ACT."""
+    tok = _spec(config.type).tokenizer(config)
+    return None if tok is None else type(tok).from_pretrained(folder)
 
 
 def build_policy(config: Any, tokenizer: BeastTokenizer | None = None) -> nn.Module:

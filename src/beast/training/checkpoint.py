@@ -98,8 +98,7 @@ def read_run_config(out_dir: str | Path) -> dict[str, Any]:
 
 def load_model(out_dir: str | Path, *, device: str = "cpu", use_ema: bool = True) -> nn.Module:
     """The trained module of a run folder's newest checkpoint, in eval mode on ``device``."""
-    from beast.policies.registry import POLICIES, build_policy
-    from beast.tokenizer import BeastTokenizer
+    from beast.policies.registry import POLICIES, build_policy, load_tokenizer
 
     out_dir = Path(out_dir)
     data = read_run_config(out_dir)
@@ -107,7 +106,7 @@ def load_model(out_dir: str | Path, *, device: str = "cpu", use_ema: bool = True
     if spec is None:
         raise ValueError(f"{out_dir}: unknown policy type {data['policy'].get('type')!r}")
     config = spec.config_class.from_dict(data["policy"])
-    tokenizer = BeastTokenizer.from_pretrained(out_dir / TOKENIZER_DIR) if spec.uses_tokenizer else None
+    tokenizer = load_tokenizer(config, out_dir / TOKENIZER_DIR)
     model = build_policy(config, tokenizer)
     ckpt = latest_checkpoint(out_dir)
     if ckpt is None:

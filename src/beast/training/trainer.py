@@ -161,7 +161,8 @@ def train(
     steps : int, optional
         Total steps (with ``resume``: extend or shorten the saved schedule's end).
     """
-    from beast.policies.registry import POLICIES, build_policy, fit_tokenizer  # the registry imports TrainConfig
+    # (imported here: the registry imports TrainConfig)
+    from beast.policies.registry import POLICIES, build_policy, fit_tokenizer, load_tokenizer
 
     out = Path(out_dir)
     rank, world = int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1))
@@ -207,9 +208,7 @@ def train(
 
     torch.manual_seed(cfg.seed)
     if resume:
-        from beast.tokenizer import BeastTokenizer
-
-        tokenizer = BeastTokenizer.from_pretrained(out / TOKENIZER_DIR) if spec.uses_tokenizer else None
+        tokenizer = load_tokenizer(policy_config, out / TOKENIZER_DIR)
     else:
         tokenizer = fit_tokenizer(policy_config, train_set.all_actions())
     model = build_policy(policy_config, tokenizer)

@@ -2,55 +2,32 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import dataclass, field
 from typing import Any
+
+from beast.policies.config import PolicyConfig
 
 __all__ = ["ACTConfig", "BeastACTConfig"]
 
 
 @dataclass
-class ACTConfig:
+class ACTConfig(PolicyConfig):
     """ACT: a CVAE whose decoder is a transformer encoder-decoder predicting a chunk of actions.
 
     Defaults are ACT's published ones (hidden 512, 4 encoder and 7 decoder layers, 8 heads,
     feed-forward 3200, latent 32, KL weight 10, chunk 100). The published code builds 7
     decoder layers but reads the output of the first only; we use all of them.
+    Observations, output and inference fields: see :class:`~beast.policies.config.PolicyConfig`;
+    with ``obs="state"`` the object pose is one token (a small MLP), with ``"pixels"`` every
+    ResNet-18 feature-map cell of every camera is one.
 
-    Observations
-        obs: ``"state"`` (joint positions plus the privileged object pose through a small
-            MLP, one token) or ``"pixels"`` (joint positions plus ResNet-18 features of
-            ``cameras``, one token per feature-map cell).
-        state_dim: joint-position dimension (14 for ALOHA).
-        env_state_dim: object-pose dimension (7 TransferCube, 14 Insertion); set from the data.
-        cameras, image_size: camera names and (H, W) in pixels, with ``obs="pixels"``.
-        backbone_norm: ``"group"`` (from scratch) or ``"batch"`` (torchvision weights).
-        backbone_weights: optional torchvision ResNet-18 state dict file.
-    Output
-        action_dim: D.
-        chunk_size: T actions per chunk.
-        control_hz: control rate of the actions (ALOHA: 50 Hz); a chunk spans
-            ``chunk_size / control_hz`` seconds.
     Network
         hidden_dim, n_heads, dim_feedforward, n_encoder_layers, n_decoder_layers, dropout,
         pre_norm: the transformer (post-norm as ACT by default).
         use_vae, latent_dim, n_vae_encoder_layers, kl_weight: the CVAE style variable
             (zero at inference).
-    Inference
-        replan_every: actions executed per predicted chunk (default: the whole chunk).
-        temporal_ensemble_coeff: ACT's temporal ensembling (query every step, average the
-            overlapping predictions with weights exp(-coeff * age)); ``None`` disables it.
     """
 
-    obs: str = "state"
-    state_dim: int = 14
-    env_state_dim: int = 0
-    cameras: tuple[str, ...] = ("top",)
-    image_size: tuple[int, int] = (480, 640)
-    backbone_norm: str = "group"
-    backbone_weights: str | None = None
-    action_dim: int = 14
-    chunk_size: int = 100
-    control_hz: float = 50.0
     hidden_dim: int = 512
     n_heads: int = 8
     dim_feedforward: int = 3200
@@ -62,25 +39,16 @@ class ACTConfig:
     latent_dim: int = 32
     n_vae_encoder_layers: int = 4
     kl_weight: float = 10.0
-    replan_every: int | None = None
-    temporal_ensemble_coeff: float | None = None
 
     type: str = field(default="act", init=False)
 
     def __post_init__(self) -> None:
-        self.cameras = tuple(self.cameras)
-        self.image_size = tuple(self.image_size)
-        if self.obs not in ("state", "pixels"):
-            raise ValueError(f"`obs` expected 'state' or 'pixels', got {self.obs!r}")
-        if self.obs == "pixels" and not self.cameras:
-            raise ValueError("`cameras` expected at least one camera with obs='pixels'")
+        super().__post_init__()
         if self.hidden_dim % self.n_heads:
             raise ValueError(f"`hidden_dim` ({self.hidden_dim}) expected a multiple of `n_heads` ({self.n_heads})")
-        for name in ("state_dim", "action_dim", "chunk_size", "hidden_dim", "dim_feedforward", "latent_dim"):
+        for name in ("hidden_dim", "dim_feedforward", "latent_dim"):
             if getattr(self, name) < 1:
                 raise ValueError(f"`{name}` expected >= 1, got {getattr(self, name)}")
-        if self.replan_every is not None and not 1 <= self.replan_every <= self.chunk_size:
-            raise ValueError(f"`replan_every` expected in [1, chunk_size={self.chunk_size}], got {self.replan_every}")
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"`dropout` expected in [0, 1), got {self.dropout}")
 
@@ -88,25 +56,6 @@ class ACTConfig:
     def output_len(self) -> int:
         """Query tokens of the decoder: one per predicted action."""
         return self.chunk_size
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> ACTConfig:
-        data = dict(data)
-        kind = data.pop("type", cls.type)
-        config_cls = {c.type: c for c in (ACTConfig, BeastACTConfig)}.get(kind)
-        if config_cls is None:
-            raise ValueError(f"`type` expected 'act' or 'beast-act', got {kind!r}")
-        names = {f.name for f in fields(config_cls) if f.init}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ValueError(f"unknown {kind} config fields {unknown}; known: {sorted(names)}")
-        return config_cls(**data)
-
-    def updated(self, **changes: Any) -> ACTConfig:
-        return replace(self, **changes)
 
 
 @dataclass

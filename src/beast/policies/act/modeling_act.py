@@ -23,32 +23,11 @@ import torch.nn.functional as F
 from torch import nn
 
 from beast.models.resnet import ResNet18, load_resnet_weights
+from beast.models.standardizer import Standardizer
 from beast.policies.act.configuration_act import ACTConfig, BeastACTConfig
 from beast.tokenizer import BeastTokenizer
 
-__all__ = ["ACTPolicy", "Standardizer"]
-
-# ACT clips the standard deviations it divides by.
-MIN_STD = 1e-2
-
-
-class Standardizer(nn.Module):
-    """(x - mean) / std per dimension; the statistics are buffers, so they are saved with the weights."""
-
-    def __init__(self, dim: int) -> None:
-        super().__init__()
-        self.register_buffer("mean", torch.zeros(dim))
-        self.register_buffer("std", torch.ones(dim))
-
-    def set_stats(self, mean: np.ndarray, std: np.ndarray) -> None:
-        self.mean.copy_(torch.as_tensor(mean, dtype=self.mean.dtype))
-        self.std.copy_(torch.as_tensor(np.maximum(std, MIN_STD), dtype=self.std.dtype))
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return (x - self.mean) / self.std
-
-    def inverse(self, y: torch.Tensor) -> torch.Tensor:
-        return y * self.std + self.mean
+__all__ = ["ACTPolicy"]
 
 
 def sinusoid_table(length: int, dim: int) -> torch.Tensor:

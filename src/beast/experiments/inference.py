@@ -1,0 +1,220 @@
+"""``beast bench-inference``: latency per chunk and throughput of every policy, side by side (the paper's Table 3).
+
+Every policy is built at the sizes of one preset with random weights (speed does not depend
+on them), its tokenizer fitted on synthetic smooth actions, and asked for chunks from batches
+of random observations. The candidates are timed interleaved round by round
+(:func:`~beast.experiments.timing.median_seconds`), so machine noise hits them alike;
+ratios between rows of one run are what to compare across machines.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from contextlib import nullcontext
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from beast._io import write_json_atomic
+from beast.experiments.timing import median_seconds
+
+__all__ = ["VARIANTS", "InferenceBenchSettings", "run_inference_benchmark"]
+
+# name -> (policy, config overrides, label)
+VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
+    "act": ("act", {}, "ACT"),
+    "beast-act": ("beast-act", {}, "BEAST-ACT"),
+    "beast-d": ("beast-d", {}, "BEAST-D (PD)"),
+    "beast-d-ar": ("beast-d", {"decoding": "autoregressive"}, "BEAST-D (AR)"),
+    "binning-ar": ("beast-d", {"action_tokens": "binning", "decoding": "autoregressive"}, "Binning-AR"),
+}
+
+
+@dataclass
+class InferenceBenchSettings:
+    """Args:
+    policies: names of :data:`VARIANTS`.
+    preset: the policies' size preset (``"cpu"`` or ``"default"``: the papers' sizes).
+    obs: ``"state"`` (14 joints + 7-D object pose) or ``"pixels"`` (``cameras`` at ``image_size``).
+    batch_size: observations per call (1: a robot's control loop).
+    repeats: timed calls per policy, after one warm-up call.
+    device: ``"cpu"``, ``"cuda"``, ...
+    amp: ``"none"`` or ``"bf16"`` (autocast).
+    threads: CPU threads (``None``: torch's default).
+    """
+
+    policies: tuple[str, ...] = tuple(VARIANTS)
+    preset: str = "cpu"
+    obs: str = "state"
+    cameras: tuple[str, ...] = ("top",)
+    image_size: tuple[int, int] = (120, 160)
+    batch_size: int = 1
+    repeats: int = 10
+    device: str = "cpu"
+    amp: str = "none"
+    threads: int | None = None
+    extra: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.policies) - set(VARIANTS))
+        if unknown:
+            raise ValueError(f"`policies` expected names of {sorted(VARIANTS)}, got {unknown}")
+        if self.amp not in ("none", "bf16"):
+            raise ValueError(f"`amp` expected 'none' or 'bf16', got {self.amp!r}")
+        if self.batch_size < 1 or self.repeats < 1:
+            raise ValueError(f"`batch_size` and `repeats` expected >= 1, got {self.batch_size}, {self.repeats}")
+
+
+def _build(name: str, s: InferenceBenchSettings) -> tuple[torch.nn.Module, dict[str, torch.Tensor]]:
+    from beast.data import smooth_chunks
+    from beast.policies import build_policy, fit_tokenizer, make_configs
+
+    policy, overrides, _ = VARIANTS[name]
+    fields = {"obs": s.obs, "env_state_dim": 7, "cameras": list(s.cameras), "image_size": list(s.image_size)}
+    fields.update(overrides)
+    fields.update(s.extra.get(name, {}))
+    cfg, _ = make_configs(policy, preset=s.preset, overrides={f"policy.{k}": json.dumps(v) for k, v in fields.items()})
+    actions = smooth_chunks(64, cfg.chunk_size, cfg.action_dim, seed=0).reshape(-1, cfg.action_dim)
+    model = build_policy(cfg, fit_tokenizer(cfg, actions)).to(s.device).eval()
+    rng = np.random.default_rng(0)
+    B = s.batch_size
+    batch = {"qpos": torch.as_tensor(rng.normal(size=(B, cfg.state_dim)), dtype=torch.float32)}
+    if cfg.obs == "state":
+        batch["env_state"] = torch.as_tensor(rng.normal(size=(B, cfg.env_state_dim)), dtype=torch.float32)
+    else:
+        shape = (B, len(cfg.cameras), 3, *cfg.image_size)
+        batch["images"] = torch.as_tensor(rng.integers(0, 256, shape), dtype=torch.uint8)
+    return model, {k: v.to(s.device) for k, v in batch.items()}
+
+
+def _row(name: str, model: torch.nn.Module, seconds: float, batch_size: int) -> dict[str, Any]:
+    cfg = model.config
+    policy, _, label = VARIANTS[name]
+    if policy == "beast-d":
+        outputs, passes = f"{cfg.num_action_tokens} tokens", 1 if cfg.decoding == "parallel" else cfg.num_action_tokens
+    elif policy == "beast-act":
+        outputs, passes = f"{cfg.num_basis} control points", 1
+    else:
+        outputs, passes = f"{cfg.chunk_size} actions", 1
+    return dict(
+        name=name,
+        label=label,
+        outputs=outputs,
+        forward_passes=passes,
+        parameters_m=sum(p.numel() for p in model.parameters()) / 1e6,
+        latency_ms=1e3 * seconds,
+        actions_per_s=batch_size * cfg.chunk_size / seconds,
+        chunk_size=cfg.chunk_size,
+    )
+
+
+def run_inference_benchmark(
+    settings: InferenceBenchSettings, out_dir: str | Path | None = None, *, progress: bool = True
+) -> dict[str, Any]:
+    """Time ``predict_action_chunk`` of each policy; returns (and writes ``inference.json``/``.png``) the rows.
+
+    ``rows``: latency per chunk (ms, median), throughput (actions/s = batch * T / latency),
+    forward passes per chunk, parameters. ``pd_over_ar``: BEAST-D (AR) latency over BEAST-D (PD)
+    when both ran.
+    """
+    s = settings
+    if s.threads:
+        torch.set_num_threads(s.threads)
+    models, calls = {}, {}
+    autocast = torch.autocast(torch.device(s.device).type, dtype=torch.bfloat16) if s.amp == "bf16" else nullcontext()
+    for name in s.policies:
+        model, batch = _build(name, s)
+        models[name] = model
+
+        def call(model: torch.nn.Module = model, batch: dict[str, torch.Tensor] = batch) -> None:
+            with torch.no_grad(), autocast:
+                model.predict_action_chunk(batch)
+
+        calls[name] = call
+    sync: Callable[[], None] = torch.cuda.synchronize if torch.device(s.device).type == "cuda" else lambda: None
+    seconds = median_seconds(_with_progress(calls, s.repeats + 1, progress), s.repeats, sync)
+    rows = [_row(name, models[name], seconds[name], s.batch_size) for name in s.policies]
+    result: dict[str, Any] = {"settings": asdict(s), "device": _device_name(s.device), "rows": rows}
+    if "beast-d" in seconds and "beast-d-ar" in seconds:
+        result["pd_over_ar"] = seconds["beast-d-ar"] / seconds["beast-d"]
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(out / "inference.json", result)
+        _plot(result, out / "inference.png")
+    return result
+
+
+def _with_progress(calls: dict[str, Callable[[], None]], rounds: int, enabled: bool) -> dict[str, Callable[[], None]]:
+    if not enabled:
+        return calls
+    from rich.progress import Progress
+
+    bar = Progress(transient=True)
+    task = bar.add_task("timing policies", total=rounds * len(calls))
+    bar.start()
+    done = {"n": 0}
+
+    def wrap(fn: Callable[[], None]) -> Callable[[], None]:
+        def timed() -> None:
+            fn()
+            done["n"] += 1
+            bar.update(task, completed=done["n"])
+            if done["n"] == rounds * len(calls):
+                bar.stop()
+
+        return timed
+
+    return {name: wrap(fn) for name, fn in calls.items()}
+
+
+def _device_name(device: str) -> str:
+    if torch.device(device).type == "cuda":
+        return torch.cuda.get_device_name(torch.device(device))
+    import platform
+
+    return f"CPU ({platform.processor() or platform.machine()}, {torch.get_num_threads()} threads)"
+
+
+def markdown(result: dict[str, Any]) -> str:
+    """The rows as a Markdown table."""
+    s = result["settings"]
+    lines = [
+        f"{result['device']}, preset {s['preset']}, obs {s['obs']}, batch {s['batch_size']}, amp {s['amp']}",
+        "",
+        "| policy | outputs per chunk | forward passes | parameters (M) | latency per chunk (ms) | actions/s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in result["rows"]:
+        lines.append(
+            f"| {r['label']} | {r['outputs']} | {r['forward_passes']} | {r['parameters_m']:.2f} | "
+            f"{r['latency_ms']:.1f} | {r['actions_per_s']:.0f} |"
+        )
+    if "pd_over_ar" in result:
+        lines += ["", f"BEAST-D parallel decoding is {result['pd_over_ar']:.1f}x faster than autoregressive."]
+    return "\n".join(lines)
+
+
+def _plot(result: dict[str, Any], path: Path) -> None:
+    from beast.experiments._plotting import pyplot
+
+    try:
+        plt = pyplot("the inference plot")
+    except RuntimeError:
+        return
+    rows = result["rows"]
+    fig, ax = plt.subplots(figsize=(7, 0.6 * len(rows) + 1.5))
+    ax.barh([r["label"] for r in rows], [r["actions_per_s"] for r in rows], color="tab:blue")
+    for i, r in enumerate(rows):
+        ax.text(r["actions_per_s"], i, f" {r['latency_ms']:.1f} ms", va="center")
+    ax.set_xscale("log")
+    ax.invert_yaxis()
+    ax.set_xlabel("throughput (actions/s, log scale); labels: latency per chunk")
+    ax.set_title(f"inference at batch {result['settings']['batch_size']}: {result['device']}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,233 @@
+"""BEAST-D: one transformer over [observation tokens, action tokens] with a 256-way head per action token.
+
+Sequence (K observation tokens, L = N·D action tokens, token ``k * D + d`` = control point ``k``
+of DoF ``d``)::
+
+    parallel:        [lang, proprio, obj | cam_1..cam_C, q_0, ..., q_{L-1}]   bidirectional
+    autoregressive:  [lang, proprio, obj | cam_1..cam_C, e(t_0), ..., e(t_{L-2})]   causal
+
+Parallel decoding reads token ``i`` off query ``q_i`` (learned slot + DoF embeddings) in one
+pass. The autoregressive variant reads token ``i`` off the position before it (the last
+observation token predicts ``t_0``), trained with teacher forcing and decoded greedily with a
+KV cache. With ``action_tokens="binning"`` the same network predicts T·D binning tokens.
+
+Batches are the dicts of :class:`beast.data.ChunkDataset` (see :mod:`beast.policies.act.modeling_act`).
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from beast.baselines import BinningTokenizer
+from beast.models.resnet import ResNet18, load_resnet_weights
+from beast.models.standardizer import Standardizer
+from beast.models.transformer import KVCache, Transformer, TransformerConfig, init_weights
+from beast.policies.beast_d.configuration_beast_d import BeastDConfig
+from beast.tokenizer import BeastTokenizer
+
+__all__ = ["BeastDPolicy", "make_tokenizer"]
+
+
+def make_tokenizer(config: BeastDConfig) -> BeastTokenizer | BinningTokenizer:
+    """The (unfitted) tokenizer of a BEAST-D config: BEAST or, for the baseline, chunk binning."""
+    if config.action_tokens == "beast":
+        return BeastTokenizer(
+            config.action_dim, config.chunk_size, config.num_basis, config.degree,
+            vocab_size=config.vocab_size, gripper_dims=config.gripper_dims,
+        )  # fmt: skip
+    return BinningTokenizer(config.action_dim, config.chunk_size, config.vocab_size)
+
+
+def _mlp(d_in: int, d: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(d_in, d), nn.GELU(), nn.Linear(d, d))
+
+
+class BeastDPolicy(nn.Module):
+    """BEAST-D (``decoding="parallel"``), BEAST-AR and Binning-AR, by :class:`BeastDConfig`.
+
+    ``forward(batch) -> (loss, info)``: cross-entropy on the demonstration's tokens (BEAST:
+    encoded with the first control point at the action before the chunk). ``info`` also has
+    the token accuracy and ``l1``, the L1 (mean/std units, padded steps masked) of the chunk
+    decoded from the argmax tokens (teacher-forced for the autoregressive variant).
+    :meth:`predict_tokens` / :meth:`predict_action_chunk` for inference.
+    """
+
+    def __init__(self, config: BeastDConfig, tokenizer: BeastTokenizer | BinningTokenizer | None = None) -> None:
+        super().__init__()
+        cfg = self.config = config
+        expected = make_tokenizer(cfg)
+        if tokenizer is None or type(tokenizer) is not type(expected) or tokenizer.config != expected.config:
+            got = "None" if tokenizer is None else f"{type(tokenizer).__name__}({tokenizer.config})"
+            raise ValueError(f"`tokenizer` expected a fitted {type(expected).__name__}({expected.config}), got {got}")
+        if not tokenizer.is_fitted:
+            raise ValueError("`tokenizer` expected a fitted tokenizer (call fit on the training actions)")
+        self.tokenizer = tokenizer
+        d, D = cfg.d_model, cfg.action_dim
+        self.qpos_norm = Standardizer(cfg.state_dim)
+        self.action_norm = Standardizer(D)  # only for the reported L1
+        if cfg.language == "task":
+            self.task_embedding = nn.Parameter(torch.zeros(d))
+        else:
+            from beast.models.text import TextEncoder
+
+            # Embedded once; the buffer travels with the checkpoint.
+            text = TextEncoder(cfg.language, cfg.language_model)([cfg.instruction])[0]
+            self.register_buffer("instruction_embedding", text)
+            self.language_proj = nn.Linear(text.numel(), d)
+        self.proprio = _mlp(cfg.state_dim, d)
+        if cfg.obs == "state":
+            if cfg.env_state_dim < 1:
+                raise ValueError(f"`env_state_dim` expected >= 1 with obs='state', got {cfg.env_state_dim}")
+            self.env_norm = Standardizer(cfg.env_state_dim)
+            self.env_proj = _mlp(cfg.env_state_dim, d)
+            n_obs = 3
+        else:
+            self.image_proj = nn.Linear(ResNet18.widths[-1], d)
+            n_obs = 2 + len(cfg.cameras)
+        self.n_obs = n_obs
+        L = cfg.num_action_tokens
+        self.slot_embed = nn.Embedding(cfg.slots, d)
+        self.dof_embed = nn.Embedding(D, d)
+        if cfg.decoding == "autoregressive":
+            self.token_embed = nn.Embedding(cfg.vocab_size, d)
+        self.head = nn.Linear(d, cfg.vocab_size)
+        self.apply(init_weights)
+        if cfg.language == "task":
+            nn.init.normal_(self.task_embedding, std=0.02)
+        tcfg = TransformerConfig(d, cfg.n_layer, cfg.n_head, cfg.mlp_ratio, cfg.dropout, max_len=n_obs + L)
+        self.transformer = Transformer(tcfg)  # initialises itself
+        if cfg.obs == "pixels":  # one FiLM-ResNet-18 per camera, conditioned on the language embedding
+            self.backbone = nn.ModuleList(ResNet18(norm=cfg.backbone_norm, film_dim=d) for _ in cfg.cameras)
+            if cfg.backbone_weights:
+                for net in self.backbone:
+                    load_resnet_weights(net, cfg.backbone_weights)
+
+    def set_normalization(self, stats: dict[str, dict]) -> None:
+        """Install mean/std of ``qpos``, ``action`` and (state setting) ``env_state``, from the training data."""
+        self.qpos_norm.set_stats(stats["qpos"]["mean"], stats["qpos"]["std"])
+        self.action_norm.set_stats(stats["action"]["mean"], stats["action"]["std"])
+        if self.config.obs == "state":
+            self.env_norm.set_stats(stats["env_state"]["mean"], stats["env_state"]["std"])
+
+    # ------------------------------------------------------------------ network
+    def _language(self) -> torch.Tensor:
+        if self.config.language == "task":
+            return self.task_embedding
+        return self.language_proj(self.instruction_embedding)
+
+    def _observation_tokens(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """(B, K, d_model): language, proprio, then the object pose or one token per camera."""
+        qpos = batch["qpos"]
+        B = qpos.shape[0]
+        lang = self._language().expand(B, -1)
+        tokens = [lang, self.proprio(self.qpos_norm(qpos))]
+        if self.config.obs == "state":
+            tokens.append(self.env_proj(self.env_norm(batch["env_state"])))
+        else:
+            images = batch["images"]
+            if images.dtype == torch.uint8:
+                images = images.float() / 255.0
+            for c, net in enumerate(self.backbone):
+                feats = net(images[:, c], cond=lang).mean(dim=(-2, -1))  # (B, 512)
+                tokens.append(self.image_proj(feats))
+        return torch.stack(tokens, dim=1)
+
+    def _structure(self) -> torch.Tensor:
+        """(L, d_model) embedding of each action token's slot (control point or step) and DoF."""
+        D = self.config.action_dim
+        return self.slot_embed.weight.repeat_interleave(D, dim=0) + self.dof_embed.weight.repeat(self.config.slots, 1)
+
+    def logits(self, batch: dict[str, torch.Tensor], tokens: torch.Tensor | None = None) -> torch.Tensor:
+        """(B, L, vocab_size) logits of every action token.
+
+        Parallel decoding needs no ``tokens``; the autoregressive variant needs the target
+        tokens (B, L) as teacher-forcing inputs (its logits at ``i`` see tokens ``< i``).
+        """
+        obs = self._observation_tokens(batch)
+        B, K = obs.shape[:2]
+        structure = self._structure()
+        if self.config.decoding == "parallel":
+            x = torch.cat([obs, structure.expand(B, -1, -1)], dim=1)
+            return self.head(self.transformer(x, causal=False)[:, K:])
+        if tokens is None:
+            raise ValueError("`tokens` (B, L) expected for the autoregressive variant (teacher forcing)")
+        inputs = self.token_embed(tokens[:, :-1]) + structure[:-1]
+        x = torch.cat([obs, inputs], dim=1)
+        return self.head(self.transformer(x, causal=True)[:, K - 1 :])
+
+    # ------------------------------------------------------------------ training
+    def target_tokens(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """(B, L) int64 tokens of the demonstrated chunks."""
+        if self.config.action_tokens == "beast":
+            return self.tokenizer.encode(batch["action"], init_action=batch["prev_action"])
+        return self.tokenizer.encode(batch["action"])
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
+        """Training loss (mean cross-entropy per token, nats) and metrics as floats."""
+        tokens = self.target_tokens(batch)
+        logits = self.logits(batch, tokens)
+        loss = F.cross_entropy(logits.flatten(0, 1).float(), tokens.flatten())
+        with torch.no_grad():
+            pred = logits.argmax(-1)
+            chunk = self._decode(pred, batch["prev_action"], None)
+            valid = (~batch["action_is_pad"]).unsqueeze(-1).to(chunk.dtype)
+            err = (self.action_norm(chunk) - self.action_norm(batch["action"])).abs()
+            l1 = (err * valid).sum() / (valid.sum() * chunk.shape[-1])
+            accuracy = (pred == tokens).float().mean()
+        return loss, {"ce": float(loss.detach()), "accuracy": float(accuracy), "l1": float(l1)}
+
+    # ------------------------------------------------------------------ inference
+    @torch.no_grad()
+    def predict_tokens(self, batch: dict[str, torch.Tensor], *, use_cache: bool = True) -> torch.Tensor:
+        """(B, L) greedy tokens: one bidirectional pass, or L causal steps (with or without the KV cache)."""
+        if self.config.decoding == "parallel":
+            return self.logits(batch).argmax(-1)
+        obs = self._observation_tokens(batch)
+        structure = self._structure()
+        cache = KVCache() if use_cache else None
+        seq, out = obs, []
+        h = self.transformer(obs, causal=True, cache=cache)[:, -1]
+        for i in range(self.config.num_action_tokens):
+            tok = self.head(h).argmax(-1)  # (B,)
+            out.append(tok)
+            if i + 1 == self.config.num_action_tokens:
+                break
+            step = (self.token_embed(tok) + structure[i]).unsqueeze(1)  # (B, 1, d)
+            if cache is not None:
+                h = self.transformer(step, causal=True, cache=cache)[:, -1]
+            else:
+                seq = torch.cat([seq, step], dim=1)
+                h = self.transformer(seq, causal=True)[:, -1]
+        return torch.stack(out, dim=1)
+
+    def _decode(
+        self, tokens: torch.Tensor, init_action: torch.Tensor, init_velocity: torch.Tensor | None
+    ) -> torch.Tensor:
+        if self.config.action_tokens == "binning":  # no continuity constraint to apply
+            return self.tokenizer.decode(tokens, dtype=torch.float32)
+        cfg = self.config
+        return self.tokenizer.decode(
+            tokens,
+            init_action=init_action,
+            init_velocity=init_velocity,
+            duration=cfg.chunk_size / cfg.control_hz if init_velocity is not None else None,
+            dtype=torch.float32,
+        )
+
+    @torch.no_grad()
+    def predict_action_chunk(
+        self,
+        batch: dict[str, torch.Tensor],
+        init_action: torch.Tensor | None = None,
+        init_velocity: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """Raw joint-position chunks (B, T, D) float32.
+
+        ``init_action`` (B, D): the last executed actions, where BEAST fixes the first control
+        point (default ``qpos``); ``init_velocity`` (B, D) raw units per second also fixes the
+        second (C1). Binning ignores both.
+        """
+        tokens = self.predict_tokens(batch)
+        return self._decode(tokens, batch["qpos"] if init_action is None else init_action, init_velocity)

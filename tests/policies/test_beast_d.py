@@ -1,0 +1,251 @@
+"""BEAST-D and its autoregressive / binning variants: decoding, losses, observations, language, config checks."""
+
+import numpy as np
+import pytest
+import torch
+
+from beast import BeastTokenizer
+from beast.baselines import BinningTokenizer
+from beast.data.chunks import ChunkDataset, load_demonstrations
+from beast.policies import build_policy, fit_tokenizer, load_trained_policy, make_configs
+from beast.policies.beast_d import BeastDConfig, BeastDPolicy
+
+CHUNK = 16
+TINY = {"d_model": 32, "n_layer": 2, "n_head": 4, "chunk_size": CHUNK, "num_basis": 5, "dropout": 0.0}
+
+
+def _make(demos_h5, obs="state", **extra):
+    cameras = ("top",) if obs == "pixels" else ()
+    ds = ChunkDataset(load_demonstrations(demos_h5, cameras=cameras), CHUNK, cameras=cameras)
+    overrides = {f"policy.{k}": str(v) for k, v in {**TINY, "obs": obs, **extra}.items()}
+    cfg, _ = make_configs("beast-d", overrides=overrides)
+    cfg = cfg.updated(env_state_dim=ds.env_state_dim, image_size=ds.image_size or cfg.image_size)
+    torch.manual_seed(0)
+    model = build_policy(cfg, fit_tokenizer(cfg, ds.all_actions()))
+    model.set_normalization(ds.stats())
+    return model, ds
+
+
+def _batch(ds, n=5):
+    return ds.batch(np.linspace(0, len(ds) - 1, n).astype(int))
+
+
+@pytest.mark.parametrize(
+    ("tokens", "decoding"), [("beast", "parallel"), ("beast", "autoregressive"), ("binning", "autoregressive")]
+)
+@pytest.mark.parametrize("obs", ["state", "pixels"])
+def test_forward_backward_and_inference_shapes(tokens, decoding, obs, demos_h5):
+    model, ds = _make(demos_h5, obs, action_tokens=tokens, decoding=decoding)
+    L = (5 if tokens == "beast" else CHUNK) * 14
+    assert model.config.num_action_tokens == L
+    batch = ds.batch(np.arange(0, len(ds), 7))  # includes padded chunks at the episode ends
+    loss, info = model(batch)
+    assert torch.isfinite(loss) and {"ce", "accuracy", "l1"} <= set(info)
+    assert loss.item() == pytest.approx(np.log(256), rel=0.1)  # near-uniform logits at initialisation
+    loss.backward()
+    grads = {n: p.grad for n, p in model.named_parameters()}
+    assert all(g is not None for g in grads.values()), [n for n, g in grads.items() if g is None]
+    model.eval()
+    small = {k: v[:2] for k, v in batch.items()}
+    assert model.logits(small, model.target_tokens(small)).shape == (2, L, 256)
+    chunk = model.predict_action_chunk(small)
+    assert chunk.shape == (2, CHUNK, 14) and chunk.dtype == torch.float32
+
+
+def test_parallel_decoding_is_the_argmax_of_one_pass(demos_h5):
+    model, ds = _make(demos_h5)
+    model.eval()
+    batch = _batch(ds)
+    calls = []
+    model.transformer.register_forward_hook(lambda *args: calls.append(1))
+    tokens = model.predict_tokens(batch)
+    assert len(calls) == 1
+    assert torch.equal(tokens, model.logits(batch).argmax(-1))
+    init = batch["qpos"] + 0.01
+    chunk = model.predict_action_chunk(batch, init_action=init)
+    assert torch.allclose(chunk, model.tokenizer.decode(tokens, init_action=init, dtype=torch.float32))
+
+
+def test_parallel_decoding_attends_both_ways(demos_h5):
+    """Every action token sees the whole sequence: changing the last query changes the first output."""
+    model, ds = _make(demos_h5)
+    model.eval()
+    batch = _batch(ds, 2)
+    obs = model._observation_tokens(batch)
+    queries = model._structure().expand(2, -1, -1).clone()
+    first = model.transformer(torch.cat([obs, queries], 1), causal=False)[:, obs.shape[1]]
+    queries[:, -1] += torch.randn(queries.shape[-1])  # not a constant: LayerNorm would remove it
+    changed = model.transformer(torch.cat([obs, queries], 1), causal=False)[:, obs.shape[1]]
+    assert not torch.allclose(first, changed)
+
+
+@pytest.mark.parametrize("tokens", ["beast", "binning"])
+def test_autoregressive_kv_cache_equals_no_cache(tokens, demos_h5):
+    model, ds = _make(demos_h5, action_tokens=tokens, decoding="autoregressive", num_basis=5)
+    # A trained-looking model: random logits would be near ties; sharpen them with a larger head.
+    with torch.no_grad():
+        model.head.weight.mul_(50)
+    model.eval()
+    batch = _batch(ds, 3)
+    cached = model.predict_tokens(batch, use_cache=True)
+    plain = model.predict_tokens(batch, use_cache=False)
+    assert torch.equal(cached, plain)
+    # Greedy decoding is consistent with teacher forcing on its own output.
+    assert torch.equal(model.logits(batch, cached).argmax(-1), cached)
+
+
+def test_autoregressive_training_is_causal(demos_h5):
+    """The logits of token i do not depend on tokens >= i (teacher forcing leaks nothing)."""
+    model, ds = _make(demos_h5, decoding="autoregressive")
+    model.eval()
+    batch = _batch(ds, 2)
+    tokens = model.target_tokens(batch)
+    changed = tokens.clone()
+    changed[:, 20:] = (changed[:, 20:] + 7) % 256
+    a, b = model.logits(batch, tokens), model.logits(batch, changed)
+    assert torch.allclose(a[:, :21], b[:, :21], atol=1e-5) and not torch.allclose(a[:, 21:], b[:, 21:])
+
+
+def test_learns_a_small_batch(demos_h5):
+    model, ds = _make(demos_h5)
+    batch = _batch(ds, 8)
+    opt = torch.optim.AdamW(model.parameters(), lr=3e-3)
+    first = None
+    for _ in range(60):
+        loss, info = model(batch)
+        first = first if first is not None else info
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert info["ce"] < 0.6 * first["ce"] and info["accuracy"] > 0.2 and info["l1"] < first["l1"]
+
+
+def test_targets_fix_the_first_control_point_to_the_previous_action(demos_h5):
+    model, ds = _make(demos_h5)
+    batch = _batch(ds)
+    expected = model.tokenizer.encode(batch["action"], init_action=batch["prev_action"])
+    assert torch.equal(model.target_tokens(batch), expected)
+    binning, ds = _make(demos_h5, action_tokens="binning")
+    assert isinstance(binning.tokenizer, BinningTokenizer)
+    assert torch.equal(binning.target_tokens(batch), binning.tokenizer.encode(batch["action"]))
+
+
+def test_film_conditions_the_image_features_on_language(demos_h5):
+    model, ds = _make(demos_h5, "pixels")
+    batch = _batch(ds, 2)
+    loss, _ = model(batch)
+    loss.backward()
+    film = model.backbone[0].film
+    assert all(lin.weight.grad is not None and lin.weight.grad.abs().sum() > 0 for lin in film)
+    assert model.task_embedding.grad.abs().sum() > 0
+
+
+def test_needs_a_matching_fitted_tokenizer():
+    cfg = BeastDConfig(env_state_dim=7, chunk_size=CHUNK, num_basis=5, d_model=32, n_head=4)
+    with pytest.raises(ValueError, match="tokenizer"):
+        BeastDPolicy(cfg, None)
+    with pytest.raises(ValueError, match="BeastTokenizer"):
+        BeastDPolicy(cfg, BinningTokenizer(14, CHUNK).fit(np.zeros((40, 14))))
+    with pytest.raises(ValueError, match="num_basis=5"):
+        BeastDPolicy(cfg, BeastTokenizer(14, CHUNK, 6).fit(np.random.default_rng(0).normal(size=(40, 14))))
+    with pytest.raises(ValueError, match="fitted"):
+        BeastDPolicy(cfg, BeastTokenizer(14, CHUNK, 5))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(action_tokens="fast"), "action_tokens"),
+        (dict(decoding="beam"), "decoding"),
+        (dict(language="t5"), "language"),
+        (dict(language="clip"), "instruction"),
+        (dict(d_model=30, n_head=4), "n_head"),
+        (dict(chunk_size=10, num_basis=20), "num_basis"),
+        (dict(dropout=1.0), "dropout"),
+        (dict(backbone_norm="layer"), "backbone_norm"),
+    ],
+)
+def test_config_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        BeastDConfig(**kwargs)
+
+
+def test_config_round_trip_and_presets():
+    cfg = BeastDConfig(decoding="autoregressive", action_tokens="binning", cameras=("top", "angle"))
+    assert BeastDConfig.from_dict(cfg.to_dict()) == cfg
+    paper, train = make_configs("beast-d")
+    assert (paper.d_model, paper.n_layer, paper.n_head, paper.dropout) == (256, 6, 8, 0.1)
+    assert (train.lr, train.betas, train.weight_decay) == (3e-4, (0.9, 0.999), 0.05)
+    cpu, _ = make_configs("beast-d", preset="cpu", overrides={"decoding": "autoregressive"})
+    assert cpu.d_model == 128 and cpu.decoding == "autoregressive"
+
+
+def test_trains_resumes_and_runs_as_a_controller(demos_h5, tmp_path):
+    from beast.training import train
+
+    overrides = {f"policy.{k}": str(v) for k, v in TINY.items()}
+    overrides.update({"train.steps": "4", "train.save_every": "2", "train.batch_size": "4", "train.log_every": "1",
+                      "policy.dropout": "0.1", "policy.decoding": "autoregressive"})  # fmt: skip
+    pcfg, tcfg = make_configs("beast-d", overrides=overrides)
+    straight, stopped = tmp_path / "straight", tmp_path / "stopped"
+    train("beast-d", demos_h5, straight, policy_config=pcfg, train_config=tcfg, progress=False)
+    train("beast-d", demos_h5, stopped, policy_config=pcfg, train_config=tcfg, steps=2, progress=False)
+    train("beast-d", demos_h5, stopped, resume=True, steps=4, progress=False)
+    losses = [[row.split(",")[2] for row in (p / "metrics.csv").read_text().splitlines()] for p in (straight, stopped)]
+    assert losses[0] == losses[1] and len(losses[0]) == 5  # header + 4 steps; column 2 is ce
+    a, b = (load_trained_policy(p) for p in (straight, stopped))
+    for (name, p), q in zip(a.model.state_dict().items(), b.model.state_dict().values(), strict=True):
+        assert torch.equal(p, q), name
+    assert isinstance(a.model.tokenizer, BeastTokenizer) and a.model.config.decoding == "autoregressive"
+    ep = load_demonstrations(demos_h5)[0]
+    obs = {"qpos": ep.qpos[0], "env_state": ep.env_state[0]}
+    first = a.predict_chunk(obs)
+    assert first.shape == (CHUNK, 14)
+    np.testing.assert_allclose(a.model.tokenizer.decode(a.model.predict_tokens(a._batch(obs)).numpy(),
+                                                        init_action=ep.qpos[0])[0], first, atol=1e-5)  # fmt: skip
+
+
+# ---------------------------------------------------------------- language encoders (tiny, random, offline)
+def _tiny_text_model(kind, folder):
+    from tokenizers import Tokenizer, models, pre_tokenizers, processors
+    from transformers import BertConfig, BertModel, CLIPTextConfig, CLIPTextModelWithProjection, PreTrainedTokenizerFast
+
+    words = ["[PAD]", "[UNK]", "[EOS]", "pick", "the", "cube", "insert", "peg", "socket", "and", "up"]
+    raw = Tokenizer(models.WordLevel({w: i for i, w in enumerate(words)}, unk_token="[UNK]"))
+    raw.pre_tokenizer = pre_tokenizers.Whitespace()
+    raw.post_processor = processors.TemplateProcessing(single="$A [EOS]", special_tokens=[("[EOS]", 2)])
+    tok = PreTrainedTokenizerFast(tokenizer_object=raw, pad_token="[PAD]", unk_token="[UNK]", eos_token="[EOS]")
+    tok.save_pretrained(folder)
+    torch.manual_seed(0)
+    if kind == "clip":
+        cfg = CLIPTextConfig(vocab_size=len(words), hidden_size=32, intermediate_size=64, num_hidden_layers=2,
+                             num_attention_heads=4, max_position_embeddings=16, projection_dim=24,
+                             bos_token_id=2, eos_token_id=2, pad_token_id=0)  # fmt: skip
+        CLIPTextModelWithProjection(cfg).save_pretrained(folder)
+    else:
+        cfg = BertConfig(vocab_size=len(words), hidden_size=32, intermediate_size=64, num_hidden_layers=2,
+                         num_attention_heads=4, max_position_embeddings=16)  # fmt: skip
+        BertModel(cfg).save_pretrained(folder)
+    return str(folder)
+
+
+@pytest.mark.parametrize(("kind", "dim"), [("clip", 24), ("sentence", 32)])
+def test_text_encoders_and_language_conditioned_policy(kind, dim, demos_h5, tmp_path):
+    pytest.importorskip("transformers")
+    from beast.models.text import TextEncoder
+
+    folder = _tiny_text_model(kind, tmp_path / kind)
+    enc = TextEncoder(kind, folder)
+    emb = enc(["pick the cube", "insert the peg and the socket"])
+    assert emb.shape == (2, dim) == (2, enc.dim) and emb.dtype == torch.float32
+    assert not torch.allclose(emb[0], emb[1])
+    if kind == "sentence":
+        assert torch.allclose(emb.norm(dim=-1), torch.ones(2))
+    with pytest.raises(TypeError, match="texts"):
+        enc("pick the cube")
+    model, ds = _make(demos_h5, language=kind, language_model=folder, instruction="pick the cube")
+    assert torch.allclose(model.instruction_embedding, emb[0])
+    assert "instruction_embedding" in model.state_dict()
+    loss, _ = model(_batch(ds, 2))
+    loss.backward()
+    assert model.language_proj.weight.grad.abs().sum() > 0
