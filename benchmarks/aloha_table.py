@@ -17,7 +17,10 @@ from beast.training.checkpoint import latest_checkpoint
 # Figure 4 of the paper: success over 500 episodes, top camera, ACT's training budget.
 PAPER = {("act", "transfer_cube"): 0.83, ("beast-act", "transfer_cube"): 0.83, ("act", "insertion"): 0.21,
          ("beast-act", "insertion"): 0.23}  # fmt: skip
-NAMES = {"act": "ACT", "beast-act": "BEAST-ACT"}
+NAMES = {"act": "ACT", "beast-act": "BEAST-ACT", "beast-d": "BEAST-D (PD)", "beast-d-ar": "BEAST-D (AR)",
+         "binning-ar": "Binning-AR"}  # fmt: skip
+COLORS = {"act": "tab:orange", "beast-act": "tab:blue", "beast-d": "tab:green", "beast-d-ar": "tab:olive",
+          "binning-ar": "tab:gray"}  # fmt: skip
 # (name suffix, eval folder, actions executed per prediction)
 VARIANTS = (
     ("", "eval", "100"),
@@ -31,7 +34,7 @@ VARIANTS = (
 def collect(root: Path) -> list[dict]:
     rows = []
     for task in ("transfer_cube", "insertion"):
-        for policy in ("act", "beast-act"):
+        for policy in NAMES:
             run = root / f"{policy}_{task}"
             for variant, folder, replan in VARIANTS:
                 path = run / folder / "eval.json"
@@ -46,7 +49,7 @@ def collect(root: Path) -> list[dict]:
                         policy=policy,
                         name=NAMES[policy] + variant,
                         replan=replan,
-                        outputs=cfg["policy"].get("num_basis", cfg["policy"]["chunk_size"]),
+                        outputs=_outputs(cfg["policy"]),
                         steps=state["step"],
                         train_minutes=state["train_seconds"] / 60,
                         success=ev["success_rate"],
@@ -57,10 +60,20 @@ def collect(root: Path) -> list[dict]:
                         step_change=ev["step_change"],
                         latency_ms=ev["policy_latency_ms"],
                         episodes=ev["episodes"],
-                        paper=PAPER[(policy, task)] if folder == "eval" else None,
+                        paper=PAPER.get((policy, task)) if folder == "eval" else None,
                     )
                 )
     return rows
+
+
+def _outputs(cfg: dict) -> str:
+    """What one prediction outputs: actions, continuous control points or discrete tokens."""
+    if cfg["type"] == "act":
+        return f"{cfg['chunk_size']} actions"
+    if cfg["type"] == "beast-act":
+        return f"{cfg['num_basis']} points"
+    slots = cfg["num_basis"] if cfg["action_tokens"] == "beast" else cfg["chunk_size"]
+    return f"{slots * cfg['action_dim']} tokens"
 
 
 def _mrad(value: float) -> str:
@@ -87,12 +100,12 @@ def markdown(rows: list[dict]) -> str:
 
 def plot(rows: list[dict], path: Path) -> None:
     plt = pyplot("the ALOHA results plot")
-    fig, axes = plt.subplots(1, 2, figsize=(13, 4.2))
+    fig, axes = plt.subplots(2, 1, figsize=(13, 8.4))
     for ax, task in zip(axes, ("transfer_cube", "insertion"), strict=True):
         sub = [r for r in rows if r["task"] == task]
         x = range(len(sub))
         err = [[100 * (r["success"] - r["ci"][0]) for r in sub], [100 * (r["ci"][1] - r["success"]) for r in sub]]
-        colors = ["tab:orange" if r["policy"] == "act" else "tab:blue" for r in sub]
+        colors = [COLORS[r["policy"]] for r in sub]
         ax.bar(x, [100 * r["success"] for r in sub], yerr=err, capsize=4, color=colors)
         paper = [(i, 100 * r["paper"]) for i, r in enumerate(sub) if r["paper"] is not None]
         if paper:
@@ -103,7 +116,9 @@ def plot(rows: list[dict], path: Path) -> None:
         ax.set_title(task)
         ax.set_ylabel("success rate (%)")
     axes[1].legend(loc="upper left", fontsize=8)
-    title = "ALOHA sim, state observations, CPU preset, 100 episodes (95% CI); ACT orange, BEAST-ACT blue"
+    shown = [p for p in NAMES if any(r["policy"] == p for r in rows)]
+    names = ", ".join(f"{NAMES[p]} {COLORS[p].removeprefix('tab:')}" for p in shown)
+    title = f"ALOHA sim, state observations, CPU preset, 100 episodes (95% CI); {names}"
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
