@@ -6,6 +6,11 @@ import os
 from pathlib import Path
 from typing import Any, ClassVar
 
+import numpy as np
+from numpy.typing import ArrayLike
+
+from beast import _arrays as xp
+from beast._arrays import Array
 from beast._io import check_header, read_config, write_json_atomic
 
 CONFIG_NAME = "tokenizer_config.json"
@@ -81,3 +86,51 @@ class TokenizerBase:
         """Load what :meth:`save_pretrained` wrote (a folder or its JSON); ``overrides`` replace config fields."""
         data, folder = read_config(pretrained_path, CONFIG_NAME)
         return cls._from_description(data, folder, **overrides)
+
+
+class VLMIdsMixin:
+    """Mapping a fixed-length tokenizer's tokens onto ids of a language model (BEAST, binning)."""
+
+    num_tokens: int
+    vocab_size: int
+
+    def to_vlm_ids(self, tokens: ArrayLike | Array, vlm_vocab_size: int, *, offset: int | None = None) -> Array:
+        """Map action tokens onto ``vocab_size`` consecutive ids of a language model's vocabulary.
+
+        Parameters
+        ----------
+        tokens : ints, shape (..., num_tokens)
+        vlm_vocab_size : int
+            Size of the language model's vocabulary.
+        offset : int, optional
+            First id used; default ``vlm_vocab_size - vocab_size`` (the last ids, which
+            OpenVLA and FAST also overwrite). Token ``v`` maps to ``offset + v``.
+        """
+        offset = self._vlm_offset(vlm_vocab_size, offset)
+        return xp.check_int_tokens(tokens, "tokens", self.num_tokens, self.vocab_size) + offset
+
+    def from_vlm_ids(self, ids: ArrayLike | Array, vlm_vocab_size: int, *, offset: int | None = None) -> Array:
+        """Inverse of :meth:`to_vlm_ids`; ids outside the action range raise ``ValueError``.
+
+        Restrict the model's logits to ``offset + [0, vocab_size)`` so this never fails.
+        """
+        offset = self._vlm_offset(vlm_vocab_size, offset)
+        if xp.is_tensor(ids):
+            shifted = ids - offset
+        else:
+            ids = np.asarray(ids)
+            if ids.dtype.kind not in "iu":
+                raise TypeError(f"`ids` expected integer ids, got dtype {ids.dtype}")
+            shifted = ids.astype(np.int64) - offset
+        try:
+            return xp.check_int_tokens(shifted, "ids - offset", self.num_tokens, self.vocab_size)
+        except ValueError as exc:
+            raise ValueError(f"`ids` expected action ids in [{offset}, {offset + self.vocab_size}): {exc}") from None
+
+    def _vlm_offset(self, vlm_vocab_size: int, offset: int | None) -> int:
+        if vlm_vocab_size < self.vocab_size:
+            raise ValueError(f"`vlm_vocab_size` expected >= vocab_size = {self.vocab_size}, got {vlm_vocab_size}")
+        offset = vlm_vocab_size - self.vocab_size if offset is None else int(offset)
+        if not 0 <= offset <= vlm_vocab_size - self.vocab_size:
+            raise ValueError(f"`offset` expected in [0, {vlm_vocab_size - self.vocab_size}], got {offset}")
+        return offset

@@ -26,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from beast import _arrays as xp
 from beast._arrays import Array, NotFittedError
-from beast._base import TokenizerBase
+from beast._base import TokenizerBase, VLMIdsMixin
 from beast._config import check_ints, check_quantiles, config_from_dict
 from beast.bspline import check_schoenberg_whitney, clamped_uniform_knots, design_matrix, ridge_projection
 from beast.normalization import RangeNormalizer
@@ -141,7 +141,7 @@ class _FittedState:
         }
 
 
-class BeastTokenizer(TokenizerBase):
+class BeastTokenizer(VLMIdsMixin, TokenizerBase):
     """B-spline action tokenizer: ``(..., T, D)`` actions to ``(..., N*D)`` tokens and back.
 
     Parameters
@@ -660,47 +660,6 @@ class BeastTokenizer(TokenizerBase):
         return level * (1 - 2 * xp.astype_like(count % 2, cg))
 
     # ------------------------------------------------------------------ VLM vocabularies
-    def to_vlm_ids(self, tokens: ArrayLike | Array, vlm_vocab_size: int, *, offset: int | None = None) -> Array:
-        """Map BEAST tokens onto ``vocab_size`` consecutive ids of a language model's vocabulary.
-
-        Parameters
-        ----------
-        tokens : ints, shape (..., N * D)
-        vlm_vocab_size : int
-            Size of the language model's vocabulary.
-        offset : int, optional
-            First id used; default ``vlm_vocab_size - vocab_size`` (the last ids, which
-            OpenVLA and FAST also overwrite). Token ``v`` maps to ``offset + v``.
-        """
-        offset = self._vlm_offset(vlm_vocab_size, offset)
-        return xp.check_int_tokens(tokens, "tokens", self.num_tokens, self.vocab_size) + offset
-
-    def from_vlm_ids(self, ids: ArrayLike | Array, vlm_vocab_size: int, *, offset: int | None = None) -> Array:
-        """Inverse of :meth:`to_vlm_ids`; ids outside the action range raise ``ValueError``.
-
-        Restrict the model's logits to ``offset + [0, vocab_size)`` so this never fails.
-        """
-        offset = self._vlm_offset(vlm_vocab_size, offset)
-        if xp.is_tensor(ids):
-            shifted = ids - offset
-        else:
-            ids = np.asarray(ids)
-            if ids.dtype.kind not in "iu":
-                raise TypeError(f"`ids` expected integer ids, got dtype {ids.dtype}")
-            shifted = ids.astype(np.int64) - offset
-        try:
-            return xp.check_int_tokens(shifted, "ids - offset", self.num_tokens, self.vocab_size)
-        except ValueError as exc:
-            raise ValueError(f"`ids` expected action ids in [{offset}, {offset + self.vocab_size}): {exc}") from None
-
-    def _vlm_offset(self, vlm_vocab_size: int, offset: int | None) -> int:
-        if vlm_vocab_size < self.vocab_size:
-            raise ValueError(f"`vlm_vocab_size` expected >= vocab_size = {self.vocab_size}, got {vlm_vocab_size}")
-        offset = vlm_vocab_size - self.vocab_size if offset is None else int(offset)
-        if not 0 <= offset <= vlm_vocab_size - self.vocab_size:
-            raise ValueError(f"`offset` expected in [0, {vlm_vocab_size - self.vocab_size}], got {offset}")
-        return offset
-
     # ------------------------------------------------------------------ persistence
     def _fitted_dict(self) -> dict[str, Any]:
         return self._fitted.to_dict()

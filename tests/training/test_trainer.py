@@ -44,6 +44,9 @@ def test_lr_schedule():
     assert lr_factor(0, cfg) == pytest.approx(0.1) and lr_factor(9, cfg) == pytest.approx(1.0)
     assert lr_factor(10, cfg) == pytest.approx(1.0) and lr_factor(100, cfg) == pytest.approx(0.1)
     assert lr_factor(55, cfg) == pytest.approx(0.55)
+    held = TrainConfig(steps=100, warmup_steps=10, hold_steps=20, final_lr_fraction=0.5)
+    assert lr_factor(29, held) == 1.0 and lr_factor(30, held) == 1.0 and lr_factor(100, held) == pytest.approx(0.5)
+    assert lr_factor(65, held) == pytest.approx(0.75)
 
 
 @pytest.mark.parametrize("policy", ["act", "beast-act"])

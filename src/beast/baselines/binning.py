@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 
 from beast import _arrays as xp
 from beast._arrays import Array, NotFittedError
-from beast._base import TokenizerBase
+from beast._base import TokenizerBase, VLMIdsMixin
 from beast._config import check_ints, check_quantiles, config_from_dict
 from beast.normalization import RangeNormalizer
 
@@ -55,7 +55,7 @@ class BinningConfig:
         return config_from_dict(cls, data)
 
 
-class BinningTokenizer(TokenizerBase):
+class BinningTokenizer(VLMIdsMixin, TokenizerBase):
     """Uniform binning of every action value: ``(..., T, D)`` to ``(..., T * D)`` tokens.
 
     Parameters

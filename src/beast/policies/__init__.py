@@ -8,6 +8,8 @@
 * ``beast-d``: BEAST-D, a small transformer predicting N·D discrete BEAST tokens in one
   bidirectional pass; ``decoding="autoregressive"`` is BEAST-AR, ``action_tokens="binning"``
   with it Binning-AR.
+* ``beast-f``: BEAST-F, Florence-2 predicting the BEAST tokens in one bidirectional decoder
+  pass (extra ``[vlm]``); the same variants.
 """
 
 from beast.policies.executor import ChunkExecutor

@@ -16,7 +16,9 @@ from beast.policies.act import PRESETS as ACT_PRESETS
 from beast.policies.act import ACTConfig, ACTPolicy, BeastACTConfig
 from beast.policies.beast_d import PRESETS as BEAST_D_PRESETS
 from beast.policies.beast_d import BeastDConfig, BeastDPolicy
-from beast.policies.beast_d import make_tokenizer as beast_d_tokenizer
+from beast.policies.beast_f import PRESETS as BEAST_F_PRESETS
+from beast.policies.beast_f import BeastFConfig, BeastFPolicy
+from beast.policies.tokens import make_tokenizer
 from beast.tokenizer import BeastTokenizer
 from beast.training.config import TrainConfig
 
@@ -53,7 +55,8 @@ def _beast_act_tokenizer(config: BeastACTConfig) -> BeastTokenizer:
 POLICIES: dict[str, PolicySpec] = {
     "act": PolicySpec(ACTConfig, ACTPolicy, ACT_PRESETS, tokenizer=lambda config: None),
     "beast-act": PolicySpec(BeastACTConfig, ACTPolicy, ACT_PRESETS, tokenizer=_beast_act_tokenizer),
-    "beast-d": PolicySpec(BeastDConfig, BeastDPolicy, BEAST_D_PRESETS, tokenizer=beast_d_tokenizer),
+    "beast-d": PolicySpec(BeastDConfig, BeastDPolicy, BEAST_D_PRESETS, tokenizer=make_tokenizer),
+    "beast-f": PolicySpec(BeastFConfig, BeastFPolicy, BEAST_F_PRESETS, tokenizer=make_tokenizer),
 }
 
 

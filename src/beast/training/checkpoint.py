@@ -24,20 +24,29 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from safetensors.torch import load_file, save_file
+from safetensors.torch import load_model as _load_safetensors
+from safetensors.torch import save_model as _save_safetensors
 from torch import nn
 
 from beast._io import write_json_atomic, write_text_atomic
 
-__all__ = ["latest_checkpoint", "load_model", "read_run_config", "save_checkpoint"]
+__all__ = ["latest_checkpoint", "load_model", "load_weights", "read_run_config", "save_checkpoint", "save_weights"]
 
 FORMAT_VERSION = 1
 CONFIG_FILE = "config.json"
 TOKENIZER_DIR = "tokenizer"
 
 
-def _state(module: nn.Module) -> dict[str, torch.Tensor]:
-    return {k: v.detach().contiguous().cpu() for k, v in module.state_dict().items()}
+def save_weights(module: nn.Module, path: Path) -> None:
+    """The module's state dict as safetensors; tied weights (a VLM's embeddings and head) are stored once."""
+    _save_safetensors(module, str(path))
+
+
+def load_weights(module: nn.Module, path: Path) -> None:
+    """Load :func:`save_weights` output into ``module`` (every key must match; tied copies may be absent)."""
+    missing, unexpected = _load_safetensors(module, str(path), strict=False)  # copied onto the module's device
+    if missing or unexpected:
+        raise ValueError(f"{path}: weights do not fit the model: missing {missing[:5]}, unexpected {unexpected[:5]}")
 
 
 def save_checkpoint(
@@ -57,9 +66,9 @@ def save_checkpoint(
     name = f"step_{step:07d}"
     tmp = Path(tempfile.mkdtemp(dir=root, prefix=f".{name}."))
     try:
-        save_file(_state(model), str(tmp / "model.safetensors"))
+        save_weights(model, tmp / "model.safetensors")
         if ema is not None:
-            save_file(_state(ema), str(tmp / "ema.safetensors"))
+            save_weights(ema, tmp / "ema.safetensors")
         torch.save({"optimizer": optimizer.state_dict(), "scaler": scaler_state}, tmp / "optimizer.pt")
         write_json_atomic(tmp / "trainer_state.json", {"step": step, **extra})
         final = root / name
@@ -114,5 +123,5 @@ def load_model(out_dir: str | Path, *, device: str = "cpu", use_ema: bool = True
     weights = ckpt / "ema.safetensors"
     if not (use_ema and weights.is_file()):
         weights = ckpt / "model.safetensors"
-    model.load_state_dict(load_file(str(weights)))
+    load_weights(model, weights)
     return model.to(device).eval()

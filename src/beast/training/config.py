@@ -18,6 +18,7 @@ class TrainConfig:
         lr, lr_backbone: AdamW learning rates of the policy and of its image backbone.
         betas, weight_decay: AdamW.
         warmup_steps: linear warm-up from 0, then a cosine decay to ``final_lr_fraction * lr``.
+        hold_steps: steps at the full rate between warm-up and decay (BEAST-F's schedule).
         grad_clip: maximum global gradient norm (``0`` disables clipping).
         ema_decay: keep an exponential moving average of the weights (used for evaluation);
             ``None`` disables it.
@@ -40,6 +41,7 @@ class TrainConfig:
     betas: tuple[float, float] = (0.9, 0.999)
     weight_decay: float = 1e-4
     warmup_steps: int = 500
+    hold_steps: int = 0
     final_lr_fraction: float = 0.1
     grad_clip: float = 10.0
     ema_decay: float | None = None
@@ -58,6 +60,8 @@ class TrainConfig:
         for name in ("steps", "batch_size", "log_every", "save_every", "keep_checkpoints", "val_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"`{name}` expected >= 1, got {getattr(self, name)}")
+        if self.hold_steps < 0:
+            raise ValueError(f"`hold_steps` expected >= 0, got {self.hold_steps}")
         if self.warmup_steps < 0 or self.val_episodes < 0:
             raise ValueError(
                 f"`warmup_steps` and `val_episodes` expected >= 0, got {self.warmup_steps}, {self.val_episodes}"

@@ -25,7 +25,6 @@ from typing import Any
 import numpy as np
 import torch
 import torch.distributed as dist
-from safetensors.torch import load_file
 from torch import nn
 
 from beast._io import POLICY_FILE, write_json_atomic, write_text_atomic
@@ -35,6 +34,7 @@ from beast.training.checkpoint import (
     FORMAT_VERSION,
     TOKENIZER_DIR,
     latest_checkpoint,
+    load_weights,
     read_run_config,
     save_checkpoint,
 )
@@ -48,11 +48,14 @@ VAL_SAMPLES = 256
 
 
 def lr_factor(step: int, cfg: TrainConfig) -> float:
-    """Multiplier of the learning rate at ``step`` (0-based): linear warm-up, then cosine to ``final_lr_fraction``."""
+    """Learning-rate multiplier at ``step`` (0-based): linear warm-up, hold, cosine to ``final_lr_fraction``."""
     if step < cfg.warmup_steps:
         return (step + 1) / cfg.warmup_steps
-    span = max(cfg.steps - cfg.warmup_steps, 1)
-    progress = min((step - cfg.warmup_steps) / span, 1.0)
+    decay_start = cfg.warmup_steps + cfg.hold_steps
+    if step < decay_start:
+        return 1.0
+    span = max(cfg.steps - decay_start, 1)
+    progress = min((step - decay_start) / span, 1.0)
     return cfg.final_lr_fraction + (1 - cfg.final_lr_fraction) * 0.5 * (1 + math.cos(math.pi * progress))
 
 
@@ -229,13 +232,13 @@ def train(
         ckpt = latest_checkpoint(out)
         if ckpt is None:
             raise ValueError(f"`out_dir` {out} has no complete checkpoint to resume from")
-        model.load_state_dict(load_file(str(ckpt / "model.safetensors")))
+        load_weights(model, ckpt / "model.safetensors")
         opt_state = torch.load(ckpt / "optimizer.pt", map_location=device, weights_only=True)
         optimizer.load_state_dict(opt_state["optimizer"])
         if opt_state.get("scaler"):
             scaler.load_state_dict(opt_state["scaler"])
         if ema is not None:
-            ema.module.load_state_dict(load_file(str(ckpt / "ema.safetensors")))
+            load_weights(ema.module, ckpt / "ema.safetensors")
             ema.n_averaged.fill_(_read_json(ckpt / "trainer_state.json").get("ema_n_averaged", 0))
         resumed = _read_json(ckpt / "trainer_state.json")
         start, seconds_before = resumed["step"], resumed.get("train_seconds", 0.0)

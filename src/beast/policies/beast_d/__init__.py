@@ -1,6 +1,6 @@
 """BEAST-D, BEAST-AR and Binning-AR: one small transformer trained from scratch on discrete action tokens."""
 
 from beast.policies.beast_d.configuration_beast_d import PRESETS, BeastDConfig
-from beast.policies.beast_d.modeling_beast_d import BeastDPolicy, make_tokenizer
+from beast.policies.beast_d.modeling_beast_d import BeastDPolicy
 
-__all__ = ["PRESETS", "BeastDConfig", "BeastDPolicy", "make_tokenizer"]
+__all__ = ["PRESETS", "BeastDConfig", "BeastDPolicy"]

@@ -17,7 +17,6 @@ Batches are the dicts of :class:`beast.data.ChunkDataset` (see :mod:`beast.polic
 from __future__ import annotations
 
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from beast.baselines import BinningTokenizer
@@ -25,48 +24,27 @@ from beast.models.resnet import ResNet18, load_resnet_weights
 from beast.models.standardizer import Standardizer
 from beast.models.transformer import KVCache, Transformer, TransformerConfig, init_weights
 from beast.policies.beast_d.configuration_beast_d import BeastDConfig
+from beast.policies.tokens import TokenPolicy
 from beast.tokenizer import BeastTokenizer
 
-__all__ = ["BeastDPolicy", "make_tokenizer"]
-
-
-def make_tokenizer(config: BeastDConfig) -> BeastTokenizer | BinningTokenizer:
-    """The (unfitted) tokenizer of a BEAST-D config: BEAST or, for the baseline, chunk binning."""
-    if config.action_tokens == "beast":
-        return BeastTokenizer(
-            config.action_dim, config.chunk_size, config.num_basis, config.degree,
-            vocab_size=config.vocab_size, gripper_dims=config.gripper_dims,
-        )  # fmt: skip
-    return BinningTokenizer(config.action_dim, config.chunk_size, config.vocab_size)
+__all__ = ["BeastDPolicy"]
 
 
 def _mlp(d_in: int, d: int) -> nn.Sequential:
     return nn.Sequential(nn.Linear(d_in, d), nn.GELU(), nn.Linear(d, d))
 
 
-class BeastDPolicy(nn.Module):
+class BeastDPolicy(TokenPolicy):
     """BEAST-D (``decoding="parallel"``), BEAST-AR and Binning-AR, by :class:`BeastDConfig`.
 
-    ``forward(batch) -> (loss, info)``: cross-entropy on the demonstration's tokens (BEAST:
-    encoded with the first control point at the action before the chunk). ``info`` also has
-    the token accuracy and ``l1``, the L1 (mean/std units, padded steps masked) of the chunk
-    decoded from the argmax tokens (teacher-forced for the autoregressive variant).
+    ``forward(batch) -> (loss, info)`` (see :class:`~beast.policies.tokens.TokenPolicy`);
     :meth:`predict_tokens` / :meth:`predict_action_chunk` for inference.
     """
 
     def __init__(self, config: BeastDConfig, tokenizer: BeastTokenizer | BinningTokenizer | None = None) -> None:
-        super().__init__()
-        cfg = self.config = config
-        expected = make_tokenizer(cfg)
-        if tokenizer is None or type(tokenizer) is not type(expected) or tokenizer.config != expected.config:
-            got = "None" if tokenizer is None else f"{type(tokenizer).__name__}({tokenizer.config})"
-            raise ValueError(f"`tokenizer` expected a fitted {type(expected).__name__}({expected.config}), got {got}")
-        if not tokenizer.is_fitted:
-            raise ValueError("`tokenizer` expected a fitted tokenizer (call fit on the training actions)")
-        self.tokenizer = tokenizer
+        super().__init__(config, tokenizer)
+        cfg = config
         d, D = cfg.d_model, cfg.action_dim
-        self.qpos_norm = Standardizer(cfg.state_dim)
-        self.action_norm = Standardizer(D)  # only for the reported L1
         if cfg.language == "task":
             self.task_embedding = nn.Parameter(torch.zeros(d))
         else:
@@ -103,13 +81,6 @@ class BeastDPolicy(nn.Module):
             if cfg.backbone_weights:
                 for net in self.backbone:
                     load_resnet_weights(net, cfg.backbone_weights)
-
-    def set_normalization(self, stats: dict[str, dict]) -> None:
-        """Install mean/std of ``qpos``, ``action`` and (state setting) ``env_state``, from the training data."""
-        self.qpos_norm.set_stats(stats["qpos"]["mean"], stats["qpos"]["std"])
-        self.action_norm.set_stats(stats["action"]["mean"], stats["action"]["std"])
-        if self.config.obs == "state":
-            self.env_norm.set_stats(stats["env_state"]["mean"], stats["env_state"]["std"])
 
     # ------------------------------------------------------------------ network
     def _language(self) -> torch.Tensor:
@@ -157,27 +128,6 @@ class BeastDPolicy(nn.Module):
         x = torch.cat([obs, inputs], dim=1)
         return self.head(self.transformer(x, causal=True)[:, K - 1 :])
 
-    # ------------------------------------------------------------------ training
-    def target_tokens(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """(B, L) int64 tokens of the demonstrated chunks."""
-        if self.config.action_tokens == "beast":
-            return self.tokenizer.encode(batch["action"], init_action=batch["prev_action"])
-        return self.tokenizer.encode(batch["action"])
-
-    def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
-        """Training loss (mean cross-entropy per token, nats) and metrics as floats."""
-        tokens = self.target_tokens(batch)
-        logits = self.logits(batch, tokens)
-        loss = F.cross_entropy(logits.flatten(0, 1).float(), tokens.flatten())
-        with torch.no_grad():
-            pred = logits.argmax(-1)
-            chunk = self._decode(pred, batch["prev_action"], None)
-            valid = (~batch["action_is_pad"]).unsqueeze(-1).to(chunk.dtype)
-            err = (self.action_norm(chunk) - self.action_norm(batch["action"])).abs()
-            l1 = (err * valid).sum() / (valid.sum() * chunk.shape[-1])
-            accuracy = (pred == tokens).float().mean()
-        return loss, {"ce": float(loss.detach()), "accuracy": float(accuracy), "l1": float(l1)}
-
     # ------------------------------------------------------------------ inference
     @torch.no_grad()
     def predict_tokens(self, batch: dict[str, torch.Tensor], *, use_cache: bool = True) -> torch.Tensor:
@@ -201,33 +151,3 @@ class BeastDPolicy(nn.Module):
                 seq = torch.cat([seq, step], dim=1)
                 h = self.transformer(seq, causal=True)[:, -1]
         return torch.stack(out, dim=1)
-
-    def _decode(
-        self, tokens: torch.Tensor, init_action: torch.Tensor, init_velocity: torch.Tensor | None
-    ) -> torch.Tensor:
-        if self.config.action_tokens == "binning":  # no continuity constraint to apply
-            return self.tokenizer.decode(tokens, dtype=torch.float32)
-        cfg = self.config
-        return self.tokenizer.decode(
-            tokens,
-            init_action=init_action,
-            init_velocity=init_velocity,
-            duration=cfg.chunk_size / cfg.control_hz if init_velocity is not None else None,
-            dtype=torch.float32,
-        )
-
-    @torch.no_grad()
-    def predict_action_chunk(
-        self,
-        batch: dict[str, torch.Tensor],
-        init_action: torch.Tensor | None = None,
-        init_velocity: torch.Tensor | None = None,
-    ) -> torch.Tensor:
-        """Raw joint-position chunks (B, T, D) float32.
-
-        ``init_action`` (B, D): the last executed actions, where BEAST fixes the first control
-        point (default ``qpos``); ``init_velocity`` (B, D) raw units per second also fixes the
-        second (C1). Binning ignores both.
-        """
-        tokens = self.predict_tokens(batch)
-        return self._decode(tokens, batch["qpos"] if init_action is None else init_action, init_velocity)

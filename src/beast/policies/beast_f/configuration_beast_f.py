@@ -1,0 +1,112 @@
+"""Configuration of BEAST-F: Florence-2 predicting discrete BEAST tokens (the paper's VLA)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from beast.policies.tokens import ActionTokensConfig
+
+__all__ = ["PRESETS", "BeastFConfig"]
+
+
+@dataclass
+class BeastFConfig(ActionTokensConfig):
+    """BEAST-F (the paper's Figure 6) and its autoregressive and binning variants on the same Florence-2.
+
+    Observations, output and inference fields: see :class:`~beast.policies.config.PolicyConfig`;
+    ``obs`` must be ``"pixels"``. Each camera image is resized to ``vlm_image_size`` and
+    encoded by Florence-2's DaViT into (H/32)(W/32) + 1 tokens.
+
+    Model
+        vlm: hub id or local folder of Florence-2 weights (``florence-community/Florence-2-base``,
+            ``-large``), or ``"tiny"`` (random, 1.9 M parameters; tests and CPU runs).
+        vlm_image_size: (H, W) fed to DaViT (the official code: 224x224 on CALVIN).
+        freeze_vision: keep the DaViT weights fixed (the paper fine-tunes everything).
+    Encoder input
+        ``[image tokens of every camera, proprio token, prompt tokens]``. The prompt follows the
+        official code: ``"Agent Type: {agent}, Action Space: {action_space},  Task Instruction:
+        {instruction}"``.
+        use_proprio: add the joint positions as one token (a linear map of the standardised
+            ``qpos``): the paper's "Pr"; the official code never feeds it.
+    Action tokens (see :class:`~beast.policies.tokens.ActionTokensConfig`)
+        decoding: ``"parallel"`` (N·D learnable action embeddings as decoder inputs, a fully
+            bidirectional decoder self-attention mask, one pass) or ``"autoregressive"``
+            (causal decoder, teacher forcing, greedy decoding with the KV cache).
+        action_id_offset: first of the ``vocab_size`` consecutive language-model ids that stand
+            for the action tokens; default the id of ``<loc_0>``, so the bins are Florence-2's
+            ``<loc_0>``..``<loc_255>`` location tokens (see the README). Logits are restricted
+            to these ids.
+    """
+
+    obs: str = "pixels"
+    vlm: str = "florence-community/Florence-2-base"
+    vlm_image_size: tuple[int, int] = (224, 224)
+    freeze_vision: bool = False
+    use_proprio: bool = True
+    agent: str = "2-arm ALOHA"
+    action_space: str = "Joint Position"
+    instruction: str = ""
+    action_id_offset: int | None = None
+
+    type: str = field(default="beast-f", init=False)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.vlm_image_size = tuple(self.vlm_image_size)
+        if self.obs != "pixels":
+            raise ValueError(f"`obs` expected 'pixels' (BEAST-F reads camera images), got {self.obs!r}")
+        if any(s < 32 for s in self.vlm_image_size):
+            raise ValueError(f"`vlm_image_size` expected both sides >= 32 pixels, got {self.vlm_image_size}")
+
+    @property
+    def prompt(self) -> str:
+        return f"Agent Type: {self.agent}, Action Space: {self.action_space},  Task Instruction: {self.instruction}"
+
+
+_ADAMW = {"lr": 2e-5, "lr_backbone": 2e-5, "betas": [0.9, 0.95], "weight_decay": 0.0}
+PRESETS: dict[str, dict[str, dict[str, Any]]] = {
+    # Florence-2-base with the paper's optimiser (appendix: AdamW 2e-5, betas (0.9, 0.95)) and the
+    # official warm-up / hold / cosine schedule (5 % / 10 % / 85 %, down to half the rate), EMA
+    # weights for evaluation, bf16 where the GPU has it.
+    "default": {
+        "train": {
+            **_ADAMW,
+            "batch_size": 32,
+            "steps": 30_000,
+            "warmup_steps": 1500,
+            "hold_steps": 3000,
+            "final_lr_fraction": 0.5,
+            "ema_decay": 0.999,
+        },
+        "policy": {},
+    },
+    # The paper's LIBERO-Long setting: T = 20, N = 10, batch 128, 70k steps.
+    "paper": {
+        "train": {
+            **_ADAMW,
+            "batch_size": 128,
+            "steps": 70_000,
+            "warmup_steps": 3500,
+            "hold_steps": 7000,
+            "final_lr_fraction": 0.5,
+            "ema_decay": 0.999,
+        },
+        "policy": {"chunk_size": 20, "num_basis": 10},
+    },
+    # The tiny random Florence-2 from scratch on 2 CPU cores, small images.
+    "cpu": {
+        "train": {
+            "lr": 3e-4,
+            "lr_backbone": 3e-4,
+            "betas": [0.9, 0.95],
+            "weight_decay": 0.0,
+            "batch_size": 16,
+            "steps": 3000,
+            "warmup_steps": 100,
+            "log_every": 25,
+            "save_every": 500,
+        },
+        "policy": {"vlm": "tiny", "vlm_image_size": [96, 128]},
+    },
+}

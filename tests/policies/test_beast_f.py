@@ -1,0 +1,172 @@
+"""BEAST-F on a tiny random Florence-2: parallel (bidirectional) and autoregressive decoding, ids, persistence."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+pytest.importorskip("transformers")
+
+from beast.data.chunks import ChunkDataset, load_demonstrations
+from beast.policies import build_policy, fit_tokenizer, load_trained_policy, make_configs
+from beast.policies.beast_f import BeastFConfig
+
+CHUNK = 16
+TINY = {"vlm": "tiny", "vlm_image_size": [64, 64], "chunk_size": CHUNK, "num_basis": 5, "instruction": "pick the cube"}
+
+
+def _overrides(**extra):
+    return {f"policy.{k}": json.dumps(v) for k, v in {**TINY, **extra}.items()}
+
+
+@pytest.fixture(scope="module")
+def data(demos_h5):
+    return ChunkDataset(load_demonstrations(demos_h5, cameras=("top",)), CHUNK, cameras=("top",))
+
+
+def _make(ds, **extra):
+    cfg, _ = make_configs("beast-f", overrides=_overrides(**extra))
+    cfg = cfg.updated(image_size=ds.image_size)
+    model = build_policy(cfg, fit_tokenizer(cfg, ds.all_actions()))
+    model.set_normalization(ds.stats())
+    return model
+
+
+def _batch(ds, n=3):
+    return ds.batch(np.linspace(0, len(ds) - 1, n).astype(int))
+
+
+@pytest.mark.parametrize(
+    ("tokens", "decoding"), [("beast", "parallel"), ("beast", "autoregressive"), ("binning", "parallel")]
+)
+def test_forward_backward_and_inference(tokens, decoding, data):
+    model = _make(data, action_tokens=tokens, decoding=decoding)
+    batch = _batch(data, 4)
+    loss, info = model(batch)
+    assert torch.isfinite(loss) and {"ce", "accuracy", "l1"} <= set(info)
+    loss.backward()
+    assert model.vlm.model.vision_tower.convs[0].conv.weight.grad.abs().sum() > 0  # DaViT is fine-tuned
+    assert model.proprio.weight.grad.abs().sum() > 0
+    model.eval()
+    chunk = model.predict_action_chunk({k: v[:2] for k, v in batch.items()})
+    assert chunk.shape == (2, CHUNK, 14) and chunk.dtype == torch.float32
+
+
+def test_parallel_decoding_is_one_pass_and_bidirectional(data):
+    model = _make(data).eval()
+    batch = _batch(data, 2)
+    calls = []
+    model.vlm.model.language_model.decoder.register_forward_hook(lambda *args: calls.append(1))
+    tokens = model.predict_tokens(batch)
+    assert len(calls) == 1 and torch.equal(tokens, model.logits(batch).argmax(-1))
+    before = model.logits(batch)
+    with torch.no_grad():
+        model.action_queries[-1] += torch.randn(model.action_queries.shape[-1])
+    after = model.logits(batch)
+    # a later decoder input changes the first output: the decoder self-attention is bidirectional
+    assert not torch.allclose(before[:, 0], after[:, 0], atol=1e-6)
+
+
+def test_autoregressive_cache_equals_no_cache_and_is_causal(data):
+    model = _make(data, decoding="autoregressive")
+    with torch.no_grad():  # sharpen the random logits: greedy choices are then far from ties
+        model.vlm.lm_head.weight.mul_(20)
+    model.eval()
+    batch = _batch(data, 2)
+    cached = model.predict_tokens(batch, use_cache=True)
+    assert torch.equal(cached, model.predict_tokens(batch, use_cache=False))
+    assert torch.equal(model.logits(batch, cached).argmax(-1), cached)
+    changed = cached.clone()
+    changed[:, 30:] = (changed[:, 30:] + 9) % 256
+    a, b = model.logits(batch, cached), model.logits(batch, changed)
+    assert torch.allclose(a[:, :31], b[:, :31], atol=1e-5) and not torch.allclose(a[:, 31:], b[:, 31:])
+
+
+def test_action_ids_are_the_location_tokens(data):
+    model = _make(data)
+    from beast.models.florence import random_florence
+
+    _, text_tokenizer = random_florence("tiny")
+    loc0 = text_tokenizer.convert_tokens_to_ids("<loc_0>")
+    assert model.action_id_offset == loc0 and model.action_ids[-1] == loc0 + 255
+    tokens = torch.tensor([[0, 255, 17] + [3] * 67])
+    ids = model.to_vlm_ids(tokens)
+    assert ids[0, :3].tolist() == [loc0, loc0 + 255, loc0 + 17]
+    assert torch.equal(model.from_vlm_ids(ids), tokens)
+    with pytest.raises(ValueError, match="action ids"):
+        model.from_vlm_ids(ids - 1)
+    # the restricted logits are the language-model head's logits at the action ids
+    model.eval()
+    batch = _batch(data, 1)
+    memory = model.encode(batch)
+    L = model.config.num_action_tokens
+    hidden = model.vlm.model.language_model.decoder(
+        inputs_embeds=model.action_queries[None],
+        encoder_hidden_states=memory,
+        attention_mask=memory.new_zeros(1, 1, L, L),
+    ).last_hidden_state
+    full = model.vlm.lm_head(hidden)
+    assert torch.allclose(model.logits(batch), full[..., model.action_ids], atol=1e-5)
+
+
+def test_encoder_input_layout(data):
+    with_proprio, without = _make(data), _make(data, use_proprio=False)
+    batch = _batch(data, 1)
+    n_image = (64 // 32) * (64 // 32) + 1
+    n_prompt = with_proprio.prompt_ids.shape[1]
+    assert with_proprio.encode(batch).shape[1] == n_image + 1 + n_prompt
+    assert without.encode(batch).shape[1] == n_image + n_prompt and not hasattr(without, "proprio")
+    assert with_proprio.config.prompt.endswith("Task Instruction: pick the cube")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(obs="state"), "pixels"),
+        (dict(vlm_image_size=(16, 64)), "vlm_image_size"),
+        (dict(decoding="beam"), "decoding"),
+        (dict(chunk_size=10, num_basis=20), "num_basis"),
+    ],
+)
+def test_config_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        BeastFConfig(**kwargs)
+
+
+def test_bad_vlm_and_id_offset(data):
+    with pytest.raises(ValueError, match="action_id_offset"):
+        _make(data, action_id_offset=400)
+    with pytest.raises(ValueError, match="vlm"):
+        _make(data, vlm=str(data.episodes[0].action.shape) + "/no/such/folder")
+    paper, train = make_configs("beast-f", preset="paper")
+    assert (paper.chunk_size, paper.num_basis, train.lr, train.betas, train.ema_decay) == (
+        20,
+        10,
+        2e-5,
+        (0.9, 0.95),
+        0.999,
+    )
+    assert train.hold_steps == 7000 and paper.vlm == "florence-community/Florence-2-base"
+
+
+def test_trains_resumes_saves_and_runs_as_a_controller(demos_h5, tmp_path):
+    from beast.training import train
+
+    overrides = _overrides()
+    overrides.update({"train.steps": "4", "train.save_every": "2", "train.batch_size": "2", "train.log_every": "1",
+                      "train.ema_decay": "0.9", "policy.cameras": '["top"]'})  # fmt: skip
+    pcfg, tcfg = make_configs("beast-f", preset="cpu", overrides=overrides)
+    straight, stopped = tmp_path / "straight", tmp_path / "stopped"
+    train("beast-f", demos_h5, straight, policy_config=pcfg, train_config=tcfg, progress=False)
+    train("beast-f", demos_h5, stopped, policy_config=pcfg, train_config=tcfg, steps=2, progress=False)
+    train("beast-f", demos_h5, stopped, resume=True, steps=4, progress=False)
+    losses = [[row.split(",")[2] for row in (p / "metrics.csv").read_text().splitlines()] for p in (straight, stopped)]
+    assert losses[0] == losses[1] and len(losses[0]) == 5
+    a, b = (load_trained_policy(p) for p in (straight, stopped))
+    for (name, p), q in zip(a.model.state_dict().items(), b.model.state_dict().values(), strict=True):
+        assert torch.equal(p, q), name
+    ep = load_demonstrations(demos_h5, cameras=("top",))[0]
+    obs = {"qpos": ep.qpos[0], "images": {"top": ep.images["top"][0]}}
+    chunk = a.predict_chunk(obs)
+    assert chunk.shape == (CHUNK, 14) and np.allclose(chunk[0], b.predict_chunk(obs)[0])
