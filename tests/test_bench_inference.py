@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 from typer.testing import CliRunner
 
 from beast.cli import app
@@ -27,6 +28,16 @@ def test_rows_files_and_the_pd_ar_ratio(tmp_path):
     assert json.loads((tmp_path / "inference.json").read_text())["rows"][0]["name"] == "act"
     assert (tmp_path / "inference.png").stat().st_size > 0
     assert "BEAST-D (AR)" in markdown(result)
+
+
+def test_beast_f_rows(tmp_path):
+    pytest.importorskip("transformers")
+    tiny_f = {"chunk_size": 16, "num_basis": 5, "vlm_image_size": [64, 64]}
+    settings = InferenceBenchSettings(policies=("beast-f", "beast-f-ar"), repeats=1, image_size=(64, 64),
+                                      extra={"beast-f": tiny_f, "beast-f-ar": tiny_f})  # fmt: skip
+    result = run_inference_benchmark(settings, progress=False)
+    assert [r["forward_passes"] for r in result["rows"]] == [1, 70] and result["f_pd_over_ar"] > 0
+    assert "BEAST-F parallel decoding" in markdown(result)
 
 
 def test_pixels_and_bad_input(tmp_path):

@@ -298,10 +298,14 @@ def pipeline(
 @app.command("bench-inference")
 def bench_inference(
     policies: Annotated[
-        str, typer.Option(help="Comma-separated: act, beast-act, beast-d, beast-d-ar, binning-ar.")
+        str, typer.Option(help="Comma-separated: act, beast-act, beast-d, beast-d-ar, binning-ar, beast-f, beast-f-ar.")
     ] = "act,beast-act,beast-d,beast-d-ar,binning-ar",
-    preset: Annotated[str, typer.Option(help="Policy sizes: cpu or default (the papers').")] = "cpu",
-    obs: Annotated[str, typer.Option(help="state or pixels.")] = "state",
+    preset: Annotated[str, typer.Option(help="Policy sizes: cpu, default (the papers') or paper (BEAST-F).")] = "cpu",
+    obs: Annotated[str, typer.Option(help="state or pixels (BEAST-F always pixels).")] = "state",
+    action_dim: Annotated[int, typer.Option(help="Action (and joint) dimension D.")] = 14,
+    chunk_size: Annotated[int | None, typer.Option(help="Override the presets' chunk length T.")] = None,
+    num_basis: Annotated[int | None, typer.Option(help="Override the presets' N.")] = None,
+    vlm: Annotated[str | None, typer.Option(help="BEAST-F: tiny, random-base, random-large, hub id or folder.")] = None,
     image_size: Annotated[str, typer.Option(help="HxW of the camera images with --obs pixels.")] = "120x160",
     batch_size: Annotated[int, typer.Option(help="Observations per call.")] = 1,
     repeats: Annotated[int, typer.Option(help="Timed calls per policy.")] = 10,
@@ -319,7 +323,8 @@ def bench_inference(
         h, w = (int(v) for v in image_size.lower().split("x"))
         settings = InferenceBenchSettings(
             policies=tuple(p.strip() for p in policies.split(",") if p.strip()), preset=preset, obs=obs,
-            image_size=(h, w), batch_size=batch_size, repeats=repeats, device=device, amp=amp, threads=threads,
+            action_dim=action_dim, chunk_size=chunk_size, num_basis=num_basis, vlm=vlm, image_size=(h, w),
+            batch_size=batch_size, repeats=repeats, device=device, amp=amp, threads=threads,
         )  # fmt: skip
         result = run_inference_benchmark(settings, out)
     except (ValueError, TypeError) as exc:

@@ -31,15 +31,23 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     "beast-d": ("beast-d", {}, "BEAST-D (PD)"),
     "beast-d-ar": ("beast-d", {"decoding": "autoregressive"}, "BEAST-D (AR)"),
     "binning-ar": ("beast-d", {"action_tokens": "binning", "decoding": "autoregressive"}, "Binning-AR"),
+    "beast-f": ("beast-f", {}, "BEAST-F (PD)"),
+    "beast-f-ar": ("beast-f", {"decoding": "autoregressive"}, "BEAST-F (AR)"),
 }
+DEFAULT_POLICIES = ("act", "beast-act", "beast-d", "beast-d-ar", "binning-ar")
 
 
 @dataclass
 class InferenceBenchSettings:
     """Args:
     policies: names of :data:`VARIANTS`.
-    preset: the policies' size preset (``"cpu"`` or ``"default"``: the papers' sizes).
-    obs: ``"state"`` (14 joints + 7-D object pose) or ``"pixels"`` (``cameras`` at ``image_size``).
+    preset: the policies' size preset (``"cpu"``, ``"default"``: the papers' sizes, or ``"paper"``;
+        a policy without it uses its ``"default"``).
+    obs: ``"state"`` (joints + 7-D object pose) or ``"pixels"`` (``cameras`` at ``image_size``);
+        BEAST-F always reads the cameras.
+    action_dim: D (and the joint dimension); chunk_size, num_basis: override the presets' T and N.
+    vlm: BEAST-F's Florence-2 (``"tiny"``, ``"random-base"``, ``"random-large"``: random weights,
+        the real architectures; or a hub id / folder); default the preset's.
     batch_size: observations per call (1: a robot's control loop).
     repeats: timed calls per policy, after one warm-up call.
     device: ``"cpu"``, ``"cuda"``, ...
@@ -47,9 +55,13 @@ class InferenceBenchSettings:
     threads: CPU threads (``None``: torch's default).
     """
 
-    policies: tuple[str, ...] = tuple(VARIANTS)
+    policies: tuple[str, ...] = DEFAULT_POLICIES
     preset: str = "cpu"
     obs: str = "state"
+    action_dim: int = 14
+    chunk_size: int | None = None
+    num_basis: int | None = None
+    vlm: str | None = None
     cameras: tuple[str, ...] = ("top",)
     image_size: tuple[int, int] = (120, 160)
     batch_size: int = 1
@@ -71,13 +83,21 @@ class InferenceBenchSettings:
 
 def _build(name: str, s: InferenceBenchSettings) -> tuple[torch.nn.Module, dict[str, torch.Tensor]]:
     from beast.data import smooth_chunks
-    from beast.policies import build_policy, fit_tokenizer, make_configs
+    from beast.policies import POLICIES, build_policy, fit_tokenizer, make_configs
 
     policy, overrides, _ = VARIANTS[name]
-    fields = {"obs": s.obs, "env_state_dim": 7, "cameras": list(s.cameras), "image_size": list(s.image_size)}
+    fields = {"obs": "pixels" if policy == "beast-f" else s.obs, "env_state_dim": 7, "cameras": list(s.cameras),
+              "image_size": list(s.image_size), "action_dim": s.action_dim, "state_dim": s.action_dim}  # fmt: skip
+    if s.chunk_size is not None:
+        fields["chunk_size"] = s.chunk_size
+    if s.num_basis is not None and policy != "act":
+        fields["num_basis"] = s.num_basis
+    if s.vlm is not None and policy == "beast-f":
+        fields["vlm"] = s.vlm
     fields.update(overrides)
     fields.update(s.extra.get(name, {}))
-    cfg, _ = make_configs(policy, preset=s.preset, overrides={f"policy.{k}": json.dumps(v) for k, v in fields.items()})
+    preset = s.preset if s.preset in POLICIES[policy].presets else "default"
+    cfg, _ = make_configs(policy, preset=preset, overrides={f"policy.{k}": json.dumps(v) for k, v in fields.items()})
     actions = smooth_chunks(64, cfg.chunk_size, cfg.action_dim, seed=0).reshape(-1, cfg.action_dim)
     model = build_policy(cfg, fit_tokenizer(cfg, actions)).to(s.device).eval()
     rng = np.random.default_rng(0)
@@ -94,7 +114,7 @@ def _build(name: str, s: InferenceBenchSettings) -> tuple[torch.nn.Module, dict[
 def _row(name: str, model: torch.nn.Module, seconds: float, batch_size: int) -> dict[str, Any]:
     cfg = model.config
     policy, _, label = VARIANTS[name]
-    if policy == "beast-d":
+    if policy in ("beast-d", "beast-f"):
         outputs, passes = f"{cfg.num_action_tokens} tokens", 1 if cfg.decoding == "parallel" else cfg.num_action_tokens
     elif policy == "beast-act":
         outputs, passes = f"{cfg.num_basis} control points", 1
@@ -118,8 +138,8 @@ def run_inference_benchmark(
     """Time ``predict_action_chunk`` of each policy; returns (and writes ``inference.json``/``.png``) the rows.
 
     ``rows``: latency per chunk (ms, median), throughput (actions/s = batch * T / latency),
-    forward passes per chunk, parameters. ``pd_over_ar``: BEAST-D (AR) latency over BEAST-D (PD)
-    when both ran.
+    forward passes per chunk, parameters. ``pd_over_ar`` / ``f_pd_over_ar``: the AR latency over
+    the PD latency of BEAST-D / BEAST-F when both ran.
     """
     s = settings
     if s.threads:
@@ -141,6 +161,8 @@ def run_inference_benchmark(
     result: dict[str, Any] = {"settings": asdict(s), "device": _device_name(s.device), "rows": rows}
     if "beast-d" in seconds and "beast-d-ar" in seconds:
         result["pd_over_ar"] = seconds["beast-d-ar"] / seconds["beast-d"]
+    if "beast-f" in seconds and "beast-f-ar" in seconds:
+        result["f_pd_over_ar"] = seconds["beast-f-ar"] / seconds["beast-f"]
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
@@ -184,7 +206,8 @@ def markdown(result: dict[str, Any]) -> str:
     """The rows as a Markdown table."""
     s = result["settings"]
     lines = [
-        f"{result['device']}, preset {s['preset']}, obs {s['obs']}, batch {s['batch_size']}, amp {s['amp']}",
+        f"{result['device']}, preset {s['preset']}, obs {s['obs']}, D {s['action_dim']}, batch {s['batch_size']}, "
+        f"amp {s['amp']}",
         "",
         "| policy | outputs per chunk | forward passes | parameters (M) | latency per chunk (ms) | actions/s |",
         "|---|---|---|---|---|---|",
@@ -194,8 +217,9 @@ def markdown(result: dict[str, Any]) -> str:
             f"| {r['label']} | {r['outputs']} | {r['forward_passes']} | {r['parameters_m']:.2f} | "
             f"{r['latency_ms']:.1f} | {r['actions_per_s']:.0f} |"
         )
-    if "pd_over_ar" in result:
-        lines += ["", f"BEAST-D parallel decoding is {result['pd_over_ar']:.1f}x faster than autoregressive."]
+    for key, name in (("pd_over_ar", "BEAST-D"), ("f_pd_over_ar", "BEAST-F")):
+        if key in result:
+            lines += ["", f"{name} parallel decoding is {result[key]:.1f}x faster than autoregressive."]
     return "\n".join(lines)
 
 
