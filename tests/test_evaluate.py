@@ -115,18 +115,28 @@ def test_smoothness_metrics():
     assert evaluate_mod.smoothness(gripper_only, [10])["boundary_jump"] == pytest.approx(0.01)
 
 
-def test_trained_checkpoint_through_beast_train_and_eval(demos_h5, tmp_path):
-    """`beast train` then `beast eval --checkpoint` on the real simulator (1 short episode)."""
-    run = tmp_path / "run"
-    tiny = [
+TINY_RUNS = {
+    "beast-act": [
         "policy.hidden_dim=32", "policy.n_heads=4", "policy.dim_feedforward=64", "policy.n_encoder_layers=1",
         "policy.n_decoder_layers=1", "policy.n_vae_encoder_layers=1", "policy.chunk_size=20", "policy.num_basis=6",
-        "train.batch_size=4", "train.log_every=1",
-    ]  # fmt: skip
-    args = ["train", "--policy", "beast-act", "--data", str(demos_h5), "--out", str(run), "--steps", "2", *tiny]
+    ],
+    "beast-d": [
+        "policy.d_model=32", "policy.n_head=4", "policy.n_layer=1", "policy.chunk_size=20", "policy.num_basis=6",
+    ],
+    # camera images: the simulator renders the top camera at the data's 32x32
+    "beast-f": ["policy.vlm=tiny", "policy.vlm_image_size=[64,64]", "policy.chunk_size=20", "policy.num_basis=6"],
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("policy", sorted(TINY_RUNS))
+def test_trained_checkpoint_through_beast_train_and_eval(policy, demos_h5, tmp_path):
+    """`beast train` then `beast eval --checkpoint` on the real simulator (1 short episode)."""
+    run = tmp_path / "run"
+    tiny = [*TINY_RUNS[policy], "train.batch_size=4", "train.log_every=1"]
+    args = ["train", "--policy", policy, "--data", str(demos_h5), "--out", str(run), "--steps", "2", *tiny]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
-    bad = CliRunner().invoke(app, ["train", "--policy", "beast-act", "--data", str(demos_h5), "--out", str(run)])
+    bad = CliRunner().invoke(app, ["train", "--policy", policy, "--data", str(demos_h5), "--out", str(run)])
     assert bad.exit_code == 2 and "already holds" in " ".join(bad.output.split())
     out = tmp_path / "eval"
     args = ["eval", "--checkpoint", str(run), "--episodes", "1", "--steps-per-replan", "10", "--out", str(out)]
