@@ -43,3 +43,60 @@ def test_hdf5_to_lerobot_v3_round_trip(tmp_path):
     assert len(actions) == 2 and actions[0].shape == (400, 14)
     bad = CliRunner().invoke(app, ["to-lerobot", str(h5), str(tmp_path / "lr")])
     assert bad.exit_code == 2 and "already holds a dataset" in bad.output
+
+
+def _write_image_feature(root, frames):
+    """Add ``observation.images.image`` as PNG bytes in the data file (how LIBERO's LeRobot datasets store images)."""
+    import io
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    from PIL import Image
+
+    data_file = root / "data/chunk-000/file-000.parquet"
+    cells = []
+    for frame in frames:
+        buf = io.BytesIO()
+        Image.fromarray(frame).save(buf, format="PNG")
+        cells.append({"bytes": buf.getvalue(), "path": None})
+    pq.write_table(pq.read_table(data_file).append_column("observation.images.image", pa.array(cells)), data_file)
+    info = json.loads((root / "meta/info.json").read_text())
+    info["features"]["observation.images.image"] = {"dtype": "image", "shape": list(frames.shape[1:])}
+    (root / "meta/info.json").write_text(json.dumps(info))
+
+
+def test_multi_task_dataset_with_image_features_trains_a_language_conditioned_policy(tmp_path):
+    """Per-episode tasks reach the batches and BEAST-D's task table; image features decode (LIBERO's layout)."""
+
+    from beast.data.chunks import ChunkDataset, load_demonstrations
+    from beast.data.lerobot import write_lerobot_v3
+    from beast.policies import load_trained_policy, make_configs
+    from beast.training import train
+
+    rng = np.random.default_rng(0)
+    tasks = ["open the drawer", "put the bowl on the plate", "open the drawer"]
+    episodes = [
+        {"action": np.cumsum(rng.normal(0, 0.01, (24, 7)), 0), "qpos": rng.normal(size=(24, 8)), "task": t}
+        for t in tasks
+    ]
+    root = write_lerobot_v3(tmp_path / "libero_like", episodes, fps=10, task="unused", robot_type="panda")
+    frames = rng.integers(0, 255, (72, 16, 16, 3), dtype=np.uint8)
+    _write_image_feature(root, frames)
+    assert [ep["task"] for ep in read_lerobot_v3(root)] == tasks
+    demos = load_demonstrations(root, cameras=("image",))
+    np.testing.assert_array_equal(demos[1].images["image"], frames[24:48])  # PNG is lossless
+    ds = ChunkDataset(demos, 8, cameras=("image",))
+    assert ds.tasks == ("open the drawer", "put the bowl on the plate")
+    assert ds.batch(np.array([0, 30]))["task"] == ["open the drawer", "put the bowl on the plate"]
+
+    overrides = {"policy.d_model": "32", "policy.n_layer": "1", "policy.n_head": "2", "policy.chunk_size": "8",
+                 "policy.num_basis": "5", "policy.obs": "pixels", "policy.cameras": '["image"]',
+                 "policy.fix_first_point": "false", "train.steps": "2", "train.batch_size": "4"}  # fmt: skip
+    pcfg, tcfg = make_configs("beast-d", overrides=overrides)
+    train("beast-d", root, tmp_path / "run", policy_config=pcfg, train_config=tcfg, progress=False)
+    controller = load_trained_policy(tmp_path / "run")
+    assert controller.model.config.tasks == ds.tasks and controller.model.config.action_dim == 7
+    obs = {"qpos": episodes[0]["qpos"][0], "images": {"image": frames[0]}, "task": "put the bowl on the plate"}
+    assert controller.predict_chunk(obs).shape == (8, 7)
+    with pytest.raises(ValueError, match="expected one of the 2"):
+        controller.model.predict_action_chunk({**controller._batch(obs), "task": ["stack the blocks"]})

@@ -5,10 +5,11 @@ import pytest
 import torch
 
 from beast import BeastTokenizer
-from beast.baselines import BinningTokenizer
-from beast.data.chunks import ChunkDataset, load_demonstrations
+from beast.baselines import BinningTokenizer, FastTokenizer
+from beast.data.chunks import ChunkDataset, Episode, load_demonstrations
 from beast.policies import build_policy, fit_tokenizer, load_trained_policy, make_configs
 from beast.policies.beast_d import BeastDConfig, BeastDPolicy
+from beast.policies.tokens import IGNORE
 
 CHUNK = 16
 TINY = {"d_model": 32, "n_layer": 2, "n_head": 4, "chunk_size": CHUNK, "num_basis": 5, "dropout": 0.0}
@@ -21,7 +22,7 @@ def _make(demos_h5, obs="state", **extra):
     cfg, _ = make_configs("beast-d", overrides=overrides)
     cfg = cfg.updated(env_state_dim=ds.env_state_dim, image_size=ds.image_size or cfg.image_size)
     torch.manual_seed(0)
-    model = build_policy(cfg, fit_tokenizer(cfg, ds.all_actions()))
+    model = build_policy(cfg, fit_tokenizer(cfg, ds))
     model.set_normalization(ds.stats())
     return model, ds
 
@@ -106,8 +107,89 @@ def test_autoregressive_training_is_causal(demos_h5):
     assert torch.allclose(a[:, :21], b[:, :21], atol=1e-5) and not torch.allclose(a[:, 21:], b[:, 21:])
 
 
-def test_learns_a_small_batch(demos_h5):
-    model, ds = _make(demos_h5)
+def test_fast_targets_end_with_eos_and_generation_stops_there(demos_h5):
+    model, ds = _make(demos_h5, action_tokens="fast", decoding="autoregressive", fast_vocab_size=300)
+    assert isinstance(model.tokenizer, FastTokenizer) and model.tokenizer.config.vocab_size == 300
+    assert model.eos == model.tokenizer.vocab_size and model.num_classes == model.eos + 1
+    assert model.config.num_action_tokens == CHUNK * 14 + 1
+    batch = _batch(ds, 4)
+    targets = model.target_tokens(batch)
+    for row, tokens in zip(targets, model.tokenizer.encode(batch["action"]), strict=True):
+        n = len(tokens)
+        assert torch.equal(row[:n], tokens) and row[n] == model.eos and (row[n + 1 :] == IGNORE).all()
+    loss, info = model(batch)
+    assert torch.isfinite(loss) and 0.0 <= info["decodable"] <= 1.0
+    loss.backward()
+    assert model.token_embed.weight.grad.abs().sum() > 0 and model.position_embed.weight.grad.abs().sum() > 0
+    # Sharpened random logits (greedy choices far from ties); -1 after each sequence's eos.
+    with torch.no_grad():
+        model.head.weight.mul_(50)
+    model.eval()
+    free = model.predict_tokens(batch)
+    assert torch.equal(free, model.predict_tokens(batch, use_cache=False))
+    inputs = free.masked_fill(free < 0, model.eos)
+    assert torch.equal(model._cut_at_eos(model.logits(batch, inputs).argmax(-1)), free)
+
+
+def test_fast_chunks_that_do_not_decode_hold_the_pose(demos_h5):
+    model, ds = _make(demos_h5, action_tokens="fast", decoding="autoregressive")
+    batch = _batch(ds, 2)
+    good = torch.nn.utils.rnn.pad_sequence(model.tokenizer.encode(batch["action"]), batch_first=True, padding_value=-1)
+    bad = good.clone()
+    bad[1, 1:] = -1  # one token: far fewer than T·D coefficients
+    init = batch["prev_action"]
+    chunk = model.decode_tokens(bad, init)
+    assert model.decode_failures == 1
+    assert torch.allclose(chunk[1], init[1].expand(CHUNK, -1))
+    assert torch.allclose(chunk[0], model.decode_tokens(good, init)[0])
+    with pytest.raises(ValueError, match="not decodable"):
+        model.decode_tokens(bad, None)
+
+
+def _two_task_dataset(demos_h5):
+    episodes = load_demonstrations(demos_h5)
+    for i, ep in enumerate(episodes):
+        ep.task = ("pick the cube", "open the drawer")[i % 2]
+    return ChunkDataset(episodes, CHUNK)
+
+
+def test_language_per_sample_from_the_batch_tasks(demos_h5):
+    ds = _two_task_dataset(demos_h5)
+    assert ds.tasks == ("open the drawer", "pick the cube")
+    cfg, _ = make_configs("beast-d", overrides={f"policy.{k}": str(v) for k, v in TINY.items()})
+    cfg = cfg.updated(env_state_dim=ds.env_state_dim, tasks=ds.tasks)
+    model = build_policy(cfg, fit_tokenizer(cfg, ds)).eval()
+    model.set_normalization(ds.stats())
+    first, second = ds.batch(np.array([0])), ds.batch(np.array([40]))
+    assert first["task"] == ["pick the cube"] and second["task"] == ["open the drawer"]
+    same_obs = {**first, "task": ["open the drawer"]}
+    assert not torch.allclose(model.logits(first), model.logits(same_obs))
+    mixed = ds.batch(np.array([0, 40]))
+    assert torch.allclose(model.logits(mixed), torch.cat([model.logits(first), model.logits(second)]), atol=1e-5)
+    with pytest.raises(ValueError, match="expected one of the 2"):
+        model.logits({**first, "task": ["fold the towel"]})
+    with pytest.raises(ValueError, match="instruction ''"):  # two tasks, no task in the batch, no default
+        model.logits({k: v for k, v in first.items() if k != "task"})
+    with pytest.raises(ValueError, match="list of 1 strings"):
+        model.logits({**first, "task": "pick the cube"})
+
+
+def test_first_point_free_when_actions_are_not_joint_positions(demos_h5):
+    episodes = [Episode(ep.action[:, :7], ep.qpos, ep.env_state) for ep in load_demonstrations(demos_h5)]
+    ds = ChunkDataset(episodes, CHUNK)
+    batch = ds.batch(np.array([0, 5]))
+    assert torch.equal(batch["prev_action"][0], batch["action"][0, 0])  # t = 0: the first action
+    cfg, _ = make_configs("beast-d", overrides={f"policy.{k}": str(v) for k, v in TINY.items()})
+    cfg = cfg.updated(env_state_dim=ds.env_state_dim, action_dim=7, fix_first_point=False)
+    model = build_policy(cfg, fit_tokenizer(cfg, ds)).eval()
+    model.set_normalization(ds.stats())
+    assert torch.equal(model.target_tokens(batch), model.tokenizer.encode(batch["action"]))
+    assert model.predict_action_chunk(batch).shape == (2, CHUNK, 7)  # no init_action: qpos has 14 values
+
+
+@pytest.mark.parametrize(("tokens", "decoding"), [("beast", "parallel"), ("fast", "autoregressive")])
+def test_learns_a_small_batch(tokens, decoding, demos_h5):
+    model, ds = _make(demos_h5, action_tokens=tokens, decoding=decoding)
     batch = _batch(ds, 8)
     opt = torch.optim.AdamW(model.parameters(), lr=3e-3)
     first = None
@@ -117,7 +199,11 @@ def test_learns_a_small_batch(demos_h5):
         opt.zero_grad()
         loss.backward()
         opt.step()
-    assert info["ce"] < 0.6 * first["ce"] and info["accuracy"] > 0.2 and info["l1"] < first["l1"]
+    assert info["ce"] < 0.6 * first["ce"] and info["accuracy"] > 0.2
+    if tokens == "fast":  # teacher-forced sequences now end where they should and decode
+        assert info["decodable"] > first["decodable"] and info["decodable"] >= 0.5
+    else:
+        assert info["l1"] < first["l1"]
 
 
 def test_targets_fix_the_first_control_point_to_the_previous_action(demos_h5):

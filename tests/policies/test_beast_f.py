@@ -13,7 +13,14 @@ from beast.policies import build_policy, fit_tokenizer, load_trained_policy, mak
 from beast.policies.beast_f import BeastFConfig
 
 CHUNK = 16
-TINY = {"vlm": "tiny", "vlm_image_size": [64, 64], "chunk_size": CHUNK, "num_basis": 5, "instruction": "pick the cube"}
+TINY = {
+    "vlm": "tiny",
+    "vlm_image_size": [64, 64],
+    "chunk_size": CHUNK,
+    "num_basis": 5,
+    "instruction": "pick the cube",
+    "max_prompt_tokens": 192,
+}
 
 
 def _overrides(**extra):
@@ -28,7 +35,7 @@ def data(demos_h5):
 def _make(ds, **extra):
     cfg, _ = make_configs("beast-f", overrides=_overrides(**extra))
     cfg = cfg.updated(image_size=ds.image_size)
-    model = build_policy(cfg, fit_tokenizer(cfg, ds.all_actions()))
+    model = build_policy(cfg, fit_tokenizer(cfg, ds))
     model.set_normalization(ds.stats())
     return model
 
@@ -83,13 +90,48 @@ def test_autoregressive_cache_equals_no_cache_and_is_causal(data):
     assert torch.allclose(a[:, :31], b[:, :31], atol=1e-5) and not torch.allclose(a[:, 31:], b[:, 31:])
 
 
+def test_fast_head_on_the_florence_decoder(data):
+    model = _make(data, action_tokens="fast", decoding="autoregressive", fast_vocab_size=400)
+    loc0 = model.action_id_offset
+    eos_id = model.vlm.model.language_model.config.eos_token_id
+    assert model.class_ids.tolist() == [*range(loc0, loc0 + model.tokenizer.vocab_size), eos_id]
+    batch = _batch(data, 3)
+    loss, info = model(batch)
+    assert torch.isfinite(loss) and "decodable" in info
+    loss.backward()
+    with torch.no_grad():
+        model.vlm.lm_head.weight.mul_(20)
+    model.eval()
+    free = model.predict_tokens(batch)
+    assert torch.equal(free, model.predict_tokens(batch, use_cache=False))
+    inputs = free.masked_fill(free < 0, model.eos)
+    assert torch.equal(model._cut_at_eos(model.logits(batch, inputs).argmax(-1)), free)
+    assert model.predict_action_chunk(batch).shape == (3, CHUNK, 14)
+    with pytest.raises(TypeError, match="FAST"):
+        model.to_vlm_ids(free)
+
+
+def test_prompts_per_sample_are_padded_and_masked(data):
+    model = _make(data).eval()
+    rows = np.linspace(0, len(data) - 1, 2).astype(int)
+    tasks = ["pick the cube", "open the top drawer and put the bowl inside"]
+    mixed = {**data.batch(rows), "task": tasks}
+    ids, mask = model._prompts(mixed, 2)
+    assert mask is not None and mask[0].sum() < mask[1].sum() == ids.shape[1]
+    alone = [model.logits({**data.batch(rows[i : i + 1]), "task": [t]}) for i, t in enumerate(tasks)]
+    assert torch.allclose(model.logits(mixed), torch.cat(alone), atol=1e-5)  # padding changes nothing
+    assert not torch.allclose(alone[0], model.logits({**data.batch(rows[:1]), "task": tasks[1:]}))
+    default = model.logits(data.batch(rows[:1]))  # no task in the batch: config.instruction
+    assert torch.allclose(default, alone[0], atol=1e-6)
+
+
 def test_action_ids_are_the_location_tokens(data):
     model = _make(data)
     from beast.models.florence import random_florence
 
     _, text_tokenizer = random_florence("tiny")
     loc0 = text_tokenizer.convert_tokens_to_ids("<loc_0>")
-    assert model.action_id_offset == loc0 and model.action_ids[-1] == loc0 + 255
+    assert model.action_id_offset == loc0 and model.class_ids[-1] == loc0 + 255
     tokens = torch.tensor([[0, 255, 17] + [3] * 67])
     ids = model.to_vlm_ids(tokens)
     assert ids[0, :3].tolist() == [loc0, loc0 + 255, loc0 + 17]
@@ -99,7 +141,7 @@ def test_action_ids_are_the_location_tokens(data):
     # the restricted logits are the language-model head's logits at the action ids
     model.eval()
     batch = _batch(data, 1)
-    memory = model.encode(batch)
+    memory, _ = model.encode(batch)
     L = model.config.num_action_tokens
     hidden = model.vlm.model.language_model.decoder(
         inputs_embeds=model.action_queries[None],
@@ -107,17 +149,17 @@ def test_action_ids_are_the_location_tokens(data):
         attention_mask=memory.new_zeros(1, 1, L, L),
     ).last_hidden_state
     full = model.vlm.lm_head(hidden)
-    assert torch.allclose(model.logits(batch), full[..., model.action_ids], atol=1e-5)
+    assert torch.allclose(model.logits(batch), full[..., model.class_ids], atol=1e-5)
 
 
 def test_encoder_input_layout(data):
     with_proprio, without = _make(data), _make(data, use_proprio=False)
     batch = _batch(data, 1)
     n_image = (64 // 32) * (64 // 32) + 1
-    n_prompt = with_proprio.prompt_ids.shape[1]
-    assert with_proprio.encode(batch).shape[1] == n_image + 1 + n_prompt
-    assert without.encode(batch).shape[1] == n_image + n_prompt and not hasattr(without, "proprio")
-    assert with_proprio.config.prompt.endswith("Task Instruction: pick the cube")
+    n_prompt = with_proprio._prompts(batch, 1)[0].shape[1]
+    assert with_proprio.encode(batch)[0].shape[1] == n_image + 1 + n_prompt
+    assert without.encode(batch)[0].shape[1] == n_image + n_prompt and not hasattr(without, "proprio")
+    assert with_proprio.config.prompt("pick the cube").endswith("Task Instruction: pick the cube")
 
 
 @pytest.mark.parametrize(
@@ -136,7 +178,7 @@ def test_config_errors(kwargs, match):
 
 def test_bad_vlm_and_id_offset(data):
     with pytest.raises(ValueError, match="action_id_offset"):
-        _make(data, action_id_offset=400)
+        _make(data, action_id_offset=1100)  # the tiny vocabulary has 1261 ids
     with pytest.raises(ValueError, match="vlm"):
         _make(data, vlm=str(data.episodes[0].action.shape) + "/no/such/folder")
     paper, train = make_configs("beast-f", preset="paper")

@@ -13,14 +13,19 @@ from beast.policies import ChunkExecutor
 class _Recorder(nn.Module):
     """A fake policy: chunk k is ``init_action + (k * 100 + step)``; records every init_action."""
 
-    def __init__(self, chunk_size=5, state_dim=3):
+    def __init__(self, chunk_size=5, state_dim=3, action_dim=3):
         super().__init__()
-        self.config = SimpleNamespace(chunk_size=chunk_size, obs="state", state_dim=state_dim, env_state_dim=2)
+        self.config = SimpleNamespace(
+            chunk_size=chunk_size, obs="state", state_dim=state_dim, env_state_dim=2, action_dim=action_dim
+        )
         self.w = nn.Parameter(torch.zeros(1))
-        self.inits, self.calls = [], 0
+        self.inits, self.batches, self.calls = [], [], 0
 
     def predict_action_chunk(self, batch, init_action=None):
-        self.inits.append(init_action.clone())
+        self.inits.append(None if init_action is None else init_action.clone())
+        self.batches.append(batch)
+        if init_action is None:
+            init_action = torch.zeros(1, self.config.action_dim)
         T = self.config.chunk_size
         offsets = self.calls * 100 + torch.arange(1, T + 1, dtype=torch.float32)[:, None]
         self.calls += 1
@@ -54,7 +59,7 @@ def test_select_action_executes_whole_chunks_by_default():
 
 
 def test_temporal_ensembling_averages_overlapping_predictions():
-    model = _Recorder(chunk_size=3, state_dim=1)
+    model = _Recorder(chunk_size=3, state_dim=1, action_dim=1)
     model.config.env_state_dim = 1
     ex = ChunkExecutor(model, temporal_ensemble_coeff=0.5)
     obs = {"qpos": np.zeros(1), "env_state": np.zeros(1)}
@@ -92,3 +97,12 @@ def test_match_velocity_passes_the_executed_velocity():
     ex.predict_chunk(_obs())
     assert model.velocities[0] is None  # nothing executed yet
     torch.testing.assert_close(model.velocities[1][0], torch.as_tensor((first[-1] - first[-2]) * 50.0).float())
+
+
+def test_first_chunk_has_no_init_action_when_joints_and_actions_differ_and_task_is_passed():
+    model = _Recorder(state_dim=3, action_dim=2)
+    ex = ChunkExecutor(model)
+    ex.predict_chunk({**_obs(), "task": "open the drawer"})
+    ex.predict_chunk(_obs())
+    assert model.inits[0] is None and model.inits[1].shape == (1, 2)
+    assert model.batches[0]["task"] == ["open the drawer"] and "task" not in model.batches[1]

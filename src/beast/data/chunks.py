@@ -4,7 +4,9 @@ A sample is a start step ``t`` of an episode: the observation at ``t`` and the n
 ``chunk_size`` actions. Chunks that run past the episode end are padded with the last action
 (holding the pose, which a spline can fit) and flagged in ``action_is_pad``, so losses skip
 those steps. ``prev_action`` is the action executed before ``t`` (the joint positions at
-``t = 0``): BEAST fixes its first control point to it.
+``t = 0``, or the first action when joints and actions differ in size): BEAST fixes its first
+control point to it. Episodes that carry a language instruction (``task``) put it in the
+batches as ``task``, a list of strings, which the language-conditioned policies read.
 """
 
 from __future__ import annotations
@@ -12,23 +14,29 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 
 from beast.data.episodes import HDF5_SUFFIXES, _natural_key
 
-__all__ = ["ChunkDataset", "Episode", "load_demonstrations"]
+__all__ = ["ChunkDataset", "Episode", "load_demonstrations", "move_batch"]
 
 
 @dataclass
 class Episode:
-    """One demonstration: ``action``, ``qpos`` (S, 14), ``env_state`` (S, E), ``images[camera]`` (S, H, W, 3) uint8."""
+    """One demonstration: ``action`` (S, D), ``qpos`` (S, J), ``env_state`` (S, E), ``images[cam]`` (S, H, W, 3) uint8.
+
+    ``task``: its language instruction, when the data has one (LeRobot's ``tasks``, an HDF5
+    ``instruction`` attribute).
+    """
 
     action: np.ndarray
     qpos: np.ndarray
     env_state: np.ndarray | None = None
     images: dict[str, np.ndarray] = field(default_factory=dict)
+    task: str | None = None
 
     def __len__(self) -> int:
         return len(self.action)
@@ -56,9 +64,15 @@ def _read_hdf5(path: Path, cameras: Sequence[str]) -> list[Episode]:
                     qpos=np.asarray(obs["qpos"], dtype=np.float32),
                     env_state=np.asarray(obs["env_state"], dtype=np.float32) if "env_state" in obs else None,
                     images={c: np.asarray(obs["images"][c]) for c in cameras},
+                    task=_instruction(g) or _instruction(f),
                 )
             )
     return episodes
+
+
+def _instruction(node) -> str | None:
+    value = node.attrs.get("instruction")
+    return None if value is None else (value.decode() if isinstance(value, bytes) else str(value))
 
 
 def load_demonstrations(path: str | Path, *, cameras: Sequence[str] = ()) -> list[Episode]:
@@ -84,6 +98,7 @@ def load_demonstrations(path: str | Path, *, cameras: Sequence[str] = ()) -> lis
                     ep["qpos"].astype(np.float32),
                     ep["env_state"].astype(np.float32) if "env_state" in ep else None,
                     {c: ep["images"][c] for c in cameras},
+                    ep.get("task"),
                 )
             )
         return episodes
@@ -142,6 +157,11 @@ class ChunkDataset:
             return None
         return tuple(self.episodes[0].images[self.cameras[0]].shape[1:3])
 
+    @property
+    def tasks(self) -> tuple[str, ...]:
+        """The distinct instructions of the episodes, sorted (empty when none has one)."""
+        return tuple(sorted({ep.task for ep in self.episodes if ep.task is not None}))
+
     def stats(self) -> dict[str, dict[str, np.ndarray]]:
         """Mean and std of ``qpos``, ``action`` and ``env_state`` over every step of every episode."""
         out = {}
@@ -156,10 +176,14 @@ class ChunkDataset:
         """Every action of every episode laid end to end, (S, D) float64 (for fitting a tokenizer)."""
         return np.concatenate([ep.action for ep in self.episodes]).astype(np.float64)
 
+    def action_chunks(self) -> np.ndarray:
+        """The action chunk of every sample, (len(self), T, D) float64, padded as in :meth:`batch`."""
+        return self.batch(np.arange(len(self)))["action"].numpy().astype(np.float64)
+
     def batch(self, rows: np.ndarray) -> dict[str, torch.Tensor]:
         """The samples ``self.index[rows]`` as a dict of CPU tensors (float32; ``images`` uint8)."""
         T = self.chunk_size
-        qpos, env, action, pad, prev, images = [], [], [], [], [], []
+        qpos, env, action, pad, prev, images, tasks = [], [], [], [], [], [], []
         for e, t in self.index[rows]:
             ep = self.episodes[e]
             chunk = ep.action[t : t + T]
@@ -169,7 +193,11 @@ class ChunkDataset:
             action.append(chunk)
             pad.append(np.arange(T) >= n)
             qpos.append(ep.qpos[t])
-            prev.append(ep.action[t - 1] if t > 0 else ep.qpos[0])
+            if t > 0:
+                prev.append(ep.action[t - 1])
+            else:  # nothing executed yet: the robot's pose, where joints and actions agree
+                prev.append(ep.qpos[0] if ep.qpos.shape[1] == ep.action.shape[1] else ep.action[0])
+            tasks.append(ep.task)
             if ep.env_state is not None:
                 env.append(ep.env_state[t])
             if self.cameras:
@@ -184,4 +212,11 @@ class ChunkDataset:
             out["env_state"] = torch.from_numpy(np.stack(env))
         if images:
             out["images"] = torch.from_numpy(np.stack(images)).permute(0, 1, 4, 2, 3).contiguous()  # (B, C, 3, H, W)
+        if all(task is not None for task in tasks):
+            out["task"] = tasks
         return out
+
+
+def move_batch(batch: dict[str, Any], device: torch.device | str) -> dict[str, Any]:
+    """``batch`` with its tensors on ``device`` (other values, such as ``task`` strings, as they are)."""
+    return {k: v.to(device, non_blocking=True) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}

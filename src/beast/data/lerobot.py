@@ -18,6 +18,7 @@ Our episodes map as: ``qpos`` -> ``observation.state``, ``env_state`` ->
 
 from __future__ import annotations
 
+import io
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -57,7 +58,10 @@ def write_lerobot_v3(
     task: str,
     robot_type: str = "aloha",
 ) -> Path:
-    """Write episodes (``action``, ``qpos``, optional ``env_state`` and ``images``) as a LeRobot v3 folder."""
+    """Write episodes (``action``, ``qpos``, optional ``env_state``, ``images`` and ``task``) as a LeRobot v3 folder.
+
+    ``task``: the instruction of the episodes that carry no ``task`` of their own.
+    """
     pa, pq, _ = _modules()
     from beast.envs.video import write_video
 
@@ -74,14 +78,17 @@ def write_lerobot_v3(
     columns["frame_index"] = pa.array(frame_index.astype(np.int64))
     columns["episode_index"] = pa.array(np.repeat(np.arange(len(episodes)), lengths).astype(np.int64))
     columns["index"] = pa.array(np.arange(starts[-1], dtype=np.int64))
-    columns["task_index"] = pa.array(np.zeros(starts[-1], dtype=np.int64))
+    episode_tasks = [str(ep.get("task") or task) for ep in episodes]
+    task_names = list(dict.fromkeys(episode_tasks))  # first-appearance order
+    task_of_episode = np.array([task_names.index(t) for t in episode_tasks], dtype=np.int64)
+    columns["task_index"] = pa.array(np.repeat(task_of_episode, lengths))
     data_file = root / DATA_PATH.format(chunk_index=0, file_index=0)
     data_file.parent.mkdir(parents=True, exist_ok=True)
     pq.write_table(pa.table(columns), data_file)
 
     episode_rows: dict[str, Any] = {
         "episode_index": np.arange(len(episodes), dtype=np.int64),
-        "tasks": [[task] for _ in episodes],
+        "tasks": [[t] for t in episode_tasks],
         "length": np.array(lengths, dtype=np.int64),
         "data/chunk_index": np.zeros(len(episodes), dtype=np.int64),
         "data/file_index": np.zeros(len(episodes), dtype=np.int64),
@@ -114,7 +121,8 @@ def write_lerobot_v3(
         features[name] = {"dtype": "int64", "shape": [1], "names": None}
     (root / EPISODES_PATH).parent.mkdir(parents=True, exist_ok=True)
     pq.write_table(pa.table(episode_rows), root / EPISODES_PATH)
-    pq.write_table(pa.table({"task": [task], "task_index": np.array([0], dtype=np.int64)}), root / "meta/tasks.parquet")
+    tasks_table = {"task": task_names, "task_index": np.arange(len(task_names), dtype=np.int64)}
+    pq.write_table(pa.table(tasks_table), root / "meta/tasks.parquet")
     stats = {}
     for k in keys:
         values = np.concatenate([ep[k] for ep in episodes])
@@ -131,7 +139,7 @@ def write_lerobot_v3(
         "robot_type": robot_type,
         "total_episodes": len(episodes),
         "total_frames": int(starts[-1]),
-        "total_tasks": 1,
+        "total_tasks": len(task_names),
         "fps": fps,
         "chunks_size": 1000,
         "data_files_size_in_mb": 100,
@@ -145,11 +153,29 @@ def write_lerobot_v3(
     return root
 
 
+def _decode_images(column: Any) -> np.ndarray:
+    """(S, H, W, 3) uint8 frames of an ``image`` feature (PNG/JPEG bytes in the parquet file)."""
+    try:
+        from PIL import Image
+    except ImportError as exc:
+        raise RuntimeError("image features of LeRobot datasets need Pillow: pip install pillow") from exc
+    frames = []
+    for cell in column.to_pylist():
+        data = cell["bytes"] if isinstance(cell, dict) else cell
+        if data is None:
+            raise ValueError("an image feature holds a path instead of bytes; only embedded images can be read")
+        frames.append(np.asarray(Image.open(io.BytesIO(data)).convert("RGB")))
+    return np.stack(frames)
+
+
 def read_lerobot_v3(root: str | Path, *, videos: bool = True) -> list[dict[str, Any]]:
-    """Episodes of a LeRobot v3 folder: ``action``, ``qpos`` / ``env_state`` when present, ``images``.
+    """Episodes of a LeRobot v3 folder: ``action``, ``qpos`` / ``env_state`` when present, ``images``, ``task``.
 
     Reads every episodes and data file the metadata names; frames of a video feature are
-    decoded and cut by each episode's ``from_timestamp`` / ``to_timestamp``.
+    decoded and cut by each episode's ``from_timestamp`` / ``to_timestamp``, frames of an
+    ``image`` feature (LIBERO's datasets) decoded from the data file. ``task``: the episode's
+    first task string (``meta/episodes`` ``tasks``, else ``meta/tasks.parquet`` by ``task_index``).
+    ``videos=False`` skips every camera.
     """
     _, pq, av = _modules()
     root = Path(root)
@@ -161,6 +187,12 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True) -> list[dict[str, 
         raise ValueError(f"{root}: expected codebase_version v3.x, got {info.get('codebase_version')!r}")
     fps = info["fps"]
     meta = pq.read_table(sorted((root / "meta" / "episodes").rglob("*.parquet"))).to_pydict()
+    tasks_file = root / "meta" / "tasks.parquet"
+    task_names = {}
+    if tasks_file.is_file():
+        table = pq.read_table(tasks_file).to_pydict()
+        names = table.get("task", table.get("__index_level_0__", []))  # pandas writes the index column
+        task_names = dict(zip(table["task_index"], names, strict=True))
     tables: dict[tuple[int, int], Any] = {}
     frames_cache: dict[str, np.ndarray] = {}
     out = []
@@ -179,9 +211,19 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True) -> list[dict[str, 
                 column = table.column(feature).combine_chunks()
                 flat = column.flatten().to_numpy(zero_copy_only=False).astype(np.float64)
                 episode[ours] = flat.reshape(len(column), -1)[rows]
+        listed = meta.get("tasks", [None] * len(meta["episode_index"]))[i]
+        if listed:
+            episode["task"] = str(listed[0])
+        elif "task_index" in table.column_names and rows.any():
+            first = int(np.asarray(table.column("task_index"))[rows][0])
+            if first in task_names:
+                episode["task"] = str(task_names[first])
         if videos:
             episode["images"] = {}
             for key, spec in info["features"].items():
+                if spec.get("dtype") == "image":
+                    frames = _decode_images(table.column(key).take(np.flatnonzero(rows)))
+                    episode["images"][key.removeprefix("observation.images.")] = frames
                 if spec.get("dtype") != "video":
                     continue
                 ci, fi = meta[f"videos/{key}/chunk_index"][i], meta[f"videos/{key}/file_index"][i]

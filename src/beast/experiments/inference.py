@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from beast._io import write_json_atomic
+from beast.data.chunks import move_batch
 from beast.experiments.timing import median_seconds
 
 __all__ = ["VARIANTS", "InferenceBenchSettings", "run_inference_benchmark"]
@@ -108,7 +109,7 @@ def _build(name: str, s: InferenceBenchSettings) -> tuple[torch.nn.Module, dict[
     else:
         shape = (B, len(cfg.cameras), 3, *cfg.image_size)
         batch["images"] = torch.as_tensor(rng.integers(0, 256, shape), dtype=torch.uint8)
-    return model, {k: v.to(s.device) for k, v in batch.items()}
+    return model, move_batch(batch, s.device)
 
 
 def _row(name: str, model: torch.nn.Module, seconds: float, batch_size: int) -> dict[str, Any]:

@@ -5,8 +5,8 @@
 * a hub id (``florence-community/Florence-2-base``, ``-large``) or a local folder saved with
   ``save_pretrained``: the real weights (``Florence2ForConditionalGeneration``) and its
   tokenizer (BART's, with Florence-2's ``<loc_0>``..``<loc_999>`` tokens);
-* ``"tiny"``: a 1.9 M-parameter random configuration (DaViT depths 1/1/1/1, BART 128 wide with 2 + 2
-  layers) and a byte-level tokenizer that has ``<loc_0>``..``<loc_255>`` too, for tests and CPU
+* ``"tiny"``: a 2.1 M-parameter random configuration (DaViT depths 1/1/1/1, BART 128 wide with 2 + 2
+  layers) and a byte-level tokenizer that has ``<loc_0>``..``<loc_999>`` too, for tests and CPU
   runs. Nothing is downloaded.
 * ``"random-base"``, ``"random-large"``: Florence-2-base / -large's architecture (0.23 B /
   0.77 B parameters, the 51,289-id vocabulary) with random weights and the byte-level tokenizer:
@@ -23,7 +23,7 @@ TINY = "tiny"
 # Florence-2's image processor normalisation (ImageNet statistics).
 FLORENCE_IMAGE_MEAN = (0.485, 0.456, 0.406)
 FLORENCE_IMAGE_STD = (0.229, 0.224, 0.225)
-_TINY_LOC_TOKENS = 256
+_TINY_LOC_TOKENS = 1000  # as the real tokenizer: room for FAST's BPE vocabulary
 
 
 def _require_transformers() -> Any:
@@ -39,7 +39,7 @@ def _require_transformers() -> Any:
 
 
 def _byte_tokenizer() -> Any:
-    """BART-style specials, the 256 byte symbols and ``<loc_0>``..``<loc_255>``: a real tokenizer with no merges."""
+    """BART-style specials, the 256 byte symbols and ``<loc_0>``..``<loc_999>``: a real tokenizer with no merges."""
     from tokenizers import Tokenizer, decoders, models, pre_tokenizers, processors
     from transformers import PreTrainedTokenizerFast
 

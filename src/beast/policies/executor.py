@@ -10,6 +10,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from beast.data.chunks import move_batch
+
 __all__ = ["ChunkExecutor"]
 
 
@@ -38,7 +40,9 @@ class ChunkExecutor:
         velocity is continuous across chunks (C1) as well as the position.
 
     It follows the evaluation harness's ``Policy`` protocol (``reset``, ``predict_chunk``) and
-    LeRobot's ``select_action`` (one action per call, for a robot's control loop).
+    LeRobot's ``select_action`` (one action per call, for a robot's control loop). An
+    observation is a dict with ``qpos``, ``env_state`` or ``images[camera]`` (H, W, 3) uint8, and
+    optionally ``task``: the instruction for language-conditioned policies.
     """
 
     def __init__(
@@ -92,11 +96,17 @@ class ChunkExecutor:
                     raise ValueError(f"`obs['images'][{cam!r}]` expected shape {want}, got {frame.shape}")
                 frames.append(frame)
             batch["images"] = torch.from_numpy(np.stack(frames)).permute(0, 3, 1, 2)[None]  # (1, C, 3, H, W)
-        return {k: v.to(self.device) for k, v in batch.items()}
+        if obs.get("task") is not None:
+            batch["task"] = [str(obs["task"])]
+        return move_batch(batch, self.device)
 
     def _predict(self, obs: dict[str, Any]) -> np.ndarray:
-        init = self._last_action if self._last_action is not None else np.asarray(obs["qpos"])
-        kwargs = {"init_action": torch.as_tensor(np.asarray(init, dtype=np.float32), device=self.device)[None]}
+        init = self._last_action
+        if init is None and np.shape(obs["qpos"]) == (self.model.config.action_dim,):
+            init = np.asarray(obs["qpos"])  # nothing executed yet: the current pose
+        kwargs = {}
+        if init is not None:
+            kwargs["init_action"] = torch.as_tensor(np.asarray(init, dtype=np.float32), device=self.device)[None]
         if self.match_velocity and self._velocity is not None:
             kwargs["init_velocity"] = torch.as_tensor(self._velocity.astype(np.float32), device=self.device)[None]
         chunk = self.model.predict_action_chunk(self._batch(obs), **kwargs)[0]

@@ -12,6 +12,8 @@ import numpy as np
 from torch import nn
 
 from beast._base import TokenizerBase
+from beast.baselines import FastTokenizer
+from beast.data.chunks import ChunkDataset
 from beast.policies.act import PRESETS as ACT_PRESETS
 from beast.policies.act import ACTConfig, ACTPolicy, BeastACTConfig
 from beast.policies.beast_d import PRESETS as BEAST_D_PRESETS
@@ -113,10 +115,18 @@ def make_configs(
     return policy_cfg, TrainConfig.from_dict(parts.get("train", {}))
 
 
-def fit_tokenizer(config: Any, actions: np.ndarray) -> TokenizerBase | None:
-    """The tokenizer a policy config asks for, fitted on training actions (S, D); ``None`` for ACT."""
+def fit_tokenizer(config: Any, data: ChunkDataset | np.ndarray) -> TokenizerBase | None:
+    """The tokenizer a policy config asks for, fitted on the training data; ``None`` for ACT.
+
+    ``data``: the training :class:`~beast.data.chunks.ChunkDataset` (BEAST and binning fit on
+    its actions, FAST on its sample chunks), or an array of actions (S, D) / chunks (B, T, D).
+    """
     tok = _spec(config.type).tokenizer(config)
-    return None if tok is None else tok.fit(actions)
+    if tok is None:
+        return None
+    if isinstance(data, ChunkDataset):
+        data = data.action_chunks() if isinstance(tok, FastTokenizer) else data.all_actions()
+    return tok.fit(data)
 
 
 def load_tokenizer(config: Any, folder: str | Path) -> TokenizerBase | None:

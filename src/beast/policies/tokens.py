@@ -3,35 +3,53 @@
 :class:`ActionTokensConfig` holds the tokenizer choice and the decoding mode,
 :func:`make_tokenizer` builds the tokenizer, and :class:`TokenPolicy` implements the loss, the
 metrics and the decoding to actions around a subclass's ``logits`` and ``predict_tokens``.
+
+Classes of the output layer: the tokenizer's ``vocab_size`` token values, and for FAST one
+more, ``eos``, which ends its variable-length sequences. FAST targets are ``[tokens, eos]``
+right-padded with :data:`IGNORE` (skipped by the loss); predicted FAST sequences are padded
+with ``-1`` after their ``eos``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from beast.baselines import BinningTokenizer
+from beast.baselines import BinningTokenizer, FastTokenizer
 from beast.models.standardizer import Standardizer
 from beast.policies.config import PolicyConfig
 from beast.tokenizer import BeastTokenizer
 
-__all__ = ["ActionTokensConfig", "TokenPolicy", "make_tokenizer"]
+__all__ = ["IGNORE", "ActionTokenizer", "ActionTokensConfig", "TokenPolicy", "make_tokenizer"]
+
+IGNORE = -100  # target of padded FAST positions (cross-entropy's ignore_index)
+ActionTokenizer = BeastTokenizer | BinningTokenizer | FastTokenizer
 
 
 @dataclass
 class ActionTokensConfig(PolicyConfig):
     """Action tokens
-    action_tokens: ``"beast"`` (N·D BEAST tokens, the first control point fixed to the last
-        executed action at decoding) or ``"binning"`` (T·D tokens of
-        :class:`~beast.baselines.BinningTokenizer`, the paper's Binning baseline).
+    action_tokens: ``"beast"`` (N·D BEAST tokens), ``"binning"`` (T·D tokens of
+        :class:`~beast.baselines.BinningTokenizer`, the paper's Binning baseline) or
+        ``"fast"`` (variable-length DCT + BPE tokens of :class:`~beast.baselines.FastTokenizer`,
+        ended by an ``eos`` class; autoregressive only).
     decoding: ``"parallel"`` (one pass over learned action queries, bidirectional attention)
         or ``"autoregressive"`` (causal, teacher forcing, greedy decoding with a KV cache).
-    num_basis, degree, gripper_dims: the BEAST tokenizer (ignored by binning). No
-        ``gripper_dims`` by default: ALOHA's grippers move in ramps (see the README).
-    vocab_size: bins per value (256).
+    num_basis, degree, gripper_dims: the BEAST tokenizer. No ``gripper_dims`` by default:
+        ALOHA's grippers move in ramps (see the README).
+    fix_first_point: BEAST only: fix the first control point to the last executed action
+        (targets are encoded with it, predictions decoded with it), so chunks join without a
+        jump. Needs actions that are positions the robot reports (joints); turn it off for
+        delta actions (the official LIBERO setting).
+    vocab_size: bins per value (256), beast and binning.
+    fast_vocab_size, fast_scale: FAST's largest BPE vocabulary and DCT quantisation scale.
+    Language
+    instruction: what the policy is told when a batch carries no ``task`` strings (single-task
+        data; BEAST-F's prompt, BEAST-D's ``clip``/``sentence`` embedding).
     """
 
     action_tokens: str = "beast"
@@ -39,15 +57,21 @@ class ActionTokensConfig(PolicyConfig):
     num_basis: int = 15
     degree: int = 4
     gripper_dims: tuple[int, ...] = ()
+    fix_first_point: bool = True
     vocab_size: int = 256
+    fast_vocab_size: int = 1024
+    fast_scale: float = 10.0
+    instruction: str = ""
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self.gripper_dims = tuple(self.gripper_dims)
-        if self.action_tokens not in ("beast", "binning"):
-            raise ValueError(f"`action_tokens` expected 'beast' or 'binning', got {self.action_tokens!r}")
+        if self.action_tokens not in ("beast", "binning", "fast"):
+            raise ValueError(f"`action_tokens` expected 'beast', 'binning' or 'fast', got {self.action_tokens!r}")
         if self.decoding not in ("parallel", "autoregressive"):
             raise ValueError(f"`decoding` expected 'parallel' or 'autoregressive', got {self.decoding!r}")
+        if self.action_tokens == "fast" and self.decoding != "autoregressive":
+            raise ValueError("`decoding` expected 'autoregressive' with action_tokens='fast' (its length varies)")
         if self.action_tokens == "beast" and not self.degree + 1 <= self.num_basis <= self.chunk_size:
             raise ValueError(
                 f"`num_basis` expected in [degree + 1 = {self.degree + 1}, chunk_size = {self.chunk_size}], "
@@ -58,34 +82,48 @@ class ActionTokensConfig(PolicyConfig):
 
     @property
     def slots(self) -> int:
-        """Token groups of D values: N control points (BEAST) or T steps (binning)."""
+        """Token groups of D values: N control points (BEAST) or T steps (binning, FAST's bound)."""
         return self.num_basis if self.action_tokens == "beast" else self.chunk_size
 
     @property
     def num_action_tokens(self) -> int:
-        """Tokens per chunk: N·D (BEAST) or T·D (binning); token ``k * D + d`` belongs to slot ``k``, DoF ``d``."""
-        return self.slots * self.action_dim
+        """Decoder positions per chunk: N·D (BEAST), T·D (binning; token ``k * D + d`` belongs to
+        slot ``k``, DoF ``d``) or T·D + 1 for FAST (BPE never lengthens the T·D coefficients; + eos)."""
+        return self.slots * self.action_dim + (self.action_tokens == "fast")
 
 
-def make_tokenizer(config: ActionTokensConfig) -> BeastTokenizer | BinningTokenizer:
-    """The (unfitted) tokenizer of a config: BEAST or, for the baseline, chunk binning."""
+def make_tokenizer(config: ActionTokensConfig) -> ActionTokenizer:
+    """The (unfitted) tokenizer of a config: BEAST or, for the baselines, chunk binning or FAST."""
     if config.action_tokens == "beast":
         return BeastTokenizer(
             config.action_dim, config.chunk_size, config.num_basis, config.degree,
             vocab_size=config.vocab_size, gripper_dims=config.gripper_dims,
         )  # fmt: skip
+    if config.action_tokens == "fast":
+        return FastTokenizer(config.action_dim, config.chunk_size, config.fast_vocab_size, scale=config.fast_scale)
     return BinningTokenizer(config.action_dim, config.chunk_size, config.vocab_size)
 
 
 class TokenPolicy(nn.Module):
     """Cross-entropy on action tokens and decoding to actions; subclasses provide the network.
 
-    Subclasses call ``super().__init__(config, tokenizer)`` and implement ``logits(batch,
-    tokens=None) -> (B, L, vocab_size)`` (teacher-forced on ``tokens`` when autoregressive)
-    and ``predict_tokens(batch) -> (B, L)``.
+    Subclasses call ``super().__init__(config, tokenizer)``, size their output layer with
+    :attr:`num_classes` and implement ``logits(batch, tokens=None) -> (B, L, num_classes)``
+    (teacher-forced on ``tokens`` when autoregressive; padded FAST positions hold ``eos``
+    there) and ``predict_tokens(batch) -> (B, L)``.
+
+    Attributes
+    ----------
+    num_classes : int
+        Output classes: the fitted tokenizer's ``vocab_size``, + 1 (``eos``) for FAST.
+    eos : int or None
+        FAST's end-of-sequence class (``vocab_size``); ``None`` for fixed-length tokens.
+    decode_failures : int
+        Predicted FAST sequences that did not decode to T·D coefficients since construction;
+        the chunk returned for those holds the pose (``init_action`` at every step).
     """
 
-    def __init__(self, config: ActionTokensConfig, tokenizer: BeastTokenizer | BinningTokenizer | None) -> None:
+    def __init__(self, config: ActionTokensConfig, tokenizer: ActionTokenizer | None) -> None:
         super().__init__()
         self.config = config
         expected = make_tokenizer(config)
@@ -95,6 +133,9 @@ class TokenPolicy(nn.Module):
         if not tokenizer.is_fitted:
             raise ValueError("`tokenizer` expected a fitted tokenizer (call fit on the training actions)")
         self.tokenizer = tokenizer
+        self.eos = tokenizer.vocab_size if config.action_tokens == "fast" else None
+        self.num_classes = tokenizer.vocab_size + (self.eos is not None)
+        self.decode_failures = 0
         self.qpos_norm = Standardizer(config.state_dim)
         self.action_norm = Standardizer(config.action_dim)  # only for the reported L1
 
@@ -111,44 +152,105 @@ class TokenPolicy(nn.Module):
     def predict_tokens(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         raise NotImplementedError
 
+    def instructions(self, batch: dict[str, Any], size: int) -> list[str]:
+        """The instruction of each of the ``size`` samples: ``batch["task"]``, else ``config.instruction``."""
+        tasks = batch.get("task")
+        if tasks is None:
+            return [self.config.instruction] * size
+        if isinstance(tasks, str) or len(tasks) != size or not all(isinstance(t, str) for t in tasks):
+            raise ValueError(f"`batch['task']` expected a list of {size} strings, got {tasks!r}")
+        return list(tasks)
+
     def target_tokens(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """(B, L) int64 tokens of the demonstrated chunks (BEAST: first control point at the previous action)."""
-        if self.config.action_tokens == "beast":
-            return self.tokenizer.encode(batch["action"], init_action=batch["prev_action"])
-        return self.tokenizer.encode(batch["action"])
+        """(B, L) int64 targets of the demonstrated chunks.
+
+        BEAST: the first control point at the previous action (``fix_first_point``); FAST:
+        ``[tokens, eos]`` padded with :data:`IGNORE` to the longest in the batch.
+        """
+        cfg = self.config
+        if cfg.action_tokens == "beast":
+            init = batch["prev_action"] if cfg.fix_first_point else None
+            return self.tokenizer.encode(batch["action"], init_action=init)
+        if cfg.action_tokens == "binning":
+            return self.tokenizer.encode(batch["action"])
+        rows = self.tokenizer.encode(batch["action"])
+        out = torch.full((len(rows), max(len(r) for r in rows) + 1), IGNORE, dtype=torch.long)
+        for i, r in enumerate(rows):
+            out[i, : len(r)] = r.cpu()
+            out[i, len(r)] = self.eos
+        return out.to(batch["action"].device)
 
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """Training loss (mean cross-entropy per token, nats) and metrics as floats.
 
-        ``accuracy``: of the argmax tokens; ``l1``: mean/std-unit L1 of the chunk decoded from
-        them (padded steps masked; teacher-forced for the autoregressive variants).
+        ``accuracy``: of the argmax tokens (FAST: over its real positions, ``eos`` included);
+        ``l1``: mean/std-unit L1 of the chunk decoded from them (padded steps masked;
+        teacher-forced for the autoregressive variants; FAST: over the chunks that decode, with
+        ``decodable`` their fraction).
         """
         tokens = self.target_tokens(batch)
-        logits = self.logits(batch, tokens)
-        loss = F.cross_entropy(logits.flatten(0, 1).float(), tokens.flatten())
+        real = tokens != IGNORE
+        logits = self.logits(batch, tokens.masked_fill(~real, self.eos or 0))
+        loss = F.cross_entropy(logits.flatten(0, 1).float(), tokens.flatten(), ignore_index=IGNORE)
+        info = {"ce": float(loss.detach())}
         with torch.no_grad():
             pred = logits.argmax(-1)
-            chunk = self.decode_tokens(pred, batch["prev_action"])
-            valid = (~batch["action_is_pad"]).unsqueeze(-1).to(chunk.dtype)
-            err = (self.action_norm(chunk) - self.action_norm(batch["action"])).abs()
-            l1 = (err * valid).sum() / (valid.sum() * chunk.shape[-1])
-            accuracy = (pred == tokens).float().mean()
-        return loss, {"ce": float(loss.detach()), "accuracy": float(accuracy), "l1": float(l1)}
+            info["accuracy"] = float((pred == tokens)[real].float().mean())
+            if self.eos is not None:  # read each sequence up to its own predicted eos
+                pred = self._cut_at_eos(pred)
+            chunk, ok = self._decode(pred, batch["prev_action"])
+            valid = (~batch["action_is_pad"] & ok[:, None]).unsqueeze(-1).to(chunk.dtype)
+            err = (self.action_norm(chunk) - self.action_norm(batch["action"])).abs().nan_to_num()
+            info["l1"] = float((err * valid).sum() / (valid.sum() * chunk.shape[-1]).clamp_min(1))
+            if self.eos is not None:
+                info["decodable"] = float(ok.float().mean())
+        return loss, info
+
+    def _cut_at_eos(self, tokens: torch.Tensor) -> torch.Tensor:
+        """FAST sequences with ``-1`` from their first ``eos`` on."""
+        after = (tokens == self.eos).int().cumsum(-1) > 0
+        return tokens.masked_fill(after, -1)
+
+    def _decode(
+        self, tokens: torch.Tensor, init_action: torch.Tensor | None, init_velocity: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(chunks (B, T, D) float32, decodable (B,) bool); undecodable FAST rows are NaN."""
+        cfg = self.config
+        if cfg.action_tokens == "fast":
+            lengths = (tokens >= 0).sum(-1).cpu().numpy()
+            chunk, ok = self.tokenizer.decode(tokens, lengths=lengths, on_error="mask", dtype=torch.float32)
+            return chunk, torch.as_tensor(ok, device=chunk.device)
+        if cfg.action_tokens == "binning":  # no continuity constraint to apply
+            chunk = self.tokenizer.decode(tokens, dtype=torch.float32)
+        else:
+            chunk = self.tokenizer.decode(
+                tokens,
+                init_action=init_action if cfg.fix_first_point else None,
+                init_velocity=init_velocity if cfg.fix_first_point else None,
+                duration=cfg.chunk_size / cfg.control_hz if init_velocity is not None else None,
+                dtype=torch.float32,
+            )
+        return chunk, torch.ones(len(chunk), dtype=torch.bool, device=chunk.device)
 
     def decode_tokens(
-        self, tokens: torch.Tensor, init_action: torch.Tensor, init_velocity: torch.Tensor | None = None
+        self, tokens: torch.Tensor, init_action: torch.Tensor | None, init_velocity: torch.Tensor | None = None
     ) -> torch.Tensor:
-        """Raw chunks (B, T, D) float32 from tokens (B, L); binning ignores ``init_action`` / ``init_velocity``."""
-        if self.config.action_tokens == "binning":  # no continuity constraint to apply
-            return self.tokenizer.decode(tokens, dtype=torch.float32)
-        cfg = self.config
-        return self.tokenizer.decode(
-            tokens,
-            init_action=init_action,
-            init_velocity=init_velocity,
-            duration=cfg.chunk_size / cfg.control_hz if init_velocity is not None else None,
-            dtype=torch.float32,
-        )
+        """Raw chunks (B, T, D) float32 from tokens (B, L).
+
+        BEAST fixes the first control point to ``init_action`` (B, D) and, with
+        ``init_velocity``, the second (C1); binning and FAST ignore both. A FAST sequence that
+        does not decode gives ``init_action`` held for T steps (counted in
+        :attr:`decode_failures`), or raises ``ValueError`` without ``init_action``.
+        """
+        chunk, ok = self._decode(tokens, init_action, init_velocity)
+        if not ok.all():
+            if init_action is None:
+                bad = torch.nonzero(~ok).flatten().tolist()
+                raise ValueError(f"`tokens` rows {bad} are not decodable FAST sequences")
+            self.decode_failures += int((~ok).sum())
+            hold = init_action.to(chunk.dtype)[:, None].expand_as(chunk)
+            chunk = torch.where(ok[:, None, None], chunk, hold)
+        return chunk
 
     @torch.no_grad()
     def predict_action_chunk(
@@ -157,11 +259,14 @@ class TokenPolicy(nn.Module):
         init_action: torch.Tensor | None = None,
         init_velocity: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """Raw joint-position chunks (B, T, D) float32.
+        """Raw action chunks (B, T, D) float32.
 
         ``init_action`` (B, D): the last executed actions, where BEAST fixes the first control
-        point (default ``qpos``); ``init_velocity`` (B, D) raw units per second also fixes the
-        second (C1). Binning ignores both.
+        point (default ``qpos`` when joints and actions have the same size); ``init_velocity``
+        (B, D) raw units per second also fixes the second (C1). Binning ignores both; FAST
+        holds ``init_action`` when its output does not decode (see :meth:`decode_tokens`).
         """
         tokens = self.predict_tokens(batch)
-        return self.decode_tokens(tokens, batch["qpos"] if init_action is None else init_action, init_velocity)
+        if init_action is None and batch["qpos"].shape[-1] == self.config.action_dim:
+            init_action = batch["qpos"]
+        return self.decode_tokens(tokens, init_action, init_velocity)

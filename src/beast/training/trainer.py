@@ -28,7 +28,7 @@ import torch.distributed as dist
 from torch import nn
 
 from beast._io import POLICY_FILE, write_json_atomic, write_text_atomic
-from beast.data.chunks import ChunkDataset, load_demonstrations
+from beast.data.chunks import ChunkDataset, load_demonstrations, move_batch
 from beast.training.checkpoint import (
     CONFIG_FILE,
     FORMAT_VERSION,
@@ -207,13 +207,18 @@ def train(
         )
         if cameras:
             changes["image_size"] = train_set.image_size
+        tasks = train_set.tasks
+        if "tasks" in policy_config.__dataclass_fields__ and tasks and not policy_config.tasks:
+            changes["tasks"] = tasks
+        if "instruction" in policy_config.__dataclass_fields__ and len(tasks) == 1 and not policy_config.instruction:
+            changes["instruction"] = tasks[0]
         policy_config = policy_config.updated(**changes)
 
     torch.manual_seed(cfg.seed)
     if resume:
         tokenizer = load_tokenizer(policy_config, out / TOKENIZER_DIR)
     else:
-        tokenizer = fit_tokenizer(policy_config, train_set.all_actions())
+        tokenizer = fit_tokenizer(policy_config, train_set)
     model = build_policy(policy_config, tokenizer)
     stats = train_set.stats()
     model.set_normalization(stats)
@@ -294,7 +299,7 @@ def train(
         rng = np.random.default_rng([cfg.seed, step, rank])
         torch.manual_seed(int(rng.integers(2**62)))
         rows = rng.integers(len(train_set), size=cfg.batch_size)
-        batch = {k: v.to(device, non_blocking=True) for k, v in train_set.batch(rows).items()}
+        batch = move_batch(train_set.batch(rows), device)
         factor = lr_factor(step, cfg)
         for group in optimizer.param_groups:
             group["lr"] = group["base_lr"] * factor
@@ -353,7 +358,7 @@ def _validate(model: nn.Module, val_set: ChunkDataset, device: torch.device, aut
     torch.manual_seed(seed)
     values = []
     for part in np.array_split(rows, max(1, len(rows) // 64)):
-        batch = {k: v.to(device) for k, v in val_set.batch(part).items()}
+        batch = move_batch(val_set.batch(part), device)
         with autocast:
             _, info = model(batch)
         values.append(info.get("l1_actions", info["l1"]) * len(part))

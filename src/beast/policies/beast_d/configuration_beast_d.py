@@ -24,12 +24,14 @@ class BeastDConfig(ActionTokensConfig):
     ``obs="pixels"`` one token per camera from its own FiLM-ResNet-18 (FiLM on the language
     embedding after every residual block, then global average pooling).
 
-    Language
-        language: ``"task"`` (one learned embedding: single-task data, works offline),
-            ``"clip"`` or ``"sentence"`` (a frozen text encoder of
-            :class:`~beast.models.text.TextEncoder` embeds ``instruction`` once).
+    Language (the instruction of a sample: its ``task`` in the batch, else ``instruction``)
+        language: ``"task"`` (a learned embedding per instruction of ``tasks``, one shared
+            embedding when ``tasks`` is empty; works offline), ``"clip"`` or ``"sentence"``
+            (a frozen text encoder of :class:`~beast.models.text.TextEncoder` embeds
+            ``tasks`` and ``instruction`` once, at construction).
         language_model: hub id or local folder of the text encoder (default per kind).
-        instruction: the task's instruction.
+        tasks: the instructions the policy knows; ``beast train`` sets them from the data's
+            episode tasks (LeRobot ``tasks``). Other instructions raise ``ValueError``.
     Network
         d_model, n_layer, n_head, mlp_ratio, dropout: the transformer (the paper: 256, 6, 8,
             4, 0.1 on attention, residual and MLP).
@@ -37,7 +39,7 @@ class BeastDConfig(ActionTokensConfig):
 
     language: str = "task"
     language_model: str | None = None
-    instruction: str = ""
+    tasks: tuple[str, ...] = ()
     d_model: int = 256
     n_layer: int = 6
     n_head: int = 8
@@ -50,8 +52,11 @@ class BeastDConfig(ActionTokensConfig):
         super().__post_init__()
         if self.language not in ("task", *TEXT_ENCODERS):
             raise ValueError(f"`language` expected one of {('task', *TEXT_ENCODERS)}, got {self.language!r}")
-        if self.language != "task" and not self.instruction:
-            raise ValueError(f"`instruction` expected a non-empty string with language={self.language!r}")
+        self.tasks = tuple(self.tasks)
+        if len(set(self.tasks)) != len(self.tasks) or not all(isinstance(t, str) and t for t in self.tasks):
+            raise ValueError(f"`tasks` expected distinct non-empty strings, got {self.tasks!r}")
+        if self.language != "task" and not (self.instruction or self.tasks):
+            raise ValueError(f"`instruction` or `tasks` expected with language={self.language!r}")
         if self.d_model % self.n_head:
             raise ValueError(f"`d_model` ({self.d_model}) expected a multiple of `n_head` ({self.n_head})")
         if not 0.0 <= self.dropout < 1.0:

@@ -9,23 +9,28 @@ of DoF ``d``)::
 Parallel decoding reads token ``i`` off query ``q_i`` (learned slot + DoF embeddings) in one
 pass. The autoregressive variant reads token ``i`` off the position before it (the last
 observation token predicts ``t_0``), trained with teacher forcing and decoded greedily with a
-KV cache. With ``action_tokens="binning"`` the same network predicts T·D binning tokens.
+KV cache. With ``action_tokens="binning"`` the same network predicts T·D binning tokens, with
+``"fast"`` FAST's variable-length tokens and ``eos`` (learned position embeddings instead of
+slot + DoF; generation stops when every sequence has ended).
+
+The language token is the learned or text-encoder embedding of the sample's instruction
+(``batch["task"]``, else ``config.instruction``) among those known at construction.
 
 Batches are the dicts of :class:`beast.data.ChunkDataset` (see :mod:`beast.policies.act.modeling_act`).
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 from torch import nn
 
-from beast.baselines import BinningTokenizer
 from beast.models.resnet import ResNet18, load_resnet_weights
 from beast.models.standardizer import Standardizer
 from beast.models.transformer import KVCache, Transformer, TransformerConfig, init_weights
 from beast.policies.beast_d.configuration_beast_d import BeastDConfig
-from beast.policies.tokens import TokenPolicy
-from beast.tokenizer import BeastTokenizer
+from beast.policies.tokens import ActionTokenizer, TokenPolicy
 
 __all__ = ["BeastDPolicy"]
 
@@ -41,19 +46,24 @@ class BeastDPolicy(TokenPolicy):
     :meth:`predict_tokens` / :meth:`predict_action_chunk` for inference.
     """
 
-    def __init__(self, config: BeastDConfig, tokenizer: BeastTokenizer | BinningTokenizer | None = None) -> None:
+    def __init__(self, config: BeastDConfig, tokenizer: ActionTokenizer | None = None) -> None:
         super().__init__(config, tokenizer)
         cfg = config
         d, D = cfg.d_model, cfg.action_dim
+        names = list(cfg.tasks)
+        if cfg.language != "task" and cfg.instruction and cfg.instruction not in names:
+            names.append(cfg.instruction)
+        self.instruction_names = tuple(names)  # row i of the language table; none: one shared row
+        single = len(names) <= 1  # (d,) / (E,) as single-task checkpoints have always stored them
         if cfg.language == "task":
-            self.task_embedding = nn.Parameter(torch.zeros(d))
+            self.task_embedding = nn.Parameter(torch.zeros(d) if single else torch.zeros(len(names), d))
         else:
             from beast.models.text import TextEncoder
 
             # Embedded once; the buffer travels with the checkpoint.
-            text = TextEncoder(cfg.language, cfg.language_model)([cfg.instruction])[0]
-            self.register_buffer("instruction_embedding", text)
-            self.language_proj = nn.Linear(text.numel(), d)
+            text = TextEncoder(cfg.language, cfg.language_model)(names)
+            self.register_buffer("instruction_embedding", text[0] if single else text)
+            self.language_proj = nn.Linear(text.shape[-1], d)
         self.proprio = _mlp(cfg.state_dim, d)
         if cfg.obs == "state":
             if cfg.env_state_dim < 1:
@@ -66,11 +76,14 @@ class BeastDPolicy(TokenPolicy):
             n_obs = 2 + len(cfg.cameras)
         self.n_obs = n_obs
         L = cfg.num_action_tokens
-        self.slot_embed = nn.Embedding(cfg.slots, d)
-        self.dof_embed = nn.Embedding(D, d)
+        if cfg.action_tokens == "fast":  # positions of a variable-length sequence
+            self.position_embed = nn.Embedding(L, d)
+        else:
+            self.slot_embed = nn.Embedding(cfg.slots, d)
+            self.dof_embed = nn.Embedding(D, d)
         if cfg.decoding == "autoregressive":
-            self.token_embed = nn.Embedding(cfg.vocab_size, d)
-        self.head = nn.Linear(d, cfg.vocab_size)
+            self.token_embed = nn.Embedding(self.num_classes, d)
+        self.head = nn.Linear(d, self.num_classes)
         self.apply(init_weights)
         if cfg.language == "task":
             nn.init.normal_(self.task_embedding, std=0.02)
@@ -83,16 +96,29 @@ class BeastDPolicy(TokenPolicy):
                     load_resnet_weights(net, cfg.backbone_weights)
 
     # ------------------------------------------------------------------ network
-    def _language(self) -> torch.Tensor:
+    def _language(self, batch: dict[str, Any], size: int) -> torch.Tensor:
+        """(B, d_model) embedding of each sample's instruction."""
         if self.config.language == "task":
-            return self.task_embedding
-        return self.language_proj(self.instruction_embedding)
+            table = self.task_embedding.view(-1, self.config.d_model)
+        else:
+            table = self.language_proj(self.instruction_embedding.view(len(self.instruction_names), -1))
+        if not self.instruction_names or ("task" not in batch and len(self.instruction_names) == 1):
+            return table[0].expand(size, -1)
+        rows = []
+        for text in self.instructions(batch, size):
+            if text not in self.instruction_names:
+                raise ValueError(
+                    f"instruction {text!r} (batch['task'] or config.instruction) expected one of the "
+                    f"{len(self.instruction_names)} this policy was built with: {list(self.instruction_names)}"
+                )
+            rows.append(self.instruction_names.index(text))
+        return table[torch.tensor(rows, device=table.device)]
 
-    def _observation_tokens(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+    def _observation_tokens(self, batch: dict[str, Any]) -> torch.Tensor:
         """(B, K, d_model): language, proprio, then the object pose or one token per camera."""
         qpos = batch["qpos"]
         B = qpos.shape[0]
-        lang = self._language().expand(B, -1)
+        lang = self._language(batch, B)
         tokens = [lang, self.proprio(self.qpos_norm(qpos))]
         if self.config.obs == "state":
             tokens.append(self.env_proj(self.env_norm(batch["env_state"])))
@@ -106,15 +132,18 @@ class BeastDPolicy(TokenPolicy):
         return torch.stack(tokens, dim=1)
 
     def _structure(self) -> torch.Tensor:
-        """(L, d_model) embedding of each action token's slot (control point or step) and DoF."""
+        """(L, d_model) embedding of each action token's slot (control point or step) and DoF, or position (FAST)."""
+        if self.config.action_tokens == "fast":
+            return self.position_embed.weight
         D = self.config.action_dim
         return self.slot_embed.weight.repeat_interleave(D, dim=0) + self.dof_embed.weight.repeat(self.config.slots, 1)
 
     def logits(self, batch: dict[str, torch.Tensor], tokens: torch.Tensor | None = None) -> torch.Tensor:
-        """(B, L, vocab_size) logits of every action token.
+        """(B, L, num_classes) logits of every action token.
 
         Parallel decoding needs no ``tokens``; the autoregressive variant needs the target
-        tokens (B, L) as teacher-forcing inputs (its logits at ``i`` see tokens ``< i``).
+        tokens (B, L) as teacher-forcing inputs (its logits at ``i`` see tokens ``< i``; FAST:
+        L up to ``num_action_tokens``).
         """
         obs = self._observation_tokens(batch)
         B, K = obs.shape[:2]
@@ -124,25 +153,32 @@ class BeastDPolicy(TokenPolicy):
             return self.head(self.transformer(x, causal=False)[:, K:])
         if tokens is None:
             raise ValueError("`tokens` (B, L) expected for the autoregressive variant (teacher forcing)")
-        inputs = self.token_embed(tokens[:, :-1]) + structure[:-1]
+        inputs = self.token_embed(tokens[:, :-1]) + structure[: tokens.shape[1] - 1]
         x = torch.cat([obs, inputs], dim=1)
         return self.head(self.transformer(x, causal=True)[:, K - 1 :])
 
     # ------------------------------------------------------------------ inference
     @torch.no_grad()
     def predict_tokens(self, batch: dict[str, torch.Tensor], *, use_cache: bool = True) -> torch.Tensor:
-        """(B, L) greedy tokens: one bidirectional pass, or L causal steps (with or without the KV cache)."""
+        """(B, L) greedy tokens: one bidirectional pass, or L causal steps (with or without the KV cache).
+
+        FAST: until every sequence has emitted ``eos`` (at most ``num_action_tokens``), ``-1``
+        from each one's ``eos`` on.
+        """
         if self.config.decoding == "parallel":
             return self.logits(batch).argmax(-1)
         obs = self._observation_tokens(batch)
         structure = self._structure()
         cache = KVCache() if use_cache else None
         seq, out = obs, []
+        ended = torch.zeros(obs.shape[0], dtype=torch.bool, device=obs.device)
         h = self.transformer(obs, causal=True, cache=cache)[:, -1]
         for i in range(self.config.num_action_tokens):
             tok = self.head(h).argmax(-1)  # (B,)
             out.append(tok)
-            if i + 1 == self.config.num_action_tokens:
+            if self.eos is not None:
+                ended |= tok == self.eos
+            if i + 1 == self.config.num_action_tokens or ended.all():
                 break
             step = (self.token_embed(tok) + structure[i]).unsqueeze(1)  # (B, 1, d)
             if cache is not None:
@@ -150,4 +186,5 @@ class BeastDPolicy(TokenPolicy):
             else:
                 seq = torch.cat([seq, step], dim=1)
                 h = self.transformer(seq, causal=True)[:, -1]
-        return torch.stack(out, dim=1)
+        tokens = torch.stack(out, dim=1)
+        return tokens if self.eos is None else self._cut_at_eos(tokens)

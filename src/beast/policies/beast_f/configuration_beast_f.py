@@ -26,7 +26,10 @@ class BeastFConfig(ActionTokensConfig):
     Encoder input
         ``[image tokens of every camera, proprio token, prompt tokens]``. The prompt follows the
         official code: ``"Agent Type: {agent}, Action Space: {action_space},  Task Instruction:
-        {instruction}"``.
+        {instruction}"``, with the sample's ``task`` from the batch as the instruction when it
+        has one, else ``instruction``.
+        max_prompt_tokens: longer prompts are cut (77 as the official code, for Florence-2's BPE;
+            the tiny model's byte-level tokenizer spends one token per character).
         use_proprio: add the joint positions as one token (a linear map of the standardised
             ``qpos``): the paper's "Pr"; the official code never feeds it.
     Action tokens (see :class:`~beast.policies.tokens.ActionTokensConfig`)
@@ -46,7 +49,7 @@ class BeastFConfig(ActionTokensConfig):
     use_proprio: bool = True
     agent: str = "2-arm ALOHA"
     action_space: str = "Joint Position"
-    instruction: str = ""
+    max_prompt_tokens: int = 77
     action_id_offset: int | None = None
 
     type: str = field(default="beast-f", init=False)
@@ -56,12 +59,14 @@ class BeastFConfig(ActionTokensConfig):
         self.vlm_image_size = tuple(self.vlm_image_size)
         if self.obs != "pixels":
             raise ValueError(f"`obs` expected 'pixels' (BEAST-F reads camera images), got {self.obs!r}")
+        if self.max_prompt_tokens < 1:
+            raise ValueError(f"`max_prompt_tokens` expected >= 1, got {self.max_prompt_tokens}")
         if any(s < 32 for s in self.vlm_image_size):
             raise ValueError(f"`vlm_image_size` expected both sides >= 32 pixels, got {self.vlm_image_size}")
 
-    @property
-    def prompt(self) -> str:
-        return f"Agent Type: {self.agent}, Action Space: {self.action_space},  Task Instruction: {self.instruction}"
+    def prompt(self, instruction: str) -> str:
+        """The encoder's text for one instruction (the official code's format)."""
+        return f"Agent Type: {self.agent}, Action Space: {self.action_space},  Task Instruction: {instruction}"
 
 
 _ADAMW = {"lr": 2e-5, "lr_backbone": 2e-5, "betas": [0.9, 0.95], "weight_decay": 0.0}
@@ -107,6 +112,6 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
             "log_every": 25,
             "save_every": 500,
         },
-        "policy": {"vlm": "tiny", "vlm_image_size": [96, 128]},
+        "policy": {"vlm": "tiny", "vlm_image_size": [96, 128], "max_prompt_tokens": 192},
     },
 }

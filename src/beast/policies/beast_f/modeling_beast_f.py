@@ -10,26 +10,26 @@ Decoder, with ``L`` action tokens (BEAST: N·D, token ``k * D + d`` = control po
 * autoregressive: ``[decoder start, e(t_0), ..., e(t_{L-2})]`` with the causal mask, teacher
   forcing; greedy decoding with the decoder's KV cache.
 
-Logits are the language-model head restricted to the ``vocab_size`` action ids (see
-:class:`BeastFConfig`); cross-entropy on those. The tokens map to ids through
-:meth:`beast.BeastTokenizer.to_vlm_ids` / ``from_vlm_ids`` with ``offset`` = ``action_id_offset``.
+Logits are the language-model head restricted to the ids of the output classes: token ``v``
+is id ``action_id_offset + v`` (:meth:`beast.BeastTokenizer.to_vlm_ids`), FAST's ``eos`` is the
+language model's ``</s>``; cross-entropy on those. The prompt of each sample holds its
+``batch["task"]`` (else ``config.instruction``); prompts of different lengths are padded and
+masked in the encoder and in the decoder's cross-attention.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from beast.baselines import BinningTokenizer
 from beast.models.florence import FLORENCE_IMAGE_MEAN, FLORENCE_IMAGE_STD, load_florence
 from beast.policies.beast_f.configuration_beast_f import BeastFConfig
-from beast.policies.tokens import TokenPolicy
-from beast.tokenizer import BeastTokenizer
+from beast.policies.tokens import ActionTokenizer, TokenPolicy
 
 __all__ = ["BeastFPolicy"]
-
-PROMPT_MAX_TOKENS = 77  # as the official code
 
 
 class BeastFPolicy(TokenPolicy):
@@ -40,7 +40,7 @@ class BeastFPolicy(TokenPolicy):
     :class:`beast.data.ChunkDataset`'s, with ``images`` (B, C, 3, H, W).
     """
 
-    def __init__(self, config: BeastFConfig, tokenizer: BeastTokenizer | BinningTokenizer | None = None) -> None:
+    def __init__(self, config: BeastFConfig, tokenizer: ActionTokenizer | None = None) -> None:
         super().__init__(config, tokenizer)
         cfg = config
         self.vlm, text_tokenizer = load_florence(cfg.vlm)
@@ -53,15 +53,19 @@ class BeastFPolicy(TokenPolicy):
             if loc is None or loc == text_tokenizer.unk_token_id:
                 raise ValueError(f"`action_id_offset` needed: the tokenizer of {cfg.vlm!r} has no <loc_0> token")
             offset = loc
-        if not 0 <= offset <= self.lm_vocab_size - cfg.vocab_size:
+        values = self.tokenizer.vocab_size
+        if not 0 <= offset <= self.lm_vocab_size - values:
             raise ValueError(
-                f"`action_id_offset` expected in [0, {self.lm_vocab_size - cfg.vocab_size}] "
-                f"(language-model vocabulary {self.lm_vocab_size}), got {offset}"
+                f"`action_id_offset` expected in [0, {self.lm_vocab_size - values}] "
+                f"(language-model vocabulary {self.lm_vocab_size}, {values} token values), got {offset}"
             )
         self.action_id_offset = offset
-        self.register_buffer("action_ids", torch.arange(offset, offset + cfg.vocab_size), persistent=False)
-        prompt = text_tokenizer(cfg.prompt, truncation=True, max_length=PROMPT_MAX_TOKENS, return_tensors="pt")
-        self.register_buffer("prompt_ids", prompt["input_ids"], persistent=False)  # (1, P)
+        ids = torch.arange(offset, offset + values)
+        if self.eos is not None:
+            ids = torch.cat([ids, torch.tensor([lm.config.eos_token_id])])
+        self.register_buffer("class_ids", ids, persistent=False)  # language-model id of each output class
+        self.text_tokenizer = text_tokenizer
+        self._prompt_ids: dict[str, torch.Tensor] = {}
         self.register_buffer("image_mean", torch.tensor(FLORENCE_IMAGE_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("image_std", torch.tensor(FLORENCE_IMAGE_STD).view(1, 3, 1, 1), persistent=False)
         if cfg.use_proprio:
@@ -75,8 +79,24 @@ class BeastFPolicy(TokenPolicy):
         self.start_id = lm.config.decoder_start_token_id
 
     # ------------------------------------------------------------------ network
-    def encode(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """Encoder states (B, S, H) of the images, the joints and the prompt."""
+    def _prompts(self, batch: dict[str, Any], size: int) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Prompt ids (B, P), right-padded, and their mask (``None`` when every prompt is the same)."""
+        texts = self.instructions(batch, size)
+        for text in set(texts) - set(self._prompt_ids):
+            enc = self.text_tokenizer(
+                self.config.prompt(text), truncation=True, max_length=self.config.max_prompt_tokens, return_tensors="pt"
+            )
+            self._prompt_ids[text] = enc["input_ids"][0]
+        rows = [self._prompt_ids[t] for t in texts]
+        device = self.class_ids.device
+        if len(set(texts)) == 1:
+            return rows[0].to(device).expand(size, -1), None
+        ids = nn.utils.rnn.pad_sequence(rows, batch_first=True, padding_value=self.text_tokenizer.pad_token_id)
+        mask = nn.utils.rnn.pad_sequence([torch.ones_like(r) for r in rows], batch_first=True)
+        return ids.to(device), mask.to(device)
+
+    def encode(self, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Encoder states (B, S, H) of the images, the joints and the prompt, and their mask (B, S) or ``None``."""
         cfg, lm = self.config, self.vlm.model.language_model
         images = batch["images"]
         if images.dtype == torch.uint8:
@@ -91,57 +111,81 @@ class BeastFPolicy(TokenPolicy):
         parts = [feats.flatten(1, 2)]
         if cfg.use_proprio:
             parts.append(self.proprio(self.qpos_norm(batch["qpos"])).unsqueeze(1))
-        parts.append(lm.encoder.embed_tokens(self.prompt_ids).expand(B, -1, -1))
+        prompt_ids, prompt_mask = self._prompts(batch, B)
+        parts.append(lm.encoder.embed_tokens(prompt_ids))
         embeds = torch.cat([p.to(feats.dtype) for p in parts], dim=1)
-        return lm.encoder(inputs_embeds=embeds).last_hidden_state
+        mask = None
+        if prompt_mask is not None:
+            mask = torch.cat([prompt_mask.new_ones(B, embeds.shape[1] - prompt_mask.shape[1]), prompt_mask], dim=1)
+        return lm.encoder(inputs_embeds=embeds, attention_mask=mask).last_hidden_state, mask
 
     def _action_logits(self, hidden: torch.Tensor) -> torch.Tensor:
-        """(..., vocab_size) logits of the action ids only."""
-        return F.linear(hidden, self.vlm.lm_head.weight[self.action_ids])
+        """(..., num_classes) logits of the output classes' ids only."""
+        return F.linear(hidden, self.vlm.lm_head.weight[self.class_ids])
 
-    def logits(self, batch: dict[str, torch.Tensor], tokens: torch.Tensor | None = None) -> torch.Tensor:
-        """(B, L, vocab_size) logits of every action token (autoregressive: teacher-forced on ``tokens``)."""
+    def logits(self, batch: dict[str, Any], tokens: torch.Tensor | None = None) -> torch.Tensor:
+        """(B, L, num_classes) logits of every action token (autoregressive: teacher-forced on ``tokens``)."""
         decoder = self.vlm.model.language_model.decoder
-        memory = self.encode(batch)
+        memory, memory_mask = self.encode(batch)
         B = memory.shape[0]
         if self.config.decoding == "parallel":
             L = self.config.num_action_tokens
             bidirectional = memory.new_zeros(B, 1, L, L)  # additive mask: 0 everywhere = attend everywhere
             inputs = self.action_queries.to(memory.dtype).expand(B, -1, -1)
-            hidden = decoder(inputs_embeds=inputs, encoder_hidden_states=memory, attention_mask=bidirectional)
+            hidden = decoder(
+                inputs_embeds=inputs, encoder_hidden_states=memory, encoder_attention_mask=memory_mask,
+                attention_mask=bidirectional,
+            )  # fmt: skip
             return self._action_logits(hidden.last_hidden_state)
         if tokens is None:
             raise ValueError("`tokens` (B, L) expected for the autoregressive variant (teacher forcing)")
-        ids = torch.cat([tokens.new_full((B, 1), self.start_id), tokens[:, :-1] + self.action_id_offset], dim=1)
-        hidden = decoder(input_ids=ids, encoder_hidden_states=memory).last_hidden_state
-        return self._action_logits(hidden)
+        ids = torch.cat([tokens.new_full((B, 1), self.start_id), self.class_ids[tokens[:, :-1]]], dim=1)
+        hidden = decoder(input_ids=ids, encoder_hidden_states=memory, encoder_attention_mask=memory_mask)
+        return self._action_logits(hidden.last_hidden_state)
 
     # ------------------------------------------------------------------ inference
     @torch.no_grad()
     def predict_tokens(self, batch: dict[str, torch.Tensor], *, use_cache: bool = True) -> torch.Tensor:
-        """(B, L) greedy action tokens: one bidirectional decoder pass, or L causal steps (KV cache or not)."""
+        """(B, L) greedy action tokens: one bidirectional decoder pass, or L causal steps (KV cache or not).
+
+        FAST: until every sequence has emitted ``eos`` (at most ``num_action_tokens``), ``-1``
+        from each one's ``eos`` on.
+        """
         if self.config.decoding == "parallel":
             return self.logits(batch).argmax(-1)
         decoder = self.vlm.model.language_model.decoder
-        memory = self.encode(batch)
+        memory, memory_mask = self.encode(batch)
         B, L = memory.shape[0], self.config.num_action_tokens
         ids = torch.full((B, 1), self.start_id, dtype=torch.long, device=memory.device)
+        ended = torch.zeros(B, dtype=torch.bool, device=memory.device)
         cache, out = None, []
         for _ in range(L):
+            context = {"encoder_hidden_states": memory, "encoder_attention_mask": memory_mask}
             if use_cache:
-                step = decoder(input_ids=ids[:, -1:], encoder_hidden_states=memory, cache=cache, use_cache=True)
+                step = decoder(input_ids=ids[:, -1:], cache=cache, use_cache=True, **context)
                 cache = step.cache
             else:
-                step = decoder(input_ids=ids, encoder_hidden_states=memory, use_cache=False)
+                step = decoder(input_ids=ids, use_cache=False, **context)
             tok = self._action_logits(step.last_hidden_state[:, -1]).argmax(-1)  # (B,)
             out.append(tok)
-            ids = torch.cat([ids, (tok + self.action_id_offset)[:, None]], dim=1)
-        return torch.stack(out, dim=1)
+            if self.eos is not None:
+                ended |= tok == self.eos
+                if ended.all():
+                    break
+            ids = torch.cat([ids, self.class_ids[tok][:, None]], dim=1)
+        tokens = torch.stack(out, dim=1)
+        return tokens if self.eos is None else self._cut_at_eos(tokens)
 
     def to_vlm_ids(self, tokens: torch.Tensor) -> torch.Tensor:
-        """Action tokens (..., L) in [0, vocab_size) to the language model's ids."""
+        """Action tokens (..., L) in [0, vocab_size) to the language model's ids (fixed-length tokenizers)."""
+        self._require_fixed_length("to_vlm_ids")
         return self.tokenizer.to_vlm_ids(tokens, self.lm_vocab_size, offset=self.action_id_offset)
 
     def from_vlm_ids(self, ids: torch.Tensor) -> torch.Tensor:
         """Language-model ids (..., L) back to action tokens; ids outside the action range raise ``ValueError``."""
+        self._require_fixed_length("from_vlm_ids")
         return self.tokenizer.from_vlm_ids(ids, self.lm_vocab_size, offset=self.action_id_offset)
+
+    def _require_fixed_length(self, name: str) -> None:
+        if self.eos is not None:
+            raise TypeError(f"`{name}` maps fixed-length tokens; FAST classes map through `class_ids`")
