@@ -39,7 +39,8 @@ class BeastFConfig(ActionTokensConfig):
         action_id_offset: first of the ``vocab_size`` consecutive language-model ids that stand
             for the action tokens; default the id of ``<loc_0>``, so the bins are Florence-2's
             ``<loc_0>``..``<loc_255>`` location tokens (see the README). Logits are restricted
-            to these ids.
+            to these ids (and ``</s>`` for FAST's ``eos``).
+        fast_vocab_size: 1000 here, so that FAST's BPE ids fit Florence-2's 1000 ``<loc>`` tokens.
     """
 
     obs: str = "pixels"
@@ -50,6 +51,7 @@ class BeastFConfig(ActionTokensConfig):
     agent: str = "2-arm ALOHA"
     action_space: str = "Joint Position"
     max_prompt_tokens: int = 77
+    fast_vocab_size: int = 1000
     action_id_offset: int | None = None
 
     type: str = field(default="beast-f", init=False)

@@ -1,0 +1,113 @@
+"""Greedy chunk errors of trained token policies (BEAST PD/AR, Binning-AR, FAST-AR) on fresh demonstrations.
+
+    .venv/bin/python benchmarks/token_heads.py OUT_JSON RUN [RUN ...]
+
+Records 10 TransferCube demonstrations with seeds 5000-5009 (unseen in training; the image size
+and observations of the first run), then for every run predicts a chunk greedily at every
+``chunk_size``-th step of every demonstration from the demonstrated observation, with the
+action before it as ``init_action``, exactly as the controller would. Prints and writes (JSON,
+and a PNG beside it) per run: the mean absolute error of the arm joints (mrad) and of the
+grippers, the tokens per chunk, the FAST chunks that did not decode, and the median time per
+predicted chunk (one thread, batch 1).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from beast.data.chunks import ChunkDataset, load_demonstrations
+from beast.envs.scripted import record_demonstrations
+from beast.policies import load_trained_policy
+
+ARM = [0, 1, 2, 3, 4, 5, 7, 8, 9, 10, 11, 12]
+GRIPPERS = [6, 13]
+LABELS = {
+    ("beast", "parallel"): "BEAST-PD",
+    ("beast", "autoregressive"): "BEAST-AR",
+    ("binning", "autoregressive"): "Binning-AR",
+    ("binning", "parallel"): "Binning-PD",
+    ("fast", "autoregressive"): "FAST-AR",
+}
+
+
+def evaluate(run: Path, demos: Path) -> dict:
+    model = load_trained_policy(run).model
+    cfg = model.config
+    cameras = cfg.cameras if cfg.obs == "pixels" else ()
+    data = ChunkDataset(load_demonstrations(demos, cameras=cameras), cfg.chunk_size, cameras=cameras)
+    rows = np.flatnonzero(data.index[:, 1] % cfg.chunk_size == 0)
+    arm, grip, lengths, seconds = [], [], [], []
+    for row in rows:
+        batch = data.batch(np.array([row]))
+        start = time.perf_counter()
+        tokens = model.predict_tokens(batch)
+        chunk = model.decode_tokens(tokens, batch["prev_action"])
+        seconds.append(time.perf_counter() - start)
+        lengths.append(int((tokens >= 0).sum()))
+        err = (chunk - batch["action"]).abs()[0][~batch["action_is_pad"][0]]
+        arm.append(float(err[:, ARM].mean()))
+        grip.append(float(err[:, GRIPPERS].mean()))
+    return {
+        "run": str(run),
+        "label": LABELS[(cfg.action_tokens, cfg.decoding)],
+        "chunks": len(rows),
+        "arm_mrad": 1e3 * float(np.mean(arm)),
+        "gripper_mrad": 1e3 * float(np.mean(grip)),
+        "tokens_per_chunk": float(np.mean(lengths)),
+        "undecodable": model.decode_failures,
+        "ms_per_chunk": 1e3 * float(np.median(seconds)),
+    }
+
+
+def plot(results: list[dict], path: Path) -> None:
+    from beast.experiments._plotting import pyplot
+
+    plt = pyplot("the token-heads figure")
+    labels = [r["label"] for r in results]
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+    axes[0].bar(labels, [r["arm_mrad"] for r in results], color="tab:blue")
+    axes[0].set_ylabel("arm joint error (mrad)")
+    axes[1].bar(labels, [r["ms_per_chunk"] for r in results], color="tab:orange")
+    axes[1].set_ylabel("ms per chunk (1 CPU thread)")
+    axes[1].set_yscale("log")
+    for ax in axes:
+        ax.tick_params(axis="x", rotation=20)
+    fig.suptitle("Greedy chunks on 10 fresh TransferCube demos (tiny Florence-2 from scratch)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main(out: Path, runs: list[Path]) -> None:
+    torch.set_num_threads(1)
+    first = load_trained_policy(runs[0]).model.config
+    demos = Path(tempfile.mkdtemp()) / "fresh_transfer_cube.h5"
+    obs = first.obs
+    record_demonstrations(
+        "transfer_cube", 10, demos, obs=obs, cameras=first.cameras, image_size=first.image_size, seed=5000,
+        progress=False,
+    )  # fmt: skip
+    results = []
+    for run in runs:
+        results.append(evaluate(run, demos))
+        r = results[-1]
+        print(
+            f"{r['label']:>10}: arm {r['arm_mrad']:.1f} mrad, grippers {r['gripper_mrad']:.1f} mrad, "
+            f"{r['tokens_per_chunk']:.1f} tokens/chunk, {r['undecodable']} undecodable of {r['chunks']}, "
+            f"{r['ms_per_chunk']:.1f} ms/chunk"
+        )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=2) + "\n")
+    plot(results, out.with_suffix(".png"))
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 3:
+        sys.exit(__doc__)
+    main(Path(sys.argv[1]), [Path(p) for p in sys.argv[2:]])
