@@ -31,7 +31,7 @@ done
 # Evaluated once all four are trained (two lanes may train them side by side).
 RUNS=()
 for v in beast-pd beast-ar binning-ar fast-ar; do
-  [ -f "$OUT/$v/checkpoints/step_$(printf %08d "$STEPS")/model.safetensors" ] || { echo "$v: not trained yet"; exit 0; }
+  [ -f "$OUT/$v/checkpoints/step_$(printf %07d "$STEPS")/model.safetensors" ] || { echo "$v: not trained yet"; exit 0; }
   RUNS+=("$OUT/$v")
 done
 OMP_NUM_THREADS=1 .venv/bin/python benchmarks/token_heads.py "$OUT/token_heads.json" "${RUNS[@]}"

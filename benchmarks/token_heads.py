@@ -6,9 +6,10 @@ Records 10 TransferCube demonstrations with seeds 5000-5009 (unseen in training;
 and observations of the first run), then for every run predicts a chunk greedily at every
 ``chunk_size``-th step of every demonstration from the demonstrated observation, with the
 action before it as ``init_action``, exactly as the controller would. Prints and writes (JSON,
-and a PNG beside it) per run: the mean absolute error of the arm joints (mrad) and of the
-grippers, the tokens per chunk, the FAST chunks that did not decode, and the median time per
-predicted chunk (one thread, batch 1).
+and a PNG beside it) per run: the mean absolute error of the arm joints (mrad; a FAST chunk
+that does not decode counts as the held pose the controller would execute, and the error over
+the decoded chunks alone is given too) and of the grippers, the tokens per chunk, the FAST
+chunks that did not decode, and the median time per predicted chunk (one thread, batch 1).
 """
 
 from __future__ import annotations
@@ -43,25 +44,33 @@ def evaluate(run: Path, demos: Path) -> dict:
     cameras = cfg.cameras if cfg.obs == "pixels" else ()
     data = ChunkDataset(load_demonstrations(demos, cameras=cameras), cfg.chunk_size, cameras=cameras)
     rows = np.flatnonzero(data.index[:, 1] % cfg.chunk_size == 0)
-    arm, grip, lengths, seconds = [], [], [], []
+    arm, grip, lengths, seconds, decoded, hold = [], [], [], [], [], []
     for row in rows:
         batch = data.batch(np.array([row]))
+        valid = ~batch["action_is_pad"][0]
+        hold.append(float((batch["action"][0] - batch["prev_action"])[valid][:, ARM].abs().mean()))
+        failures = model.decode_failures
         start = time.perf_counter()
         tokens = model.predict_tokens(batch)
         chunk = model.decode_tokens(tokens, batch["prev_action"])
         seconds.append(time.perf_counter() - start)
+        decoded.append(model.decode_failures == failures)
         lengths.append(int((tokens >= 0).sum()))
-        err = (chunk - batch["action"]).abs()[0][~batch["action_is_pad"][0]]
+        err = (chunk - batch["action"]).abs()[0][valid]
         arm.append(float(err[:, ARM].mean()))
         grip.append(float(err[:, GRIPPERS].mean()))
+    arm, decoded = np.array(arm), np.array(decoded)
     return {
         "run": str(run),
         "label": LABELS[(cfg.action_tokens, cfg.decoding)],
         "chunks": len(rows),
-        "arm_mrad": 1e3 * float(np.mean(arm)),
+        "arm_mrad": 1e3 * float(arm.mean()),  # undecodable FAST chunks count as the held pose
+        "arm_mrad_decoded": 1e3 * float(arm[decoded].mean()) if decoded.any() else None,
+        "hold_pose_arm_mrad": 1e3 * float(np.mean(hold)),  # reference: the previous action held for T steps
         "gripper_mrad": 1e3 * float(np.mean(grip)),
         "tokens_per_chunk": float(np.mean(lengths)),
-        "undecodable": model.decode_failures,
+        "median_tokens_per_chunk": float(np.median(lengths)),
+        "undecodable": int((~decoded).sum()),
         "ms_per_chunk": 1e3 * float(np.median(seconds)),
     }
 
@@ -73,6 +82,8 @@ def plot(results: list[dict], path: Path) -> None:
     labels = [r["label"] for r in results]
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
     axes[0].bar(labels, [r["arm_mrad"] for r in results], color="tab:blue")
+    axes[0].axhline(results[0]["hold_pose_arm_mrad"], color="gray", linestyle="--", label="pose held")
+    axes[0].legend()
     axes[0].set_ylabel("arm joint error (mrad)")
     axes[1].bar(labels, [r["ms_per_chunk"] for r in results], color="tab:orange")
     axes[1].set_ylabel("ms per chunk (1 CPU thread)")
@@ -97,11 +108,14 @@ def main(out: Path, runs: list[Path]) -> None:
     for run in runs:
         results.append(evaluate(run, demos))
         r = results[-1]
+        decoded = "-" if r["arm_mrad_decoded"] is None else f"{r['arm_mrad_decoded']:.1f}"
         print(
-            f"{r['label']:>10}: arm {r['arm_mrad']:.1f} mrad, grippers {r['gripper_mrad']:.1f} mrad, "
-            f"{r['tokens_per_chunk']:.1f} tokens/chunk, {r['undecodable']} undecodable of {r['chunks']}, "
-            f"{r['ms_per_chunk']:.1f} ms/chunk"
+            f"{r['label']:>10}: arm {r['arm_mrad']:.1f} mrad ({decoded} on decoded chunks), grippers "
+            f"{r['gripper_mrad']:.1f} mrad, tokens/chunk mean {r['tokens_per_chunk']:.1f} median "
+            f"{r['median_tokens_per_chunk']:.0f}, {r['undecodable']} undecodable of {r['chunks']}, "
+            f"{r['ms_per_chunk']:.1f} ms/chunk (median)"
         )
+    print(f"reference, the pose held for the whole chunk: arm {results[0]['hold_pose_arm_mrad']:.1f} mrad")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=2) + "\n")
     plot(results, out.with_suffix(".png"))
