@@ -24,10 +24,10 @@ from beast.models.standardizer import Standardizer
 from beast.policies.config import PolicyConfig
 from beast.tokenizer import BeastTokenizer
 
-__all__ = ["IGNORE", "ActionTokenizer", "ActionTokensConfig", "TokenPolicy", "make_tokenizer"]
+__all__ = ["IGNORE", "ActionTokensConfig", "DiscreteTokenizer", "TokenPolicy", "make_tokenizer"]
 
 IGNORE = -100  # target of padded FAST positions (cross-entropy's ignore_index)
-ActionTokenizer = BeastTokenizer | BinningTokenizer | FastTokenizer
+DiscreteTokenizer = BeastTokenizer | BinningTokenizer | FastTokenizer  # what a TokenPolicy classifies
 
 
 @dataclass
@@ -92,7 +92,7 @@ class ActionTokensConfig(PolicyConfig):
         return self.slots * self.action_dim + (self.action_tokens == "fast")
 
 
-def make_tokenizer(config: ActionTokensConfig) -> ActionTokenizer:
+def make_tokenizer(config: ActionTokensConfig) -> DiscreteTokenizer:
     """The (unfitted) tokenizer of a config: BEAST or, for the baselines, chunk binning or FAST."""
     if config.action_tokens == "beast":
         return BeastTokenizer(
@@ -123,7 +123,7 @@ class TokenPolicy(nn.Module):
         the chunk returned for those holds the pose (``init_action`` at every step).
     """
 
-    def __init__(self, config: ActionTokensConfig, tokenizer: ActionTokenizer | None) -> None:
+    def __init__(self, config: ActionTokensConfig, tokenizer: DiscreteTokenizer | None) -> None:
         super().__init__()
         self.config = config
         expected = make_tokenizer(config)

@@ -30,7 +30,7 @@ from beast.models.resnet import ResNet18, load_resnet_weights
 from beast.models.standardizer import Standardizer
 from beast.models.transformer import KVCache, Transformer, TransformerConfig, init_weights
 from beast.policies.beast_d.configuration_beast_d import BeastDConfig
-from beast.policies.tokens import ActionTokenizer, TokenPolicy
+from beast.policies.tokens import DiscreteTokenizer, TokenPolicy
 
 __all__ = ["BeastDPolicy"]
 
@@ -46,7 +46,7 @@ class BeastDPolicy(TokenPolicy):
     :meth:`predict_tokens` / :meth:`predict_action_chunk` for inference.
     """
 
-    def __init__(self, config: BeastDConfig, tokenizer: ActionTokenizer | None = None) -> None:
+    def __init__(self, config: BeastDConfig, tokenizer: DiscreteTokenizer | None = None) -> None:
         super().__init__(config, tokenizer)
         cfg = config
         d, D = cfg.d_model, cfg.action_dim

@@ -27,7 +27,7 @@ from torch import nn
 
 from beast.models.florence import FLORENCE_IMAGE_MEAN, FLORENCE_IMAGE_STD, load_florence
 from beast.policies.beast_f.configuration_beast_f import BeastFConfig
-from beast.policies.tokens import ActionTokenizer, TokenPolicy
+from beast.policies.tokens import DiscreteTokenizer, TokenPolicy
 
 __all__ = ["BeastFPolicy"]
 
@@ -40,7 +40,7 @@ class BeastFPolicy(TokenPolicy):
     :class:`beast.data.ChunkDataset`'s, with ``images`` (B, C, 3, H, W).
     """
 
-    def __init__(self, config: BeastFConfig, tokenizer: ActionTokenizer | None = None) -> None:
+    def __init__(self, config: BeastFConfig, tokenizer: DiscreteTokenizer | None = None) -> None:
         super().__init__(config, tokenizer)
         cfg = config
         self.vlm, text_tokenizer = load_florence(cfg.vlm)
