@@ -61,6 +61,21 @@ def test_bad_policy_and_bad_chunks():
         evaluate_mod.evaluate(Broken, "transfer_cube", episodes=1)
 
 
+def test_instruction_reaches_the_policy_as_obs_task():
+    seen = []
+
+    class Holds:
+        def reset(self):
+            pass
+
+        def predict_chunk(self, obs):
+            seen.append(obs.get("task"))
+            return np.repeat(obs["qpos"][None], 200, axis=0)
+
+    result = evaluate_mod.evaluate(Holds, "transfer_cube", episodes=1, instruction="pick up the cube")
+    assert seen == ["pick up the cube"] * 2 and result["instruction"] == "pick up the cube"
+
+
 def test_videos_of_the_first_episodes(tmp_path):
     import av
 

@@ -183,6 +183,9 @@ def eval_policy(
         bool, typer.Option(help="Trained BEAST policies: continuous velocity at replanning too (C1).")
     ] = False,
     data: Annotated[Path | None, typer.Option(help="Demonstrations for mean-replay.")] = None,
+    instruction: Annotated[
+        str | None, typer.Option(help="Language-conditioned policies: the instruction (obs['task']) [the policy's].")
+    ] = None,
     workers: Annotated[int, typer.Option(help="Parallel worker processes.")] = 1,
     video: Annotated[int, typer.Option(help="Write mp4 videos of the first N episodes.")] = 0,
     out: Annotated[Path, typer.Option(help="Folder for eval.json (and videos/).")] = Path("outputs/eval"),
@@ -215,6 +218,7 @@ def eval_policy(
             workers=workers,
             out_dir=out,
             videos=video,
+            instruction=instruction,
             **sensing,
         )
     except (ValueError, TypeError) as exc:

@@ -132,6 +132,9 @@ class ChunkDataset:
         dims = {(ep.action.shape[1], ep.qpos.shape[1]) for ep in episodes}
         if len(dims) != 1:
             raise ValueError(f"`episodes` expected one (action_dim, state_dim) for all, got {sorted(dims)}")
+        env_dims = {0 if ep.env_state is None else ep.env_state.shape[1] for ep in episodes}
+        if len(env_dims) != 1:
+            raise ValueError(f"`episodes` expected one env_state size for all (0: none), got {sorted(env_dims)}")
         self.episodes, self.chunk_size, self.cameras = list(episodes), chunk_size, tuple(cameras)
         self.index = np.array([(e, t) for e, ep in enumerate(self.episodes) for t in range(len(ep))], dtype=np.int64)
 

@@ -161,6 +161,7 @@ class _Job:
     cameras: tuple[str, ...] = ("top",)
     video: Path | None = None  # write an mp4 of the top camera here
     video_size: tuple[int, int] = (240, 320)
+    instruction: str | None = None  # given to the policy as obs["task"]
 
 
 def _frame(env: AlohaEnv, size: tuple[int, int]) -> np.ndarray:
@@ -176,7 +177,8 @@ def _run_episode(job: _Job) -> dict[str, Any]:
     frames = [_frame(env, job.video_size)] if job.video else []
     while t < EPISODE_STEPS and best < env.max_reward:
         start = time.perf_counter()
-        chunk = np.asarray(policy.predict_chunk(obs), dtype=np.float64)
+        seen = obs if job.instruction is None else {**obs, "task": job.instruction}
+        chunk = np.asarray(policy.predict_chunk(seen), dtype=np.float64)
         latencies.append(time.perf_counter() - start)
         if chunk.ndim != 2 or chunk.shape[1] != 14 or len(chunk) == 0:
             raise ValueError(f"`predict_chunk` expected an array of shape (T, 14), got {chunk.shape}")
@@ -241,13 +243,15 @@ def evaluate(
     out_dir: str | Path | None = None,
     videos: int = 0,
     video_size: tuple[int, int] = (240, 320),
+    instruction: str | None = None,
 ) -> dict[str, Any]:
     """Run ``episodes`` episodes (seeds ``seed, seed + 1, ...``); return and optionally write ``eval.json``.
 
     ``make`` builds a fresh policy (in each worker process when ``workers > 1``: it must be
     picklable, e.g. a ``functools.partial``). Results do not depend on ``workers``. The first
     ``videos`` episodes are also rendered (top camera, ``video_size``) to
-    ``out_dir/videos/episode_<seed>.mp4``.
+    ``out_dir/videos/episode_<seed>.mp4``. ``instruction``: passed in every observation as
+    ``obs["task"]``, for policies trained on several instructions.
     """
     if videos and out_dir is None:
         raise ValueError("`videos` needs `out_dir` to write them to")
@@ -262,6 +266,7 @@ def evaluate(
             tuple(cameras),
             Path(out_dir) / "videos" / f"episode_{seed + i}.mp4" if i < videos else None,
             tuple(video_size),
+            instruction,
         )
         for i in range(episodes)
     ]
@@ -288,6 +293,7 @@ def evaluate(
         **{k: float(np.nanmean([r[k] for r in rows])) for k in ("mean_squared_jerk", "boundary_jump", "step_change")},
         "seeds": [seed, seed + episodes - 1],
         "steps_per_replan": steps_per_replan,
+        "instruction": instruction,
         "per_episode": rows,
     }
     if out_dir is not None:

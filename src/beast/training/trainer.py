@@ -18,7 +18,7 @@ import math
 import os
 import time
 from contextlib import nullcontext
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -196,6 +196,8 @@ def train(
 
     cameras = policy_config.cameras if policy_config.obs == "pixels" else ()
     episodes = load_demonstrations(data, cameras=cameras)
+    if cameras:  # pixel policies never read the object pose (tasks with different poses can then mix)
+        episodes = [replace(ep, env_state=None) for ep in episodes]
     if cfg.val_episodes >= len(episodes):
         raise ValueError(f"`val_episodes` expected < {len(episodes)} episodes in {data}, got {cfg.val_episodes}")
     split = len(episodes) - cfg.val_episodes
