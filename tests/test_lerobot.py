@@ -41,6 +41,12 @@ def test_hdf5_to_lerobot_v3_round_trip(tmp_path):
             assert np.abs(video.astype(float) - raw).mean() < 8  # H.264 is lossy
     actions = load_episodes(tmp_path / "lr")
     assert len(actions) == 2 and actions[0].shape == (400, 14)
+    # the recorded instruction travels as the episodes' task, in HDF5 and in LeRobot
+    from beast.data.chunks import load_demonstrations
+    from beast.envs.aloha import INSTRUCTIONS
+
+    assert {ep["task"] for ep in episodes} == {INSTRUCTIONS["insertion"]}
+    assert load_demonstrations(h5)[0].task == INSTRUCTIONS["insertion"]
     bad = CliRunner().invoke(app, ["to-lerobot", str(h5), str(tmp_path / "lr")])
     assert bad.exit_code == 2 and "already holds a dataset" in bad.output
 

@@ -245,7 +245,8 @@ def hdf5_to_lerobot_v3(h5_path: str | Path, root: str | Path) -> Path:
     import h5py
 
     with h5py.File(h5_path, "r") as f:
-        task, fps = str(f.attrs.get("task", "unknown")), int(f.attrs.get("fps", 50))
+        task = str(f.attrs.get("instruction", f.attrs.get("task", "unknown")))
+        fps = int(f.attrs.get("fps", 50))
         episodes = []
         for name in sorted((n for n in f if "action" in f[n]), key=lambda n: int(n.rsplit("_", 1)[-1])):
             g = f[name]

@@ -38,7 +38,7 @@ from gym_aloha.tasks.sim import BimanualViperXTask, InsertionTask, TransferCubeT
 from gym_aloha.utils import sample_box_pose, sample_insertion_pose
 from gymnasium import spaces
 
-__all__ = ["EPISODE_STEPS", "TASKS", "AlohaEnv", "apply_physics_fixes", "make_env"]
+__all__ = ["EPISODE_STEPS", "INSTRUCTIONS", "TASKS", "AlohaEnv", "apply_physics_fixes", "make_env"]
 
 EPISODE_STEPS = 400
 ACTION_DIM = 14
@@ -100,6 +100,11 @@ class _Insertion(_SceneMixin, InsertionTask):
 TASKS = {
     "transfer_cube": ("bimanual_viperx_transfer_cube.xml", _TransferCube, 7),
     "insertion": ("bimanual_viperx_insertion.xml", _Insertion, 14),
+}
+# What recorded demonstrations store as their language instruction (HDF5 attribute, LeRobot task).
+INSTRUCTIONS = {
+    "transfer_cube": "pick up the cube and hand it to the other arm",
+    "insertion": "pick up the peg and the socket and insert the peg into the socket",
 }
 
 

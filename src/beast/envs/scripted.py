@@ -35,7 +35,7 @@ from gym_aloha.tasks.sim_end_effector import (
 )
 from scipy.spatial.transform import Rotation
 
-from beast.envs.aloha import EPISODE_STEPS, AlohaEnv, apply_physics_fixes, sample_object_pose
+from beast.envs.aloha import EPISODE_STEPS, INSTRUCTIONS, AlohaEnv, apply_physics_fixes, sample_object_pose
 
 __all__ = ["Demonstration", "WaypointPolicy", "record_demonstrations", "record_episode", "scripted_joint_trajectory"]
 
@@ -312,6 +312,7 @@ def record_demonstrations(
                 seeds.append(seed + attempts - 1)
                 bar.advance(job)
     versions = {f"version_{p}": md.version(p) for p in ("mujoco", "dm-control", "gym-aloha", "beast-tokenizer")}
-    attrs = dict(task=task, fps=50, obs=obs, noise=noise, seeds=np.array(seeds), attempts=attempts, **versions)
+    attrs = dict(task=task, instruction=INSTRUCTIONS[task], fps=50, obs=obs, noise=noise, seeds=np.array(seeds))
+    attrs.update(attempts=attempts, **versions)
     write_episodes(out, kept, attrs)
     return len(kept), attempts
