@@ -28,7 +28,7 @@ __all__ = ["ChunkDataset", "Episode", "load_demonstrations", "move_batch"]
 class Episode:
     """One demonstration: ``action`` (S, D), ``qpos`` (S, J), ``env_state`` (S, E), ``images[cam]`` (S, H, W, 3) uint8.
 
-    ``task``: its language instruction, when the data has one (LeRobot's ``tasks``, an HDF5
+    Stored as float32. ``task``: its language instruction, when the data has one (LeRobot's ``tasks``, an HDF5
     ``instruction`` attribute).
     """
 
@@ -37,6 +37,12 @@ class Episode:
     env_state: np.ndarray | None = None
     images: dict[str, np.ndarray] = field(default_factory=dict)
     task: str | None = None
+
+    def __post_init__(self) -> None:  # the policies compute in float32
+        self.action = np.asarray(self.action, dtype=np.float32)
+        self.qpos = np.asarray(self.qpos, dtype=np.float32)
+        if self.env_state is not None:
+            self.env_state = np.asarray(self.env_state, dtype=np.float32)
 
     def __len__(self) -> int:
         return len(self.action)
