@@ -101,11 +101,12 @@ PRESETS: dict[str, dict[str, dict[str, Any]]] = {
         },
         "policy": {"chunk_size": 20, "num_basis": 10},
     },
-    # The tiny random Florence-2 from scratch on 2 CPU cores, small images.
+    # The tiny random Florence-2 from scratch on 2 CPU cores, small images. 1e-3: after 2400 steps its
+    # greedy chunks erred 7.6 mrad on fresh demos against 24.0 at 3e-4 (README, benchmarks/token_heads.py).
     "cpu": {
         "train": {
-            "lr": 3e-4,
-            "lr_backbone": 3e-4,
+            "lr": 1e-3,
+            "lr_backbone": 1e-3,
             "betas": [0.9, 0.95],
             "weight_decay": 0.0,
             "batch_size": 16,
