@@ -20,7 +20,7 @@ class BeastFConfig(ActionTokensConfig):
 
     Model
         vlm: hub id or local folder of Florence-2 weights (``florence-community/Florence-2-base``,
-            ``-large``), or ``"tiny"`` (random, 1.9 M parameters; tests and CPU runs).
+            ``-large``), or ``"tiny"`` (random, 2.1 M parameters; tests and CPU runs).
         vlm_image_size: (H, W) fed to DaViT (the official code: 224x224 on CALVIN).
         freeze_vision: keep the DaViT weights fixed (the paper fine-tunes everything).
     Encoder input
