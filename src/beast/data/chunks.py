@@ -185,9 +185,14 @@ class ChunkDataset:
         """Every action of every episode laid end to end, (S, D) float64 (for fitting a tokenizer)."""
         return np.concatenate([ep.action for ep in self.episodes]).astype(np.float64)
 
+    def _chunk(self, e: int, t: int) -> np.ndarray:
+        """Actions ``t .. t + T`` of episode ``e``, padded with its last action."""
+        chunk = self.episodes[e].action[t : t + self.chunk_size]
+        return np.concatenate([chunk, np.repeat(chunk[-1:], self.chunk_size - len(chunk), axis=0)])
+
     def action_chunks(self) -> np.ndarray:
-        """The action chunk of every sample, (len(self), T, D) float64, padded as in :meth:`batch`."""
-        return self.batch(np.arange(len(self)))["action"].numpy().astype(np.float64)
+        """The action chunk of every sample, (len(self), T, D) float64, padded as in :meth:`batch` (no images read)."""
+        return np.stack([self._chunk(e, t) for e, t in self.index]).astype(np.float64)
 
     def batch(self, rows: np.ndarray) -> dict[str, torch.Tensor]:
         """The samples ``self.index[rows]`` as a dict of CPU tensors (float32; ``images`` uint8)."""
@@ -195,12 +200,8 @@ class ChunkDataset:
         qpos, env, action, pad, prev, images, tasks = [], [], [], [], [], [], []
         for e, t in self.index[rows]:
             ep = self.episodes[e]
-            chunk = ep.action[t : t + T]
-            n = len(chunk)
-            if n < T:
-                chunk = np.concatenate([chunk, np.repeat(chunk[-1:], T - n, axis=0)])
-            action.append(chunk)
-            pad.append(np.arange(T) >= n)
+            action.append(self._chunk(e, t))
+            pad.append(np.arange(T) >= len(ep) - t)
             qpos.append(ep.qpos[t])
             if t > 0:
                 prev.append(ep.action[t - 1])

@@ -159,8 +159,8 @@ class BeastFPolicy(TokenPolicy):
         ids = torch.full((B, 1), self.start_id, dtype=torch.long, device=memory.device)
         ended = torch.zeros(B, dtype=torch.bool, device=memory.device)
         cache, out = None, []
+        context = {"encoder_hidden_states": memory, "encoder_attention_mask": memory_mask}
         for _ in range(L):
-            context = {"encoder_hidden_states": memory, "encoder_attention_mask": memory_mask}
             if use_cache:
                 step = decoder(input_ids=ids[:, -1:], cache=cache, use_cache=True, **context)
                 cache = step.cache
