@@ -170,8 +170,8 @@ def test_workers_after_torch_has_run(demos_h5, tmp_path):
     from beast.training import train
 
     torch.ones(256, 256) @ torch.ones(256, 256)  # start torch's thread pool in this process
-    overrides = {"steps": "1", "policy.chunk_size": "20", "policy.num_basis": "6", "policy.hidden_dim": "32",
-                 "policy.n_heads": "4", "policy.dim_feedforward": "64"}  # fmt: skip
+    overrides = {"steps": 1, "policy.chunk_size": 20, "policy.num_basis": 6, "policy.hidden_dim": 32,
+                 "policy.n_heads": 4, "policy.dim_feedforward": 64}  # fmt: skip
     pcfg, tcfg = make_configs("beast-act", preset="cpu", overrides=overrides)
     train("beast-act", demos_h5, tmp_path / "run", policy_config=pcfg, train_config=tcfg, progress=False)
     make = partial(evaluate_mod.load_policy, str(tmp_path / "run"))

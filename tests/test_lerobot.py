@@ -48,7 +48,7 @@ def test_hdf5_to_lerobot_v3_round_trip(tmp_path):
     assert {ep["task"] for ep in episodes} == {INSTRUCTIONS["insertion"]}
     assert load_demonstrations(h5)[0].task == INSTRUCTIONS["insertion"]
     bad = CliRunner().invoke(app, ["to-lerobot", str(h5), str(tmp_path / "lr")])
-    assert bad.exit_code == 2 and "already holds a dataset" in bad.output
+    assert bad.exit_code == 2 and "is not empty" in bad.output
 
 
 def _write_image_feature(root, frames):
@@ -95,9 +95,9 @@ def test_multi_task_dataset_with_image_features_trains_a_language_conditioned_po
     assert ds.tasks == ("open the drawer", "put the bowl on the plate")
     assert ds.batch(np.array([0, 30]))["task"] == ["open the drawer", "put the bowl on the plate"]
 
-    overrides = {"policy.d_model": "32", "policy.n_layer": "1", "policy.n_head": "2", "policy.chunk_size": "8",
-                 "policy.num_basis": "5", "policy.obs": "pixels", "policy.cameras": '["image"]',
-                 "policy.fix_first_point": "false", "train.steps": "2", "train.batch_size": "4"}  # fmt: skip
+    overrides = {"policy.d_model": 32, "policy.n_layer": 1, "policy.n_head": 2, "policy.chunk_size": 8,
+                 "policy.num_basis": 5, "policy.obs": "pixels", "policy.cameras": ["image"],
+                 "policy.fix_first_point": False, "train.steps": 2, "train.batch_size": 4}  # fmt: skip
     pcfg, tcfg = make_configs("beast-d", overrides=overrides)
     train("beast-d", root, tmp_path / "run", policy_config=pcfg, train_config=tcfg, progress=False)
     controller = load_trained_policy(tmp_path / "run")

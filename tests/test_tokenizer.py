@@ -316,7 +316,7 @@ def test_every_valid_token_sequence_decodes(tokenizer, data):
     [
         (dict(num_basis=3, degree=4), "num_basis` expected >= degree"),
         (dict(num_basis=60), "num_basis` expected <= seq_len"),
-        (dict(vocab_size=1), "vocab_size` expected >= 2"),
+        (dict(vocab_size=1), "vocab_size` expected an int >= 2"),
         (dict(ridge=-1.0), "ridge"),
         (dict(gripper_dims=(7,)), r"gripper_dims` expected indices in \[-7, 7\)"),
         (dict(gripper_dims=(1, 1)), "distinct"),

@@ -72,10 +72,12 @@ class TokenizerBase:
     @classmethod
     def _config_from_description(cls, data: dict[str, Any], overrides: dict[str, Any]) -> Any:
         check_header(data, cls.__name__, cls.format_version)
-        try:
-            return cls.config_class.from_dict({**data["config"], **overrides})
-        except KeyError as exc:
-            raise ValueError(f"tokenizer description is missing the key {exc}") from None
+        if "config" not in data:
+            raise ValueError("tokenizer description is missing the key 'config'")
+        config = data["config"]
+        if not isinstance(config, dict):
+            raise TypeError(f"`config` expected a JSON object, got {type(config).__name__} {config!r}")
+        return cls.config_class.from_dict({**config, **overrides})
 
     @classmethod
     def _from_description(cls, data: dict[str, Any], folder: Path, **overrides: Any) -> Any:
@@ -85,7 +87,10 @@ class TokenizerBase:
     def from_pretrained(cls, pretrained_path: str | os.PathLike, **overrides: Any) -> Any:
         """Load what :meth:`save_pretrained` wrote (a folder or its JSON); ``overrides`` replace config fields."""
         data, folder = read_config(pretrained_path, CONFIG_NAME)
-        return cls._from_description(data, folder, **overrides)
+        try:
+            return cls._from_description(data, folder, **overrides)
+        except (TypeError, ValueError) as exc:
+            raise type(exc)(f"{folder / CONFIG_NAME}: {exc}") from None
 
 
 class VLMIdsMixin:

@@ -1,35 +1,285 @@
-"""Checks shared by the tokenizer configuration dataclasses."""
+"""One configuration mechanism for every config dataclass: typed fields, ranges, strict ``from_dict``.
+
+A config is a dataclass that inherits :class:`ConfigMixin`. Each field is checked against its
+annotation when the dataclass is built (from Python or from a saved dict):
+
+* ``bool`` takes only ``True``/``False`` (never a truthy string or ``1``);
+* ``int`` takes integers (not bools); ``float`` takes finite real numbers (ints are converted);
+* ``str`` takes strings; ``Literal[...]`` one of its choices;
+* ``tuple[X, ...]`` / ``tuple[X, Y]`` take lists or tuples whose items check as ``X`` (JSON
+  lists come back as tuples);
+* ``X | None`` also takes ``None``.
+
+Ranges are field metadata (:func:`bounded`). Errors name the field, what was expected and what
+came: ``TypeError`` for a wrong type, ``ValueError`` for a value out of range or an unknown key.
+Checks that involve several fields stay in each class's ``__post_init__``, after
+``super().__post_init__()``.
+"""
 
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, TypeVar
+import math
+import numbers
+import types
+import typing
+from collections.abc import Mapping
+from functools import cache
+from typing import Any, Literal, TypeVar, Union
 
 import numpy as np
 
+__all__ = ["ConfigMixin", "bounded", "check_fields", "config_from_dict", "field_types"]
+
 C = TypeVar("C")
 
+_RANGE = "beast_range"
 
-def check_ints(config: Any, minimums: dict[str, int]) -> None:
-    """Each named field must be an int (not bool) of at least its minimum."""
-    for name, minimum in minimums.items():
-        value = getattr(config, name)
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-            raise TypeError(f"`{name}` expected an int, got {type(value).__name__} {value!r}")
-        if value < minimum:
-            raise ValueError(f"`{name}` expected >= {minimum}, got {value}")
+
+def bounded(
+    default: Any = dataclasses.MISSING,
+    *,
+    ge: float | None = None,
+    gt: float | None = None,
+    le: float | None = None,
+    lt: float | None = None,
+) -> Any:
+    """A dataclass field whose number (or each number of a tuple) must lie in a range.
+
+    >>> from dataclasses import dataclass
+    >>> @dataclass
+    ... class Example(ConfigMixin):
+    ...     steps: int = bounded(10, ge=1)
+    >>> Example(steps=0)
+    Traceback (most recent call last):
+    ...
+    ValueError: `steps` expected an int >= 1, got 0
+    """
+    return dataclasses.field(default=default, metadata={_RANGE: (ge, gt, le, lt)})
+
+
+@cache
+def field_types(cls: type) -> dict[str, Any]:
+    """The resolved annotations of a config dataclass's init fields, by name."""
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls) if f.init}
+
+
+def _is_union(tp: Any) -> bool:
+    return typing.get_origin(tp) in (Union, types.UnionType)
+
+
+def describe(tp: Any) -> str:
+    """What a value of annotation ``tp`` is, for error messages ("an int", "a list of ints", ...)."""
+    if tp is Any:
+        return "any value"
+    if tp is type(None):
+        return "None"
+    if tp is bool:
+        return "a bool (true or false)"
+    if tp is int:
+        return "an int"
+    if tp is float:
+        return "a number"
+    if tp is str:
+        return "a string"
+    if _is_union(tp):
+        return " or ".join(describe(a) for a in typing.get_args(tp))
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is Literal:
+        return f"one of {args!r}"
+    if origin in (tuple, list):
+        if origin is list or (len(args) == 2 and args[1] is Ellipsis):
+            item = describe(args[0]).removeprefix("an ").removeprefix("a ")
+            return f"a list of {item}s"
+        return f"a list of {len(args)} items ({', '.join(describe(a) for a in args)})"
+    if origin is dict or tp is dict:
+        return "a mapping"
+    return getattr(tp, "__name__", str(tp))
+
+
+def _got(value: Any) -> str:
+    text = repr(value)
+    if len(text) > 80:
+        text = text[:77] + "..."
+    return f"{type(value).__name__} {text}"
+
+
+class _Mismatch(Exception):
+    """The value does not have the annotated type (turned into a TypeError naming the field)."""
+
+
+class _NotAChoice(Exception):
+    """The value has the right type but is none of a ``Literal``'s choices (a ValueError)."""
+
+
+def _coerce(value: Any, tp: Any) -> Any:
+    """``value`` as annotation ``tp`` (lists to tuples, ints to floats, NumPy scalars to Python), or raise."""
+    if tp is Any:
+        return value
+    if tp is type(None):
+        if value is None:
+            return None
+        raise _Mismatch
+    if _is_union(tp):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _coerce(value, arg)
+            except (_Mismatch, _NotAChoice):
+                pass
+        raise _Mismatch
+    if tp is bool:
+        if isinstance(value, (bool, np.bool_)):
+            return bool(value)
+        raise _Mismatch
+    if tp is int:
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+            raise _Mismatch
+        return int(value)
+    if tp is float:
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+            raise _Mismatch
+        return float(value)
+    if tp is str:
+        if isinstance(value, str):
+            return value
+        raise _Mismatch
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is Literal:
+        for choice in args:
+            if type(value) is type(choice) and value == choice:
+                return choice
+        if any(type(value) is type(choice) for choice in args):
+            raise _NotAChoice
+        raise _Mismatch
+    if origin in (tuple, list):
+        if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, (list, tuple, np.ndarray)):
+            raise _Mismatch
+        items = list(value)
+        if origin is list or (len(args) == 2 and args[1] is Ellipsis):
+            out = [_coerce(v, args[0]) for v in items]
+        else:
+            if len(items) != len(args):
+                raise _Mismatch
+            out = [_coerce(v, a) for v, a in zip(items, args, strict=True)]
+        return tuple(out) if origin is tuple else out
+    if origin is dict or tp is dict:
+        if isinstance(value, Mapping):
+            return dict(value)
+        raise _Mismatch
+    if isinstance(tp, type):
+        if isinstance(value, tp):
+            return value
+        raise _Mismatch
+    return value  # an annotation this module does not check
+
+
+def _numbers(value: Any) -> list[float]:
+    if isinstance(value, (tuple, list)):
+        return [v for item in value for v in _numbers(item)]
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        return [value]
+    return []
+
+
+def check_value(name: str, value: Any, tp: Any, bounds: tuple | None = None) -> Any:
+    """Check one field; return its value in canonical form (tuples, Python scalars)."""
+    try:
+        value = _coerce(value, tp)
+    except _Mismatch:
+        raise TypeError(f"`{name}` expected {describe(tp)}, got {_got(value)}") from None
+    except _NotAChoice:
+        raise ValueError(f"`{name}` expected {describe(tp)}, got {value!r}") from None
+    nums = _numbers(value)
+    for v in nums:
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ValueError(f"`{name}` expected a finite number, got {value!r}")
+    if bounds is not None:
+        ge, gt, le, lt = bounds
+        parts = [f">= {ge}" if ge is not None else "", f"> {gt}" if gt is not None else ""]
+        parts += [f"<= {le}" if le is not None else "", f"< {lt}" if lt is not None else ""]
+        for v in nums:
+            if (
+                (ge is not None and v < ge)
+                or (gt is not None and v <= gt)
+                or (le is not None and v > le)
+                or (lt is not None and v >= lt)
+            ):
+                kind = describe(tp).split(" or None")[0]
+                raise ValueError(f"`{name}` expected {kind} {' and '.join(p for p in parts if p)}, got {value!r}")
+    return value
+
+
+def check_fields(config: Any) -> None:
+    """Check (and canonicalise in place) every init field of a config dataclass against its annotation."""
+    for f in dataclasses.fields(config):
+        if not f.init:
+            continue
+        tp = field_types(type(config))[f.name]
+        value = check_value(f.name, getattr(config, f.name), tp, f.metadata.get(_RANGE))
+        object.__setattr__(config, f.name, value)  # frozen dataclasses too
+
+
+def config_from_dict(cls: type[C], data: Any, *, source: str | None = None) -> C:
+    """``cls(**data)`` for a config dataclass, strictly: a mapping with known keys and typed values.
+
+    Parameters
+    ----------
+    cls : dataclass type
+    data : mapping
+        Field names to values (JSON lists are accepted for tuples).
+    source : str, optional
+        Where ``data`` came from (a file's path); it prefixes every error message.
+    """
+    prefix = f"{source}: " if source else ""
+    if not isinstance(data, Mapping):
+        raise TypeError(f"{prefix}`config` of {cls.__name__} expected a mapping (JSON object), got {_got(data)}")
+    known = set(field_types(cls))
+    bad = [k for k in data if not isinstance(k, str)]
+    unknown = sorted(set(data) - known - set(bad))
+    if bad or unknown:
+        raise ValueError(
+            f"{prefix}{cls.__name__} got unknown keys {sorted(map(str, bad)) + unknown}; known: {sorted(known)}"
+        )
+    try:
+        return cls(**data)
+    except (TypeError, ValueError) as exc:
+        if not source:
+            raise
+        raise type(exc)(f"{prefix}{exc}") from None
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
+class ConfigMixin:
+    """``__post_init__`` type and range checks, ``to_dict`` (JSON-ready) and a strict ``from_dict``."""
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as plain JSON values (tuples become lists)."""
+        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}  # type: ignore[arg-type]
+
+    @classmethod
+    def from_dict(cls: type[C], data: Mapping[str, Any], *, source: str | None = None) -> C:
+        """Build from what :meth:`to_dict` wrote; unknown keys and mistyped values raise, naming the field."""
+        return config_from_dict(cls, data, source=source)
 
 
 def check_quantiles(low: float, high: float) -> None:
     if not 0 <= low < high <= 1:
         raise ValueError(f"`low_quantile`, `high_quantile` expected 0 <= low < high <= 1, got {low}, {high}")
-
-
-def config_from_dict(cls: type[C], data: dict[str, Any], tuple_fields: tuple[str, ...] = ()) -> C:
-    """``cls(**data)`` that names unknown keys and turns JSON lists back into tuples."""
-    known = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - known)
-    if unknown:
-        raise ValueError(f"`config` has unknown keys {unknown}; expected a subset of {sorted(known)}")
-    data = {k: tuple(v) if k in tuple_fields else v for k, v in data.items()}
-    return cls(**data)

@@ -1,10 +1,21 @@
-"""Readable, atomic persistence shared by every tokenizer (one JSON config per folder)."""
+"""Readable, atomic persistence shared by the package: JSON configs, temporary names, output folders.
+
+Every file is written under a temporary name beside its target and renamed into place, so a
+crash never leaves half a file. Temporary names are ``.<target>.<pid>.<random>.tmp``; one left
+by a killed process (its pid no longer runs) is removed the next time that target is written.
+Files and folders get the usual modes under the user's umask (0644 / 0755 by default), not the
+owner-only modes of :mod:`tempfile`.
+"""
 
 from __future__ import annotations
 
 import json
+import math
 import os
+import shutil
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -12,23 +23,139 @@ from typing import Any
 POLICY_FILE = "policy.json"
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and ``os.replace``: never half a file."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(target: Path) -> None:
+    """Remove temporaries of ``target`` left by processes that no longer run."""
+    parent = target.parent
+    if not parent.is_dir():
+        return
+    for tmp in parent.glob(f".{target.name}.*.tmp"):
+        pid = tmp.name[len(target.name) + 2 :].split(".", 1)[0]
+        if pid.isdigit() and not _pid_alive(int(pid)):
+            if tmp.is_dir() and not tmp.is_symlink():
+                shutil.rmtree(tmp, ignore_errors=True)
+            else:
+                tmp.unlink(missing_ok=True)
+
+
+def temporary_path(target: Path, *, directory: bool = False) -> Path:
+    """A new temporary file (or folder) beside ``target``, with the umask's usual mode."""
+    target = Path(target)
+    remove_stale_temporaries(target)
+    prefix = f".{target.name}.{os.getpid()}."
+    if directory:
+        tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=prefix, suffix=".tmp"))
+        os.chmod(tmp, 0o777 & ~_umask())
+    else:
+        fd, name = tempfile.mkstemp(dir=target.parent, prefix=prefix, suffix=".tmp")
+        os.close(fd)
+        tmp = Path(name)
+        os.chmod(tmp, 0o666 & ~_umask())
+    return tmp
+
+
+@contextmanager
+def atomic_path(target: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path beside ``target``; on success rename it onto ``target``, on failure remove it.
+
+    For writers that need a file name (h5py, safetensors, torch.save)."""
+    target = Path(target)
+    tmp = temporary_path(target)
+    try:
+        yield tmp
+        os.replace(tmp, target)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
 
 
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and ``os.replace``: never half a file."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+def strict_json(value: Any) -> Any:
+    """``value`` with every non-finite float (NaN, inf) replaced by ``None``, so it is strict JSON."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict_json(v) for v in value]
+    if hasattr(value, "item") and getattr(value, "ndim", None) == 0:  # NumPy / torch scalars
+        return strict_json(value.item())
+    if hasattr(value, "tolist"):
+        return strict_json(value.tolist())
+    return value
+
+
 def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
-    """JSON with indent 2, sorted keys and a trailing newline, written atomically."""
-    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
+    """Strict JSON (undefined figures as ``null``) with indent 2, sorted keys and a trailing newline, atomically."""
+    write_text_atomic(path, json.dumps(strict_json(data), indent=2, sort_keys=True, allow_nan=False) + "\n")
+
+
+def check_output_target(path: str | os.PathLike, *, overwrite: bool, name: str = "out") -> Path:
+    """Refuse an output folder that is a file, or that holds files unless ``overwrite``."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"`{name}` expected a folder, got the existing file {path}")
+    if path.is_dir() and any(path.iterdir()) and not overwrite:
+        raise ValueError(
+            f"`{name}` {path} is not empty; choose another folder or pass --overwrite (overwrite=True) to replace it"
+        )
+    return path
+
+
+@contextmanager
+def output_folder(path: str | os.PathLike, *, overwrite: bool = False, name: str = "out") -> Iterator[Path]:
+    """A folder for a command's results that holds all of them or, after a failure, none.
+
+    Refuses a non-empty folder unless ``overwrite``. With ``overwrite``, the old contents are moved
+    aside and deleted only once the new results are complete; a failure removes what was written
+    and puts them back.
+    """
+    path = check_output_target(path, overwrite=overwrite, name=name)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(path)
+    existed, aside = path.is_dir(), None
+    if existed and any(path.iterdir()):
+        aside = temporary_path(path, directory=True)
+        os.replace(path, aside)
+    elif existed:
+        path.rmdir()
+    path.mkdir()
+    try:
+        yield path
+    except BaseException:
+        shutil.rmtree(path, ignore_errors=True)
+        if aside is not None:
+            os.replace(aside, path)
+        elif existed:
+            path.mkdir()
+        raise
+    if aside is not None:
+        shutil.rmtree(aside, ignore_errors=True)
 
 
 def read_config(pretrained_path: str | os.PathLike, config_name: str) -> tuple[dict[str, Any], Path]:
@@ -40,7 +167,7 @@ def read_config(pretrained_path: str | os.PathLike, config_name: str) -> tuple[d
         raise ValueError(f"`pretrained_path` expected a folder with {config_name}, got {pretrained_path} (not found)")
     try:
         data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path} is not valid JSON: {exc}") from None
     if not isinstance(data, dict):
         raise ValueError(f"{path} expected a JSON object, got {type(data).__name__}")

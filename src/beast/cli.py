@@ -1,19 +1,123 @@
-"""The ``beast`` command line."""
+"""The ``beast`` command line: thin commands over the Python API, behind one error boundary.
+
+Every argument, input file and config is checked before the first output is written. A user
+error (a bad value, a missing or corrupt file, a missing optional extra) ends the command with
+one line ``error: ...`` on stderr and exit code 2, without a traceback; ``beast --debug ...`` or
+``BEAST_DEBUG=1`` shows the traceback too. Any other exception is a bug and keeps its traceback.
+Commands that write a folder of results refuse a non-empty one unless ``--overwrite``, and a
+failed command leaves nothing at its target.
+"""
 
 from __future__ import annotations
 
+import json
+import os
+import sys
+import traceback
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
-import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
+from typer.core import TyperGroup
 
 import beast
+from beast._io import output_folder
+from beast.errors import OPTIONAL_DEPENDENCIES, MissingDependencyError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, help="BEAST action tokenizer tools.")
 console = Console()
+USER_ERROR_EXIT = 2
+_state = {"debug": False}
+
+Overwrite = Annotated[bool, typer.Option(help="Replace the contents of a non-empty output folder.")]
+
+
+def _debug_enabled() -> bool:
+    return _state["debug"] or os.environ.get("BEAST_DEBUG", "").strip().lower() in ("1", "true", "yes", "on")
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def user_error_message(exc: BaseException) -> str | None:
+    """The one-line message of an error the user can fix, or ``None`` for a bug (which keeps its traceback)."""
+    if isinstance(exc, MissingDependencyError):
+        return _one_line(exc)
+    if isinstance(exc, ModuleNotFoundError):
+        root = (exc.name or "").split(".")[0]
+        if root in OPTIONAL_DEPENDENCIES:
+            extra = OPTIONAL_DEPENDENCIES[root]
+            return f"{root} is not installed; it comes with pip install 'beast-tokenizer[{extra}]'"
+        return None
+    if isinstance(exc, OSError):
+        if exc.strerror and exc.filename:
+            return f"{exc.strerror}: {exc.filename}"
+        return _one_line(exc) or type(exc).__name__
+    if isinstance(exc, (ValueError, TypeError, EOFError)):
+        return _one_line(exc) or type(exc).__name__
+    if type(exc).__name__ in ("SafetensorError", "UnpicklingError", "BadZipFile", "ArrowException", "HeaderTooLarge"):
+        return _one_line(exc) or type(exc).__name__
+    return None
+
+
+def _report(exc: Exception) -> int | None:
+    """Print a user error as one line on stderr and return its exit code; ``None`` for a bug."""
+    if isinstance(exc, (typer.Exit, typer.Abort)):
+        return None
+    if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):  # click's usage errors (a bad option)
+        ctx = getattr(exc, "ctx", None)
+        hint = f" (see {ctx.command_path} --help)" if ctx is not None and exc.exit_code == 2 else ""
+        message = _one_line(exc.format_message())
+        if message:  # (an empty one: help was shown for a bare `beast`)
+            typer.echo(f"error: {message}{hint}", err=True)
+        return exc.exit_code
+    message = user_error_message(exc)
+    if message is None:
+        return None
+    if _debug_enabled():
+        traceback.print_exc()
+    typer.echo(f"error: {message}", err=True)
+    return USER_ERROR_EXIT
+
+
+class _ErrorBoundary(TyperGroup):
+    """The ``beast`` group: every user error becomes one ``error: ...`` line on stderr and a non-zero exit."""
+
+    def main(self, args: Sequence[str] | None = None, prog_name: str | None = None, **extra: Any) -> Any:
+        standalone = extra.pop("standalone_mode", True)
+        _state["debug"] = False
+        try:
+            result = super().main(args, prog_name, standalone_mode=False, **extra)
+            code = result if isinstance(result, int) else 0
+        except typer.Abort:
+            typer.echo("error: aborted", err=True)
+            code = 1
+        except Exception as exc:
+            code = _report(exc)
+            if code is None:
+                raise
+        if code == 130:
+            typer.echo("interrupted", err=True)
+        if standalone:
+            sys.exit(code)
+        return code
+
+
+app = typer.Typer(
+    cls=_ErrorBoundary,
+    add_completion=False,
+    no_args_is_help=True,
+    help="BEAST action tokenizer tools.",
+    pretty_exceptions_enable=False,
+)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``beast`` with ``argv`` (default ``sys.argv[1:]``) and return the exit code."""
+    return app(args=list(sys.argv[1:] if argv is None else argv), prog_name="beast", standalone_mode=False)
 
 
 def _version(value: bool) -> None:
@@ -27,8 +131,12 @@ def _main(
     version: Annotated[
         bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")
     ] = False,
+    debug: Annotated[
+        bool, typer.Option("--debug", help="Show the traceback of errors too (or set BEAST_DEBUG=1).")
+    ] = False,
 ) -> None:
     """BEAST: B-spline Encoded Action Sequence Tokenizer."""
+    _state["debug"] = debug
 
 
 @app.command()
@@ -36,11 +144,14 @@ def demo(
     out: Annotated[Path, typer.Option(help="Folder for demo.png and demo.json.")] = Path("outputs/demo"),
     num_basis: Annotated[int, typer.Option(help="Control points per DoF for the plots.")] = 10,
     seed: Annotated[int, typer.Option(help="Seed of the data and the simulated token noise.")] = 0,
+    overwrite: Overwrite = False,
 ) -> None:
     """Fit BEAST on built-in smooth chunks; print tokens and errors; plot continuity."""
     from beast.experiments.demo import DemoSettings, run_demo
 
-    run_demo(out, DemoSettings(num_basis=num_basis, seed=seed), console)
+    settings = DemoSettings(num_basis=num_basis, seed=seed)
+    with output_folder(out, overwrite=overwrite, name="--out") as folder:
+        run_demo(folder, settings, console)
 
 
 @app.command()
@@ -62,6 +173,7 @@ def compare(
     out: Annotated[Path, typer.Option(help="Folder for compare.md, compare.json and compare.png.")] = Path(
         "outputs/compare"
     ),
+    overwrite: Overwrite = False,
 ) -> None:
     """Compare BEAST, Binning+AC and FAST on the same episodes: tokens, error, continuity, speed, robustness."""
     from beast.data import load_episodes
@@ -74,15 +186,12 @@ def compare(
         gripper_dims=tuple(gripper_dims or ()),
         timing_repeats=timing_repeats,
     )
-    try:
-        if data is None:
-            eps, name = default_episodes(episodes, steps), f"built-in synthetic episodes ({episodes} x {steps} x 7)"
-        else:
-            eps, name = load_episodes(data, key), str(data)
-        run_compare(eps, out, settings, data_name=name, console=console)
-    except (ValueError, TypeError) as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+    if data is None:
+        eps, name = default_episodes(episodes, steps), f"built-in synthetic episodes ({episodes} x {steps} x 7)"
+    else:
+        eps, name = load_episodes(data, key), str(data)
+    with output_folder(out, overwrite=overwrite, name="--out") as folder:
+        run_compare(eps, folder, settings, data_name=name, console=console)
 
 
 @app.command()
@@ -101,6 +210,7 @@ def toy(
     n_head: Annotated[int | None, typer.Option(help="Attention heads [4].")] = None,
     dropout: Annotated[float | None, typer.Option(help="Dropout [0].")] = None,
     threads: Annotated[int | None, typer.Option(help="torch CPU threads [2].")] = None,
+    overwrite: Overwrite = False,
 ) -> None:
     """The paper's toy task (§5.1): BEAST, BEAST (PD), Binning+AC and Binning with one transformer."""
     from dataclasses import replace
@@ -121,7 +231,9 @@ def toy(
         dropout=dropout,
         threads=threads,
     )
-    run_toy(out, replace(settings, **{k: v for k, v in given.items() if v is not None}), console)
+    settings = replace(settings, **{k: v for k, v in given.items() if v is not None})
+    with output_folder(out, overwrite=overwrite, name="--out") as folder:
+        run_toy(folder, settings, console)
 
 
 @app.command("record-demos")
@@ -134,22 +246,23 @@ def record_demos(
     noise: Annotated[float, typer.Option(help="Uniform waypoint noise, metres.")] = 0.0,
     seed: Annotated[int, typer.Option(help="First episode seed; episode k of the attempts uses seed + k.")] = 0,
     out: Annotated[Path | None, typer.Option(help="HDF5 file [data/aloha_<task>.h5].")] = None,
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
 ) -> None:
     """Scripted ALOHA demonstrations (end-effector script, joint-space replay), kept when the replay succeeds."""
     from beast.envs.scripted import record_demonstrations
 
-    try:
-        h, w = (int(v) for v in image_size.lower().split("x"))
-    except ValueError:
-        raise typer.BadParameter(
-            f"expected HxW such as 120x160, got {image_size!r}", param_hint="--image-size"
-        ) from None
+    h, w = _image_size(image_size)
     out = out or Path(f"data/aloha_{task}.h5")
+    if out.is_dir():
+        raise ValueError(f"`--out` expected an HDF5 file name, got the folder {out}")
+    if out.exists() and not overwrite:
+        raise ValueError(f"`--out` {out} already exists; choose another file or pass --overwrite to replace it")
     kept, attempts = record_demonstrations(
         task, episodes, out, obs=obs, cameras=tuple(cameras or ("top",)), image_size=(h, w), noise=noise, seed=seed
     )
     console.print(f"{kept} of {attempts} scripted episodes succeeded; wrote {out}")
     if kept < episodes:
+        typer.echo(f"error: only {kept} of the {episodes} episodes asked for succeeded (kept in {out})", err=True)
         raise typer.Exit(1)
 
 
@@ -157,10 +270,9 @@ def _observations_of(checkpoint: Path) -> dict:
     """What a trained policy observes (obs type, cameras, image size), from its run folder's config.json."""
     from beast.training.checkpoint import read_run_config
 
-    try:
-        cfg = read_run_config(checkpoint)["policy"]
-    except ValueError:
+    if not (checkpoint / "config.json").is_file():
         return {}  # not a beast train folder: the policy.json factory decides, state observations
+    cfg = read_run_config(checkpoint)["policy"]
     if cfg.get("obs") != "pixels":
         return {}
     return {"obs": "pixels", "cameras": tuple(cfg["cameras"]), "image_size": tuple(cfg["image_size"])}
@@ -189,6 +301,7 @@ def eval_policy(
     workers: Annotated[int, typer.Option(help="Parallel worker processes.")] = 1,
     video: Annotated[int, typer.Option(help="Write mp4 videos of the first N episodes.")] = 0,
     out: Annotated[Path, typer.Option(help="Folder for eval.json (and videos/).")] = Path("outputs/eval"),
+    overwrite: Overwrite = False,
 ) -> None:
     """Evaluate a policy on an ALOHA task: success rate with a 95% Wilson interval, reward stages, latency."""
     from functools import partial
@@ -207,8 +320,8 @@ def eval_policy(
         sensing = _observations_of(checkpoint)
     else:
         make = partial(make_policy, policy, task, steps_per_replan, str(data) if data else None)
-    try:
-        make()  # fail early on bad arguments, before any worker starts
+    make()  # fail early on bad arguments, before any worker starts or any file is written
+    with output_folder(out, overwrite=overwrite, name="--out") as folder:
         result = evaluate(
             make,
             task,
@@ -216,14 +329,11 @@ def eval_policy(
             seed=seed,
             steps_per_replan=steps_per_replan,
             workers=workers,
-            out_dir=out,
+            out_dir=folder,
             videos=video,
             instruction=instruction,
             **sensing,
         )
-    except (ValueError, TypeError) as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
     low, high = result["success_rate_95ci"]
     console.print(
         f"{policy} on {task}: success {result['success_rate']:.0%} (95% CI {low:.0%}–{high:.0%}) over "
@@ -243,32 +353,28 @@ def train_policy(
     config: Annotated[
         Path | None, typer.Option(help='JSON {"train": {...}, "policy": {...}} applied over the preset.')
     ] = None,
+    overwrite: Annotated[bool, typer.Option(help="Start a new run in a non-empty --out, replacing it.")] = False,
 ) -> None:
     """Train a policy; extra KEY=VALUE arguments override config fields (train.lr=1e-4 policy.num_basis=10)."""
-    import json
     import logging
 
     from beast.policies import make_configs
     from beast.training import train
 
-    overrides = {}
-    for item in ctx.args:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise typer.BadParameter(f"expected KEY=VALUE, got {item!r}", param_hint="overrides")
-        overrides[key] = value
+    if steps is not None and steps < 1:
+        raise ValueError(f"`--steps` expected an int >= 1, got {steps}")
+    policy_cfg = train_cfg = None
+    if not resume:
+        overrides = parse_overrides(policy, ctx.args)
+        extra = _read_json_option(config, "--config") if config else None
+        policy_cfg, train_cfg = make_configs(policy, preset=preset, config=extra, overrides=overrides)
+    elif ctx.args or config or overwrite:
+        raise ValueError("--resume continues with the saved configs; only --steps may change")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    try:
-        policy_cfg = train_cfg = None
-        if not resume:
-            extra = json.loads(config.read_text()) if config else None
-            policy_cfg, train_cfg = make_configs(policy, preset=preset, config=extra, overrides=overrides)
-        elif overrides or config:
-            raise ValueError("--resume continues with the saved configs; only --steps may change")
-        result = train(policy, data, out, policy_config=policy_cfg, train_config=train_cfg, resume=resume, steps=steps)
-    except (ValueError, TypeError, json.JSONDecodeError) as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+    result = train(
+        policy, data, out, policy_config=policy_cfg, train_config=train_cfg, resume=resume, steps=steps,
+        overwrite=overwrite,
+    )  # fmt: skip
     console.print(
         f"trained {policy} to step {result.step} in {result.wall_seconds:.0f} s (final loss {result.final_loss:.4f}); "
         f"wrote {out} (metrics.csv, loss.png, checkpoints/)"
@@ -292,11 +398,7 @@ def pipeline(
     settings = PipelineSettings(
         task=task, demonstrations=demonstrations, steps=steps, eval_episodes=eval_episodes, workers=workers
     )
-    try:
-        run_pipeline(out, settings, console)
-    except (ValueError, TypeError) as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+    run_pipeline(out, settings, console)
 
 
 @app.command("bench-inference")
@@ -319,21 +421,19 @@ def bench_inference(
     out: Annotated[Path, typer.Option(help="Folder for inference.json and inference.png.")] = Path(
         "outputs/bench_inference"
     ),
+    overwrite: Overwrite = False,
 ) -> None:
     """Latency per chunk and throughput (actions/s) of every policy, timed side by side (random weights)."""
     from beast.experiments.inference import InferenceBenchSettings, markdown, run_inference_benchmark
 
-    try:
-        h, w = (int(v) for v in image_size.lower().split("x"))
-        settings = InferenceBenchSettings(
-            policies=tuple(p.strip() for p in policies.split(",") if p.strip()), preset=preset, obs=obs,
-            action_dim=action_dim, chunk_size=chunk_size, num_basis=num_basis, vlm=vlm, image_size=(h, w),
-            batch_size=batch_size, repeats=repeats, device=device, amp=amp, threads=threads,
-        )  # fmt: skip
-        result = run_inference_benchmark(settings, out)
-    except (ValueError, TypeError) as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+    h, w = _image_size(image_size)
+    settings = InferenceBenchSettings(
+        policies=tuple(p.strip() for p in policies.split(",") if p.strip()), preset=preset, obs=obs,
+        action_dim=action_dim, chunk_size=chunk_size, num_basis=num_basis, vlm=vlm, image_size=(h, w),
+        batch_size=batch_size, repeats=repeats, device=device, amp=amp, threads=threads,
+    )  # fmt: skip
+    with output_folder(out, overwrite=overwrite, name="--out") as folder:
+        result = run_inference_benchmark(settings, folder)
     typer.echo(markdown(result))
     console.print(f"wrote {out}/inference.json and inference.png")
 
@@ -342,28 +442,16 @@ def bench_inference(
 def to_lerobot(
     data: Annotated[Path, typer.Argument(help="HDF5 file written by beast record-demos.")],
     out: Annotated[Path, typer.Argument(help="Empty folder for the LeRobot v3 dataset.")],
+    overwrite: Overwrite = False,
 ) -> None:
     """Convert recorded demonstrations to a LeRobot v3 folder (parquet + mp4 per camera)."""
     from beast.data.lerobot import hdf5_to_lerobot_v3
 
-    try:
-        hdf5_to_lerobot_v3(data, out)
-    except (ValueError, OSError) as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+    if not data.is_file():
+        raise ValueError(f"`DATA` expected an HDF5 file written by beast record-demos, got {data} (not found)")
+    with output_folder(out, overwrite=overwrite, name="OUT") as folder:
+        hdf5_to_lerobot_v3(data, folder)
     console.print(f"wrote {out}")
-
-
-def _load_actions(path: Path, key: str | None) -> np.ndarray:
-    if not path.is_file():
-        raise typer.BadParameter(f"{path} does not exist", param_hint="DATA")
-    data = np.load(path, allow_pickle=False)
-    if isinstance(data, np.lib.npyio.NpzFile):
-        names = list(data.keys())
-        if key is None and len(names) != 1:
-            raise typer.BadParameter(f"{path} holds {names}; choose one with --key", param_hint="--key")
-        return data[key or names[0]]
-    return data
 
 
 @app.command("suggest-n")
@@ -378,14 +466,12 @@ def suggest_n(
     key: Annotated[str | None, typer.Option(help="Array name inside an .npz file.")] = None,
 ) -> None:
     """Smallest number of control points with reconstruction MSE under the threshold (paper appendix)."""
-    actions = _load_actions(data, key)
-    try:
-        n, mse = beast.suggest_num_basis(
-            actions, seq_len, degree=degree, threshold=threshold, gripper_dims=tuple(gripper_dims or ())
-        )
-    except (ValueError, TypeError) as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+    from beast.data.episodes import load_array
+
+    actions = load_array(data, key)
+    n, mse = beast.suggest_num_basis(
+        actions, seq_len, degree=degree, threshold=threshold, gripper_dims=tuple(gripper_dims or ())
+    )
     table = Table(title=f"Reconstruction MSE (normalised units) per N, threshold {threshold:g}")
     table.add_column("N", justify="right")
     table.add_column("MSE", justify="right")
@@ -395,9 +481,89 @@ def suggest_n(
     console.print(f"suggested num_basis: [bold]{n}[/bold]")
 
 
-def main() -> None:
-    app()
+def _image_size(text: str) -> tuple[int, int]:
+    """``HxW`` (such as ``120x160``) as positive ints."""
+    parts = text.lower().split("x")
+    if len(parts) != 2 or not all(p.strip().isdigit() and int(p) > 0 for p in parts):
+        raise ValueError(f"`--image-size` expected HxW with positive sides such as 120x160, got {text!r}")
+    return int(parts[0]), int(parts[1])
+
+
+def _read_json_option(path: Path, option: str) -> Any:
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"`{option}` {path}: not found") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"`{option}` {path}: not valid JSON ({_one_line(exc)})") from None
+
+
+def _accepts_str(tp: Any) -> bool:
+    import typing
+
+    if tp is str or tp is Any:
+        return True
+    args = typing.get_args(tp)
+    if typing.get_origin(tp) is typing.Literal:
+        return any(isinstance(a, str) for a in args)
+    return any(_accepts_str(a) for a in args) if args and typing.get_origin(tp) not in (tuple, list) else False
+
+
+def parse_value(text: str, tp: Any) -> Any:
+    """The text of a ``KEY=VALUE`` override as a value for annotation ``tp`` (the config then checks it).
+
+    ``null`` / ``none`` is None; a field that takes strings keeps the text as it is (quote it as
+    JSON to pass ``"null"``); a tuple field takes a JSON list or comma-separated items; anything
+    else is read as a JSON literal, or kept as text for the config to reject with its type.
+    """
+    import typing
+
+    if text.strip().lower() in ("null", "none"):
+        return None
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin not in (tuple, list) and args and origin is not typing.Literal:  # X | None
+        inner = [a for a in args if a is not type(None)]
+        if len(inner) == 1:
+            return parse_value(text, inner[0])
+    if _accepts_str(tp):
+        if text.startswith('"'):
+            try:
+                return json.loads(text)
+            except json.JSONDecodeError:
+                return text
+        return text
+    if origin in (tuple, list):
+        if text.strip().startswith("["):
+            try:
+                return json.loads(text)
+            except json.JSONDecodeError:
+                return text
+        item = args[0] if args else Any
+        return [parse_value(part.strip(), item) for part in text.split(",")] if text.strip() else []
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def parse_overrides(policy: str, items: Sequence[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` arguments of ``beast train`` as typed overrides for :func:`beast.policies.make_configs`."""
+    from beast.policies.registry import override_field
+
+    overrides = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"overrides expected KEY=VALUE such as train.lr=1e-4, got {item!r}")
+        _, _, tp = override_field(policy, key)
+        overrides[key] = parse_value(text, tp)
+    return overrides
+
+
+def cli() -> None:
+    """The ``beast`` console script."""
+    sys.exit(main())
 
 
 if __name__ == "__main__":
-    main()
+    cli()

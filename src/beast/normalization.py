@@ -120,9 +120,14 @@ class RangeNormalizer:
     def from_dict(cls, data: dict[str, Any], action_dim: int | None = None) -> RangeNormalizer:
         """Inverse of :meth:`to_dict`; with ``action_dim``, also check the number of DoFs."""
         try:
-            norm = cls(np.asarray(data["low"], dtype=np.float64), np.asarray(data["high"], dtype=np.float64))
-        except (KeyError, TypeError) as exc:
+            low, high = np.asarray(data["low"]), np.asarray(data["high"])
+        except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"normalizer statistics are corrupt: {exc!r}") from None
+        if low.dtype.kind not in "iuf" or high.dtype.kind not in "iuf":
+            raise TypeError(
+                f"normalizer `low` and `high` expected lists of numbers, got dtypes {low.dtype}, {high.dtype}"
+            )
+        norm = cls(low.astype(np.float64), high.astype(np.float64))
         if action_dim is not None and norm.low.shape != (action_dim,):
             raise ValueError(f"normalizer statistics expected shape ({action_dim},), got {norm.low.shape}")
         return norm

@@ -17,9 +17,9 @@ A chunk therefore spans ``duration = T / control_hz`` seconds of ``u``.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -27,20 +27,18 @@ from numpy.typing import ArrayLike, NDArray
 from beast import _arrays as xp
 from beast._arrays import Array, NotFittedError
 from beast._base import TokenizerBase, VLMIdsMixin
-from beast._config import check_ints, check_quantiles, config_from_dict
+from beast._config import ConfigMixin, bounded, check_quantiles
 from beast.bspline import check_schoenberg_whitney, clamped_uniform_knots, design_matrix, ridge_projection
 from beast.normalization import RangeNormalizer
 
 __all__ = ["BeastConfig", "BeastTokenizer", "NumBasisSuggestion", "suggest_num_basis"]
 
-BOUNDS_MODES = ("per_point", "unit")
-GRIPPER_ENCODINGS = ("switches", "segments")
 # Chunks encoded per batch while fitting bounds, to keep memory flat on large datasets.
 _FIT_BATCH = 8192
 
 
 @dataclass(frozen=True)
-class BeastConfig:
+class BeastConfig(ConfigMixin):
     """Everything that defines a BEAST tokenizer except the fitted statistics.
 
     Args:
@@ -73,22 +71,22 @@ class BeastConfig:
             ``N`` equal segments, as the official code.
     """
 
-    action_dim: int
-    seq_len: int
-    num_basis: int
-    degree: int = 4
-    vocab_size: int = 256
+    action_dim: int = bounded(ge=1)
+    seq_len: int = bounded(ge=1)
+    num_basis: int = bounded(ge=1)
+    degree: int = bounded(4, ge=0)
+    vocab_size: int = bounded(256, ge=2)
     gripper_dims: tuple[int, ...] = ()
-    ridge: float = 1e-6
+    ridge: float = bounded(1e-6, ge=0)
     normalize: bool = True
     low_quantile: float = 0.01
     high_quantile: float = 0.99
-    bounds: str = "per_point"
-    bounds_margin: float = 0.1
-    gripper_encoding: str = "switches"
+    bounds: Literal["per_point", "unit"] = "per_point"
+    bounds_margin: float = bounded(0.1, ge=0)
+    gripper_encoding: Literal["switches", "segments"] = "switches"
 
     def __post_init__(self) -> None:
-        check_ints(self, {"action_dim": 1, "seq_len": 1, "num_basis": 1, "degree": 0, "vocab_size": 2})
+        super().__post_init__()
         if self.num_basis < self.degree + 1:
             raise ValueError(f"`num_basis` expected >= degree + 1 = {self.degree + 1}, got {self.num_basis}")
         if self.num_basis > self.seq_len:
@@ -96,35 +94,15 @@ class BeastConfig:
                 f"`num_basis` expected <= seq_len = {self.seq_len} (T samples cannot determine more "
                 f"control points), got {self.num_basis}"
             )
-        if not np.isfinite(self.ridge) or self.ridge < 0:
-            raise ValueError(f"`ridge` expected a finite value >= 0, got {self.ridge}")
         check_quantiles(self.low_quantile, self.high_quantile)
-        if not np.isfinite(self.bounds_margin) or self.bounds_margin < 0:
-            raise ValueError(f"`bounds_margin` expected a finite value >= 0, got {self.bounds_margin}")
-        if self.bounds not in BOUNDS_MODES:
-            raise ValueError(f"`bounds` expected one of {BOUNDS_MODES}, got {self.bounds!r}")
-        if self.gripper_encoding not in GRIPPER_ENCODINGS:
-            raise ValueError(f"`gripper_encoding` expected one of {GRIPPER_ENCODINGS}, got {self.gripper_encoding!r}")
         dims = []
         for d in self.gripper_dims:
-            if isinstance(d, bool) or not isinstance(d, (int, np.integer)):
-                raise TypeError(f"`gripper_dims` expected ints, got {type(d).__name__} {d!r}")
             if not -self.action_dim <= d < self.action_dim:
                 raise ValueError(f"`gripper_dims` expected indices in [-{self.action_dim}, {self.action_dim}), got {d}")
-            dims.append(int(d) % self.action_dim)
+            dims.append(d % self.action_dim)
         if len(set(dims)) != len(dims):
             raise ValueError(f"`gripper_dims` expected distinct DoFs, got {tuple(self.gripper_dims)}")
         object.__setattr__(self, "gripper_dims", tuple(sorted(dims)))
-        object.__setattr__(self, "ridge", float(self.ridge))
-
-    def to_dict(self) -> dict[str, Any]:
-        data = asdict(self)
-        data["gripper_dims"] = list(self.gripper_dims)
-        return data
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> BeastConfig:
-        return config_from_dict(cls, data, tuple_fields=("gripper_dims",))
 
 
 @dataclass
@@ -194,7 +172,7 @@ class BeastTokenizer(VLMIdsMixin, TokenizerBase):
                 num_basis=num_basis,
                 degree=degree,
                 vocab_size=vocab_size,
-                gripper_dims=tuple(gripper_dims),
+                gripper_dims=gripper_dims,
                 ridge=ridge,
                 **options,
             )
@@ -696,6 +674,8 @@ class BeastTokenizer(VLMIdsMixin, TokenizerBase):
 def _check_duration(duration: float | None) -> float:
     if duration is None:
         raise ValueError("`duration` (seconds spanned by one chunk, seq_len / control_hz) is required here")
+    if isinstance(duration, (bool, np.bool_)) or not isinstance(duration, (int, float, np.integer, np.floating)):
+        raise TypeError(f"`duration` expected seconds as a number, got {type(duration).__name__} {duration!r}")
     duration = float(duration)
     if not np.isfinite(duration) or duration <= 0:
         raise ValueError(f"`duration` expected seconds > 0, got {duration}")
@@ -703,7 +683,10 @@ def _check_duration(duration: float | None) -> float:
 
 
 def _check_times(times: ArrayLike) -> NDArray[np.float64]:
-    u = np.asarray(xp.to_numpy64(times) if xp.is_tensor(times) else times, dtype=np.float64)
+    u = np.asarray(xp.to_numpy64(times) if xp.is_tensor(times) else times)
+    if u.dtype.kind not in "iuf":
+        raise TypeError(f"`times` expected real numbers (spline parameters in [0, 1]), got dtype {u.dtype}")
+    u = u.astype(np.float64)
     if u.ndim != 1 or u.size == 0:
         raise ValueError(f"`times` expected a non-empty 1-D array of spline parameters, got shape {u.shape}")
     if not np.isfinite(u).all() or u.min() < 0 or u.max() > 1:

@@ -18,8 +18,8 @@ CHUNK = 16
 def _make(policy: str, demos_h5, obs: str = "state", **extra):
     cameras = ("top",) if obs == "pixels" else ()
     ds = ChunkDataset(load_demonstrations(demos_h5, cameras=cameras), CHUNK, cameras=cameras)
-    overrides = {f"policy.{k}": str(v).lower() if isinstance(v, bool) else str(v) for k, v in {**TINY, **extra}.items()}
-    cfg, _ = make_configs(policy, overrides={"policy.chunk_size": str(CHUNK), "policy.obs": obs, **overrides})
+    overrides = {f"policy.{k}": v for k, v in {**TINY, **extra}.items()}
+    cfg, _ = make_configs(policy, overrides={"policy.chunk_size": CHUNK, "policy.obs": obs, **overrides})
     cfg = cfg.updated(env_state_dim=ds.env_state_dim, image_size=ds.image_size or cfg.image_size)
     tok = fit_tokenizer(cfg, ds.all_actions())
     model = build_policy(cfg, tok)
@@ -137,7 +137,7 @@ def test_beast_config_errors_and_round_trip():
 
 
 def test_make_configs_presets_and_overrides():
-    policy, train = make_configs("beast-act", preset="cpu", overrides={"lr": "3e-4", "policy.num_basis": "10"})
+    policy, train = make_configs("beast-act", preset="cpu", overrides={"lr": 3e-4, "policy.num_basis": 10})
     assert policy.hidden_dim == 128 and policy.num_basis == 10 and train.lr == 3e-4 and train.steps == 3000
     policy, _ = make_configs("act", preset="paper")
     assert policy.obs == "pixels" and policy.cameras == ("top",)
@@ -146,9 +146,9 @@ def test_make_configs_presets_and_overrides():
     with pytest.raises(ValueError, match="preset"):
         make_configs("act", preset="huge")
     with pytest.raises(ValueError, match="hiden_dim"):
-        make_configs("act", overrides={"hiden_dim": "3"})
+        make_configs("act", overrides={"hiden_dim": 3})
     with pytest.raises(ValueError, match="unknown"):
-        make_configs("act", overrides={"policy.num_basis": "3"})  # a BEAST-ACT field
+        make_configs("act", overrides={"policy.num_basis": 3})  # a BEAST-ACT field
 
 
 def test_beast_act_velocity_continuity(demos_h5):

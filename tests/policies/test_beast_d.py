@@ -18,7 +18,7 @@ TINY = {"d_model": 32, "n_layer": 2, "n_head": 4, "chunk_size": CHUNK, "num_basi
 def _make(demos_h5, obs="state", **extra):
     cameras = ("top",) if obs == "pixels" else ()
     ds = ChunkDataset(load_demonstrations(demos_h5, cameras=cameras), CHUNK, cameras=cameras)
-    overrides = {f"policy.{k}": str(v) for k, v in {**TINY, "obs": obs, **extra}.items()}
+    overrides = {f"policy.{k}": v for k, v in {**TINY, "obs": obs, **extra}.items()}
     cfg, _ = make_configs("beast-d", overrides=overrides)
     cfg = cfg.updated(env_state_dim=ds.env_state_dim, image_size=ds.image_size or cfg.image_size)
     torch.manual_seed(0)
@@ -156,7 +156,7 @@ def _two_task_dataset(demos_h5):
 def test_language_per_sample_from_the_batch_tasks(demos_h5):
     ds = _two_task_dataset(demos_h5)
     assert ds.tasks == ("open the drawer", "pick the cube")
-    cfg, _ = make_configs("beast-d", overrides={f"policy.{k}": str(v) for k, v in TINY.items()})
+    cfg, _ = make_configs("beast-d", overrides={f"policy.{k}": v for k, v in TINY.items()})
     cfg = cfg.updated(env_state_dim=ds.env_state_dim, tasks=ds.tasks)
     model = build_policy(cfg, fit_tokenizer(cfg, ds)).eval()
     model.set_normalization(ds.stats())
@@ -179,7 +179,7 @@ def test_first_point_free_when_actions_are_not_joint_positions(demos_h5):
     ds = ChunkDataset(episodes, CHUNK)
     batch = ds.batch(np.array([0, 5]))
     assert torch.equal(batch["prev_action"][0], batch["action"][0, 0])  # t = 0: the first action
-    cfg, _ = make_configs("beast-d", overrides={f"policy.{k}": str(v) for k, v in TINY.items()})
+    cfg, _ = make_configs("beast-d", overrides={f"policy.{k}": v for k, v in TINY.items()})
     cfg = cfg.updated(env_state_dim=ds.env_state_dim, action_dim=7, fix_first_point=False)
     model = build_policy(cfg, fit_tokenizer(cfg, ds)).eval()
     model.set_normalization(ds.stats())
@@ -269,9 +269,9 @@ def test_config_round_trip_and_presets():
 def test_trains_resumes_and_runs_as_a_controller(demos_h5, tmp_path):
     from beast.training import train
 
-    overrides = {f"policy.{k}": str(v) for k, v in TINY.items()}
-    overrides.update({"train.steps": "4", "train.save_every": "2", "train.batch_size": "4", "train.log_every": "1",
-                      "policy.dropout": "0.1", "policy.decoding": "autoregressive"})  # fmt: skip
+    overrides = {f"policy.{k}": v for k, v in TINY.items()}
+    overrides.update({"train.steps": 4, "train.save_every": 2, "train.batch_size": 4, "train.log_every": 1,
+                      "policy.dropout": 0.1, "policy.decoding": "autoregressive"})  # fmt: skip
     pcfg, tcfg = make_configs("beast-d", overrides=overrides)
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"
     train("beast-d", demos_h5, straight, policy_config=pcfg, train_config=tcfg, progress=False)

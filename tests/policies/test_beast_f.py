@@ -24,7 +24,7 @@ TINY = {
 
 
 def _overrides(**extra):
-    return {f"policy.{k}": json.dumps(v) for k, v in {**TINY, **extra}.items()}
+    return {f"policy.{k}": v for k, v in {**TINY, **extra}.items()}
 
 
 @pytest.fixture(scope="module")
@@ -196,8 +196,8 @@ def test_trains_resumes_saves_and_runs_as_a_controller(demos_h5, tmp_path):
     from beast.training import train
 
     overrides = _overrides()
-    overrides.update({"train.steps": "4", "train.save_every": "2", "train.batch_size": "2", "train.log_every": "1",
-                      "train.ema_decay": "0.9", "policy.cameras": '["top"]'})  # fmt: skip
+    overrides.update({"train.steps": 4, "train.save_every": 2, "train.batch_size": 2, "train.log_every": 1,
+                      "train.ema_decay": 0.9, "policy.cameras": ["top"]})  # fmt: skip
     pcfg, tcfg = make_configs("beast-f", preset="cpu", overrides=overrides)
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"
     train("beast-f", demos_h5, straight, policy_config=pcfg, train_config=tcfg, progress=False)

@@ -14,23 +14,23 @@ from beast.training import TrainConfig, lr_factor, train
 from beast.training.checkpoint import latest_checkpoint, load_model
 
 TINY = {
-    "policy.hidden_dim": "32",
-    "policy.n_heads": "4",
-    "policy.dim_feedforward": "64",
-    "policy.n_encoder_layers": "1",
-    "policy.n_decoder_layers": "1",
-    "policy.n_vae_encoder_layers": "1",
-    "policy.chunk_size": "16",
-    "policy.dropout": "0.1",  # exercises the seeded dropout
-    "train.batch_size": "4",
-    "train.log_every": "1",
-    "train.warmup_steps": "2",
-    "train.lr": "1e-3",
+    "policy.hidden_dim": 32,
+    "policy.n_heads": 4,
+    "policy.dim_feedforward": 64,
+    "policy.n_encoder_layers": 1,
+    "policy.n_decoder_layers": 1,
+    "policy.n_vae_encoder_layers": 1,
+    "policy.chunk_size": 16,
+    "policy.dropout": 0.1,  # exercises the seeded dropout
+    "train.batch_size": 4,
+    "train.log_every": 1,
+    "train.warmup_steps": 2,
+    "train.lr": 0.001,
 }
 
 
 def _configs(policy="beast-act", **extra):
-    overrides = {**TINY, **({"policy.num_basis": "6"} if policy == "beast-act" else {}), **extra}
+    overrides = {**TINY, **({"policy.num_basis": 6} if policy == "beast-act" else {}), **extra}
     return make_configs(policy, overrides=overrides)
 
 
@@ -51,7 +51,7 @@ def test_lr_schedule():
 
 @pytest.mark.parametrize("policy", ["act", "beast-act"])
 def test_resume_continues_the_same_loss_curve(policy, demos_h5, tmp_path):
-    pcfg, tcfg = _configs(policy, **{"train.steps": "6", "train.save_every": "3", "train.ema_decay": "0.9"})
+    pcfg, tcfg = _configs(policy, **{"train.steps": 6, "train.save_every": 3, "train.ema_decay": 0.9})
     straight = tmp_path / "straight"
     train(policy, demos_h5, straight, policy_config=pcfg, train_config=tcfg, progress=False)
     stopped = tmp_path / "stopped"
@@ -67,7 +67,7 @@ def test_resume_continues_the_same_loss_curve(policy, demos_h5, tmp_path):
 def test_crash_keeps_the_last_checkpoint_and_resume_matches(demos_h5, tmp_path, monkeypatch):
     from beast.policies.act import ACTPolicy
 
-    pcfg, tcfg = _configs(**{"train.steps": "6", "train.save_every": "2"})
+    pcfg, tcfg = _configs(**{"train.steps": 6, "train.save_every": 2})
     straight = tmp_path / "straight"
     train("beast-act", demos_h5, straight, policy_config=pcfg, train_config=tcfg, progress=False)
 
@@ -92,7 +92,7 @@ def test_crash_keeps_the_last_checkpoint_and_resume_matches(demos_h5, tmp_path, 
 
 
 def test_run_folder_contents_and_guards(demos_h5, tmp_path):
-    pcfg, tcfg = _configs(**{"train.steps": "4", "train.val_episodes": "1", "train.val_every": "2"})
+    pcfg, tcfg = _configs(**{"train.steps": 4, "train.val_episodes": 1, "train.val_every": 2})
     run = tmp_path / "run"
     result = train("beast-act", demos_h5, run, policy_config=pcfg, train_config=tcfg, progress=False)
     assert result.step == 4 and len(result.history) == 4

@@ -10,7 +10,7 @@ for step ``t`` and DoF ``d``.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,14 +20,14 @@ from numpy.typing import ArrayLike
 from beast import _arrays as xp
 from beast._arrays import Array, NotFittedError
 from beast._base import TokenizerBase, VLMIdsMixin
-from beast._config import check_ints, check_quantiles, config_from_dict
+from beast._config import ConfigMixin, bounded, check_quantiles
 from beast.normalization import RangeNormalizer
 
 __all__ = ["BinningConfig", "BinningTokenizer"]
 
 
 @dataclass(frozen=True)
-class BinningConfig:
+class BinningConfig(ConfigMixin):
     """Args:
     action_dim: DoF ``D`` per action.
     seq_len: Steps ``T`` per chunk; 1 for OpenVLA's single-step binning.
@@ -36,23 +36,16 @@ class BinningConfig:
     low_quantile, high_quantile: Quantiles mapped to -1 and +1.
     """
 
-    action_dim: int
-    seq_len: int = 1
-    vocab_size: int = 256
+    action_dim: int = bounded(ge=1)
+    seq_len: int = bounded(1, ge=1)
+    vocab_size: int = bounded(256, ge=2)
     normalize: bool = True
     low_quantile: float = 0.01
     high_quantile: float = 0.99
 
     def __post_init__(self) -> None:
-        check_ints(self, {"action_dim": 1, "seq_len": 1, "vocab_size": 2})
+        super().__post_init__()
         check_quantiles(self.low_quantile, self.high_quantile)
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> BinningConfig:
-        return config_from_dict(cls, data)
 
 
 class BinningTokenizer(VLMIdsMixin, TokenizerBase):

@@ -28,7 +28,7 @@ Where we depart from the published processor, and why
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 from beast import _arrays as xp
 from beast._arrays import Array, NotFittedError
 from beast._base import TokenizerBase
-from beast._config import check_ints, check_quantiles, config_from_dict
+from beast._config import ConfigMixin, bounded, check_quantiles
 from beast._io import write_text_atomic
 from beast.normalization import RangeNormalizer
 
@@ -54,7 +54,7 @@ _FIT_BATCH = 8192
 
 
 @dataclass(frozen=True)
-class FastConfig:
+class FastConfig(ConfigMixin):
     """Args:
     action_dim: DoF ``D`` per action.
     seq_len: Steps ``T`` per chunk.
@@ -65,27 +65,18 @@ class FastConfig:
     low_quantile, high_quantile: Quantiles mapped to -1 and +1.
     """
 
-    action_dim: int
-    seq_len: int
-    vocab_size: int = 1024
-    scale: float = 10.0
-    min_frequency: int = 2
+    action_dim: int = bounded(ge=1)
+    seq_len: int = bounded(ge=1)
+    vocab_size: int = bounded(1024, ge=2)
+    scale: float = bounded(10.0, gt=0)
+    min_frequency: int = bounded(2, ge=1)
     normalize: bool = True
     low_quantile: float = 0.01
     high_quantile: float = 0.99
 
     def __post_init__(self) -> None:
-        check_ints(self, {"action_dim": 1, "seq_len": 1, "vocab_size": 2, "min_frequency": 1})
+        super().__post_init__()
         check_quantiles(self.low_quantile, self.high_quantile)
-        if not np.isfinite(self.scale) or self.scale <= 0:
-            raise ValueError(f"`scale` expected a finite value > 0, got {self.scale}")
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> FastConfig:
-        return config_from_dict(cls, data)
 
 
 class FastTokenizer(TokenizerBase):
@@ -218,7 +209,8 @@ class FastTokenizer(TokenizerBase):
     def _coefficients(self, normalized: NDArray) -> NDArray[np.int64]:
         """Rounded scaled DCT coefficients (B, T * D), frequency-major, of normalised chunks (B, T, D)."""
         dct = scipy.fft.dct(normalized, type=2, norm="ortho", axis=1)
-        return np.rint(dct * self.config.scale).astype(np.int64).reshape(len(normalized), -1)
+        c = self.config
+        return np.rint(dct * c.scale).astype(np.int64).reshape(len(normalized), c.seq_len * c.action_dim)
 
     # ------------------------------------------------------------------ encoding
     def encode(self, actions: ArrayLike | Array, *, return_clipped: bool = False) -> Any:
@@ -365,10 +357,18 @@ class FastTokenizer(TokenizerBase):
         if fitted is not None:
             try:
                 normalizer = RangeNormalizer.from_dict(fitted["normalizer"], config.action_dim)
-                low, high = int(fitted["min_token"]), int(fitted["max_token"])
+                low, high = fitted["min_token"], fitted["max_token"]
                 bpe = Tokenizer.from_str((folder / fitted["bpe_file"]).read_text())
             except Exception as exc:  # missing keys, unreadable file, or a BPE that tokenizers rejects
                 raise ValueError(f"fitted statistics or BPE file in {folder} are missing or corrupt: {exc}") from None
+            for name, value in (("min_token", low), ("max_token", high)):
+                if isinstance(value, bool) or not isinstance(value, int):
+                    raise TypeError(f"`fitted.{name}` expected an int, got {type(value).__name__} {value!r}")
+            if not 0 <= high - low < 0xFFFE:
+                raise ValueError(
+                    f"`fitted.min_token`, `fitted.max_token` expected min <= max within {0xFFFE} symbols, "
+                    f"got {low}, {high}"
+                )
             self._install(normalizer, low, high, bpe)
         return self
 

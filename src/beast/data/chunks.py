@@ -20,6 +20,8 @@ import numpy as np
 import torch
 
 from beast.data.episodes import HDF5_SUFFIXES, _natural_key
+from beast.data.hdf5 import read_hdf5
+from beast.errors import require
 
 __all__ = ["ChunkDataset", "Episode", "load_demonstrations", "move_batch"]
 
@@ -49,16 +51,15 @@ class Episode:
 
 
 def _read_hdf5(path: Path, cameras: Sequence[str]) -> list[Episode]:
-    try:
-        import h5py
-    except ImportError as exc:
-        raise RuntimeError("reading HDF5 needs h5py: pip install 'beast-tokenizer[data]'") from exc
-    with h5py.File(path, "r") as f:
-        groups = [f] if "action" in f else [f[k] for k in sorted(f, key=_natural_key) if "action" in f[k]]
+    h5py = require("h5py", "reading HDF5")
+    with read_hdf5(path) as f:
+        groups = [f] if "action" in f else [f[k] for k in sorted(f, key=_natural_key) if _is_episode(f[k], h5py)]
         if not groups:
             raise ValueError(f"{path}: expected ACT's layout (/action and /observations/qpos), found neither")
         episodes = []
         for g in groups:
+            if not isinstance(g.get("observations"), h5py.Group) or "qpos" not in g["observations"]:
+                raise ValueError(f"{path}: expected /observations/qpos beside /action in {g.name}")
             obs = g["observations"]
             available = list(obs["images"]) if "images" in obs else []
             missing = [c for c in cameras if c not in available]
@@ -74,6 +75,10 @@ def _read_hdf5(path: Path, cameras: Sequence[str]) -> list[Episode]:
                 )
             )
     return episodes
+
+
+def _is_episode(node: Any, h5py: Any) -> bool:
+    return isinstance(node, h5py.Group) and isinstance(node.get("action"), h5py.Dataset)
 
 
 def _instruction(node) -> str | None:

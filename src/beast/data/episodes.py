@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import re
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from beast.data.hdf5 import read_hdf5
 from beast.data.synthetic import smooth_chunks
+from beast.errors import require
 
-__all__ = ["load_episodes", "sliding_chunks", "synthetic_episodes"]
+__all__ = ["load_array", "load_episodes", "sliding_chunks", "synthetic_episodes"]
 
 HDF5_SUFFIXES = (".h5", ".hdf5")
 
@@ -44,6 +47,8 @@ def _natural_key(name: str) -> list:
 def _episodes_from_array(arr: np.ndarray, source: str) -> list[np.ndarray]:
     if arr.dtype == object:
         raise ValueError(f"{source}: object arrays are not loaded (no pickle); save one array per episode in an .npz")
+    if arr.dtype.kind not in "iuf":
+        raise ValueError(f"{source}: expected numeric actions, got an array of dtype {arr.dtype}")
     if arr.ndim == 3:
         return list(arr)
     if arr.ndim == 2:
@@ -51,13 +56,40 @@ def _episodes_from_array(arr: np.ndarray, source: str) -> list[np.ndarray]:
     raise ValueError(f"{source}: expected actions of shape (episodes, steps, D) or (steps, D), got {arr.shape}")
 
 
-def _episodes_from_hdf5(path: Path) -> list[np.ndarray]:
+def load_array(path: str | Path, key: str | None = None) -> np.ndarray:
+    """One array from a ``.npy`` file, or the array ``key`` (or the only one) of an ``.npz`` file.
+
+    Never unpickles: a file that holds Python objects, or is no NumPy file at all, raises
+    ``ValueError`` naming the path.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"`data` expected an existing .npy or .npz file, got {path} (not found)")
     try:
-        import h5py
-    except ImportError as exc:
-        raise RuntimeError("reading HDF5 needs h5py: pip install 'beast-tokenizer[data]'") from exc
+        data = np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+        reason = "it holds Python objects, which are never unpickled" if "pickle" in str(exc) else str(exc)
+        raise ValueError(f"{path}: not a readable NumPy .npy/.npz array file ({reason.split(chr(10))[0]})") from None
+    if isinstance(data, np.lib.npyio.NpzFile):
+        with data:
+            names = sorted(data.keys(), key=_natural_key)
+            if key is None and len(names) != 1:
+                raise ValueError(f"{path} holds the arrays {names}; choose one with `key` (--key)")
+            if key is not None and key not in names:
+                raise ValueError(f"{path}: no array {key!r}; it holds {names}")
+            try:
+                return data[key or names[0]]
+            except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+                raise ValueError(f"{path}: the array {key or names[0]!r} is not readable ({exc})") from None
+    if key is not None:
+        raise ValueError(f"`key` applies to .npz files only, got key={key!r} for {path}")
+    return data
+
+
+def _episodes_from_hdf5(path: Path) -> list[np.ndarray]:
+    h5py = require("h5py", "reading HDF5")
     episodes = []
-    with h5py.File(path, "r") as f:
+    with read_hdf5(path) as f:
         if "action" in f:  # one episode per file, ACT's layout
             return [np.asarray(f["action"], dtype=np.float64)]
         for name in sorted(f, key=_natural_key):  # episodes as groups holding /action
@@ -97,18 +129,17 @@ def load_episodes(path: str | Path, key: str | None = None) -> list[NDArray[np.f
     elif path.suffix in HDF5_SUFFIXES:
         episodes = _episodes_from_hdf5(path)
     elif path.suffix == ".npy":
-        episodes = _episodes_from_array(np.load(path, allow_pickle=False), str(path))
+        episodes = _episodes_from_array(load_array(path, key), str(path))
     elif path.suffix == ".npz":
-        with np.load(path, allow_pickle=False) as data:
-            names = sorted(data.keys(), key=_natural_key)
-            if key is not None:
-                if key not in names:
-                    raise ValueError(f"{path}: no array {key!r}; it holds {names}")
-                episodes = _episodes_from_array(data[key], f"{path}[{key}]")
-            elif len(names) == 1:
-                episodes = _episodes_from_array(data[names[0]], str(path))
-            else:
-                episodes = [data[n] for n in names]
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                names = sorted(data.keys(), key=_natural_key)
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile):
+            names = []  # load_array reports why
+        if key is not None or len(names) <= 1:
+            episodes = _episodes_from_array(load_array(path, key), f"{path}[{key}]" if key else str(path))
+        else:
+            episodes = [load_array(path, n) for n in names]
     else:
         raise ValueError(f"`path` expected .npy, .npz, .h5 or .hdf5 (or a folder), got {path.suffix!r}")
     episodes = [np.asarray(ep, dtype=np.float64) for ep in episodes]

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from beast._io import write_json_atomic
+from beast.errors import require
 
 __all__ = ["hdf5_to_lerobot_v3", "read_lerobot_v3", "write_lerobot_v3"]
 
@@ -37,13 +39,9 @@ VECTORS = {"qpos": "observation.state", "env_state": "observation.environment_st
 
 
 def _modules():
-    try:
-        import av
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-    except ImportError as exc:
-        raise RuntimeError("LeRobot folders need pyarrow and PyAV: pip install pyarrow av") from exc
-    return pa, pq, av
+    pa = require("pyarrow", "LeRobot folders")
+    pq = require("pyarrow.parquet", "LeRobot folders")
+    return pa, pq, require("av", "LeRobot folders")
 
 
 def _vector_column(pa: Any, values: np.ndarray) -> Any:
@@ -66,6 +64,8 @@ def write_lerobot_v3(
     from beast.envs.video import write_video
 
     root = Path(root)
+    if not episodes:
+        raise ValueError("`episodes` expected at least one episode, got none")
     if (root / "meta" / "info.json").exists():
         raise ValueError(f"`root` {root} already holds a dataset; choose an empty folder")
     lengths = [len(ep["action"]) for ep in episodes]
@@ -155,10 +155,7 @@ def write_lerobot_v3(
 
 def _decode_images(column: Any) -> np.ndarray:
     """(S, H, W, 3) uint8 frames of an ``image`` feature (PNG/JPEG bytes in the parquet file)."""
-    try:
-        from PIL import Image
-    except ImportError as exc:
-        raise RuntimeError("image features of LeRobot datasets need Pillow: pip install pillow") from exc
+    Image = require("PIL.Image", "image features of LeRobot datasets")
     frames = []
     for cell in column.to_pylist():
         data = cell["bytes"] if isinstance(cell, dict) else cell
@@ -242,13 +239,17 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True) -> list[dict[str, 
 
 def hdf5_to_lerobot_v3(h5_path: str | Path, root: str | Path) -> Path:
     """Convert a file written by ``beast record-demos`` (ACT layout) into a LeRobot v3 folder."""
-    import h5py
+    from beast.data.hdf5 import read_hdf5
 
-    with h5py.File(h5_path, "r") as f:
+    h5py = require("h5py", "reading HDF5")
+    with read_hdf5(h5_path) as f:
         task = str(f.attrs.get("instruction", f.attrs.get("task", "unknown")))
         fps = int(f.attrs.get("fps", 50))
         episodes = []
-        for name in sorted((n for n in f if "action" in f[n]), key=lambda n: int(n.rsplit("_", 1)[-1])):
+        names = [n for n in f if isinstance(f[n], h5py.Group) and isinstance(f[n].get("action"), h5py.Dataset)]
+        if not names:
+            raise ValueError(f"{h5_path}: expected episode groups with /action (beast record-demos files), found none")
+        for name in sorted(names, key=lambda n: [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", n)]):
             g = f[name]
             episodes.append(
                 {

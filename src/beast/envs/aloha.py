@@ -147,13 +147,23 @@ class AlohaEnv(gym.Env):
             raise ValueError(f"`obs` expected 'state' or 'pixels', got {obs!r}")
         if obs == "pixels" and not cameras:
             raise ValueError("`cameras` expected at least one camera with obs='pixels'")
-        if len(image_size) != 2 or min(image_size) < 1:
+        if (
+            len(image_size) != 2
+            or not all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) for s in image_size)
+            or min(image_size) < 1
+        ):
             raise ValueError(f"`image_size` expected (H, W) with positive sides, got {image_size}")
         xml, task_cls, pose_dim = TASKS[task]
         self.task_name, self.obs_type = task, obs
         self._seed = seed  # used by the first reset without a seed only
 
+        if isinstance(seed, bool) or not (seed is None or isinstance(seed, (int, np.integer))) or (seed or 0) < 0:
+            raise ValueError(f"`seed` expected an int >= 0 or None, got {seed!r}")
         physics = dm_mujoco.Physics.from_xml_path(str(ASSETS_DIR / xml))
+        known = [physics.model.id2name(i, "camera") for i in range(physics.model.ncam)]
+        unknown = [c for c in (cameras if obs == "pixels" else ()) if c not in known]
+        if unknown:
+            raise ValueError(f"`cameras` expected names among {known}, got {unknown}")
         apply_physics_fixes(physics)
         fast_rendering(physics)
         self._task = task_cls()

@@ -297,6 +297,13 @@ def record_demonstrations(
 
     from beast.data.hdf5 import write_episodes
 
+    if task not in EE_TASKS:
+        raise ValueError(f"`task` expected one of {sorted(EE_TASKS)}, got {task!r}")
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"`episodes` expected an int >= 1, got {episodes!r}")
+    if not (isinstance(noise, (int, float)) and np.isfinite(noise) and noise >= 0):
+        raise ValueError(f"`noise` expected a finite number of metres >= 0, got {noise!r}")
+    AlohaEnv(task, obs, tuple(cameras), image_size).close()  # checks obs, cameras and image_size before any work
     kept, seeds, attempts = [], [], 0
     with Progress(disable=not progress) as bar:
         job = bar.add_task(f"recording {task}", total=episodes)

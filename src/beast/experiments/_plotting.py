@@ -4,14 +4,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from beast.errors import require
+
 
 def pyplot(what: str) -> Any:
     """``matplotlib.pyplot`` on the file-only Agg backend, or a clear error naming the extra."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as exc:
-        raise RuntimeError(f"{what} needs matplotlib: pip install 'beast-tokenizer[plot]'") from exc
-    return plt
+    matplotlib = require("matplotlib", what)
+    matplotlib.use("Agg")
+    return require("matplotlib.pyplot", what)

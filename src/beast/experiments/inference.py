@@ -9,7 +9,6 @@ ratios between rows of one run are what to compare across machines.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field
@@ -98,7 +97,7 @@ def _build(name: str, s: InferenceBenchSettings) -> tuple[torch.nn.Module, dict[
     fields.update(overrides)
     fields.update(s.extra.get(name, {}))
     preset = s.preset if s.preset in POLICIES[policy].presets else "default"
-    cfg, _ = make_configs(policy, preset=preset, overrides={f"policy.{k}": json.dumps(v) for k, v in fields.items()})
+    cfg, _ = make_configs(policy, preset=preset, overrides={f"policy.{k}": v for k, v in fields.items()})
     actions = smooth_chunks(64, cfg.chunk_size, cfg.action_dim, seed=0).reshape(-1, cfg.action_dim)
     model = build_policy(cfg, fit_tokenizer(cfg, actions)).to(s.device).eval()
     rng = np.random.default_rng(0)

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from beast.errors import MissingDependencyError, require
+
 __all__ = ["FLORENCE_IMAGE_MEAN", "FLORENCE_IMAGE_STD", "RANDOM_SIZES", "TINY", "load_florence", "random_florence"]
 
 TINY = "tiny"
@@ -27,12 +29,9 @@ _TINY_LOC_TOKENS = 1000  # as the real tokenizer: room for FAST's BPE vocabulary
 
 
 def _require_transformers() -> Any:
-    try:
-        import transformers
-    except ImportError as exc:
-        raise ImportError("BEAST-F needs transformers: pip install 'beast-tokenizer[vlm]'") from exc
+    transformers = require("transformers", "BEAST-F (Florence-2)")
     if not hasattr(transformers, "Florence2ForConditionalGeneration"):
-        raise ImportError(
+        raise MissingDependencyError(
             f"BEAST-F needs the native Florence-2 classes of transformers >= 5 (installed {transformers.__version__})"
         )
     return transformers

@@ -16,6 +16,8 @@ from collections.abc import Sequence
 
 import torch
 
+from beast.errors import require
+
 __all__ = ["TEXT_ENCODERS", "TextEncoder", "default_text_model"]
 
 TEXT_ENCODERS = ("clip", "sentence")
@@ -43,12 +45,9 @@ class TextEncoder:
     """
 
     def __init__(self, kind: str, model: str | None = None, *, device: str | torch.device = "cpu") -> None:
-        try:
-            from transformers import AutoModel, AutoTokenizer, CLIPTextModelWithProjection
-        except ImportError as exc:
-            raise ImportError(
-                f"the {kind!r} language encoder needs transformers: pip install 'beast-tokenizer[vlm]'"
-            ) from exc
+        transformers = require("transformers", f"the {kind!r} language encoder")
+        AutoModel, AutoTokenizer = transformers.AutoModel, transformers.AutoTokenizer
+        CLIPTextModelWithProjection = transformers.CLIPTextModelWithProjection
         path = model or default_text_model(kind)
         self.kind, self.model_name = kind, path
         self.tokenizer = AutoTokenizer.from_pretrained(path)

@@ -7,8 +7,11 @@ Policy configs (``ACTConfig``, ``BeastDConfig``, ...) are dataclasses that exten
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields, replace
-from typing import Any, TypeVar
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal, TypeVar
+
+from beast._config import ConfigMixin, bounded, config_from_dict
 
 __all__ = ["PolicyConfig"]
 
@@ -16,7 +19,7 @@ C = TypeVar("C", bound="PolicyConfig")
 
 
 @dataclass
-class PolicyConfig:
+class PolicyConfig(ConfigMixin):
     """Fields shared by every policy.
 
     Observations
@@ -38,38 +41,29 @@ class PolicyConfig:
             overlapping predictions with weights exp(-coeff * age)); ``None`` disables it.
     """
 
-    obs: str = "state"
-    state_dim: int = 14
-    env_state_dim: int = 0
+    obs: Literal["state", "pixels"] = "state"
+    state_dim: int = bounded(14, ge=1)
+    env_state_dim: int = bounded(0, ge=0)
     cameras: tuple[str, ...] = ("top",)
-    image_size: tuple[int, int] = (480, 640)
-    backbone_norm: str = "group"
+    image_size: tuple[int, int] = bounded((480, 640), ge=1)
+    backbone_norm: Literal["group", "batch"] = "group"
     backbone_weights: str | None = None
-    action_dim: int = 14
-    chunk_size: int = 100
-    control_hz: float = 50.0
-    replan_every: int | None = None
-    temporal_ensemble_coeff: float | None = None
+    action_dim: int = bounded(14, ge=1)
+    chunk_size: int = bounded(100, ge=1)
+    control_hz: float = bounded(50.0, gt=0)
+    replan_every: int | None = bounded(None, ge=1)
+    temporal_ensemble_coeff: float | None = bounded(None, ge=0)
 
     type: str = field(default="", init=False)
 
     def __post_init__(self) -> None:
-        self.cameras = tuple(self.cameras)
-        self.image_size = tuple(self.image_size)
-        if self.obs not in ("state", "pixels"):
-            raise ValueError(f"`obs` expected 'state' or 'pixels', got {self.obs!r}")
+        super().__post_init__()
         if self.obs == "pixels" and not self.cameras:
             raise ValueError("`cameras` expected at least one camera with obs='pixels'")
-        if self.backbone_norm not in ("group", "batch"):
-            raise ValueError(f"`backbone_norm` expected 'group' or 'batch', got {self.backbone_norm!r}")
-        for name in ("state_dim", "action_dim", "chunk_size"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"`{name}` expected >= 1, got {getattr(self, name)}")
-        if self.replan_every is not None and not 1 <= self.replan_every <= self.chunk_size:
+        if len(set(self.cameras)) != len(self.cameras) or not all(self.cameras):
+            raise ValueError(f"`cameras` expected distinct non-empty names, got {self.cameras!r}")
+        if self.replan_every is not None and self.replan_every > self.chunk_size:
             raise ValueError(f"`replan_every` expected in [1, chunk_size={self.chunk_size}], got {self.replan_every}")
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
 
     @classmethod
     def _types(cls) -> dict[str, type[PolicyConfig]]:
@@ -83,19 +77,22 @@ class PolicyConfig:
         return found
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> PolicyConfig:
-        """The config ``to_dict`` wrote; ``data["type"]`` picks the class among ``cls`` and its subclasses."""
+    def from_dict(cls, data: Mapping[str, Any], *, source: str | None = None) -> PolicyConfig:
+        """The config ``to_dict`` wrote; ``data["type"]`` picks the class among ``cls`` and its subclasses.
+
+        Unknown fields and mistyped values raise, naming the field (and ``source``, a file's path).
+        """
+        if not isinstance(data, Mapping):
+            prefix = f"{source}: " if source else ""
+            raise TypeError(f"{prefix}policy config expected a mapping (JSON object), got {type(data).__name__}")
         data = dict(data)
         types = cls._types()
         kind = data.pop("type", cls.__dataclass_fields__["type"].default)
-        config_cls = types.get(kind)
+        config_cls = types.get(kind) if isinstance(kind, str) else None
         if config_cls is None:
-            raise ValueError(f"`type` expected one of {sorted(types)}, got {kind!r}")
-        names = {f.name for f in fields(config_cls) if f.init}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ValueError(f"unknown {kind} config fields {unknown}; known: {sorted(names)}")
-        return config_cls(**data)
+            prefix = f"{source}: " if source else ""
+            raise ValueError(f"{prefix}`type` expected one of {sorted(types)}, got {kind!r}")
+        return config_from_dict(config_cls, data, source=source)
 
     def updated(self: C, **changes: Any) -> C:
         return replace(self, **changes)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,6 +11,7 @@ import numpy as np
 from torch import nn
 
 from beast._base import TokenizerBase
+from beast._config import field_types
 from beast.baselines import FastTokenizer
 from beast.data.chunks import ChunkDataset
 from beast.policies.act import PRESETS as ACT_PRESETS
@@ -32,6 +32,7 @@ __all__ = [
     "load_tokenizer",
     "load_trained_policy",
     "make_configs",
+    "override_field",
 ]
 
 
@@ -68,11 +69,32 @@ def _spec(policy: str) -> PolicySpec:
     return POLICIES[policy]
 
 
-def _parse_value(text: str) -> Any:
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text  # a bare string such as pixels
+def override_field(policy: str, key: str) -> tuple[str, str, Any]:
+    """Where an override ``key`` goes: ``(section, field, annotation)``.
+
+    ``key`` is ``train.<field>``, ``policy.<field>`` or a bare field name that only one of the
+    two configs of ``policy`` has. Unknown names raise ``ValueError`` listing the known ones.
+    """
+    spec = _spec(policy)
+    types = {"train": field_types(TrainConfig), "policy": field_types(spec.config_class)}
+    if not isinstance(key, str):
+        raise TypeError(f"override keys expected strings such as 'train.lr', got {type(key).__name__} {key!r}")
+    section, _, name = key.rpartition(".")
+    if not section:
+        owners = [s for s, names in types.items() if name in names]
+        if len(owners) != 1:
+            raise ValueError(
+                f"override {key!r} expected a field of the train or the {policy} config"
+                + (" (it is in both: write train.NAME or policy.NAME)" if owners else "")
+            )
+        section = owners[0]
+    if section not in types:
+        raise ValueError(f"override {key!r} expected the prefix 'train.' or 'policy.'")
+    if name not in types[section]:
+        raise ValueError(
+            f"override {key!r}: unknown field {name!r} of the {section} config; known: {sorted(types[section])}"
+        )
+    return section, name, types[section][name]
 
 
 def make_configs(
@@ -80,39 +102,33 @@ def make_configs(
     *,
     preset: str = "default",
     config: Mapping[str, Mapping[str, Any]] | None = None,
-    overrides: Mapping[str, str] | None = None,
+    overrides: Mapping[str, Any] | None = None,
 ) -> tuple[Any, TrainConfig]:
     """Policy and training configs: the preset, then ``config`` (``{"train": ..., "policy": ...}``), then ``overrides``.
 
     ``overrides`` map ``train.<field>``, ``policy.<field>`` or a bare field name (when only one
-    of the two configs has it) to a JSON value or a bare string, as ``beast train key=value``
-    passes them.
+    of the two configs has it) to a typed value (``beast train key=value`` parses the text).
+    Every value is checked against its field's type and range; errors name the section and field.
     """
     spec = _spec(policy)
     if preset not in spec.presets:
         raise ValueError(f"`preset` expected one of {sorted(spec.presets)}, got {preset!r}")
     parts = {k: dict(v) for k, v in spec.presets[preset].items()}
+    if not isinstance(config or {}, Mapping):
+        raise TypeError(
+            f"`config` expected a mapping {{'train': {{...}}, 'policy': {{...}}}}, got {type(config).__name__}"
+        )
     for section, values in (config or {}).items():
         if section not in ("train", "policy"):
             raise ValueError(f"`config` expected sections 'train' and 'policy', got {section!r}")
+        if not isinstance(values, Mapping):
+            raise TypeError(f"`config[{section!r}]` expected a mapping of fields, got {type(values).__name__}")
         parts.setdefault(section, {}).update(values)
-    train_fields = set(TrainConfig.__dataclass_fields__)
-    policy_fields = {n for n, f in spec.config_class.__dataclass_fields__.items() if f.init}
-    for key, text in (overrides or {}).items():
-        section, _, name = key.rpartition(".")
-        if not section:
-            owners = [s for s, names in (("train", train_fields), ("policy", policy_fields)) if name in names]
-            if len(owners) != 1:
-                raise ValueError(
-                    f"override {key!r} expected a field of the train or the {policy} config"
-                    + (" (it is in both: write train.NAME or policy.NAME)" if owners else "")
-                )
-            section = owners[0]
-        if section not in ("train", "policy"):
-            raise ValueError(f"override {key!r} expected the prefix 'train.' or 'policy.'")
-        parts.setdefault(section, {})[name] = _parse_value(text)
-    policy_cfg = spec.config_class.from_dict({"type": policy, **parts.get("policy", {})})
-    return policy_cfg, TrainConfig.from_dict(parts.get("train", {}))
+    for key, value in (overrides or {}).items():
+        section, name, _ = override_field(policy, key)
+        parts.setdefault(section, {})[name] = value
+    policy_cfg = spec.config_class.from_dict({"type": policy, **parts.get("policy", {})}, source="policy config")
+    return policy_cfg, TrainConfig.from_dict(parts.get("train", {}), source="train config")
 
 
 def fit_tokenizer(config: Any, data: ChunkDataset | np.ndarray) -> TokenizerBase | None:

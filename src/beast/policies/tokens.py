@@ -13,12 +13,13 @@ with ``-1`` after their ``eos``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
+from beast._config import bounded
 from beast.baselines import BinningTokenizer, FastTokenizer
 from beast.models.standardizer import Standardizer
 from beast.policies.config import PolicyConfig
@@ -52,24 +53,19 @@ class ActionTokensConfig(PolicyConfig):
         data; BEAST-F's prompt, BEAST-D's ``clip``/``sentence`` embedding).
     """
 
-    action_tokens: str = "beast"
-    decoding: str = "parallel"
-    num_basis: int = 15
-    degree: int = 4
+    action_tokens: Literal["beast", "binning", "fast"] = "beast"
+    decoding: Literal["parallel", "autoregressive"] = "parallel"
+    num_basis: int = bounded(15, ge=1)
+    degree: int = bounded(4, ge=0)
     gripper_dims: tuple[int, ...] = ()
     fix_first_point: bool = True
-    vocab_size: int = 256
-    fast_vocab_size: int = 1024
-    fast_scale: float = 10.0
+    vocab_size: int = bounded(256, ge=2)
+    fast_vocab_size: int = bounded(1024, ge=2)
+    fast_scale: float = bounded(10.0, gt=0)
     instruction: str = ""
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.gripper_dims = tuple(self.gripper_dims)
-        if self.action_tokens not in ("beast", "binning", "fast"):
-            raise ValueError(f"`action_tokens` expected 'beast', 'binning' or 'fast', got {self.action_tokens!r}")
-        if self.decoding not in ("parallel", "autoregressive"):
-            raise ValueError(f"`decoding` expected 'parallel' or 'autoregressive', got {self.decoding!r}")
         if self.action_tokens == "fast" and self.decoding != "autoregressive":
             raise ValueError("`decoding` expected 'autoregressive' with action_tokens='fast' (its length varies)")
         if self.action_tokens == "beast" and not self.degree + 1 <= self.num_basis <= self.chunk_size:
@@ -77,8 +73,6 @@ class ActionTokensConfig(PolicyConfig):
                 f"`num_basis` expected in [degree + 1 = {self.degree + 1}, chunk_size = {self.chunk_size}], "
                 f"got {self.num_basis}"
             )
-        if self.vocab_size < 2:
-            raise ValueError(f"`vocab_size` expected >= 2, got {self.vocab_size}")
 
     @property
     def slots(self) -> int:

@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
-from typing import Any
+from dataclasses import dataclass
+from typing import Literal
+
+import torch
+
+from beast._config import ConfigMixin, bounded
 
 __all__ = ["TrainConfig"]
 
 
 @dataclass
-class TrainConfig:
+class TrainConfig(ConfigMixin):
     """How to train (the policy's own config says what).
 
     Args:
@@ -34,52 +38,33 @@ class TrainConfig:
         val_every: steps between validation losses.
     """
 
-    steps: int = 100_000
-    batch_size: int = 8
-    lr: float = 1e-5
-    lr_backbone: float = 1e-5
-    betas: tuple[float, float] = (0.9, 0.999)
-    weight_decay: float = 1e-4
-    warmup_steps: int = 500
-    hold_steps: int = 0
-    final_lr_fraction: float = 0.1
-    grad_clip: float = 10.0
-    ema_decay: float | None = None
-    amp: str = "auto"
-    seed: int = 0
+    steps: int = bounded(100_000, ge=1)
+    batch_size: int = bounded(8, ge=1)
+    lr: float = bounded(1e-5, ge=0)
+    lr_backbone: float = bounded(1e-5, ge=0)
+    betas: tuple[float, float] = bounded((0.9, 0.999), ge=0, lt=1)
+    weight_decay: float = bounded(1e-4, ge=0)
+    warmup_steps: int = bounded(500, ge=0)
+    hold_steps: int = bounded(0, ge=0)
+    final_lr_fraction: float = bounded(0.1, ge=0, le=1)
+    grad_clip: float = bounded(10.0, ge=0)
+    ema_decay: float | None = bounded(None, gt=0, lt=1)
+    amp: Literal["auto", "bf16", "fp16", "none"] = "auto"
+    seed: int = bounded(0, ge=0)
     device: str = "auto"
-    num_threads: int | None = None
-    log_every: int = 50
-    save_every: int = 5_000
-    keep_checkpoints: int = 2
-    val_episodes: int = 0
-    val_every: int = 1_000
+    num_threads: int | None = bounded(None, ge=1)
+    log_every: int = bounded(50, ge=1)
+    save_every: int = bounded(5_000, ge=1)
+    keep_checkpoints: int = bounded(2, ge=1)
+    val_episodes: int = bounded(0, ge=0)
+    val_every: int = bounded(1_000, ge=1)
 
     def __post_init__(self) -> None:
-        self.betas = tuple(self.betas)
-        for name in ("steps", "batch_size", "log_every", "save_every", "keep_checkpoints", "val_every"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"`{name}` expected >= 1, got {getattr(self, name)}")
-        if self.hold_steps < 0:
-            raise ValueError(f"`hold_steps` expected >= 0, got {self.hold_steps}")
-        if self.warmup_steps < 0 or self.val_episodes < 0:
-            raise ValueError(
-                f"`warmup_steps` and `val_episodes` expected >= 0, got {self.warmup_steps}, {self.val_episodes}"
-            )
-        if self.amp not in ("auto", "bf16", "fp16", "none"):
-            raise ValueError(f"`amp` expected 'auto', 'bf16', 'fp16' or 'none', got {self.amp!r}")
-        if self.ema_decay is not None and not 0.0 < self.ema_decay < 1.0:
-            raise ValueError(f"`ema_decay` expected in (0, 1) or None, got {self.ema_decay}")
-        if not 0.0 <= self.final_lr_fraction <= 1.0:
-            raise ValueError(f"`final_lr_fraction` expected in [0, 1], got {self.final_lr_fraction}")
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ValueError(f"unknown train config fields {unknown}; known: {sorted(names)}")
-        return cls(**data)
+        super().__post_init__()
+        if self.device != "auto":
+            try:
+                torch.device(self.device)
+            except RuntimeError:
+                raise ValueError(
+                    f"`device` expected 'auto', 'cpu', 'cuda', 'cuda:<index>', ..., got {self.device!r}"
+                ) from None

@@ -12,12 +12,13 @@ continues exactly like an uninterrupted one on the same device.
 from __future__ import annotations
 
 import csv
-import json
 import logging
 import math
 import os
+import shutil
 import time
-from contextlib import nullcontext
+from collections.abc import Iterator
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -27,14 +28,17 @@ import torch
 import torch.distributed as dist
 from torch import nn
 
-from beast._io import POLICY_FILE, write_json_atomic, write_text_atomic
+from beast._io import POLICY_FILE, check_output_target, write_json_atomic, write_text_atomic
 from beast.data.chunks import ChunkDataset, load_demonstrations, move_batch
+from beast.errors import MissingDependencyError
 from beast.training.checkpoint import (
     CONFIG_FILE,
     FORMAT_VERSION,
     TOKENIZER_DIR,
     latest_checkpoint,
+    load_training_state,
     load_weights,
+    read_json_file,
     read_run_config,
     save_checkpoint,
 )
@@ -107,17 +111,13 @@ def _read_metrics(path: Path, up_to: int) -> list[dict[str, float]]:
     return [r for r in rows if r["step"] <= up_to]
 
 
-def _read_json(path: Path) -> dict[str, Any]:
-    return json.loads(path.read_text())
-
-
 def plot_losses(rows: list[dict[str, float]], path: Path) -> bool:
     """Loss curve PNG from the metrics rows; ``False`` when matplotlib is not installed."""
     try:
         from beast.experiments._plotting import pyplot
 
         plt = pyplot("the loss curve")
-    except RuntimeError:
+    except MissingDependencyError:
         return False
     fig, ax = plt.subplots(figsize=(7, 4))
     steps = [r["step"] for r in rows]
@@ -145,6 +145,7 @@ def train(
     resume: bool = False,
     steps: int | None = None,
     progress: bool = True,
+    overwrite: bool = False,
 ) -> TrainResult:
     """Train ``policy`` on the demonstrations ``data`` into ``out_dir``.
 
@@ -163,6 +164,12 @@ def train(
         Continue the run in ``out_dir`` from its newest checkpoint with its saved configs.
     steps : int, optional
         Total steps (with ``resume``: extend or shorten the saved schedule's end).
+    overwrite : bool
+        A new run into a non-empty ``out_dir`` replaces its contents (refused otherwise).
+
+    Everything (configs, data, tokenizer, model) is checked before the first file is written.
+    A new run that fails before its first checkpoint removes what it wrote; after that the
+    newest checkpoint stays, and ``resume=True`` continues from it.
     """
     # (imported here: the registry imports TrainConfig)
     from beast.policies.registry import POLICIES, build_policy, fit_tokenizer, load_tokenizer
@@ -175,16 +182,21 @@ def train(
         if saved["policy"]["type"] != policy:
             raise ValueError(f"`policy` expected {saved['policy']['type']!r} to resume {out}, got {policy!r}")
         spec = POLICIES[policy]
-        policy_config = spec.config_class.from_dict(saved["policy"])
-        train_config = TrainConfig.from_dict(saved["train"])
+        policy_config = spec.config_class.from_dict(saved["policy"], source=str(out / CONFIG_FILE))
+        train_config = TrainConfig.from_dict(saved["train"], source=str(out / CONFIG_FILE))
     else:
-        if (out / CONFIG_FILE).exists():
+        if (out / CONFIG_FILE).exists() and not overwrite:
             raise ValueError(f"`out_dir` {out} already holds a run: pass resume=True (--resume) or another folder")
+        check_output_target(out, overwrite=overwrite, name="out_dir")
         spec = POLICIES[policy] if policy in POLICIES else None
         if spec is None:
             raise ValueError(f"`policy` expected one of {sorted(POLICIES)}, got {policy!r}")
         if policy_config is None or train_config is None:
             raise ValueError("`policy_config` and `train_config` are required for a new run (see make_configs)")
+    if not isinstance(train_config, TrainConfig):
+        raise TypeError(f"`train_config` expected a TrainConfig, got {type(train_config).__name__}")
+    if not isinstance(policy_config, spec.config_class):
+        raise TypeError(f"`policy_config` expected a {spec.config_class.__name__}, got {type(policy_config).__name__}")
     cfg = train_config if steps is None else TrainConfig.from_dict({**train_config.to_dict(), "steps": steps})
     if cfg.num_threads:
         torch.set_num_threads(cfg.num_threads)
@@ -235,21 +247,21 @@ def train(
     scaler = torch.amp.GradScaler(device.type, enabled=scale_loss)
 
     start, seconds_before = 0, 0.0
-    if resume:
-        ckpt = latest_checkpoint(out)
-        if ckpt is None:
-            raise ValueError(f"`out_dir` {out} has no complete checkpoint to resume from")
+    ckpt = latest_checkpoint(out) if resume else None
+    if ckpt is not None:  # a run killed before its first checkpoint starts again from step 0
         load_weights(model, ckpt / "model.safetensors")
-        opt_state = torch.load(ckpt / "optimizer.pt", map_location=device, weights_only=True)
+        opt_state = load_training_state(ckpt / "optimizer.pt", device)
         optimizer.load_state_dict(opt_state["optimizer"])
         if opt_state.get("scaler"):
             scaler.load_state_dict(opt_state["scaler"])
         if ema is not None:
             load_weights(ema.module, ckpt / "ema.safetensors")
-            ema.n_averaged.fill_(_read_json(ckpt / "trainer_state.json").get("ema_n_averaged", 0))
-        resumed = _read_json(ckpt / "trainer_state.json")
+            ema.n_averaged.fill_(read_json_file(ckpt / "trainer_state.json").get("ema_n_averaged", 0))
+        resumed = read_json_file(ckpt / "trainer_state.json")
         start, seconds_before = resumed["step"], resumed.get("train_seconds", 0.0)
-    elif rank == 0:
+    elif not resume and rank == 0:
+        if overwrite and out.is_dir():
+            shutil.rmtree(out)
         out.mkdir(parents=True, exist_ok=True)
         if tokenizer is not None:
             tokenizer.save_pretrained(out / TOKENIZER_DIR)
@@ -296,48 +308,51 @@ def train(
     window: dict[str, list[float]] = {}
     t0, last_log_time, last_log_step = time.perf_counter(), time.perf_counter(), start
     loss_value = float("nan")
-    for step in range(start, cfg.steps):
-        net.train()
-        rng = np.random.default_rng([cfg.seed, step, rank])
-        torch.manual_seed(int(rng.integers(2**62)))
-        rows = rng.integers(len(train_set), size=cfg.batch_size)
-        batch = move_batch(train_set.batch(rows), device)
-        factor = lr_factor(step, cfg)
-        for group in optimizer.param_groups:
-            group["lr"] = group["base_lr"] * factor
-        with autocast:
-            loss, info = net(batch)
-        optimizer.zero_grad(set_to_none=True)
-        scaler.scale(loss).backward()
-        scaler.unscale_(optimizer)
-        grad_norm = torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip if cfg.grad_clip > 0 else math.inf)
-        scaler.step(optimizer)
-        scaler.update()
-        if ema is not None:
-            ema.update_parameters(model)
-        loss_value = float(loss.detach())
-        if not math.isfinite(loss_value):
-            raise FloatingPointError(f"loss became {loss_value} at step {step + 1}; the last checkpoint is intact")
-        for k, v in {"loss": loss_value, **info, "grad_norm": float(grad_norm)}.items():
-            window.setdefault(k, []).append(v)
-        done = step + 1
-        if done % cfg.log_every == 0 or done == cfg.steps:
-            row = {k: float(np.mean(v)) for k, v in window.items()}
-            if world > 1:
-                means = torch.tensor(list(row.values()), dtype=torch.float64, device=device)
-                dist.all_reduce(means)
-                row = dict(zip(row, (means / world).tolist(), strict=True))
-            now = time.perf_counter()
-            row.update(step=done, lr=cfg.lr * factor, steps_per_s=(done - last_log_step) / (now - last_log_time))
-            last_log_time, last_log_step, window = now, done, {}
-            if val_set is not None and (done % cfg.val_every == 0 or done == cfg.steps):
-                row["val_l1"] = _validate(model, val_set, device, autocast, cfg.seed)
-            history.append(row)
-            if rank == 0:
-                _write_metrics(metrics_path, history)
-            bar.update(done, row)
-        if done % cfg.save_every == 0 or done == cfg.steps:
-            save(done)
+    with _discard_unless_checkpointed(out, enabled=not resume and rank == 0):
+        for step in range(start, cfg.steps):
+            net.train()
+            rng = np.random.default_rng([cfg.seed, step, rank])
+            torch.manual_seed(int(rng.integers(2**62)))
+            rows = rng.integers(len(train_set), size=cfg.batch_size)
+            batch = move_batch(train_set.batch(rows), device)
+            factor = lr_factor(step, cfg)
+            for group in optimizer.param_groups:
+                group["lr"] = group["base_lr"] * factor
+            with autocast:
+                loss, info = net(batch)
+            optimizer.zero_grad(set_to_none=True)
+            scaler.scale(loss).backward()
+            scaler.unscale_(optimizer)
+            grad_norm = torch.nn.utils.clip_grad_norm_(
+                model.parameters(), cfg.grad_clip if cfg.grad_clip > 0 else math.inf
+            )
+            scaler.step(optimizer)
+            scaler.update()
+            if ema is not None:
+                ema.update_parameters(model)
+            loss_value = float(loss.detach())
+            if not math.isfinite(loss_value):
+                raise FloatingPointError(f"loss became {loss_value} at step {step + 1}; the last checkpoint is intact")
+            for k, v in {"loss": loss_value, **info, "grad_norm": float(grad_norm)}.items():
+                window.setdefault(k, []).append(v)
+            done = step + 1
+            if done % cfg.log_every == 0 or done == cfg.steps:
+                row = {k: float(np.mean(v)) for k, v in window.items()}
+                if world > 1:
+                    means = torch.tensor(list(row.values()), dtype=torch.float64, device=device)
+                    dist.all_reduce(means)
+                    row = dict(zip(row, (means / world).tolist(), strict=True))
+                now = time.perf_counter()
+                row.update(step=done, lr=cfg.lr * factor, steps_per_s=(done - last_log_step) / (now - last_log_time))
+                last_log_time, last_log_step, window = now, done, {}
+                if val_set is not None and (done % cfg.val_every == 0 or done == cfg.steps):
+                    row["val_l1"] = _validate(model, val_set, device, autocast, cfg.seed)
+                history.append(row)
+                if rank == 0:
+                    _write_metrics(metrics_path, history)
+                bar.update(done, row)
+            if done % cfg.save_every == 0 or done == cfg.steps:
+                save(done)
     bar.close()
     wall = time.perf_counter() - t0
     if rank == 0 and history:
@@ -366,6 +381,17 @@ def _validate(model: nn.Module, val_set: ChunkDataset, device: torch.device, aut
         values.append(info.get("l1_actions", info["l1"]) * len(part))
     torch.random.set_rng_state(state)
     return float(sum(values) / len(rows))
+
+
+@contextmanager
+def _discard_unless_checkpointed(out: Path, *, enabled: bool) -> Iterator[None]:
+    """A new run that fails before its first checkpoint leaves no run folder behind."""
+    try:
+        yield
+    except BaseException:
+        if enabled and latest_checkpoint(out) is None:
+            shutil.rmtree(out, ignore_errors=True)
+        raise
 
 
 class _progress:

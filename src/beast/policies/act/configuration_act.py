@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
+from beast._config import bounded
 from beast.policies.config import PolicyConfig
 
 __all__ = ["ACTConfig", "BeastACTConfig"]
@@ -28,17 +29,17 @@ class ACTConfig(PolicyConfig):
             (zero at inference).
     """
 
-    hidden_dim: int = 512
-    n_heads: int = 8
-    dim_feedforward: int = 3200
-    n_encoder_layers: int = 4
-    n_decoder_layers: int = 7
-    dropout: float = 0.1
+    hidden_dim: int = bounded(512, ge=1)
+    n_heads: int = bounded(8, ge=1)
+    dim_feedforward: int = bounded(3200, ge=1)
+    n_encoder_layers: int = bounded(4, ge=1)
+    n_decoder_layers: int = bounded(7, ge=1)
+    dropout: float = bounded(0.1, ge=0, lt=1)
     pre_norm: bool = False
     use_vae: bool = True
-    latent_dim: int = 32
-    n_vae_encoder_layers: int = 4
-    kl_weight: float = 10.0
+    latent_dim: int = bounded(32, ge=1)
+    n_vae_encoder_layers: int = bounded(4, ge=1)
+    kl_weight: float = bounded(10.0, ge=0)
 
     type: str = field(default="act", init=False)
 
@@ -46,11 +47,6 @@ class ACTConfig(PolicyConfig):
         super().__post_init__()
         if self.hidden_dim % self.n_heads:
             raise ValueError(f"`hidden_dim` ({self.hidden_dim}) expected a multiple of `n_heads` ({self.n_heads})")
-        for name in ("hidden_dim", "dim_feedforward", "latent_dim"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"`{name}` expected >= 1, got {getattr(self, name)}")
-        if not 0.0 <= self.dropout < 1.0:
-            raise ValueError(f"`dropout` expected in [0, 1), got {self.dropout}")
 
     @property
     def output_len(self) -> int:
@@ -77,18 +73,15 @@ class BeastACTConfig(ACTConfig):
             fitted control points) or ``"both"`` (their sum).
     """
 
-    num_basis: int = 15
-    degree: int = 4
+    num_basis: int = bounded(15, ge=1)
+    degree: int = bounded(4, ge=0)
     gripper_dims: tuple[int, ...] = ()
-    beast_loss: str = "actions"
+    beast_loss: Literal["actions", "control_points", "both"] = "actions"
 
     type: str = field(default="beast-act", init=False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.gripper_dims = tuple(self.gripper_dims)
-        if self.beast_loss not in ("actions", "control_points", "both"):
-            raise ValueError(f"`beast_loss` expected 'actions', 'control_points' or 'both', got {self.beast_loss!r}")
         if not self.degree + 1 <= self.num_basis <= self.chunk_size:
             raise ValueError(
                 f"`num_basis` expected in [degree + 1 = {self.degree + 1}, chunk_size = {self.chunk_size}], "

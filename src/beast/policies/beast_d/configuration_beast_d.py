@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from beast._config import bounded
 from beast.models.text import TEXT_ENCODERS
 from beast.policies.tokens import ActionTokensConfig
 
@@ -40,11 +41,11 @@ class BeastDConfig(ActionTokensConfig):
     language: str = "task"
     language_model: str | None = None
     tasks: tuple[str, ...] = ()
-    d_model: int = 256
-    n_layer: int = 6
-    n_head: int = 8
-    mlp_ratio: int = 4
-    dropout: float = 0.1
+    d_model: int = bounded(256, ge=1)
+    n_layer: int = bounded(6, ge=1)
+    n_head: int = bounded(8, ge=1)
+    mlp_ratio: int = bounded(4, ge=1)
+    dropout: float = bounded(0.1, ge=0, lt=1)
 
     type: str = field(default="beast-d", init=False)
 
@@ -52,15 +53,12 @@ class BeastDConfig(ActionTokensConfig):
         super().__post_init__()
         if self.language not in ("task", *TEXT_ENCODERS):
             raise ValueError(f"`language` expected one of {('task', *TEXT_ENCODERS)}, got {self.language!r}")
-        self.tasks = tuple(self.tasks)
         if len(set(self.tasks)) != len(self.tasks) or not all(isinstance(t, str) and t for t in self.tasks):
             raise ValueError(f"`tasks` expected distinct non-empty strings, got {self.tasks!r}")
         if self.language != "task" and not (self.instruction or self.tasks):
             raise ValueError(f"`instruction` or `tasks` expected with language={self.language!r}")
         if self.d_model % self.n_head:
             raise ValueError(f"`d_model` ({self.d_model}) expected a multiple of `n_head` ({self.n_head})")
-        if not 0.0 <= self.dropout < 1.0:
-            raise ValueError(f"`dropout` expected in [0, 1), got {self.dropout}")
 
 
 _ADAMW = {"betas": [0.9, 0.999], "weight_decay": 0.05}

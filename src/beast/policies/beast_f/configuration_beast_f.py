@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
+from beast._config import bounded
 from beast.policies.tokens import ActionTokensConfig
 
 __all__ = ["PRESETS", "BeastFConfig"]
@@ -43,28 +44,23 @@ class BeastFConfig(ActionTokensConfig):
         fast_vocab_size: 1000 here, so that FAST's BPE ids fit Florence-2's 1000 ``<loc>`` tokens.
     """
 
-    obs: str = "pixels"
+    obs: Literal["state", "pixels"] = "pixels"
     vlm: str = "florence-community/Florence-2-base"
-    vlm_image_size: tuple[int, int] = (224, 224)
+    vlm_image_size: tuple[int, int] = bounded((224, 224), ge=32)
     freeze_vision: bool = False
     use_proprio: bool = True
     agent: str = "2-arm ALOHA"
     action_space: str = "Joint Position"
-    max_prompt_tokens: int = 77
-    fast_vocab_size: int = 1000
-    action_id_offset: int | None = None
+    max_prompt_tokens: int = bounded(77, ge=1)
+    fast_vocab_size: int = bounded(1000, ge=2)
+    action_id_offset: int | None = bounded(None, ge=0)
 
     type: str = field(default="beast-f", init=False)
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.vlm_image_size = tuple(self.vlm_image_size)
         if self.obs != "pixels":
             raise ValueError(f"`obs` expected 'pixels' (BEAST-F reads camera images), got {self.obs!r}")
-        if self.max_prompt_tokens < 1:
-            raise ValueError(f"`max_prompt_tokens` expected >= 1, got {self.max_prompt_tokens}")
-        if any(s < 32 for s in self.vlm_image_size):
-            raise ValueError(f"`vlm_image_size` expected both sides >= 32 pixels, got {self.vlm_image_size}")
 
     def prompt(self, instruction: str) -> str:
         """The encoder's text for one instruction (the official code's format)."""
