@@ -1,7 +1,5 @@
 """BEAST-F on a tiny random Florence-2: parallel (bidirectional) and autoregressive decoding, ids, persistence."""
 
-import json
-
 import numpy as np
 import pytest
 import torch

@@ -253,6 +253,13 @@ def evaluate(
     ``out_dir/videos/episode_<seed>.mp4``. ``instruction``: passed in every observation as
     ``obs["task"]``, for policies trained on several instructions.
     """
+    for name, value, least in (("episodes", episodes, 1), ("workers", workers, 1), ("videos", videos, 0)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < least:
+            raise ValueError(f"`{name}` expected an int >= {least}, got {value!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"`seed` expected an int >= 0, got {seed!r}")
+    if steps_per_replan is not None and (isinstance(steps_per_replan, bool) or steps_per_replan < 1):
+        raise ValueError(f"`steps_per_replan` expected an int >= 1 or None, got {steps_per_replan!r}")
     if videos and out_dir is None:
         raise ValueError("`videos` needs `out_dir` to write them to")
     jobs = [

@@ -31,6 +31,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from beast._config import ConfigMixin, bounded
 from beast._io import write_json_atomic
 from beast.baselines import BinningTokenizer, FastTokenizer
 from beast.data import sliding_chunks, synthetic_episodes
@@ -43,7 +44,7 @@ __all__ = ["CompareSettings", "run_compare"]
 
 
 @dataclass
-class CompareSettings:
+class CompareSettings(ConfigMixin):
     """Args:
     seq_len: steps per chunk ``T``.
     num_basis: BEAST control points per DoF to compare (one row each, with and without init_action).
@@ -55,15 +56,15 @@ class CompareSettings:
     seed: seed of the token substitutions.
     """
 
-    seq_len: int = 50
+    seq_len: int = bounded(50, ge=2)
     num_basis: list[int] = field(default_factory=lambda: [5, 10, 15])
-    stride: int = 5
+    stride: int = bounded(5, ge=1)
     gripper_dims: tuple[int, ...] = ()
-    fast_scale: float = 10.0
-    fast_vocab_size: int = 1024
-    test_fraction: float = 0.2
-    timing_repeats: int = 15
-    seed: int = 0
+    fast_scale: float = bounded(10.0, gt=0)
+    fast_vocab_size: int = bounded(1024, ge=2)
+    test_fraction: float = bounded(0.2, gt=0, lt=1)
+    timing_repeats: int = bounded(15, ge=1)
+    seed: int = bounded(0, ge=0)
 
 
 def _split(episodes: list[np.ndarray], fraction: float) -> tuple[list[np.ndarray], list[np.ndarray]]:

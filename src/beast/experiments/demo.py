@@ -16,6 +16,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from beast._config import ConfigMixin, bounded
 from beast._io import write_json_atomic
 from beast.data import smooth_chunks
 from beast.experiments._plotting import pyplot
@@ -25,7 +26,7 @@ __all__ = ["DemoSettings", "run_demo"]
 
 
 @dataclass
-class DemoSettings:
+class DemoSettings(ConfigMixin):
     """Args:
     seq_len: steps per chunk ``T``.
     action_dim: DoF ``D``; the last one is a binary gripper.
@@ -36,13 +37,13 @@ class DemoSettings:
     seed: seed of the data and of the noise.
     """
 
-    seq_len: int = 50
-    action_dim: int = 7
-    num_basis: int = 10
-    control_hz: float = 50.0
-    num_chunks: int = 1000
-    token_noise: int = 3
-    seed: int = 0
+    seq_len: int = bounded(50, ge=1)
+    action_dim: int = bounded(7, ge=1)
+    num_basis: int = bounded(10, ge=1)
+    control_hz: float = bounded(50.0, gt=0)
+    num_chunks: int = bounded(1000, ge=2)
+    token_noise: int = bounded(3, ge=0)
+    seed: int = bounded(0, ge=0)
 
 
 def _execute(tok: BeastTokenizer, tokens: np.ndarray, start: np.ndarray, start_vel: np.ndarray, mode: str, dur: float):

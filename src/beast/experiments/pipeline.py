@@ -15,11 +15,13 @@ from typing import Any
 
 from rich.console import Console
 
+from beast._config import ConfigMixin, bounded
+
 __all__ = ["PipelineSettings", "run_pipeline"]
 
 
 @dataclass
-class PipelineSettings:
+class PipelineSettings(ConfigMixin):
     """Args:
     task: ALOHA task.
     demonstrations: scripted episodes to record (seeds 0, 1, ...).
@@ -30,11 +32,11 @@ class PipelineSettings:
     """
 
     task: str = "transfer_cube"
-    demonstrations: int = 20
-    steps: int = 2000
-    eval_episodes: int = 10
-    videos: int = 1
-    workers: int = 2
+    demonstrations: int = bounded(20, ge=2)
+    steps: int = bounded(2000, ge=1)
+    eval_episodes: int = bounded(10, ge=1)
+    videos: int = bounded(1, ge=0)
+    workers: int = bounded(2, ge=1)
 
 
 def run_pipeline(out: str | Path, settings: PipelineSettings, console: Console | None = None) -> dict[str, Any]:

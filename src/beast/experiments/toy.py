@@ -45,6 +45,7 @@ from rich.table import Table
 from scipy.interpolate import CubicSpline
 from torch import nn
 
+from beast._config import ConfigMixin, bounded
 from beast._io import write_json_atomic
 from beast.baselines import BinningTokenizer
 from beast.experiments._plotting import pyplot
@@ -58,7 +59,7 @@ PAPER = {"BEAST": (0.0004, 0.0005), "Binning+AC": (0.0009, 0.0013), "Binning": (
 
 
 @dataclass
-class ToySettings:
+class ToySettings(ConfigMixin):
     """Args:
     num_train, num_test: training chunks and three-chunk test sequences.
     seq_len: steps per chunk (1 s at 100 Hz).
@@ -70,21 +71,21 @@ class ToySettings:
     seed: seed of data, initialisation and batches.
     """
 
-    num_train: int = 2000
-    num_test: int = 200
-    seq_len: int = 100
-    num_basis: int = 5
-    num_chunks: int = 3
-    steps: int = 8000
-    batch_size: int = 32
-    lr: float = 1e-3
-    warmup: int = 200
-    d_model: int = 64
-    n_layer: int = 4
-    n_head: int = 4
-    dropout: float = 0.0
-    threads: int = 2
-    seed: int = 0
+    num_train: int = bounded(2000, ge=1)
+    num_test: int = bounded(200, ge=1)
+    seq_len: int = bounded(100, ge=1)
+    num_basis: int = bounded(5, ge=1)
+    num_chunks: int = bounded(3, ge=1)
+    steps: int = bounded(8000, ge=1)
+    batch_size: int = bounded(32, ge=1)
+    lr: float = bounded(1e-3, gt=0)
+    warmup: int = bounded(200, ge=0)
+    d_model: int = bounded(64, ge=1)
+    n_layer: int = bounded(4, ge=1)
+    n_head: int = bounded(4, ge=1)
+    dropout: float = bounded(0.0, ge=0, lt=1)
+    threads: int = bounded(2, ge=1)
+    seed: int = bounded(0, ge=0)
 
     @classmethod
     def quick(cls, seed: int = 0) -> ToySettings:
