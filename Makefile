@@ -20,7 +20,7 @@ $(VENV)/.dev: $(VENV)/.base
 
 # The tokenizer demo (seconds), then the whole loop: demonstrations, BEAST-ACT, evaluation.
 demo: $(VENV)/.base
-	$(VENV)/bin/beast demo --out outputs/demo
+	$(VENV)/bin/beast demo --out outputs/demo --overwrite
 	$(VENV)/bin/beast pipeline --out outputs/pipeline
 
 test: $(VENV)/.dev

@@ -74,6 +74,7 @@ def bad(tmp_path_factory, demos_h5):
     broken("run_no_weights", lambda d: (d / step / "model.safetensors").unlink())
     broken("run_list_config", lambda d: (d / "config.json").write_text("[1]"))
     broken("run_string_field", lambda d: _edit_json(d / "config.json", ["policy", "chunk_size"], "16"))
+    broken("run_policy_json_list", lambda d: (d / "policy.json").write_text("[1]"))
     broken("run_null_policy", lambda d: _edit_json(d / "config.json", ["policy"], None))
     broken("run_bad_tokenizer", lambda d: _edit_json(d / "tokenizer/tokenizer_config.json", ["config"], None))
     return f
@@ -237,6 +238,7 @@ CASES = [
         "tokenizer_config.json",
         T,
     ),
+    ("eval-policy-json-is-a-list", ["eval", "--checkpoint", "{run_policy_json_list}", "--out", T], "policy.json", T),
     ("eval-unknown-task", ["eval", "--task", "nope", "--out", T], "task", T),
     ("eval-zero-episodes", ["eval", "--episodes", "0", "--out", T], "episodes", T),
     ("eval-unknown-policy", ["eval", "--policy", "nope", "--out", T], "policy", T),
@@ -246,6 +248,11 @@ CASES = [
     ("to-lerobot-no-episodes", ["to-lerobot", "{no_action_h5}", T], "action", T),
     ("to-lerobot-not-empty", ["to-lerobot", "{demos}", "{not_empty}"], "not empty", None),
     ("bench-unknown-policy", ["bench-inference", "--policies", "pi0", "--out", T], "pi0", T),
+    ("bench-unknown-device", ["bench-inference", "--device", "tpu", "--out", T], "device", T),
+    ("bench-zero-threads", ["bench-inference", "--threads", "0", "--out", T], "threads", T),
+    ("compare-zero-episodes", ["compare", "--episodes", "0", "--out", T], "--episodes", T),
+    ("suggest-negative-degree", ["suggest-n", "{two_npz}", "--key", "a", "--degree", "-1"], "degree", None),
+    ("eval-negative-video", ["eval", "--video", "-1", "--out", T], "videos", T),
     ("bench-image-size", ["bench-inference", "--image-size", "0x0", "--out", T], "image-size", T),
     ("demo-num-basis-too-small", ["demo", "--num-basis", "3", "--out", T], "num_basis", T),
     ("demo-out-is-a-file", ["demo", "--out", "{existing_file}"], "folder", None),
@@ -297,8 +304,8 @@ def test_missing_extra_is_one_line_naming_the_extra(bad, demos_h5, tmp_path, cap
         monkeypatch.delitem(sys.modules, name)
     monkeypatch.setitem(sys.modules, "transformers", None)  # import transformers now fails
     base = ["train", "--data", str(demos_h5), "--out", str(tmp_path / "run")]
-    for argv in (base + ["--policy", "beast-d", "policy.language=clip", "policy.instruction=pick"],
-                 base + ["--policy", "beast-f"]):  # fmt: skip
+    for argv in ([*base, "--policy", "beast-d", "policy.language=clip", "policy.instruction=pick"],
+                 [*base, "--policy", "beast-f"]):  # fmt: skip
         code = main(argv)
         captured = capsys.readouterr()
         _check_one_error_line(code, captured.out, captured.err, "beast-tokenizer[vlm]")
@@ -366,16 +373,21 @@ def test_files_get_the_usual_modes_and_stale_temporaries_go(tmp_path):
         os.umask(old)
 
 
+def _saved_and_edited(tok, folder, edit):
+    """Save ``tok`` to ``folder``, then apply ``edit`` to its tokenizer_config.json."""
+    tok.save_pretrained(folder)
+    path = folder / "tokenizer_config.json"
+    data = json.loads(path.read_text())
+    edit(data)
+    path.write_text(json.dumps(data))
+    return folder
+
+
 def _tokenizer_folder(tmp_path, edit):
     from beast import BeastTokenizer
 
     tok = BeastTokenizer(3, 20, 6).fit(np.random.default_rng(0).normal(size=(50, 20, 3)))
-    tok.save_pretrained(tmp_path / "tok")
-    path = tmp_path / "tok" / "tokenizer_config.json"
-    data = json.loads(path.read_text())
-    edit(data)
-    path.write_text(json.dumps(data))
-    return tmp_path / "tok"
+    return _saved_and_edited(tok, tmp_path / "tok", edit)
 
 
 def _fast_folder(tmp_path, edit):
@@ -383,12 +395,7 @@ def _fast_folder(tmp_path, edit):
     from beast.data import smooth_chunks
 
     tok = FastTokenizer(2, 10, vocab_size=64).fit(smooth_chunks(64, 10, 2))
-    tok.save_pretrained(tmp_path / "fast")
-    path = tmp_path / "fast" / "tokenizer_config.json"
-    data = json.loads(path.read_text())
-    edit(data)
-    path.write_text(json.dumps(data))
-    return tmp_path / "fast"
+    return _saved_and_edited(tok, tmp_path / "fast", edit)
 
 
 def _api_cases():

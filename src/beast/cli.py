@@ -186,6 +186,8 @@ def compare(
         gripper_dims=tuple(gripper_dims or ()),
         timing_repeats=timing_repeats,
     )
+    if episodes < 1 or steps < 2:
+        raise ValueError(f"`--episodes` and `--steps` expected >= 1 and >= 2, got {episodes}, {steps}")
     if data is None:
         eps, name = default_episodes(episodes, steps), f"built-in synthetic episodes ({episodes} x {steps} x 7)"
     else:

@@ -741,6 +741,8 @@ def suggest_num_basis(
         ``(num_basis, mse)``; ``mse`` maps every ``N`` tried to its MSE. If no ``N`` meets the
         threshold, ``num_basis`` is the one with the lowest MSE and a warning is issued.
     """
+    if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) or degree < 0:
+        raise ValueError(f"`degree` expected an int >= 0, got {degree!r}")
     x = xp.to_numpy64(xp.as_float_array(actions, "actions"))
     xp.check_finite(x, "actions")
     if x.ndim == 3:

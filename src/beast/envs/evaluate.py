@@ -125,6 +125,10 @@ def load_policy(checkpoint: str | Path, **overrides: Any) -> Policy:
     folder = Path(checkpoint)
     try:
         spec = json.loads((folder / POLICY_FILE).read_text())
+        if not (isinstance(spec, dict) and isinstance(spec.get("factory"), str)):
+            raise ValueError(f'expected {{"factory": "module:callable", "kwargs": {{...}}}}, got {spec!r:.80}')
+        if not isinstance(spec.get("kwargs", {}), dict):
+            raise ValueError(f"`kwargs` expected a JSON object, got {spec['kwargs']!r:.80}")
         module_name, _, attr = spec["factory"].partition(":")
         factory = getattr(importlib.import_module(module_name), attr)
     except (OSError, json.JSONDecodeError, KeyError, ValueError, ImportError, AttributeError) as exc:

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from beast._config import ConfigMixin, bounded
 from beast._io import write_json_atomic
 from beast.data.chunks import move_batch
 from beast.experiments.timing import median_seconds
@@ -38,7 +39,7 @@ DEFAULT_POLICIES = ("act", "beast-act", "beast-d", "beast-d-ar", "binning-ar")
 
 
 @dataclass
-class InferenceBenchSettings:
+class InferenceBenchSettings(ConfigMixin):
     """Args:
     policies: names of :data:`VARIANTS`.
     preset: the policies' size preset (``"cpu"``, ``"default"``: the papers' sizes, or ``"paper"``;
@@ -58,20 +59,25 @@ class InferenceBenchSettings:
     policies: tuple[str, ...] = DEFAULT_POLICIES
     preset: str = "cpu"
     obs: str = "state"
-    action_dim: int = 14
-    chunk_size: int | None = None
-    num_basis: int | None = None
+    action_dim: int = bounded(14, ge=1)
+    chunk_size: int | None = bounded(None, ge=1)
+    num_basis: int | None = bounded(None, ge=1)
     vlm: str | None = None
     cameras: tuple[str, ...] = ("top",)
-    image_size: tuple[int, int] = (120, 160)
-    batch_size: int = 1
-    repeats: int = 10
+    image_size: tuple[int, int] = bounded((120, 160), ge=1)
+    batch_size: int = bounded(1, ge=1)
+    repeats: int = bounded(10, ge=1)
     device: str = "cpu"
     amp: str = "none"
-    threads: int | None = None
+    threads: int | None = bounded(None, ge=1)
     extra: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        super().__post_init__()
+        try:
+            torch.device(self.device)
+        except RuntimeError:
+            raise ValueError(f"`device` expected 'cpu', 'cuda', 'cuda:<index>', ..., got {self.device!r}") from None
         unknown = sorted(set(self.policies) - set(VARIANTS))
         if unknown:
             raise ValueError(f"`policies` expected names of {sorted(VARIANTS)}, got {unknown}")
