@@ -543,3 +543,24 @@ def test_configs_reject_random_types_naming_the_field():
         assert round_trip == config
 
     check()
+
+
+def test_written_files_and_folders_are_readable_by_others(bad, demos_h5):
+    import os
+
+    old = os.umask(0o022)
+    os.umask(old)
+    if old != 0o022:
+        pytest.skip("modes are checked under the usual umask 022")
+    step = bad["run"] / "checkpoints" / "step_0000002"
+    for path in (
+        Path(demos_h5),
+        bad["run"] / "config.json",
+        step / "model.safetensors",
+        step / "optimizer.pt",
+        step / "trainer_state.json",
+        bad["run"] / "tokenizer" / "tokenizer_config.json",
+    ):
+        assert path.stat().st_mode & 0o777 == 0o644, path
+    for path in (bad["run"], step, bad["run"] / "tokenizer"):
+        assert path.stat().st_mode & 0o777 == 0o755, path

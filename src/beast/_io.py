@@ -55,6 +55,11 @@ def remove_stale_temporaries(target: Path) -> None:
                 tmp.unlink(missing_ok=True)
 
 
+def give_usual_mode(path: Path) -> None:
+    """Set a file written by another library (which may use owner-only modes) to 0666 under the umask."""
+    os.chmod(path, 0o666 & ~_umask())
+
+
 def temporary_path(target: Path, *, directory: bool = False) -> Path:
     """A new temporary file (or folder) beside ``target``, with the umask's usual mode."""
     target = Path(target)

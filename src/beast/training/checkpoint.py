@@ -27,7 +27,7 @@ from safetensors.torch import load_model as _load_safetensors
 from safetensors.torch import save_model as _save_safetensors
 from torch import nn
 
-from beast._io import temporary_path, write_json_atomic, write_text_atomic
+from beast._io import give_usual_mode, temporary_path, write_json_atomic, write_text_atomic
 
 __all__ = ["latest_checkpoint", "load_model", "load_weights", "read_run_config", "save_checkpoint", "save_weights"]
 
@@ -39,6 +39,7 @@ TOKENIZER_DIR = "tokenizer"
 def save_weights(module: nn.Module, path: Path) -> None:
     """The module's state dict as safetensors; tied weights (a VLM's embeddings and head) are stored once."""
     _save_safetensors(module, str(path))
+    give_usual_mode(path)  # safetensors writes owner-only files
 
 
 def load_weights(module: nn.Module, path: Path) -> None:
