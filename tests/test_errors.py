@@ -399,7 +399,7 @@ def _fast_folder(tmp_path, edit):
 
 
 def _api_cases():
-    from beast import BeastTokenizer
+    from beast import BeastTokenizer, suggest_num_basis
     from beast.baselines import BinningTokenizer, FastTokenizer
     from beast.data import load_episodes
     from beast.policies import make_configs
@@ -459,6 +459,14 @@ def _api_cases():
             lambda tmp: FastTokenizer.from_pretrained(_fast_folder(tmp, lambda d: d["fitted"].update(min_token="0"))),
             TypeError,
             "min_token",
+        ),
+        ("vlm-vocab-text", lambda tmp: tok.to_vlm_ids(tokens, "big"), TypeError, "vlm_vocab_size"),
+        ("vlm-offset-text", lambda tmp: tok.to_vlm_ids(tokens, 1000, offset="1"), TypeError, "offset"),
+        (
+            "suggest-threshold-text",
+            lambda tmp: suggest_num_basis(np.zeros((8, 10, 2)), threshold="a"),
+            TypeError,
+            "threshold",
         ),
         ("binning-vocab-bool", lambda tmp: BinningTokenizer(3, vocab_size=True), TypeError, "vocab_size"),
         ("train-batch-size-text", lambda tmp: TrainConfig(batch_size="abc"), TypeError, "batch_size"),

@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike
 
 from beast import _arrays as xp
 from beast._arrays import Array
+from beast._config import check_arg
 from beast._io import check_header, read_config, write_json_atomic
 
 CONFIG_NAME = "tokenizer_config.json"
@@ -133,6 +134,8 @@ class VLMIdsMixin:
             raise ValueError(f"`ids` expected action ids in [{offset}, {offset + self.vocab_size}): {exc}") from None
 
     def _vlm_offset(self, vlm_vocab_size: int, offset: int | None) -> int:
+        vlm_vocab_size = check_arg("vlm_vocab_size", vlm_vocab_size, int, ge=1)
+        offset = check_arg("offset", offset, int | None, ge=0)
         if vlm_vocab_size < self.vocab_size:
             raise ValueError(f"`vlm_vocab_size` expected >= vocab_size = {self.vocab_size}, got {vlm_vocab_size}")
         offset = vlm_vocab_size - self.vocab_size if offset is None else int(offset)

@@ -29,7 +29,7 @@ from typing import Any, Literal, TypeVar, Union
 
 import numpy as np
 
-__all__ = ["ConfigMixin", "bounded", "check_fields", "config_from_dict", "field_types"]
+__all__ = ["ConfigMixin", "bounded", "check_arg", "check_fields", "config_from_dict", "field_types"]
 
 C = TypeVar("C")
 
@@ -213,6 +213,26 @@ def check_value(name: str, value: Any, tp: Any, bounds: tuple | None = None) -> 
                 kind = describe(tp).split(" or None")[0]
                 raise ValueError(f"`{name}` expected {kind} {' and '.join(p for p in parts if p)}, got {value!r}")
     return value
+
+
+def check_arg(
+    name: str,
+    value: Any,
+    tp: Any,
+    *,
+    ge: float | None = None,
+    gt: float | None = None,
+    le: float | None = None,
+    lt: float | None = None,
+) -> Any:
+    """Check a function argument as a config field is checked; return it in canonical form.
+
+    >>> check_arg("offset", "1", int | None)
+    Traceback (most recent call last):
+    ...
+    TypeError: `offset` expected an int or None, got str '1'
+    """
+    return check_value(name, value, tp, (ge, gt, le, lt))
 
 
 def check_fields(config: Any) -> None:

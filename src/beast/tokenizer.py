@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from beast import _arrays as xp
 from beast._arrays import Array, NotFittedError
 from beast._base import TokenizerBase, VLMIdsMixin
-from beast._config import ConfigMixin, bounded, check_quantiles
+from beast._config import ConfigMixin, bounded, check_arg, check_quantiles
 from beast.bspline import check_schoenberg_whitney, clamped_uniform_knots, design_matrix, ridge_projection
 from beast.normalization import RangeNormalizer
 
@@ -674,12 +674,7 @@ class BeastTokenizer(VLMIdsMixin, TokenizerBase):
 def _check_duration(duration: float | None) -> float:
     if duration is None:
         raise ValueError("`duration` (seconds spanned by one chunk, seq_len / control_hz) is required here")
-    if isinstance(duration, (bool, np.bool_)) or not isinstance(duration, (int, float, np.integer, np.floating)):
-        raise TypeError(f"`duration` expected seconds as a number, got {type(duration).__name__} {duration!r}")
-    duration = float(duration)
-    if not np.isfinite(duration) or duration <= 0:
-        raise ValueError(f"`duration` expected seconds > 0, got {duration}")
-    return duration
+    return check_arg("duration", duration, float, gt=0)
 
 
 def _check_times(times: ArrayLike) -> NDArray[np.float64]:
@@ -741,8 +736,8 @@ def suggest_num_basis(
         ``(num_basis, mse)``; ``mse`` maps every ``N`` tried to its MSE. If no ``N`` meets the
         threshold, ``num_basis`` is the one with the lowest MSE and a warning is issued.
     """
-    if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) or degree < 0:
-        raise ValueError(f"`degree` expected an int >= 0, got {degree!r}")
+    degree = check_arg("degree", degree, int, ge=0)
+    seq_len = check_arg("seq_len", seq_len, int | None, ge=1)
     x = xp.to_numpy64(xp.as_float_array(actions, "actions"))
     xp.check_finite(x, "actions")
     if x.ndim == 3:
@@ -757,8 +752,7 @@ def suggest_num_basis(
         chunks = np.concatenate(list(xp.iter_chunks(x, seq_len, _FIT_BATCH)))
     else:
         raise ValueError(f"`actions` expected shape (B, T, D) or (S, D), got {x.shape}")
-    if not threshold > 0:
-        raise ValueError(f"`threshold` expected > 0, got {threshold}")
+    threshold = check_arg("threshold", threshold, float, gt=0)
     candidates = list(range(degree + 1, seq_len + 1) if candidates is None else candidates)
     if not candidates:
         raise ValueError("`candidates` expected at least one value")
