@@ -11,8 +11,8 @@ import sys
 from pathlib import Path
 
 from beast._io import write_json_atomic
-from beast.experiments._plotting import pyplot
-from beast.training.checkpoint import latest_checkpoint
+from beast._plotting import pyplot
+from beast.policies.pretrained import latest_checkpoint
 
 # Figure 4 of the paper: success over 500 episodes, top camera, ACT's training budget.
 PAPER = {("act", "transfer_cube"): 0.83, ("beast-act", "transfer_cube"): 0.83, ("act", "insertion"): 0.21,

@@ -19,7 +19,7 @@ import torch
 
 from beast.data.chunks import ChunkDataset, load_demonstrations
 from beast.envs.scripted import record_demonstrations
-from beast.training.checkpoint import load_model
+from beast.policies.pretrained import from_pretrained
 
 ARM = [0, 1, 2, 3, 4, 5, 7, 8, 9, 10, 11, 12]
 RANGES = ((0, 10), (10, 40), (40, 70), (70, 100))
@@ -31,7 +31,7 @@ def main(task: str, runs: Path) -> None:
     record_demonstrations(task, 10, path, seed=5000, progress=False)
     data = ChunkDataset(load_demonstrations(path), 100)
     for policy in ("act", "beast-act"):
-        model = load_model(runs / f"{policy}_{task}")
+        model = from_pretrained(runs / f"{policy}_{task}")
         starts, first = {}, None
         for t in (0, 100, 200, 300):
             batch = data.batch(np.flatnonzero(data.index[:, 1] == t))

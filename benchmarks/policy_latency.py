@@ -19,14 +19,14 @@ import numpy as np
 import torch
 
 from beast.data.chunks import ChunkDataset, load_demonstrations
-from beast.training.checkpoint import load_model
+from beast.policies.pretrained import from_pretrained
 
 
 def main(runs: list[str], calls: int = 200, threads: int = 1) -> None:
     torch.set_num_threads(threads)
     models, batches = [], []
     for run in runs:
-        model = load_model(run)
+        model = from_pretrained(run)
         cfg = json.loads((Path(run) / "config.json").read_text())
         cameras = model.config.cameras if model.config.obs == "pixels" else ()
         episodes = load_demonstrations(cfg["data"], cameras=cameras)[:1]

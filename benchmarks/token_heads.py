@@ -76,7 +76,7 @@ def evaluate(run: Path, demos: Path) -> dict:
 
 
 def plot(results: list[dict], path: Path) -> None:
-    from beast.experiments._plotting import pyplot
+    from beast._plotting import pyplot
 
     plt = pyplot("the token-heads figure")
     labels = [r["label"] for r in results]

@@ -28,8 +28,7 @@ def bad(tmp_path_factory, demos_h5):
     """Corrupt and mistyped files, and copies of a tiny trained run with one part broken each."""
     import h5py
 
-    from beast.policies import make_configs
-    from beast.training import train
+    from beast.training import make_configs, train
 
     root = tmp_path_factory.mktemp("bad")
     f = {}
@@ -402,9 +401,8 @@ def _api_cases():
     from beast import BeastTokenizer, suggest_num_basis
     from beast.baselines import BinningTokenizer, FastTokenizer
     from beast.data import load_episodes
-    from beast.policies import make_configs
     from beast.policies.config import PolicyConfig
-    from beast.training import TrainConfig
+    from beast.training import TrainConfig, make_configs
 
     tok = BeastTokenizer(2, 10, 5, normalize=False)
     tokens = tok.encode(np.zeros((10, 2)))

@@ -166,8 +166,7 @@ def test_workers_after_torch_has_run(demos_h5, tmp_path):
     """Parallel evaluation right after training in the same process (fork after OpenMP used to hang)."""
     import torch
 
-    from beast.policies import make_configs
-    from beast.training import train
+    from beast.training import make_configs, train
 
     torch.ones(256, 256) @ torch.ones(256, 256)  # start torch's thread pool in this process
     overrides = {"steps": 1, "policy.chunk_size": 20, "policy.num_basis": 6, "policy.hidden_dim": 32,

@@ -76,8 +76,8 @@ def test_multi_task_dataset_with_image_features_trains_a_language_conditioned_po
 
     from beast.data.chunks import ChunkDataset, load_demonstrations
     from beast.data.lerobot import write_lerobot_v3
-    from beast.policies import load_trained_policy, make_configs
-    from beast.training import train
+    from beast.policies import load_trained_policy
+    from beast.training import make_configs, train
 
     rng = np.random.default_rng(0)
     tasks = ["open the drawer", "put the bowl on the plate", "open the drawer"]

@@ -270,7 +270,7 @@ def record_demos(
 
 def _observations_of(checkpoint: Path) -> dict:
     """What a trained policy observes (obs type, cameras, image size), from its run folder's config.json."""
-    from beast.training.checkpoint import read_run_config
+    from beast.policies.pretrained import read_run_config
 
     if not (checkpoint / "config.json").is_file():
         return {}  # not a beast train folder: the policy.json factory decides, state observations
@@ -360,8 +360,7 @@ def train_policy(
     """Train a policy; extra KEY=VALUE arguments override config fields (train.lr=1e-4 policy.num_basis=10)."""
     import logging
 
-    from beast.policies import make_configs
-    from beast.training import train
+    from beast.training import make_configs, train
 
     if steps is not None and steps < 1:
         raise ValueError(f"`--steps` expected an int >= 1, got {steps}")
@@ -549,8 +548,8 @@ def parse_value(text: str, tp: Any) -> Any:
 
 
 def parse_overrides(policy: str, items: Sequence[str]) -> dict[str, Any]:
-    """``KEY=VALUE`` arguments of ``beast train`` as typed overrides for :func:`beast.policies.make_configs`."""
-    from beast.policies.registry import override_field
+    """``KEY=VALUE`` arguments of ``beast train`` as typed overrides for :func:`beast.training.make_configs`."""
+    from beast.training.presets import override_field
 
     overrides = {}
     for item in items:

@@ -6,8 +6,9 @@ import torch
 
 from beast import BeastTokenizer
 from beast.data.chunks import ChunkDataset, load_demonstrations
-from beast.policies import build_policy, fit_tokenizer, make_configs
+from beast.policies import build_policy, fit_tokenizer
 from beast.policies.act import ACTConfig, ACTPolicy, BeastACTConfig
+from beast.training import make_configs
 
 TINY = dict(
     hidden_dim=32, n_heads=4, dim_feedforward=64, n_encoder_layers=1, n_decoder_layers=2, n_vae_encoder_layers=1

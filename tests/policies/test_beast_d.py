@@ -7,9 +7,10 @@ import torch
 from beast import BeastTokenizer
 from beast.baselines import BinningTokenizer, FastTokenizer
 from beast.data.chunks import ChunkDataset, Episode, load_demonstrations
-from beast.policies import build_policy, fit_tokenizer, load_trained_policy, make_configs
+from beast.policies import build_policy, fit_tokenizer, load_trained_policy
 from beast.policies.beast_d import BeastDConfig, BeastDPolicy
 from beast.policies.tokens import IGNORE
+from beast.training import make_configs
 
 CHUNK = 16
 TINY = {"d_model": 32, "n_layer": 2, "n_head": 4, "chunk_size": CHUNK, "num_basis": 5, "dropout": 0.0}

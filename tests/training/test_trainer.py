@@ -9,9 +9,8 @@ import sys
 import pytest
 import torch
 
-from beast.policies import make_configs
-from beast.training import TrainConfig, lr_factor, train
-from beast.training.checkpoint import latest_checkpoint, load_model
+from beast.policies.pretrained import from_pretrained, latest_checkpoint
+from beast.training import TrainConfig, lr_factor, make_configs, train
 
 TINY = {
     "policy.hidden_dim": 32,
@@ -59,7 +58,7 @@ def test_resume_continues_the_same_loss_curve(policy, demos_h5, tmp_path):
     assert latest_checkpoint(stopped).name == "step_0000003"
     train(policy, demos_h5, stopped, resume=True, steps=6, progress=False)
     assert _losses(stopped) == _losses(straight) and len(_losses(straight)) == 6
-    a, b = load_model(straight), load_model(stopped)
+    a, b = from_pretrained(straight), from_pretrained(stopped)
     for (name, p), q in zip(a.state_dict().items(), b.state_dict().values(), strict=True):
         assert torch.equal(p, q), name
 
@@ -138,4 +137,4 @@ def test_two_process_data_parallel_training(demos_h5, tmp_path):
     state = json.loads((latest_checkpoint(run) / "trainer_state.json").read_text())
     assert state["step"] == 3 and state["world_size"] == 2
     assert len(_losses(run)) == 3
-    load_model(run)  # the weights rank 0 wrote load as a plain module
+    from_pretrained(run)  # the weights rank 0 wrote load as a plain module

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from beast._io import write_json_atomic
+from beast.data.video import read_video, write_video
 from beast.errors import require
 
 __all__ = ["hdf5_to_lerobot_v3", "read_lerobot_v3", "write_lerobot_v3"]
@@ -39,9 +40,7 @@ VECTORS = {"qpos": "observation.state", "env_state": "observation.environment_st
 
 
 def _modules():
-    pa = require("pyarrow", "LeRobot folders")
-    pq = require("pyarrow.parquet", "LeRobot folders")
-    return pa, pq, require("av", "LeRobot folders")
+    return require("pyarrow", "LeRobot folders"), require("pyarrow.parquet", "LeRobot folders")
 
 
 def _vector_column(pa: Any, values: np.ndarray) -> Any:
@@ -60,8 +59,7 @@ def write_lerobot_v3(
 
     ``task``: the instruction of the episodes that carry no ``task`` of their own.
     """
-    pa, pq, _ = _modules()
-    from beast.envs.video import write_video
+    pa, pq = _modules()
 
     root = Path(root)
     if not episodes:
@@ -174,7 +172,7 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True) -> list[dict[str, 
     first task string (``meta/episodes`` ``tasks``, else ``meta/tasks.parquet`` by ``task_index``).
     ``videos=False`` skips every camera.
     """
-    _, pq, av = _modules()
+    _, pq = _modules()
     root = Path(root)
     try:
         info = json.loads((root / "meta" / "info.json").read_text())
@@ -226,10 +224,7 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True) -> list[dict[str, 
                 ci, fi = meta[f"videos/{key}/chunk_index"][i], meta[f"videos/{key}/file_index"][i]
                 path = root / info["video_path"].format(video_key=key, chunk_index=ci, file_index=fi)
                 if str(path) not in frames_cache:
-                    with av.open(str(path)) as container:
-                        frames_cache[str(path)] = np.stack(
-                            [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
-                        )
+                    frames_cache[str(path)] = read_video(path)
                 start = round(meta[f"videos/{key}/from_timestamp"][i] * fps)
                 stop = round(meta[f"videos/{key}/to_timestamp"][i] * fps)
                 episode["images"][key.removeprefix("observation.images.")] = frames_cache[str(path)][start:stop]

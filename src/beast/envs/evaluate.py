@@ -197,7 +197,7 @@ def _run_episode(job: _Job) -> dict[str, Any]:
                 break
     env.close()
     if job.video:
-        from beast.envs.video import write_video
+        from beast.data.video import write_video
 
         write_video(job.video, np.stack(frames))
     return {

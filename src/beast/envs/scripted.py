@@ -35,6 +35,7 @@ from gym_aloha.tasks.sim_end_effector import (
 )
 from scipy.spatial.transform import Rotation
 
+from beast._progress import JobProgress
 from beast.envs.aloha import EPISODE_STEPS, INSTRUCTIONS, AlohaEnv, apply_physics_fixes, sample_object_pose
 
 __all__ = ["Demonstration", "WaypointPolicy", "record_demonstrations", "record_episode", "scripted_joint_trajectory"]
@@ -293,8 +294,6 @@ def record_demonstrations(
     """
     import importlib.metadata as md
 
-    from rich.progress import Progress
-
     from beast.data.hdf5 import write_episodes
 
     if task not in EE_TASKS:
@@ -305,8 +304,7 @@ def record_demonstrations(
         raise ValueError(f"`noise` expected a finite number of metres >= 0, got {noise!r}")
     AlohaEnv(task, obs, tuple(cameras), image_size).close()  # checks obs, cameras and image_size before any work
     kept, seeds, attempts = [], [], 0
-    with Progress(disable=not progress) as bar:
-        job = bar.add_task(f"recording {task}", total=episodes)
+    with JobProgress(f"recording {task}", episodes, enabled=progress) as bar:
         while len(kept) < episodes and attempts < 2 * episodes + 10:
             demo = record_episode(task, seed + attempts, obs=obs, cameras=cameras, image_size=image_size, noise=noise)
             attempts += 1
@@ -317,7 +315,7 @@ def record_demonstrations(
                     )
                 )
                 seeds.append(seed + attempts - 1)
-                bar.advance(job)
+                bar.update(len(kept), f"{attempts} attempts")
     versions = {f"version_{p}": md.version(p) for p in ("mujoco", "dm-control", "gym-aloha", "beast-tokenizer")}
     attrs = dict(task=task, instruction=INSTRUCTIONS[task], fps=50, obs=obs, noise=noise, seeds=np.array(seeds))
     attrs.update(attempts=attempts, **versions)

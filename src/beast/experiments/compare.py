@@ -33,9 +33,9 @@ from rich.table import Table
 
 from beast._config import ConfigMixin, bounded
 from beast._io import write_json_atomic
+from beast._plotting import pyplot
 from beast.baselines import BinningTokenizer, FastTokenizer
 from beast.data import sliding_chunks, synthetic_episodes
-from beast.experiments._plotting import pyplot
 from beast.experiments.timing import median_seconds
 from beast.normalization import RangeNormalizer
 from beast.tokenizer import BeastTokenizer

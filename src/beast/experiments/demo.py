@@ -18,8 +18,8 @@ from rich.table import Table
 
 from beast._config import ConfigMixin, bounded
 from beast._io import write_json_atomic
+from beast._plotting import pyplot
 from beast.data import smooth_chunks
-from beast.experiments._plotting import pyplot
 from beast.tokenizer import BeastTokenizer
 
 __all__ = ["DemoSettings", "run_demo"]

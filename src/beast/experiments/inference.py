@@ -89,7 +89,8 @@ class InferenceBenchSettings(ConfigMixin):
 
 def _build(name: str, s: InferenceBenchSettings) -> tuple[torch.nn.Module, dict[str, torch.Tensor]]:
     from beast.data import smooth_chunks
-    from beast.policies import POLICIES, build_policy, fit_tokenizer, make_configs
+    from beast.policies import build_policy, fit_tokenizer
+    from beast.training import PRESETS, make_configs
 
     policy, overrides, _ = VARIANTS[name]
     fields = {"obs": "pixels" if policy == "beast-f" else s.obs, "env_state_dim": 7, "cameras": list(s.cameras),
@@ -102,7 +103,7 @@ def _build(name: str, s: InferenceBenchSettings) -> tuple[torch.nn.Module, dict[
         fields["vlm"] = s.vlm
     fields.update(overrides)
     fields.update(s.extra.get(name, {}))
-    preset = s.preset if s.preset in POLICIES[policy].presets else "default"
+    preset = s.preset if s.preset in PRESETS[policy] else "default"
     cfg, _ = make_configs(policy, preset=preset, overrides={f"policy.{k}": v for k, v in fields.items()})
     actions = smooth_chunks(64, cfg.chunk_size, cfg.action_dim, seed=0).reshape(-1, cfg.action_dim)
     model = build_policy(cfg, fit_tokenizer(cfg, actions)).to(s.device).eval()
@@ -230,7 +231,7 @@ def markdown(result: dict[str, Any]) -> str:
 
 
 def _plot(result: dict[str, Any], path: Path) -> None:
-    from beast.experiments._plotting import pyplot
+    from beast._plotting import pyplot
 
     try:
         plt = pyplot("the inference plot")

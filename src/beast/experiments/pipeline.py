@@ -43,9 +43,8 @@ def run_pipeline(out: str | Path, settings: PipelineSettings, console: Console |
     """Run the stages into ``out``; return the evaluation result (also in ``out/eval/eval.json``)."""
     from beast.envs.evaluate import evaluate, load_policy
     from beast.envs.scripted import record_demonstrations
-    from beast.policies import make_configs
-    from beast.training import train
-    from beast.training.checkpoint import latest_checkpoint
+    from beast.policies.pretrained import latest_checkpoint
+    from beast.training import make_configs, train
 
     console = console or Console()
     out = Path(out)
@@ -53,12 +52,19 @@ def run_pipeline(out: str | Path, settings: PipelineSettings, console: Console |
     if not demos.is_file():
         console.rule(f"1/3 recording {settings.demonstrations} scripted demonstrations")
         record_demonstrations(settings.task, settings.demonstrations, demos)
+    else:
+        console.rule("1/3 scripted demonstrations")
+        console.print(f"reusing the demonstrations in {demos} (delete it, or choose another --out, to record anew)")
     run = out / "beast-act"
     console.rule(f"2/3 training BEAST-ACT (CPU preset, {settings.steps} steps)")
     resume = (run / "config.json").is_file()
     policy_cfg, train_cfg = (None, None) if resume else make_configs("beast-act", preset="cpu")
     ckpt = latest_checkpoint(run) if resume else None
-    if ckpt is None or int(ckpt.name.removeprefix("step_")) < settings.steps:
+    done = int(ckpt.name.removeprefix("step_")) if ckpt is not None else 0
+    if resume:
+        state = f"its checkpoint of step {done}" if ckpt is not None else "no checkpoint yet"
+        console.print(f"reusing the run in {run} ({state}); training continues to step {settings.steps}")
+    if ckpt is None or done < settings.steps:
         train("beast-act", demos, run, policy_config=policy_cfg, train_config=train_cfg, resume=resume,
               steps=settings.steps)  # fmt: skip
     console.rule(f"3/3 evaluating on {settings.eval_episodes} episodes (seeds from 1000)")

@@ -47,8 +47,8 @@ from torch import nn
 
 from beast._config import ConfigMixin, bounded
 from beast._io import write_json_atomic
+from beast._plotting import pyplot
 from beast.baselines import BinningTokenizer
-from beast.experiments._plotting import pyplot
 from beast.models import KVCache, Transformer, TransformerConfig
 from beast.tokenizer import BeastTokenizer
 
@@ -400,16 +400,3 @@ def _plot(path: Path, predictions: dict, context: np.ndarray, targets: np.ndarra
     fig.suptitle("Toy task: three consecutive chunks predicted by the same transformer with each tokenizer")
     fig.savefig(path, dpi=90)
     plt.close(fig)
-
-
-def main() -> None:
-    """``python -m beast.experiments.toy [OPTIONS]``: the same as ``beast toy [OPTIONS]``."""
-    import sys
-
-    from beast.cli import app
-
-    app(["toy", *sys.argv[1:]])
-
-
-if __name__ == "__main__":
-    main()

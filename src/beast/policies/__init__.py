@@ -1,7 +1,8 @@
 """Policies built on BEAST, one folder each (LeRobot style: ``configuration_*.py`` + ``modeling_*.py``).
 
 :data:`POLICIES` names every trainable policy; ``beast train --policy NAME`` and
-:func:`load_trained_policy` go through it.
+:func:`from_pretrained` / :func:`load_trained_policy` (a run folder of ``beast train``) go
+through it. Presets and :func:`~beast.training.make_configs` are in :mod:`beast.training`.
 
 * ``act``: ACT (Zhao et al. 2023), predicting T actions.
 * ``beast-act``: the same network predicting N continuous BEAST tokens.
@@ -13,15 +14,8 @@
 """
 
 from beast.policies.executor import ChunkExecutor
-from beast.policies.registry import (
-    POLICIES,
-    PolicySpec,
-    build_policy,
-    fit_tokenizer,
-    load_tokenizer,
-    load_trained_policy,
-    make_configs,
-)
+from beast.policies.pretrained import from_pretrained, load_trained_policy
+from beast.policies.registry import POLICIES, PolicySpec, build_policy, fit_tokenizer, load_policy_tokenizer
 
 __all__ = [
     "POLICIES",
@@ -29,7 +23,7 @@ __all__ = [
     "PolicySpec",
     "build_policy",
     "fit_tokenizer",
-    "load_tokenizer",
+    "from_pretrained",
+    "load_policy_tokenizer",
     "load_trained_policy",
-    "make_configs",
 ]

@@ -1,6 +1,7 @@
-"""The training stack shared by every policy: config, loop, checkpoints."""
+"""The training stack shared by every policy: config, presets, loop, checkpoints."""
 
 from beast.training.config import TrainConfig
+from beast.training.presets import PRESETS, make_configs, override_field
 from beast.training.trainer import TrainResult, lr_factor, train
 
-__all__ = ["TrainConfig", "TrainResult", "lr_factor", "train"]
+__all__ = ["PRESETS", "TrainConfig", "TrainResult", "lr_factor", "make_configs", "override_field", "train"]

@@ -29,19 +29,20 @@ import torch.distributed as dist
 from torch import nn
 
 from beast._io import POLICY_FILE, check_output_target, write_json_atomic, write_text_atomic
+from beast._progress import JobProgress
 from beast.data.chunks import ChunkDataset, load_demonstrations, move_batch
 from beast.errors import MissingDependencyError
-from beast.training.checkpoint import (
+from beast.policies.pretrained import (
     CONFIG_FILE,
     FORMAT_VERSION,
     TOKENIZER_DIR,
     latest_checkpoint,
-    load_training_state,
     load_weights,
     read_json_file,
     read_run_config,
-    save_checkpoint,
 )
+from beast.policies.registry import POLICIES, build_policy, fit_tokenizer, load_policy_tokenizer
+from beast.training.checkpoint import load_training_state, save_checkpoint
 from beast.training.config import TrainConfig
 
 __all__ = ["TrainResult", "lr_factor", "train"]
@@ -114,7 +115,7 @@ def _read_metrics(path: Path, up_to: int) -> list[dict[str, float]]:
 def plot_losses(rows: list[dict[str, float]], path: Path) -> bool:
     """Loss curve PNG from the metrics rows; ``False`` when matplotlib is not installed."""
     try:
-        from beast.experiments._plotting import pyplot
+        from beast._plotting import pyplot
 
         plt = pyplot("the loss curve")
     except MissingDependencyError:
@@ -158,7 +159,7 @@ def train(
     out_dir : path
         Run folder (see :mod:`beast.training.checkpoint`); must not hold a run unless ``resume``.
     policy_config, train_config
-        From :func:`beast.policies.make_configs`. The data's dimensions (joint, object-pose,
+        From :func:`beast.training.make_configs`. The data's dimensions (joint, object-pose,
         action, image sizes) replace those fields of ``policy_config``.
     resume : bool
         Continue the run in ``out_dir`` from its newest checkpoint with its saved configs.
@@ -171,8 +172,6 @@ def train(
     A new run that fails before its first checkpoint removes what it wrote; after that the
     newest checkpoint stays, and ``resume=True`` continues from it.
     """
-    # (imported here: the registry imports TrainConfig)
-    from beast.policies.registry import POLICIES, build_policy, fit_tokenizer, load_tokenizer
 
     out = Path(out_dir)
     rank, world = int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1))
@@ -230,7 +229,7 @@ def train(
 
     torch.manual_seed(cfg.seed)
     if resume:
-        tokenizer = load_tokenizer(policy_config, out / TOKENIZER_DIR)
+        tokenizer = load_policy_tokenizer(policy_config, out / TOKENIZER_DIR)
     else:
         tokenizer = fit_tokenizer(policy_config, train_set)
     model = build_policy(policy_config, tokenizer)
@@ -304,7 +303,7 @@ def train(
             scaler_state=scaler.state_dict() if scale_loss else None, keep=cfg.keep_checkpoints,
         )  # fmt: skip
 
-    bar = _progress(progress and rank == 0, policy, start, cfg.steps)
+    bar = JobProgress(f"train {policy}", cfg.steps, start=start, enabled=progress and rank == 0)
     window: dict[str, list[float]] = {}
     t0, last_log_time, last_log_step = time.perf_counter(), time.perf_counter(), start
     loss_value = float("nan")
@@ -350,7 +349,8 @@ def train(
                 history.append(row)
                 if rank == 0:
                     _write_metrics(metrics_path, history)
-                bar.update(done, row)
+                info = f"loss {row['loss']:.4f}  {row['steps_per_s']:.1f} steps/s"
+                bar.update(done, info + (f"  val_l1 {row['val_l1']:.4f}" if "val_l1" in row else ""))
             if done % cfg.save_every == 0 or done == cfg.steps:
                 save(done)
     bar.close()
@@ -392,30 +392,3 @@ def _discard_unless_checkpointed(out: Path, *, enabled: bool) -> Iterator[None]:
         if enabled and latest_checkpoint(out) is None:
             shutil.rmtree(out, ignore_errors=True)
         raise
-
-
-class _progress:
-    """A rich progress bar showing loss and steps/s (a no-op when disabled)."""
-
-    def __init__(self, enabled: bool, name: str, start: int, total: int) -> None:
-        self._bar = None
-        if enabled:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-            self._bar = Progress(
-                TextColumn(f"train {name}"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[info]}"),
-                TimeRemainingColumn(),
-            )  # fmt: skip
-            self._task = self._bar.add_task(name, total=total, completed=start, info="")
-            self._bar.start()
-
-    def update(self, step: int, row: dict[str, float]) -> None:
-        if self._bar is not None:
-            info = f"loss {row['loss']:.4f}  {row['steps_per_s']:.1f} steps/s"
-            if "val_l1" in row:
-                info += f"  val_l1 {row['val_l1']:.4f}"
-            self._bar.update(self._task, completed=step, info=info)
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.stop()

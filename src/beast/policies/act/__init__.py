@@ -1,6 +1,6 @@
 """ACT and BEAST-ACT."""
 
-from beast.policies.act.configuration_act import PRESETS, ACTConfig, BeastACTConfig
+from beast.policies.act.configuration_act import ACTConfig, BeastACTConfig
 from beast.policies.act.modeling_act import ACTPolicy
 
-__all__ = ["PRESETS", "ACTConfig", "ACTPolicy", "BeastACTConfig"]
+__all__ = ["ACTConfig", "ACTPolicy", "BeastACTConfig"]

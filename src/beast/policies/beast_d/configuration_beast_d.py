@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 from beast._config import bounded
 from beast.models.text import TEXT_ENCODERS
 from beast.policies.tokens import ActionTokensConfig
 
-__all__ = ["PRESETS", "BeastDConfig"]
+__all__ = ["BeastDConfig"]
 
 
 @dataclass
@@ -59,23 +58,3 @@ class BeastDConfig(ActionTokensConfig):
             raise ValueError(f"`instruction` or `tasks` expected with language={self.language!r}")
         if self.d_model % self.n_head:
             raise ValueError(f"`d_model` ({self.d_model}) expected a multiple of `n_head` ({self.n_head})")
-
-
-_ADAMW = {"betas": [0.9, 0.999], "weight_decay": 0.05}
-PRESETS: dict[str, dict[str, dict[str, Any]]] = {
-    # The paper's BEAST-D hyperparameters (appendix, real-robot table): AdamW 3e-4, betas
-    # (0.9, 0.999), weight decay 0.05, no EMA; batch 256 needs a GPU.
-    "default": {
-        "train": {**_ADAMW, "batch_size": 256, "lr": 3e-4, "lr_backbone": 3e-4, "steps": 60_000, "warmup_steps": 1000},
-        "policy": {},
-    },
-    # Minutes on 2 CPU cores: a narrower network, no dropout (its masks cost half a step on CPU).
-    "cpu": {
-        "train": {
-            **_ADAMW,
-            **{"batch_size": 16, "lr": 3e-4, "lr_backbone": 1e-4, "steps": 3000, "warmup_steps": 100},
-            **{"log_every": 25, "save_every": 1000},
-        },
-        "policy": {"d_model": 128, "n_layer": 4, "n_head": 4, "dropout": 0.0},
-    },
-}

@@ -1,4 +1,4 @@
-"""MP4 videos of rollouts, encoded with PyAV (its wheel ships ffmpeg)."""
+"""MP4 videos (rollouts, LeRobot camera features), encoded and decoded with PyAV (its wheel ships ffmpeg)."""
 
 from __future__ import annotations
 
@@ -6,12 +6,30 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_video"]
+from beast.errors import require
+
+__all__ = ["read_video", "write_video"]
+
+
+def read_video(path: str | Path) -> np.ndarray:
+    """Every frame of a video file as uint8 RGB (T, H, W, 3); an unreadable file raises ``ValueError`` naming it."""
+    av = require("av", "reading videos")
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: video file not found")
+    try:
+        with av.open(str(path)) as container:
+            frames = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
+    except (av.error.FFmpegError, OSError, ValueError) as exc:
+        raise ValueError(f"{path}: not a readable video ({' '.join(str(exc).split())})") from None
+    if not frames:
+        raise ValueError(f"{path}: the video holds no frames")
+    return np.stack(frames)
 
 
 def write_video(path: str | Path, frames: np.ndarray, fps: int = 50) -> Path:
     """Write uint8 RGB frames (T, H, W, 3), H and W even, as an H.264 mp4."""
-    import av
+    av = require("av", "writing videos")
 
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
