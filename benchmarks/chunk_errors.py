@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from beast.data.chunks import ChunkDataset, load_demonstrations
+from beast.data import ChunkDataset, load_demonstrations
 from beast.envs.scripted import record_demonstrations
 from beast.policies.pretrained import from_pretrained
 

@@ -42,7 +42,7 @@ def test_hdf5_to_lerobot_v3_round_trip(tmp_path):
     actions = load_episodes(tmp_path / "lr")
     assert len(actions) == 2 and actions[0].shape == (400, 14)
     # the recorded instruction travels as the episodes' task, in HDF5 and in LeRobot
-    from beast.data.chunks import load_demonstrations
+    from beast.data import load_demonstrations
     from beast.envs.aloha import INSTRUCTIONS
 
     assert {ep["task"] for ep in episodes} == {INSTRUCTIONS["insertion"]}
@@ -74,7 +74,7 @@ def _write_image_feature(root, frames):
 def test_multi_task_dataset_with_image_features_trains_a_language_conditioned_policy(tmp_path):
     """Per-episode tasks reach the batches and BEAST-D's task table; image features decode (LIBERO's layout)."""
 
-    from beast.data.chunks import ChunkDataset, load_demonstrations
+    from beast.data import ChunkDataset, load_demonstrations
     from beast.data.lerobot import write_lerobot_v3
     from beast.policies import load_trained_policy
     from beast.training import make_configs, train

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from beast import BeastTokenizer
-from beast.data.chunks import ChunkDataset, load_demonstrations
+from beast.data import ChunkDataset, load_demonstrations
 from beast.policies import build_policy, fit_tokenizer
 from beast.policies.act import ACTConfig, ACTPolicy, BeastACTConfig
 from beast.training import make_configs

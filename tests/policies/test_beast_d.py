@@ -6,7 +6,7 @@ import torch
 
 from beast import BeastTokenizer
 from beast.baselines import BinningTokenizer, FastTokenizer
-from beast.data.chunks import ChunkDataset, Episode, load_demonstrations
+from beast.data import ChunkDataset, Episode, load_demonstrations
 from beast.policies import build_policy, fit_tokenizer, load_trained_policy
 from beast.policies.beast_d import BeastDConfig, BeastDPolicy
 from beast.policies.tokens import IGNORE

@@ -6,7 +6,7 @@ import torch
 
 pytest.importorskip("transformers")
 
-from beast.data.chunks import ChunkDataset, load_demonstrations
+from beast.data import ChunkDataset, load_demonstrations
 from beast.policies import build_policy, fit_tokenizer, load_trained_policy
 from beast.policies.beast_f import BeastFConfig
 from beast.training import make_configs

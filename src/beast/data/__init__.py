@@ -1,6 +1,15 @@
-"""Data: built-in synthetic actions, episode files (.npy, .npz, ACT's HDF5) and chunking."""
+"""Data: built-in synthetic actions, episodes from files (ACT's HDF5, LeRobot v3, .npy/.npz) and training chunks."""
 
-from beast.data.episodes import load_episodes, sliding_chunks, synthetic_episodes
+from beast.data.chunks import ChunkDataset
+from beast.data.episodes import Episode, load_demonstrations, load_episodes, sliding_chunks, synthetic_episodes
 from beast.data.synthetic import smooth_chunks
 
-__all__ = ["load_episodes", "sliding_chunks", "smooth_chunks", "synthetic_episodes"]
+__all__ = [
+    "ChunkDataset",
+    "Episode",
+    "load_demonstrations",
+    "load_episodes",
+    "sliding_chunks",
+    "smooth_chunks",
+    "synthetic_episodes",
+]

@@ -12,115 +12,14 @@ batches as ``task``, a list of strings, which the language-conditioned policies 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from beast.data.episodes import HDF5_SUFFIXES, _natural_key
-from beast.data.hdf5 import read_hdf5
-from beast.errors import require
+from beast.data.episodes import Episode
 
-__all__ = ["ChunkDataset", "Episode", "load_demonstrations", "move_batch"]
-
-
-@dataclass
-class Episode:
-    """One demonstration: ``action`` (S, D), ``qpos`` (S, J), ``env_state`` (S, E), ``images[cam]`` (S, H, W, 3) uint8.
-
-    Stored as float32. ``task``: its language instruction, when the data has one (LeRobot's ``tasks``, an HDF5
-    ``instruction`` attribute).
-    """
-
-    action: np.ndarray
-    qpos: np.ndarray
-    env_state: np.ndarray | None = None
-    images: dict[str, np.ndarray] = field(default_factory=dict)
-    task: str | None = None
-
-    def __post_init__(self) -> None:  # the policies compute in float32
-        self.action = np.asarray(self.action, dtype=np.float32)
-        self.qpos = np.asarray(self.qpos, dtype=np.float32)
-        if self.env_state is not None:
-            self.env_state = np.asarray(self.env_state, dtype=np.float32)
-
-    def __len__(self) -> int:
-        return len(self.action)
-
-
-def _read_hdf5(path: Path, cameras: Sequence[str]) -> list[Episode]:
-    h5py = require("h5py", "reading HDF5")
-    with read_hdf5(path) as f:
-        groups = [f] if "action" in f else [f[k] for k in sorted(f, key=_natural_key) if _is_episode(f[k], h5py)]
-        if not groups:
-            raise ValueError(f"{path}: expected ACT's layout (/action and /observations/qpos), found neither")
-        episodes = []
-        for g in groups:
-            if not isinstance(g.get("observations"), h5py.Group) or "qpos" not in g["observations"]:
-                raise ValueError(f"{path}: expected /observations/qpos beside /action in {g.name}")
-            obs = g["observations"]
-            available = list(obs["images"]) if "images" in obs else []
-            missing = [c for c in cameras if c not in available]
-            if missing:
-                raise ValueError(f"{path}: cameras {missing} are not in the data (it has {available})")
-            episodes.append(
-                Episode(
-                    action=np.asarray(g["action"], dtype=np.float32),
-                    qpos=np.asarray(obs["qpos"], dtype=np.float32),
-                    env_state=np.asarray(obs["env_state"], dtype=np.float32) if "env_state" in obs else None,
-                    images={c: np.asarray(obs["images"][c]) for c in cameras},
-                    task=_instruction(g) or _instruction(f),
-                )
-            )
-    return episodes
-
-
-def _is_episode(node: Any, h5py: Any) -> bool:
-    return isinstance(node, h5py.Group) and isinstance(node.get("action"), h5py.Dataset)
-
-
-def _instruction(node) -> str | None:
-    value = node.attrs.get("instruction")
-    return None if value is None else (value.decode() if isinstance(value, bytes) else str(value))
-
-
-def load_demonstrations(path: str | Path, *, cameras: Sequence[str] = ()) -> list[Episode]:
-    """Episodes with observations from ACT-layout HDF5 (a file, or a folder of files) or a LeRobot v3 folder.
-
-    Only the ``cameras`` asked for are read (decoding video is the slow part).
-    """
-    path = Path(path)
-    if path.is_dir() and (path / "meta" / "info.json").is_file():
-        from beast.data.lerobot import read_lerobot_v3
-
-        episodes = []
-        for ep in read_lerobot_v3(path, videos=bool(cameras)):
-            if "qpos" not in ep:
-                raise ValueError(f"{path}: expected an observation.state column for the joint positions")
-            missing = [c for c in cameras if c not in ep.get("images", {})]
-            if missing:
-                have = sorted(ep.get("images", {}))
-                raise ValueError(f"{path}: cameras {missing} are not in the data (it has {have})")
-            episodes.append(
-                Episode(
-                    ep["action"].astype(np.float32),
-                    ep["qpos"].astype(np.float32),
-                    ep["env_state"].astype(np.float32) if "env_state" in ep else None,
-                    {c: ep["images"][c] for c in cameras},
-                    ep.get("task"),
-                )
-            )
-        return episodes
-    if path.is_dir():
-        files = sorted((p for p in path.iterdir() if p.suffix in HDF5_SUFFIXES), key=lambda p: _natural_key(p.name))
-        if not files:
-            raise ValueError(f"{path}: expected .h5/.hdf5 files or a LeRobot v3 dataset, found neither")
-        return [ep for f in files for ep in _read_hdf5(f, cameras)]
-    if path.suffix in HDF5_SUFFIXES and path.is_file():
-        return _read_hdf5(path, cameras)
-    raise ValueError(f"`data` expected an ACT-layout .h5/.hdf5 file or a LeRobot v3 folder, got {path}")
+__all__ = ["ChunkDataset", "move_batch"]
 
 
 class ChunkDataset:

@@ -1,22 +1,48 @@
-"""Episodes of actions from files or the built-in generator, and chunks cut from them."""
+"""Episodes from files (ACT's HDF5, LeRobot v3 folders, .npy/.npz) or the built-in generator, and chunks cut from them.
+
+:func:`load_demonstrations` gives :class:`Episode` objects with observations (for training
+policies); :func:`load_episodes` gives the actions alone (for tokenizers), from the same readers.
+"""
 
 from __future__ import annotations
 
-import re
 import zipfile
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from beast.data.hdf5 import read_hdf5
+from beast.data.hdf5 import HDF5_SUFFIXES, natural_key, read_episodes
 from beast.data.synthetic import smooth_chunks
-from beast.errors import require
 
-__all__ = ["load_array", "load_episodes", "sliding_chunks", "synthetic_episodes"]
+__all__ = ["Episode", "load_array", "load_demonstrations", "load_episodes", "sliding_chunks", "synthetic_episodes"]
 
-HDF5_SUFFIXES = (".h5", ".hdf5")
+
+@dataclass
+class Episode:
+    """One demonstration: ``action`` (S, D), ``qpos`` (S, J), ``env_state`` (S, E), ``images[cam]`` (S, H, W, 3) uint8.
+
+    Stored as float32. ``task``: its language instruction, when the data has one (LeRobot's ``tasks``, an HDF5
+    ``instruction`` attribute).
+    """
+
+    action: np.ndarray
+    qpos: np.ndarray
+    env_state: np.ndarray | None = None
+    images: dict[str, np.ndarray] = field(default_factory=dict)
+    task: str | None = None
+
+    def __post_init__(self) -> None:  # the policies compute in float32
+        self.action = np.asarray(self.action, dtype=np.float32)
+        self.qpos = np.asarray(self.qpos, dtype=np.float32)
+        if self.env_state is not None:
+            self.env_state = np.asarray(self.env_state, dtype=np.float32)
+
+    def __len__(self) -> int:
+        return len(self.action)
 
 
 def synthetic_episodes(
@@ -38,10 +64,6 @@ def synthetic_episodes(
         num_episodes, num_steps, action_dim, seed=seed, span=num_steps / chunk_len, gripper_dims=gripper_dims
     )
     return list(x)
-
-
-def _natural_key(name: str) -> list:
-    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", name)]
 
 
 def _episodes_from_array(arr: np.ndarray, source: str) -> list[np.ndarray]:
@@ -72,7 +94,7 @@ def load_array(path: str | Path, key: str | None = None) -> np.ndarray:
         raise ValueError(f"{path}: not a readable NumPy .npy/.npz array file ({reason.split(chr(10))[0]})") from None
     if isinstance(data, np.lib.npyio.NpzFile):
         with data:
-            names = sorted(data.keys(), key=_natural_key)
+            names = sorted(data.keys(), key=natural_key)
             if key is None and len(names) != 1:
                 raise ValueError(f"{path} holds the arrays {names}; choose one with `key` (--key)")
             if key is not None and key not in names:
@@ -86,19 +108,42 @@ def load_array(path: str | Path, key: str | None = None) -> np.ndarray:
     return data
 
 
-def _episodes_from_hdf5(path: Path) -> list[np.ndarray]:
-    h5py = require("h5py", "reading HDF5")
-    episodes = []
-    with read_hdf5(path) as f:
-        if "action" in f:  # one episode per file, ACT's layout
-            return [np.asarray(f["action"], dtype=np.float64)]
-        for name in sorted(f, key=_natural_key):  # episodes as groups holding /action
-            group = f[name]
-            if isinstance(group, h5py.Group) and "action" in group:
-                episodes.append(np.asarray(group["action"], dtype=np.float64))
-    if not episodes:
-        raise ValueError(f"{path}: expected an /action dataset (ACT's layout) or groups that hold one")
-    return episodes
+def _episode_dicts(path: Path, cameras: Sequence[str], require_state: bool) -> list[dict[str, Any]]:
+    """The one dispatcher from a path to episodes: a LeRobot v3 folder, an HDF5 file or a folder of them."""
+    if path.is_dir() and (path / "meta" / "info.json").is_file():
+        from beast.data.lerobot import read_lerobot_v3
+
+        episodes = read_lerobot_v3(path, videos=bool(cameras))
+        for ep in episodes:
+            if require_state and "qpos" not in ep:
+                raise ValueError(f"{path}: expected an observation.state column for the joint positions")
+            missing = [c for c in cameras if c not in ep.get("images", {})]
+            if missing:
+                have = sorted(ep.get("images", {}))
+                raise ValueError(f"{path}: cameras {missing} are not in the data (it has {have})")
+            ep["images"] = {c: ep["images"][c] for c in cameras}
+        return episodes
+    if path.is_dir():
+        files = sorted((p for p in path.iterdir() if p.suffix in HDF5_SUFFIXES), key=lambda p: natural_key(p.name))
+        if not files:
+            raise ValueError(f"{path}: expected .h5/.hdf5 files or a LeRobot v3 dataset, found neither")
+        return [ep for f in files for ep in read_episodes(f, cameras=cameras, require_state=require_state)]
+    if path.suffix in HDF5_SUFFIXES and path.is_file():
+        return read_episodes(path, cameras=cameras, require_state=require_state)
+    if not path.exists():
+        raise ValueError(f"`data` expected an existing ACT-layout HDF5 file or a LeRobot v3 folder, got {path}")
+    raise ValueError(f"`data` expected an ACT-layout .h5/.hdf5 file or a LeRobot v3 folder, got {path}")
+
+
+def load_demonstrations(path: str | Path, *, cameras: Sequence[str] = ()) -> list[Episode]:
+    """Episodes with observations from ACT-layout HDF5 (a file, or a folder of files) or a LeRobot v3 folder.
+
+    Only the ``cameras`` asked for are read (decoding video is the slow part).
+    """
+    return [
+        Episode(ep["action"], ep["qpos"], ep.get("env_state"), ep["images"], ep.get("task"))
+        for ep in _episode_dicts(Path(path), tuple(cameras), require_state=True)
+    ]
 
 
 def load_episodes(path: str | Path, key: str | None = None) -> list[NDArray[np.float64]]:
@@ -115,25 +160,16 @@ def load_episodes(path: str | Path, key: str | None = None) -> list[NDArray[np.f
       ``.h5`` / ``.hdf5`` file in it (ACT writes ``episode_<i>.hdf5``).
     """
     path = Path(path)
-    if path.is_dir() and (path / "meta" / "info.json").is_file():  # a LeRobot v3 folder
-        from beast.data.lerobot import read_lerobot_v3
-
-        return [ep["action"] for ep in read_lerobot_v3(path, videos=False)]
-    if path.is_dir():
-        files = sorted((p for p in path.iterdir() if p.suffix in HDF5_SUFFIXES), key=lambda p: _natural_key(p.name))
-        if not files:
-            raise ValueError(f"{path}: expected .h5 or .hdf5 episode files in this folder, found none")
-        episodes = [ep for f in files for ep in _episodes_from_hdf5(f)]
+    if path.is_dir() or path.suffix in HDF5_SUFFIXES:
+        episodes = [ep["action"] for ep in _episode_dicts(path, (), require_state=False)]
     elif not path.is_file():
         raise ValueError(f"`path` expected an existing file or folder, got {path}")
-    elif path.suffix in HDF5_SUFFIXES:
-        episodes = _episodes_from_hdf5(path)
     elif path.suffix == ".npy":
         episodes = _episodes_from_array(load_array(path, key), str(path))
     elif path.suffix == ".npz":
         try:
             with np.load(path, allow_pickle=False) as data:
-                names = sorted(data.keys(), key=_natural_key)
+                names = sorted(data.keys(), key=natural_key)
         except (ValueError, OSError, EOFError, zipfile.BadZipFile):
             names = []  # load_array reports why
         if key is not None or len(names) <= 1:

@@ -9,7 +9,8 @@ stored, so the same demonstrations give the same bytes.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Mapping
+import re
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,14 @@ from typing import Any
 from beast._io import atomic_path
 from beast.errors import require
 
-__all__ = ["read_hdf5", "write_episodes"]
+__all__ = ["HDF5_SUFFIXES", "natural_key", "read_episodes", "read_hdf5", "write_episodes"]
+
+HDF5_SUFFIXES = (".h5", ".hdf5")
+
+
+def natural_key(name: str) -> list:
+    """Sort key that puts ``episode_2`` before ``episode_10``."""
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", name)]
 
 
 @contextmanager
@@ -64,3 +72,54 @@ def write_episodes(path: str | Path, episodes: Iterable[Mapping[str, Any]], attr
         for key, value in {**attrs, "num_episodes": count}.items():
             f.attrs[key] = value
     return path
+
+
+def read_episodes(
+    path: str | Path, *, cameras: Sequence[str] | None = (), require_state: bool = True
+) -> list[dict[str, Any]]:
+    """Episodes of an ACT-layout HDF5 file, as :func:`write_episodes` takes them.
+
+    The file holds one episode at its root (``/action``, ACT's own files) or one group per episode
+    (``episode_<i>``, in natural order). Each episode is a dict with ``action`` and, where present,
+    ``qpos``, ``qvel``, ``env_state``, ``images`` (``{camera: (S, H, W, 3) uint8}``, only the
+    ``cameras`` asked for; ``None``: every camera) and ``task`` (the ``instruction`` attribute of
+    the group or the file). ``require_state``: every episode must have ``observations/qpos``.
+    """
+    h5py = require("h5py", "reading HDF5")
+    with read_hdf5(path) as f:
+        if isinstance(f.get("action"), h5py.Dataset):
+            groups = [f]
+        else:
+            groups = [f[k] for k in sorted(f, key=natural_key) if _is_episode(f[k], h5py)]
+        if not groups:
+            raise ValueError(f"{path}: expected ACT's layout, an /action dataset or episode groups holding one")
+        episodes = []
+        for g in groups:
+            obs = g.get("observations")
+            obs = obs if isinstance(obs, h5py.Group) else None
+            if require_state and (obs is None or "qpos" not in obs):
+                raise ValueError(f"{path}: expected /observations/qpos beside /action in {g.name}")
+            episode: dict[str, Any] = {"action": g["action"][()]}
+            for key in ("qpos", "qvel", "env_state"):
+                if obs is not None and key in obs:
+                    episode[key] = obs[key][()]
+            stored = obs["images"] if obs is not None and "images" in obs else {}
+            wanted = list(stored) if cameras is None else list(cameras)
+            missing = [c for c in wanted if c not in stored]
+            if missing:
+                raise ValueError(f"{path}: cameras {missing} are not in the data (it has {list(stored)})")
+            episode["images"] = {c: stored[c][()] for c in wanted}
+            task = _instruction(g) or _instruction(f)
+            if task:
+                episode["task"] = task
+            episodes.append(episode)
+    return episodes
+
+
+def _is_episode(node: Any, h5py: Any) -> bool:
+    return isinstance(node, h5py.Group) and isinstance(node.get("action"), h5py.Dataset)
+
+
+def _instruction(node: Any) -> str | None:
+    value = node.attrs.get("instruction")
+    return None if value is None else (value.decode() if isinstance(value, bytes) else str(value))

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import io
 import json
-import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from beast._io import write_json_atomic
+from beast.data.hdf5 import read_episodes, read_hdf5
 from beast.data.video import read_video, write_video
 from beast.errors import require
 
@@ -233,25 +233,11 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True) -> list[dict[str, 
 
 
 def hdf5_to_lerobot_v3(h5_path: str | Path, root: str | Path) -> Path:
-    """Convert a file written by ``beast record-demos`` (ACT layout) into a LeRobot v3 folder."""
-    from beast.data.hdf5 import read_hdf5
-
-    h5py = require("h5py", "reading HDF5")
+    """Convert a file written by ``beast record-demos`` (ACT layout) into a LeRobot v3 folder (every camera)."""
     with read_hdf5(h5_path) as f:
         task = str(f.attrs.get("instruction", f.attrs.get("task", "unknown")))
         fps = int(f.attrs.get("fps", 50))
-        episodes = []
-        names = [n for n in f if isinstance(f[n], h5py.Group) and isinstance(f[n].get("action"), h5py.Dataset)]
-        if not names:
-            raise ValueError(f"{h5_path}: expected episode groups with /action (beast record-demos files), found none")
-        for name in sorted(names, key=lambda n: [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", n)]):
-            g = f[name]
-            episodes.append(
-                {
-                    "action": g["action"][()],
-                    "qpos": g["observations/qpos"][()],
-                    "env_state": g["observations/env_state"][()],
-                    "images": {cam: g[f"observations/images/{cam}"][()] for cam in g["observations/images"]},
-                }
-            )
+    episodes = read_episodes(h5_path, cameras=None)
+    for ep in episodes:
+        ep.pop("qvel", None)
     return write_lerobot_v3(root, episodes, fps=fps, task=task)

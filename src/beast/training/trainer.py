@@ -30,7 +30,8 @@ from torch import nn
 
 from beast._io import POLICY_FILE, check_output_target, write_json_atomic, write_text_atomic
 from beast._progress import JobProgress
-from beast.data.chunks import ChunkDataset, load_demonstrations, move_batch
+from beast.data import ChunkDataset, load_demonstrations
+from beast.data.chunks import move_batch
 from beast.errors import MissingDependencyError
 from beast.policies.pretrained import (
     CONFIG_FILE,
