@@ -8,21 +8,33 @@ Tokenizer fitted on the first 40 demonstrations of each task, evaluated on every
 
 from __future__ import annotations
 
+import argparse
+from pathlib import Path
+
 import numpy as np
 
 from beast import BeastTokenizer
 from beast.data import load_episodes, sliding_chunks
+from beast.envs.aloha import ARM_JOINTS, GRIPPER_JOINTS
 
-ARM, GRIPPERS = [0, 1, 2, 3, 4, 5, 7, 8, 9, 10, 11, 12], [6, 13]
 
-for task in ("transfer_cube", "insertion"):
-    episodes = load_episodes(f"data/aloha_{task}.h5")
-    held_out, train = sliding_chunks(episodes[40:], 100, 10), np.concatenate(episodes[:40])
-    for n in (10, 15, 20):
-        for grip in ((), (6, 13)):
-            tok = BeastTokenizer(action_dim=14, seq_len=100, num_basis=n, gripper_dims=grip).fit(train)
-            err = (tok.decode_continuous(tok.encode_continuous(held_out)) - held_out) ** 2
-            print(
-                f"{task} N={n} gripper_dims={grip}: arm MSE {err[..., ARM].mean():.2e}, "
-                f"gripper MSE {err[..., GRIPPERS].mean():.2e}"
-            )
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data-dir", type=Path, default=Path("data"), help="folder with aloha_<task>.h5")
+    args = parser.parse_args()
+    arm, grippers = list(ARM_JOINTS), list(GRIPPER_JOINTS)
+    for task in ("transfer_cube", "insertion"):
+        episodes = load_episodes(args.data_dir / f"aloha_{task}.h5")
+        held_out, train = sliding_chunks(episodes[40:], 100, 10), np.concatenate(episodes[:40])
+        for n in (10, 15, 20):
+            for grip in ((), GRIPPER_JOINTS):
+                tok = BeastTokenizer(action_dim=14, seq_len=100, num_basis=n, gripper_dims=grip).fit(train)
+                err = (tok.decode_continuous(tok.encode_continuous(held_out)) - held_out) ** 2
+                print(
+                    f"{task} N={n} gripper_dims={grip}: arm MSE {err[..., arm].mean():.2e}, "
+                    f"gripper MSE {err[..., grippers].mean():.2e}"
+                )
+
+
+if __name__ == "__main__":
+    main()

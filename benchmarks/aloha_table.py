@@ -5,13 +5,11 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
-import sys
 from pathlib import Path
 
-from beast._io import write_json_atomic
-from beast._plotting import pyplot
 from beast.policies.pretrained import latest_checkpoint
 
 # Figure 4 of the paper: success over 500 episodes, top camera, ACT's training budget.
@@ -99,7 +97,11 @@ def markdown(rows: list[dict]) -> str:
 
 
 def plot(rows: list[dict], path: Path) -> None:
-    plt = pyplot("the ALOHA results plot")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     fig, axes = plt.subplots(2, 1, figsize=(13, 8.4))
     for ax, task in zip(axes, ("transfer_cube", "insertion"), strict=True):
         sub = [r for r in rows if r["task"] == task]
@@ -129,10 +131,14 @@ def main(root: Path) -> None:
     rows = collect(root)
     table = markdown(rows)
     print(table)
-    write_json_atomic(root / "results.json", {"rows": rows, "markdown": table})
+    (root / "results.json").write_text(json.dumps({"rows": rows, "markdown": table}, indent=2) + "\n")
     plot(rows, root / "results.png")
     print(f"wrote {root / 'results.json'} and {root / 'results.png'}")
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1] if len(sys.argv) > 1 else "outputs/aloha_policies"))
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument(
+        "root", nargs="?", type=Path, default=Path("outputs/aloha_policies"), help="aloha_policies.sh output"
+    )
+    main(parser.parse_args().root)

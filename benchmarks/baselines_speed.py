@@ -8,6 +8,8 @@ medians in milliseconds per batch and the FAST/BEAST ratio. Run:
 
 from __future__ import annotations
 
+import argparse
+
 from rich.console import Console
 from rich.table import Table
 
@@ -17,6 +19,7 @@ from beast.experiments.timing import median_seconds
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.split("\n")[0]).parse_args()  # --help; no options
     console = Console(width=140)
     table = Table(title="Encode / decode, median ms per batch, D = 7")
     for col in (

@@ -10,7 +10,7 @@ and within the first chunk per range of steps.
 
 from __future__ import annotations
 
-import sys
+import argparse
 import tempfile
 from pathlib import Path
 
@@ -18,10 +18,11 @@ import numpy as np
 import torch
 
 from beast.data import ChunkDataset, load_demonstrations
+from beast.envs.aloha import ARM_JOINTS
 from beast.envs.scripted import record_demonstrations
 from beast.policies.pretrained import from_pretrained
 
-ARM = [0, 1, 2, 3, 4, 5, 7, 8, 9, 10, 11, 12]
+ARM = list(ARM_JOINTS)
 RANGES = ((0, 10), (10, 40), (40, 70), (70, 100))
 
 
@@ -43,5 +44,10 @@ def main(task: str, runs: Path) -> None:
 
 
 if __name__ == "__main__":
-    task = sys.argv[1] if len(sys.argv) > 1 else "insertion"
-    main(task, Path(sys.argv[2]) if len(sys.argv) > 2 else Path("outputs/aloha_policies"))
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("task", nargs="?", default="insertion", help="transfer_cube or insertion")
+    parser.add_argument(
+        "runs", nargs="?", type=Path, default=Path("outputs/aloha_policies"), help="aloha_policies.sh output"
+    )
+    args = parser.parse_args()
+    main(args.task, args.runs)

@@ -10,8 +10,8 @@ hits every run alike) and prints ms per chunk and actions per second.
 
 from __future__ import annotations
 
+import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
@@ -49,4 +49,9 @@ def main(runs: list[str], calls: int = 200, threads: int = 1) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("runs", nargs="+", help="run folders of beast train")
+    parser.add_argument("--calls", type=int, default=200, help="timed calls per run")
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    args = parser.parse_args()
+    main(args.runs, args.calls, args.threads)

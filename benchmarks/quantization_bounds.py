@@ -17,6 +17,8 @@ Run: ``.venv/bin/python benchmarks/quantization_bounds.py``
 
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
 from rich.console import Console
 from rich.table import Table
@@ -80,6 +82,7 @@ def gripper_table(console: Console) -> None:
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.split("\n")[0]).parse_args()  # --help; no options
     console = Console(width=140)
     bounds_table(console)
     gripper_table(console)

@@ -14,8 +14,8 @@ chunks that did not decode, and the median time per predicted chunk (one thread,
 
 from __future__ import annotations
 
+import argparse
 import json
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -24,11 +24,11 @@ import numpy as np
 import torch
 
 from beast.data import ChunkDataset, load_demonstrations
+from beast.envs.aloha import ARM_JOINTS, GRIPPER_JOINTS
 from beast.envs.scripted import record_demonstrations
 from beast.policies import load_trained_policy
 
-ARM = [0, 1, 2, 3, 4, 5, 7, 8, 9, 10, 11, 12]
-GRIPPERS = [6, 13]
+ARM, GRIPPERS = list(ARM_JOINTS), list(GRIPPER_JOINTS)
 LABELS = {
     ("beast", "parallel"): "BEAST-PD",
     ("beast", "autoregressive"): "BEAST-AR",
@@ -76,9 +76,11 @@ def evaluate(run: Path, demos: Path) -> dict:
 
 
 def plot(results: list[dict], path: Path) -> None:
-    from beast._plotting import pyplot
+    import matplotlib
 
-    plt = pyplot("the token-heads figure")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     labels = [r["label"] for r in results]
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
     axes[0].bar(labels, [r["arm_mrad"] for r in results], color="tab:blue")
@@ -122,6 +124,8 @@ def main(out: Path, runs: list[Path]) -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 3:
-        sys.exit(__doc__)
-    main(Path(sys.argv[1]), [Path(p) for p in sys.argv[2:]])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("out", type=Path, help="JSON file to write (a PNG beside it)")
+    parser.add_argument("runs", nargs="+", type=Path, help="run folders of beast train")
+    args = parser.parse_args()
+    main(args.out, args.runs)

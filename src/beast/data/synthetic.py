@@ -26,9 +26,9 @@ def smooth_chunks(
     ``f ~ U(0.2, 1.5)`` cycles per chunk and ``phase ~ U(0, 2 pi)``, sampled at
     ``t = linspace(0, span, seq_len)``. Each gripper DoF is ``+1`` where
     ``sin(2 pi g t + gphase) >= 0`` and ``-1`` elsewhere, ``g ~ U(0.25, 1)``, so a chunk holds
-    zero, one or two switches. With ``span = 1`` and one gripper this is exactly the recipe of
-    ``shared/research/official-beast.md`` §6 (same draws, same order), so figures measured on
-    the official code compare one to one.
+    zero, one or two switches. With ``span = 1`` and one gripper these are the same draws in
+    the same order as the synthetic chunks we used to measure the official BEAST code, so
+    figures measured on it compare one to one.
 
     Parameters
     ----------

@@ -10,8 +10,8 @@ What differs from ``gym_aloha.AlohaEnv``, and why
   multi-contact convex collision (MULTICCD) is disabled; we disable it on every physics we
   build (demonstration and evaluation alike, so they match). The end-effector models also need
   the weld torque scale of ACT's MuJoCo 2.3.7 behaviour (:func:`apply_physics_fixes`).
-  Measured in ``shared/research/machine-feasibility.md``: 30/30 transfers and 20/20 insertions
-  with both fixes, 1–3/10 without.
+  Measured here (scripted demonstrations with the end-effector script and joint replay):
+  30/30 transfers and 20/20 insertions with both fixes, 1–3/10 without.
 * **Observations.** ``obs="state"``: joint positions and velocities plus the object pose(s)
   from the physics (privileged, low-dimensional). ``obs="pixels"``: the same plus the requested
   cameras at the requested size, and nothing else is rendered (gym-aloha renders three 480x640
@@ -38,7 +38,20 @@ from gym_aloha.tasks.sim import BimanualViperXTask, InsertionTask, TransferCubeT
 from gym_aloha.utils import sample_box_pose, sample_insertion_pose
 from gymnasium import spaces
 
-__all__ = ["EPISODE_STEPS", "INSTRUCTIONS", "TASKS", "AlohaEnv", "apply_physics_fixes", "make_env"]
+__all__ = [
+    "ARM_JOINTS",
+    "EPISODE_STEPS",
+    "GRIPPER_JOINTS",
+    "INSTRUCTIONS",
+    "TASKS",
+    "AlohaEnv",
+    "apply_physics_fixes",
+    "make_env",
+]
+
+# Indices into ALOHA's 14-D joint positions and actions: 6 arm joints then the gripper, left then right.
+ARM_JOINTS = (0, 1, 2, 3, 4, 5, 7, 8, 9, 10, 11, 12)
+GRIPPER_JOINTS = (6, 13)
 
 EPISODE_STEPS = 400
 ACTION_DIM = 14

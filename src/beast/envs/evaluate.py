@@ -23,7 +23,7 @@ import numpy as np
 from gym_aloha.constants import DT
 
 from beast._io import POLICY_FILE, write_json_atomic
-from beast.envs.aloha import EPISODE_STEPS, AlohaEnv
+from beast.envs.aloha import EPISODE_STEPS, GRIPPER_JOINTS, AlohaEnv
 
 __all__ = [
     "POLICY_FILE",
@@ -37,7 +37,6 @@ __all__ = [
     "wilson_interval",
 ]
 
-GRIPPER_DIMS = (6, 13)  # ALOHA's left and right gripper actions
 
 
 @runtime_checkable
@@ -218,7 +217,7 @@ def smoothness(actions: np.ndarray, chunk_starts: list[int]) -> dict[str, float]
     arm joints from the last action of a chunk to the first of the next, rad; ``step_change``:
     the same between consecutive actions inside chunks, for scale.
     """
-    arm = [d for d in range(actions.shape[1]) if d not in GRIPPER_DIMS] if actions.ndim == 2 else []
+    arm = [d for d in range(actions.shape[1]) if d not in GRIPPER_JOINTS] if actions.ndim == 2 else []
     if len(actions) < 4:
         return {"mean_squared_jerk": float("nan"), "boundary_jump": float("nan"), "step_change": float("nan")}
     a = actions[:, arm]

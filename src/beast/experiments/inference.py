@@ -212,8 +212,10 @@ def _device_name(device: str) -> str:
 def markdown(result: dict[str, Any]) -> str:
     """The rows as a Markdown table."""
     s = result["settings"]
+    obs = "pixels" if all(p.startswith("beast-f") for p in s["policies"]) else s["obs"]
+    obs += " (BEAST-F: pixels)" if obs == "state" and any(p.startswith("beast-f") for p in s["policies"]) else ""
     lines = [
-        f"{result['device']}, preset {s['preset']}, obs {s['obs']}, D {s['action_dim']}, batch {s['batch_size']}, "
+        f"{result['device']}, preset {s['preset']}, obs {obs}, D {s['action_dim']}, batch {s['batch_size']}, "
         f"amp {s['amp']}",
         "",
         "| policy | outputs per chunk | forward passes | parameters (M) | latency per chunk (ms) | actions/s |",
