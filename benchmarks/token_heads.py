@@ -49,12 +49,13 @@ def evaluate(run: Path, demos: Path) -> dict:
         batch = data.batch(np.array([row]))
         valid = ~batch["action_is_pad"][0]
         hold.append(float((batch["action"][0] - batch["prev_action"])[valid][:, ARM].abs().mean()))
-        failures = model.decode_failures
         start = time.perf_counter()
         tokens = model.predict_tokens(batch)
-        chunk = model.decode_tokens(tokens, batch["prev_action"])
+        chunk, ok = model.decode_tokens(tokens, batch["prev_action"])
         seconds.append(time.perf_counter() - start)
-        decoded.append(model.decode_failures == failures)
+        decoded.append(bool(ok[0]))
+        if not ok[0]:  # what the executor does with it: hold the previous action
+            chunk = batch["prev_action"][:, None].expand_as(chunk)
         lengths.append(int((tokens >= 0).sum()))
         err = (chunk - batch["action"]).abs()[0][valid]
         arm.append(float(err[:, ARM].mean()))

@@ -132,19 +132,28 @@ def test_fast_targets_end_with_eos_and_generation_stops_there(demos_h5):
     assert torch.equal(model._cut_at_eos(model.logits(batch, inputs).argmax(-1)), free)
 
 
-def test_fast_chunks_that_do_not_decode_hold_the_pose(demos_h5):
+def test_fast_chunks_that_do_not_decode_are_reported_invalid(demos_h5):
     model, ds = _make(demos_h5, action_tokens="fast", decoding="autoregressive")
     batch = _batch(ds, 2)
     good = torch.nn.utils.rnn.pad_sequence(model.tokenizer.encode(batch["action"]), batch_first=True, padding_value=-1)
     bad = good.clone()
     bad[1, 1:] = -1  # one token: far fewer than T·D coefficients
     init = batch["prev_action"]
-    chunk = model.decode_tokens(bad, init)
-    assert model.decode_failures == 1
-    assert torch.allclose(chunk[1], init[1].expand(CHUNK, -1))
-    assert torch.allclose(chunk[0], model.decode_tokens(good, init)[0])
-    with pytest.raises(ValueError, match="not decodable"):
-        model.decode_tokens(bad, None)
+    chunk, valid = model.decode_tokens(bad, init)
+    assert valid.tolist() == [True, False]
+    assert torch.isnan(chunk[1]).all()  # never a made-up action
+    assert torch.allclose(chunk[0], model.decode_tokens(good, init)[0][0])
+    assert model.decode_tokens(good, None)[1].all()
+
+    # The executor holds the last executed action instead of a chunk that did not decode.
+    from beast.policies import ChunkExecutor
+
+    model.predict_tokens = lambda b: bad[1:]
+    ex = ChunkExecutor(model)
+    obs = {"qpos": batch["qpos"][0].numpy(), "env_state": batch["env_state"][0].numpy()}
+    out = ex.predict_chunk(obs)
+    assert ex.invalid_chunks == 1
+    assert np.allclose(out, obs["qpos"][None].repeat(CHUNK, 0))
 
 
 def _two_task_dataset(demos_h5):

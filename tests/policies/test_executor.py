@@ -21,7 +21,7 @@ class _Recorder(nn.Module):
         self.w = nn.Parameter(torch.zeros(1))
         self.inits, self.batches, self.calls = [], [], 0
 
-    def predict_action_chunk(self, batch, init_action=None):
+    def predict_action_chunk(self, batch, init_action=None, *, return_valid=False):
         self.inits.append(None if init_action is None else init_action.clone())
         self.batches.append(batch)
         if init_action is None:
@@ -29,7 +29,8 @@ class _Recorder(nn.Module):
         T = self.config.chunk_size
         offsets = self.calls * 100 + torch.arange(1, T + 1, dtype=torch.float32)[:, None]
         self.calls += 1
-        return init_action[:, None, :] + offsets  # (1, T, D)
+        chunk = init_action[:, None, :] + offsets  # (1, T, D)
+        return (chunk, torch.ones(1, dtype=torch.bool)) if return_valid else chunk
 
 
 def _obs(q=0.0):
@@ -86,9 +87,9 @@ def test_checks_observations():
 
 def test_match_velocity_passes_the_executed_velocity():
     class _WithVelocity(_Recorder):
-        def predict_action_chunk(self, batch, init_action=None, init_velocity=None):
+        def predict_action_chunk(self, batch, init_action=None, init_velocity=None, *, return_valid=False):
             self.velocities = [*getattr(self, "velocities", []), init_velocity]
-            return super().predict_action_chunk(batch, init_action)
+            return super().predict_action_chunk(batch, init_action, return_valid=return_valid)
 
     model = _WithVelocity()
     model.config.control_hz = 50.0

@@ -38,7 +38,6 @@ __all__ = [
 ]
 
 
-
 @runtime_checkable
 class Policy(Protocol):
     def reset(self) -> None: ...

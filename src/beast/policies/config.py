@@ -94,5 +94,13 @@ class PolicyConfig(ConfigMixin):
             raise ValueError(f"{prefix}`type` expected one of {sorted(types)}, got {kind!r}")
         return config_from_dict(config_cls, data, source=source)
 
+    def check_num_basis(self) -> None:
+        """For configs with BEAST's ``num_basis`` and ``degree``: ``degree + 1 <= num_basis <= chunk_size``."""
+        num_basis, degree = self.num_basis, self.degree  # type: ignore[attr-defined]
+        if not degree + 1 <= num_basis <= self.chunk_size:
+            raise ValueError(
+                f"`num_basis` expected in [degree + 1 = {degree + 1}, chunk_size = {self.chunk_size}], got {num_basis}"
+            )
+
     def updated(self: C, **changes: Any) -> C:
         return replace(self, **changes)

@@ -29,7 +29,10 @@ class ChunkExecutor:
     ----------
     model : nn.Module
         Has ``config`` (``chunk_size``, ``obs``, ``cameras``, ``image_size``) and
-        ``predict_action_chunk(batch, init_action) -> (B, T, D)`` raw actions.
+        ``predict_action_chunk(batch, init_action, return_valid=True) -> ((B, T, D), (B,))``: raw
+        actions and whether each chunk is valid. An invalid chunk (a FAST sequence that does not
+        decode) is never executed: the executor holds the last executed action (or the current
+        pose) for that chunk instead and counts it in :attr:`invalid_chunks`.
     replan_every : int, optional
         Actions executed per chunk; default the whole chunk.
     temporal_ensemble_coeff : float, optional
@@ -63,6 +66,7 @@ class ChunkExecutor:
         self.temporal_ensemble_coeff = temporal_ensemble_coeff
         self.match_velocity = match_velocity
         self.device = next(model.parameters()).device
+        self.invalid_chunks = 0  # over the executor's life, across episodes
         self.reset()
 
     def reset(self) -> None:
@@ -109,8 +113,13 @@ class ChunkExecutor:
             kwargs["init_action"] = torch.as_tensor(np.asarray(init, dtype=np.float32), device=self.device)[None]
         if self.match_velocity and self._velocity is not None:
             kwargs["init_velocity"] = torch.as_tensor(self._velocity.astype(np.float32), device=self.device)[None]
-        chunk = self.model.predict_action_chunk(self._batch(obs), **kwargs)[0]
-        return chunk.float().cpu().numpy().astype(np.float64)  # (T, D)
+        chunks, valid = self.model.predict_action_chunk(self._batch(obs), **kwargs, return_valid=True)
+        chunk = chunks[0].float().cpu().numpy().astype(np.float64)  # (T, D)
+        if not bool(valid[0]):
+            self.invalid_chunks += 1
+            hold = init if init is not None else np.asarray(obs["qpos"])[: chunk.shape[1]]
+            chunk = np.repeat(np.asarray(hold, dtype=np.float64)[None], len(chunk), axis=0)
+        return chunk
 
     def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
         """The next actions to execute, (replan_every, D) raw joint positions (one row when ensembling)."""

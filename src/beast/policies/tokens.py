@@ -12,16 +12,16 @@ with ``-1`` after their ``eos``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import torch
 import torch.nn.functional as F
-from torch import nn
 
 from beast._config import bounded
 from beast.baselines import BinningTokenizer, FastTokenizer
-from beast.models.standardizer import Standardizer
+from beast.policies.base import ChunkPolicy
 from beast.policies.config import PolicyConfig
 from beast.tokenizer import BeastTokenizer
 
@@ -68,11 +68,8 @@ class ActionTokensConfig(PolicyConfig):
         super().__post_init__()
         if self.action_tokens == "fast" and self.decoding != "autoregressive":
             raise ValueError("`decoding` expected 'autoregressive' with action_tokens='fast' (its length varies)")
-        if self.action_tokens == "beast" and not self.degree + 1 <= self.num_basis <= self.chunk_size:
-            raise ValueError(
-                f"`num_basis` expected in [degree + 1 = {self.degree + 1}, chunk_size = {self.chunk_size}], "
-                f"got {self.num_basis}"
-            )
+        if self.action_tokens == "beast":
+            self.check_num_basis()
 
     @property
     def slots(self) -> int:
@@ -98,7 +95,7 @@ def make_tokenizer(config: ActionTokensConfig) -> DiscreteTokenizer:
     return BinningTokenizer(config.action_dim, config.chunk_size, config.vocab_size)
 
 
-class TokenPolicy(nn.Module):
+class TokenPolicy(ChunkPolicy):
     """Cross-entropy on action tokens and decoding to actions; subclasses provide the network.
 
     Subclasses call ``super().__init__(config, tokenizer)``, size their output layer with
@@ -112,14 +109,15 @@ class TokenPolicy(nn.Module):
         Output classes: the fitted tokenizer's ``vocab_size``, + 1 (``eos``) for FAST.
     eos : int or None
         FAST's end-of-sequence class (``vocab_size``); ``None`` for fixed-length tokens.
-    decode_failures : int
-        Predicted FAST sequences that did not decode to T·D coefficients since construction;
-        the chunk returned for those holds the pose (``init_action`` at every step).
+
+    A predicted FAST sequence that does not decode to T·D coefficients never becomes a made-up
+    action: its chunk is NaN and the validity mask of :meth:`decode_tokens` /
+    :meth:`predict_action_chunk` says so; the caller (:class:`~beast.policies.ChunkExecutor`)
+    decides what to execute instead.
     """
 
     def __init__(self, config: ActionTokensConfig, tokenizer: DiscreteTokenizer | None) -> None:
-        super().__init__()
-        self.config = config
+        super().__init__(config)
         expected = make_tokenizer(config)
         if tokenizer is None or type(tokenizer) is not type(expected) or tokenizer.config != expected.config:
             got = "None" if tokenizer is None else f"{type(tokenizer).__name__}({tokenizer.config})"
@@ -129,16 +127,6 @@ class TokenPolicy(nn.Module):
         self.tokenizer = tokenizer
         self.eos = tokenizer.vocab_size if config.action_tokens == "fast" else None
         self.num_classes = tokenizer.vocab_size + (self.eos is not None)
-        self.decode_failures = 0
-        self.qpos_norm = Standardizer(config.state_dim)
-        self.action_norm = Standardizer(config.action_dim)  # only for the reported L1
-
-    def set_normalization(self, stats: dict[str, dict]) -> None:
-        """Install mean/std of ``qpos``, ``action`` and (when present) ``env_state``, from the training data."""
-        self.qpos_norm.set_stats(stats["qpos"]["mean"], stats["qpos"]["std"])
-        self.action_norm.set_stats(stats["action"]["mean"], stats["action"]["std"])
-        if hasattr(self, "env_norm"):
-            self.env_norm.set_stats(stats["env_state"]["mean"], stats["env_state"]["std"])
 
     def logits(self, batch: dict[str, torch.Tensor], tokens: torch.Tensor | None = None) -> torch.Tensor:
         raise NotImplementedError
@@ -200,6 +188,23 @@ class TokenPolicy(nn.Module):
                 info["decodable"] = float(ok.float().mean())
         return loss, info
 
+    def greedy_tokens(self, next_logits: Callable[[torch.Tensor | None, int], torch.Tensor]) -> torch.Tensor:
+        """(B, L) greedy tokens from ``next_logits(previous_token, i)``, the (B, num_classes) logits of position ``i``.
+
+        ``previous_token`` is ``None`` at ``i = 0``. Stops after ``num_action_tokens`` positions or,
+        for FAST, once every sequence has emitted ``eos``; FAST rows hold ``-1`` from their ``eos`` on.
+        """
+        ended, out, token = None, [], None
+        for i in range(self.config.num_action_tokens):
+            token = next_logits(token, i).argmax(-1)  # (B,)
+            out.append(token)
+            if self.eos is not None:
+                ended = (token == self.eos) if ended is None else ended | (token == self.eos)
+                if ended.all():
+                    break
+        tokens = torch.stack(out, dim=1)
+        return tokens if self.eos is None else self._cut_at_eos(tokens)
+
     def _cut_at_eos(self, tokens: torch.Tensor) -> torch.Tensor:
         """FAST sequences with ``-1`` from their first ``eos`` on."""
         after = (tokens == self.eos).int().cumsum(-1) > 0
@@ -228,23 +233,14 @@ class TokenPolicy(nn.Module):
 
     def decode_tokens(
         self, tokens: torch.Tensor, init_action: torch.Tensor | None, init_velocity: torch.Tensor | None = None
-    ) -> torch.Tensor:
-        """Raw chunks (B, T, D) float32 from tokens (B, L).
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Raw chunks (B, T, D) float32 from tokens (B, L), and which of them are valid, (B,) bool.
 
         BEAST fixes the first control point to ``init_action`` (B, D) and, with
         ``init_velocity``, the second (C1); binning and FAST ignore both. A FAST sequence that
-        does not decode gives ``init_action`` held for T steps (counted in
-        :attr:`decode_failures`), or raises ``ValueError`` without ``init_action``.
+        does not decode gives a NaN chunk and ``False``; every other chunk is valid.
         """
-        chunk, ok = self._decode(tokens, init_action, init_velocity)
-        if not ok.all():
-            if init_action is None:
-                bad = torch.nonzero(~ok).flatten().tolist()
-                raise ValueError(f"`tokens` rows {bad} are not decodable FAST sequences")
-            self.decode_failures += int((~ok).sum())
-            hold = init_action.to(chunk.dtype)[:, None].expand_as(chunk)
-            chunk = torch.where(ok[:, None, None], chunk, hold)
-        return chunk
+        return self._decode(tokens, init_action, init_velocity)
 
     @torch.no_grad()
     def predict_action_chunk(
@@ -252,15 +248,18 @@ class TokenPolicy(nn.Module):
         batch: dict[str, torch.Tensor],
         init_action: torch.Tensor | None = None,
         init_velocity: torch.Tensor | None = None,
-    ) -> torch.Tensor:
-        """Raw action chunks (B, T, D) float32.
+        *,
+        return_valid: bool = False,
+    ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+        """Raw action chunks (B, T, D) float32; with ``return_valid`` also the validity mask (B,) bool.
 
         ``init_action`` (B, D): the last executed actions, where BEAST fixes the first control
         point (default ``qpos`` when joints and actions have the same size); ``init_velocity``
-        (B, D) raw units per second also fixes the second (C1). Binning ignores both; FAST
-        holds ``init_action`` when its output does not decode (see :meth:`decode_tokens`).
+        (B, D) raw units per second also fixes the second (C1). Binning ignores both. A FAST
+        output that does not decode is a NaN chunk, marked invalid (see :meth:`decode_tokens`).
         """
         tokens = self.predict_tokens(batch)
         if init_action is None and batch["qpos"].shape[-1] == self.config.action_dim:
             init_action = batch["qpos"]
-        return self.decode_tokens(tokens, init_action, init_velocity)
+        chunk, valid = self.decode_tokens(tokens, init_action, init_velocity)
+        return (chunk, valid) if return_valid else chunk

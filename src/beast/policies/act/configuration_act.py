@@ -82,11 +82,7 @@ class BeastACTConfig(ACTConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not self.degree + 1 <= self.num_basis <= self.chunk_size:
-            raise ValueError(
-                f"`num_basis` expected in [degree + 1 = {self.degree + 1}, chunk_size = {self.chunk_size}], "
-                f"got {self.num_basis}"
-            )
+        self.check_num_basis()
 
     @property
     def output_len(self) -> int:

@@ -17,14 +17,13 @@ from __future__ import annotations
 import math
 from contextlib import nullcontext
 
-import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 from beast.models.resnet import ResNet18, load_resnet_weights
-from beast.models.standardizer import Standardizer
 from beast.policies.act.configuration_act import ACTConfig, BeastACTConfig
+from beast.policies.base import ChunkPolicy, images_to_float
 from beast.tokenizer import BeastTokenizer
 
 __all__ = ["ACTPolicy"]
@@ -54,7 +53,7 @@ def _encoder(cfg: ACTConfig, layers: int) -> nn.TransformerEncoder:
     return nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
 
 
-class ACTPolicy(nn.Module):
+class ACTPolicy(ChunkPolicy):
     """ACT (``ACTConfig``) or BEAST-ACT (``BeastACTConfig``).
 
     ``forward(batch) -> (loss, info)`` for training; :meth:`predict_action_chunk` for
@@ -63,8 +62,8 @@ class ACTPolicy(nn.Module):
     """
 
     def __init__(self, config: ACTConfig, tokenizer: BeastTokenizer | None = None) -> None:
-        super().__init__()
-        cfg = self.config = config
+        super().__init__(config)
+        cfg = config
         self.is_beast = isinstance(config, BeastACTConfig)
         if self.is_beast:
             if tokenizer is None:
@@ -78,17 +77,12 @@ class ACTPolicy(nn.Module):
                     f"{expected}, got {got}"
                 )
         self.tokenizer = tokenizer
-        H, D = cfg.hidden_dim, cfg.action_dim
-        self.qpos_norm = Standardizer(cfg.state_dim)
-        self.action_norm = Standardizer(D)  # ACT's action units; BEAST-ACT uses the tokenizer's
+        H, D = cfg.hidden_dim, cfg.action_dim  # action_norm: ACT's target units; BEAST-ACT uses the tokenizer's
         # Observation tokens: [latent, qpos, env_state | image cells...]
         self.latent_proj = nn.Linear(cfg.latent_dim, H)
         self.qpos_proj = nn.Linear(cfg.state_dim, H)
         n_tokens = 2
         if cfg.obs == "state":
-            if cfg.env_state_dim < 1:
-                raise ValueError(f"`env_state_dim` expected >= 1 with obs='state', got {cfg.env_state_dim}")
-            self.env_norm = Standardizer(cfg.env_state_dim)
             self.env_proj = nn.Sequential(nn.Linear(cfg.env_state_dim, H), nn.ReLU(), nn.Linear(H, H))
             n_tokens = 3
         else:
@@ -115,14 +109,6 @@ class ACTPolicy(nn.Module):
             self.vae_encoder = _encoder(cfg, cfg.n_vae_encoder_layers)
             self.vae_out = nn.Linear(H, 2 * cfg.latent_dim)
 
-    # ------------------------------------------------------------------ statistics
-    def set_normalization(self, stats: dict[str, dict[str, np.ndarray]]) -> None:
-        """Install mean/std of ``qpos``, ``action`` and (state setting) ``env_state``, from the training data."""
-        self.qpos_norm.set_stats(stats["qpos"]["mean"], stats["qpos"]["std"])
-        self.action_norm.set_stats(stats["action"]["mean"], stats["action"]["std"])
-        if self.config.obs == "state":
-            self.env_norm.set_stats(stats["env_state"]["mean"], stats["env_state"]["std"])
-
     # ------------------------------------------------------------------ network
     def _observation_tokens(self, batch: dict[str, torch.Tensor], z: torch.Tensor) -> torch.Tensor:
         cfg = self.config
@@ -132,9 +118,7 @@ class ACTPolicy(nn.Module):
             tokens.append(self.env_proj(self.env_norm(batch["env_state"])))
         x = torch.stack(tokens, dim=1) + self.token_pos.weight  # (B, 2 or 3, H)
         if cfg.obs == "pixels":
-            images = batch["images"]
-            if images.dtype == torch.uint8:
-                images = images.float() / 255.0
+            images = images_to_float(batch["images"])
             B, C = images.shape[:2]
             feats = self.feature_proj(self.backbone(images.flatten(0, 1)))  # (B*C, H, h, w)
             feats = feats.flatten(2).transpose(1, 2)  # (B*C, h*w, H)
@@ -227,23 +211,28 @@ class ACTPolicy(nn.Module):
         batch: dict[str, torch.Tensor],
         init_action: torch.Tensor | None = None,
         init_velocity: torch.Tensor | None = None,
-    ) -> torch.Tensor:
+        *,
+        return_valid: bool = False,
+    ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         """Raw joint-position chunks (B, T, D) for a batch of observations, latent zero.
 
         ``init_action`` (B, D): the last executed actions (BEAST-ACT fixes the first control
         point to them; default: ``qpos``). ``init_velocity`` (B, D), raw units per second:
         BEAST-ACT also fixes the second control point so the velocity is continuous (C1).
-        ACT ignores both.
+        ACT ignores both. ``return_valid``: also the validity mask (B,), always true here.
         """
         cfg = self.config
         qpos = batch["qpos"]
         z = qpos.new_zeros(qpos.shape[0], cfg.latent_dim)
         pred = self._decode(batch, z)
         if not self.is_beast:
-            return self.action_norm.inverse(pred)
-        return self.tokenizer.decode_continuous(
-            pred,
-            init_action=qpos if init_action is None else init_action,
-            init_velocity=init_velocity,
-            duration=cfg.chunk_size / cfg.control_hz if init_velocity is not None else None,
-        )
+            chunk = self.action_norm.inverse(pred)
+        else:
+            chunk = self.tokenizer.decode_continuous(
+                pred,
+                init_action=qpos if init_action is None else init_action,
+                init_velocity=init_velocity,
+                duration=cfg.chunk_size / cfg.control_hz if init_velocity is not None else None,
+            )
+        valid = torch.ones(len(chunk), dtype=torch.bool, device=chunk.device)
+        return (chunk, valid) if return_valid else chunk

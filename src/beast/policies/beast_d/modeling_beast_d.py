@@ -27,8 +27,8 @@ import torch
 from torch import nn
 
 from beast.models.resnet import ResNet18, load_resnet_weights
-from beast.models.standardizer import Standardizer
 from beast.models.transformer import KVCache, Transformer, TransformerConfig, init_weights
+from beast.policies.base import images_to_float
 from beast.policies.beast_d.configuration_beast_d import BeastDConfig
 from beast.policies.tokens import DiscreteTokenizer, TokenPolicy
 
@@ -66,9 +66,6 @@ class BeastDPolicy(TokenPolicy):
             self.language_proj = nn.Linear(text.shape[-1], d)
         self.proprio = _mlp(cfg.state_dim, d)
         if cfg.obs == "state":
-            if cfg.env_state_dim < 1:
-                raise ValueError(f"`env_state_dim` expected >= 1 with obs='state', got {cfg.env_state_dim}")
-            self.env_norm = Standardizer(cfg.env_state_dim)
             self.env_proj = _mlp(cfg.env_state_dim, d)
             n_obs = 3
         else:
@@ -123,9 +120,7 @@ class BeastDPolicy(TokenPolicy):
         if self.config.obs == "state":
             tokens.append(self.env_proj(self.env_norm(batch["env_state"])))
         else:
-            images = batch["images"]
-            if images.dtype == torch.uint8:
-                images = images.float() / 255.0
+            images = images_to_float(batch["images"])
             for c, net in enumerate(self.backbone):
                 feats = net(images[:, c], cond=lang).mean(dim=(-2, -1))  # (B, 512)
                 tokens.append(self.image_proj(feats))
@@ -170,21 +165,16 @@ class BeastDPolicy(TokenPolicy):
         obs = self._observation_tokens(batch)
         structure = self._structure()
         cache = KVCache() if use_cache else None
-        seq, out = obs, []
-        ended = torch.zeros(obs.shape[0], dtype=torch.bool, device=obs.device)
-        h = self.transformer(obs, causal=True, cache=cache)[:, -1]
-        for i in range(self.config.num_action_tokens):
-            tok = self.head(h).argmax(-1)  # (B,)
-            out.append(tok)
-            if self.eos is not None:
-                ended |= tok == self.eos
-            if i + 1 == self.config.num_action_tokens or ended.all():
-                break
-            step = (self.token_embed(tok) + structure[i]).unsqueeze(1)  # (B, 1, d)
+        seq = obs
+
+        def next_logits(previous: torch.Tensor | None, i: int) -> torch.Tensor:
+            nonlocal seq
+            if previous is None:
+                return self.head(self.transformer(obs, causal=True, cache=cache)[:, -1])
+            step = (self.token_embed(previous) + structure[i - 1]).unsqueeze(1)  # (B, 1, d)
             if cache is not None:
-                h = self.transformer(step, causal=True, cache=cache)[:, -1]
-            else:
-                seq = torch.cat([seq, step], dim=1)
-                h = self.transformer(seq, causal=True)[:, -1]
-        tokens = torch.stack(out, dim=1)
-        return tokens if self.eos is None else self._cut_at_eos(tokens)
+                return self.head(self.transformer(step, causal=True, cache=cache)[:, -1])
+            seq = torch.cat([seq, step], dim=1)
+            return self.head(self.transformer(seq, causal=True)[:, -1])
+
+        return self.greedy_tokens(next_logits)

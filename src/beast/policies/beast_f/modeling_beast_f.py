@@ -26,6 +26,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from beast.models.florence import FLORENCE_IMAGE_MEAN, FLORENCE_IMAGE_STD, load_florence
+from beast.policies.base import images_to_float
 from beast.policies.beast_f.configuration_beast_f import BeastFConfig
 from beast.policies.tokens import DiscreteTokenizer, TokenPolicy
 
@@ -98,9 +99,7 @@ class BeastFPolicy(TokenPolicy):
     def encode(self, batch: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor | None]:
         """Encoder states (B, S, H) of the images, the joints and the prompt, and their mask (B, S) or ``None``."""
         cfg, lm = self.config, self.vlm.model.language_model
-        images = batch["images"]
-        if images.dtype == torch.uint8:
-            images = images.float() / 255.0
+        images = images_to_float(batch["images"])
         B, C = images.shape[:2]
         pixels = images.flatten(0, 1)
         if tuple(pixels.shape[-2:]) != cfg.vlm_image_size:
@@ -155,26 +154,22 @@ class BeastFPolicy(TokenPolicy):
             return self.logits(batch).argmax(-1)
         decoder = self.vlm.model.language_model.decoder
         memory, memory_mask = self.encode(batch)
-        B, L = memory.shape[0], self.config.num_action_tokens
-        ids = torch.full((B, 1), self.start_id, dtype=torch.long, device=memory.device)
-        ended = torch.zeros(B, dtype=torch.bool, device=memory.device)
-        cache, out = None, []
+        ids = torch.full((memory.shape[0], 1), self.start_id, dtype=torch.long, device=memory.device)
+        cache = None
         context = {"encoder_hidden_states": memory, "encoder_attention_mask": memory_mask}
-        for _ in range(L):
+
+        def next_logits(previous: torch.Tensor | None, i: int) -> torch.Tensor:
+            nonlocal ids, cache
+            if previous is not None:
+                ids = torch.cat([ids, self.class_ids[previous][:, None]], dim=1)
             if use_cache:
                 step = decoder(input_ids=ids[:, -1:], cache=cache, use_cache=True, **context)
                 cache = step.cache
             else:
                 step = decoder(input_ids=ids, use_cache=False, **context)
-            tok = self._action_logits(step.last_hidden_state[:, -1]).argmax(-1)  # (B,)
-            out.append(tok)
-            if self.eos is not None:
-                ended |= tok == self.eos
-                if ended.all():
-                    break
-            ids = torch.cat([ids, self.class_ids[tok][:, None]], dim=1)
-        tokens = torch.stack(out, dim=1)
-        return tokens if self.eos is None else self._cut_at_eos(tokens)
+            return self._action_logits(step.last_hidden_state[:, -1])
+
+        return self.greedy_tokens(next_logits)
 
     def to_vlm_ids(self, tokens: torch.Tensor) -> torch.Tensor:
         """Action tokens (..., L) in [0, vocab_size) to the language model's ids (fixed-length tokenizers)."""

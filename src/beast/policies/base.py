@@ -1,0 +1,51 @@
+"""What every policy module shares: its config, the standardisers of joints, object pose and actions.
+
+:class:`ChunkPolicy` builds them from the config (checking that a state-observation policy has an
+object pose), installs the training data's statistics (:meth:`~ChunkPolicy.set_normalization`)
+and turns camera images into floats (:func:`images_to_float`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from torch import nn
+
+from beast.models.standardizer import Standardizer
+from beast.policies.config import PolicyConfig
+
+__all__ = ["ChunkPolicy", "images_to_float"]
+
+
+def images_to_float(images: torch.Tensor) -> torch.Tensor:
+    """Camera images (..., 3, H, W) as floats in [0, 1]: uint8 is divided by 255, floats pass as they are."""
+    return images.float() / 255.0 if images.dtype == torch.uint8 else images
+
+
+class ChunkPolicy(nn.Module):
+    """Base of the policy modules: ``config``, ``qpos_norm``, ``action_norm`` and, with ``obs="state"``, ``env_norm``.
+
+    ``action_norm`` standardises actions where a policy needs mean/std units (ACT's regression
+    target, the L1 the token policies report).
+    """
+
+    def __init__(self, config: PolicyConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.qpos_norm = Standardizer(config.state_dim)
+        self.action_norm = Standardizer(config.action_dim)
+        if config.obs == "state":
+            if config.env_state_dim < 1:
+                raise ValueError(
+                    f"`env_state_dim` expected >= 1 with obs='state' (the object pose; the data has none), "
+                    f"got {config.env_state_dim}: train with obs='pixels' or on data with an environment state"
+                )
+            self.env_norm = Standardizer(config.env_state_dim)
+
+    def set_normalization(self, stats: dict[str, dict[str, Any]]) -> None:
+        """Install mean/std of ``qpos``, ``action`` and (state setting) ``env_state``, from the training data."""
+        self.qpos_norm.set_stats(stats["qpos"]["mean"], stats["qpos"]["std"])
+        self.action_norm.set_stats(stats["action"]["mean"], stats["action"]["std"])
+        if hasattr(self, "env_norm"):
+            self.env_norm.set_stats(stats["env_state"]["mean"], stats["env_state"]["std"])
