@@ -14,9 +14,7 @@ BLOCKS = [
 ]
 
 
-@pytest.mark.parametrize(
-    ("page", "index", "code"), BLOCKS, ids=[f"{p.relative_to(ROOT)}:{i}" for p, i, _ in BLOCKS]
-)
+@pytest.mark.parametrize(("page", "index", "code"), BLOCKS, ids=[f"{p.relative_to(ROOT)}:{i}" for p, i, _ in BLOCKS])
 def test_example_runs(page, index, code, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # examples that write files write them here
     exec(compile(code, f"{page}:block{index}", "exec"), {})

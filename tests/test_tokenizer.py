@@ -101,7 +101,7 @@ def test_round_trip_error_is_within_half_a_bin_for_representable_chunks(degree, 
     rng = np.random.default_rng(seed)
     ctrl = rng.uniform(-1, 1, (64, num_basis, 2))
     x = design_matrix(np.arange(1, T + 1) / T, num_basis, degree) @ ctrl  # (64, T, 2)
-    tok = BeastTokenizer(2, T, num_basis, degree, vocab_size=vocab, ridge=0.0).fit(x)
+    tok = BeastTokenizer(2, T, num_basis, degree=degree, vocab_size=vocab, ridge=0.0).fit(x)
     low, high = tok.control_bounds
     half_bin = ((high - low) / (vocab - 1)).max() / 2
     err = _normalized_error(tok, x, tok.decode(tok.encode(x)))
@@ -209,7 +209,7 @@ def test_switch_encoding_is_exact_for_binary_signals():
 
 def test_segments_encoding_is_the_official_degree_zero_basis():
     g = np.where(np.arange(20) < 7, 1.0, -1.0)[None, :, None]
-    tok = BeastTokenizer(1, 20, 4, 3, gripper_dims=(0,), gripper_encoding="segments", ridge=0.0).fit(g)
+    tok = BeastTokenizer(1, 20, 4, degree=3, gripper_dims=(0,), gripper_encoding="segments", ridge=0.0).fit(g)
     ctrl = tok.encode_continuous(g)
     np.testing.assert_allclose(ctrl[0, :, 0], [1.0, -0.2, -1.0, -1.0])  # steps 6, 7 of 6..10 are open
 
@@ -334,8 +334,10 @@ def test_impossible_configurations(kwargs, match):
 def test_type_errors_in_config():
     with pytest.raises(TypeError, match="num_basis"):
         BeastTokenizer(7, 50, 10.0)
-    with pytest.raises(ValueError, match="unknown keys"):
+    with pytest.raises(TypeError, match="colour"):
         BeastTokenizer(7, 50, 10, colour="red")
+    with pytest.raises(ValueError, match="unknown keys"):
+        BeastConfig.from_dict({"action_dim": 7, "seq_len": 50, "num_basis": 10, "colour": "red"})
 
 
 def test_nan_and_inf_are_reported_with_count_and_place(tokenizer, chunks):

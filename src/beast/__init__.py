@@ -1,10 +1,11 @@
 """beast-tokenizer: BEAST, the B-spline Encoded Action Sequence Tokenizer, and policies built on it."""
 
-from beast._arrays import NotFittedError
 from beast.baselines import BinningTokenizer, FastTokenizer
+from beast.errors import NotFittedError
 from beast.interface import ActionTokenizer, load_tokenizer
 from beast.normalization import RangeNormalizer
-from beast.tokenizer import BeastConfig, BeastTokenizer, NumBasisSuggestion, suggest_num_basis
+from beast.suggest import NumBasisSuggestion, suggest_num_basis
+from beast.tokenizer import BeastConfig, BeastTokenizer
 
 __version__ = "0.1.0"
 

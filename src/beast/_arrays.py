@@ -17,10 +17,6 @@ import torch
 Array = np.ndarray | torch.Tensor
 
 
-class NotFittedError(ValueError):
-    """Raised when a tokenizer that needs fitted statistics is used before ``fit``."""
-
-
 def is_tensor(x: Any) -> bool:
     return isinstance(x, torch.Tensor)
 
@@ -110,7 +106,11 @@ def fit_input(actions: Any, seq_len: int, action_dim: int) -> tuple[np.ndarray, 
     return x, samples
 
 
-def iter_chunks(x: np.ndarray, seq_len: int, batch: int) -> Iterator[np.ndarray]:
+# Chunks handled per batch while fitting on a long trajectory, to keep memory flat on large datasets.
+FIT_BATCH = 8192
+
+
+def iter_chunks(x: np.ndarray, seq_len: int, batch: int = FIT_BATCH) -> Iterator[np.ndarray]:
     """Chunks (b, T, D) of ``x``: given chunks (B, T, D), or every window of consecutive rows of (S, D)."""
     if x.ndim == 3:
         for start in range(0, x.shape[0], batch):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-__all__ = ["OPTIONAL_DEPENDENCIES", "MissingDependencyError", "require"]
+__all__ = ["OPTIONAL_DEPENDENCIES", "MissingDependencyError", "NotFittedError", "require"]
 
 # Top-level module of each optional dependency -> the extra that installs it.
 OPTIONAL_DEPENDENCIES = {
@@ -27,6 +27,10 @@ OPTIONAL_DEPENDENCIES = {
     "transformers": "vlm",
     "PIL": "vlm",
 }
+
+
+class NotFittedError(ValueError):
+    """A tokenizer that needs fitted statistics was used before ``fit`` (or loading them)."""
 
 
 class MissingDependencyError(ImportError):

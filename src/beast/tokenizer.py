@@ -19,22 +19,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, NamedTuple
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from beast import _arrays as xp
-from beast._arrays import Array, NotFittedError
+from beast._arrays import Array
 from beast._base import TokenizerBase, VLMIdsMixin
 from beast._config import ConfigMixin, bounded, check_arg, check_quantiles
 from beast.bspline import check_schoenberg_whitney, clamped_uniform_knots, design_matrix, ridge_projection
+from beast.errors import NotFittedError
+from beast.gripper import decode_switches, encode_switches
 from beast.normalization import RangeNormalizer
 
-__all__ = ["BeastConfig", "BeastTokenizer", "NumBasisSuggestion", "suggest_num_basis"]
-
-# Chunks encoded per batch while fitting bounds, to keep memory flat on large datasets.
-_FIT_BATCH = 8192
+__all__ = ["BeastConfig", "BeastTokenizer"]
 
 
 @dataclass(frozen=True)
@@ -124,11 +123,11 @@ class BeastTokenizer(VLMIdsMixin, TokenizerBase):
 
     Parameters
     ----------
-    action_dim, seq_len, num_basis, degree, vocab_size, gripper_dims, ridge
-        See :class:`BeastConfig`.
-    **options
-        The remaining :class:`BeastConfig` fields (``normalize``, ``low_quantile``,
-        ``high_quantile``, ``bounds``, ``bounds_margin``, ``gripper_encoding``), keyword-only.
+    action_dim, seq_len, num_basis
+        ``D``, ``T`` and ``N``: see :class:`BeastConfig`.
+    degree, vocab_size, gripper_dims, ridge, normalize, low_quantile, high_quantile, bounds, \
+bounds_margin, gripper_encoding
+        Keyword-only; every other field of :class:`BeastConfig`, with its default.
 
     Notes
     -----
@@ -159,23 +158,32 @@ class BeastTokenizer(VLMIdsMixin, TokenizerBase):
         action_dim: int,
         seq_len: int,
         num_basis: int,
+        *,
         degree: int = 4,
         vocab_size: int = 256,
         gripper_dims: tuple[int, ...] | list[int] = (),
         ridge: float = 1e-6,
-        **options: Any,
+        normalize: bool = True,
+        low_quantile: float = 0.01,
+        high_quantile: float = 0.99,
+        bounds: Literal["per_point", "unit"] = "per_point",
+        bounds_margin: float = 0.1,
+        gripper_encoding: Literal["switches", "segments"] = "switches",
     ) -> None:
-        config = BeastConfig.from_dict(
-            dict(
-                action_dim=action_dim,
-                seq_len=seq_len,
-                num_basis=num_basis,
-                degree=degree,
-                vocab_size=vocab_size,
-                gripper_dims=gripper_dims,
-                ridge=ridge,
-                **options,
-            )
+        config = BeastConfig(
+            action_dim=action_dim,
+            seq_len=seq_len,
+            num_basis=num_basis,
+            degree=degree,
+            vocab_size=vocab_size,
+            gripper_dims=gripper_dims,
+            ridge=ridge,
+            normalize=normalize,
+            low_quantile=low_quantile,
+            high_quantile=high_quantile,
+            bounds=bounds,
+            bounds_margin=bounds_margin,
+            gripper_encoding=gripper_encoding,
         )
         self._setup(config)
 
@@ -303,7 +311,7 @@ class BeastTokenizer(VLMIdsMixin, TokenizerBase):
         low, high = -np.ones((N, D)), np.ones((N, D))
         if c.bounds == "per_point":
             low[:, self._joint], high[:, self._joint] = np.inf, -np.inf
-            for chunk in xp.iter_chunks(x, c.seq_len, _FIT_BATCH):
+            for chunk in xp.iter_chunks(x, c.seq_len):
                 ctrl = self._operators[0][0] @ normalizer.normalize(chunk)[..., self._joint]  # (b, N, J)
                 low[:, self._joint] = np.minimum(low[:, self._joint], ctrl.min(0))
                 high[:, self._joint] = np.maximum(high[:, self._joint], ctrl.max(0))
@@ -478,18 +486,9 @@ class BeastTokenizer(VLMIdsMixin, TokenizerBase):
         if self.config.gripper_encoding == "segments":
             return self._cache.get(("segments",), g, lambda: self._segment_operator) @ g
         T, N = self.config.seq_len, self.config.num_basis
-        state = g >= 0
-        level = xp.astype_like(state[:, :1], g) * 2 - 1  # (B, 1, G) state at the first step
-        if N == 1:
-            return level
-        flips = state[:, 1:] != state[:, :-1]  # (B, T-1, G): switch between steps t and t+1
-        rank = flips.cumsum(1)  # k-th switch has rank k
-        ks = self._cache.get(("ranks",), g, lambda: np.arange(1, N, dtype=np.float64))
+        ranks = self._cache.get(("ranks",), g, lambda: np.arange(1, N, dtype=np.float64))
         mids = self._cache.get(("mids",), g, lambda: (np.arange(1, T) + 0.5) / T)
-        nth = flips[..., None] & (xp.astype_like(rank, g)[..., None] == ks)  # (B, T-1, G, N-1)
-        tau = (xp.astype_like(nth, g) * mids[:, None, None]).sum(1)  # (B, G, N-1)
-        tau = xp.where(nth.any(1), tau, 1.0)  # no switch: u = 1
-        return xp.cat([level, (2 * tau - 1).swapaxes(1, 2)], axis=1)
+        return encode_switches(g, ranks, mids)
 
     # ------------------------------------------------------------------ decoding
     def decode(
@@ -631,11 +630,7 @@ class BeastTokenizer(VLMIdsMixin, TokenizerBase):
         """Normalised gripper values (B, U, G) from gripper control values (B, N, G)."""
         if self.config.gripper_encoding == "segments":
             return self._cache.get(("seg_basis", u.tobytes()), cg, lambda: design_matrix(u, self.num_basis, 0)) @ cg
-        level = xp.astype_like(cg[:, :1] >= 0, cg) * 2 - 1  # (B, 1, G)
-        tau = (cg[:, 1:] + 1) / 2  # (B, N-1, G)
-        times = self._cache.get(("u", u.tobytes()), cg, lambda: u)
-        count = (times[None, :, None, None] > tau[:, None]).sum(2)  # (B, U, G) switches before u
-        return level * (1 - 2 * xp.astype_like(count % 2, cg))
+        return decode_switches(cg, self._cache.get(("u", u.tobytes()), cg, lambda: u))
 
     # ------------------------------------------------------------------ VLM vocabularies
     # ------------------------------------------------------------------ persistence
@@ -689,87 +684,3 @@ def _check_times(times: ArrayLike) -> NDArray[np.float64]:
             f"`times` expected finite values in [0, 1], got min {np.nanmin(u):.6g}, max {np.nanmax(u):.6g}"
         )
     return u
-
-
-class NumBasisSuggestion(NamedTuple):
-    """Result of :func:`suggest_num_basis`: the chosen ``N`` and the MSE of every ``N`` tried."""
-
-    num_basis: int
-    mse: dict[int, float]
-
-
-def suggest_num_basis(
-    actions: ArrayLike | Array,
-    seq_len: int | None = None,
-    *,
-    degree: int = 4,
-    threshold: float = 1e-2,
-    candidates: list[int] | range | None = None,
-    quantized: bool = True,
-    **tokenizer_options: Any,
-) -> NumBasisSuggestion:
-    """Smallest number of control points whose reconstruction MSE is below ``threshold``.
-
-    The paper's appendix heuristic: fit BEAST on a sample of chunks (100 or more), measure the
-    reconstruction MSE in normalised units and take the smallest ``N`` under 1e-2.
-
-    Parameters
-    ----------
-    actions : ndarray or Tensor, shape (B, T, D) or (S, D)
-        Raw chunks, or consecutive actions cut into every window of ``seq_len`` steps.
-    seq_len : int, optional
-        Steps per chunk; taken from ``actions`` when it is 3-D.
-    degree : int
-        B-spline degree.
-    threshold : float
-        MSE bound in normalised units (actions mapped to about ``[-1, 1]``).
-    candidates : iterable of int, optional
-        Values of ``N`` to try; default every ``N`` from ``degree + 1`` to ``seq_len``.
-    quantized : bool
-        Measure the token round trip (True) or the continuous fit alone (False).
-    **tokenizer_options
-        Passed to :class:`BeastTokenizer` (``vocab_size``, ``gripper_dims``, ``ridge``, ...).
-
-    Returns
-    -------
-    NumBasisSuggestion
-        ``(num_basis, mse)``; ``mse`` maps every ``N`` tried to its MSE. If no ``N`` meets the
-        threshold, ``num_basis`` is the one with the lowest MSE and a warning is issued.
-    """
-    degree = check_arg("degree", degree, int, ge=0)
-    seq_len = check_arg("seq_len", seq_len, int | None, ge=1)
-    x = xp.to_numpy64(xp.as_float_array(actions, "actions"))
-    xp.check_finite(x, "actions")
-    if x.ndim == 3:
-        if seq_len is not None and seq_len != x.shape[1]:
-            raise ValueError(f"`seq_len` expected {x.shape[1]} to match actions of shape {x.shape}, got {seq_len}")
-        seq_len, chunks = x.shape[1], x
-    elif x.ndim == 2:
-        if seq_len is None:
-            raise ValueError("`seq_len` is required when `actions` has shape (S, D)")
-        if x.shape[0] < seq_len:
-            raise ValueError(f"`actions` expected at least seq_len = {seq_len} rows, got shape {x.shape}")
-        chunks = np.concatenate(list(xp.iter_chunks(x, seq_len, _FIT_BATCH)))
-    else:
-        raise ValueError(f"`actions` expected shape (B, T, D) or (S, D), got {x.shape}")
-    threshold = check_arg("threshold", threshold, float, gt=0)
-    candidates = list(range(degree + 1, seq_len + 1) if candidates is None else candidates)
-    if not candidates:
-        raise ValueError("`candidates` expected at least one value")
-    mse: dict[int, float] = {}
-    for n in sorted(set(candidates)):
-        tok = BeastTokenizer(x.shape[-1], seq_len, n, degree, **tokenizer_options).fit(chunks)
-        recon = tok.decode(tok.encode(chunks)) if quantized else tok.decode_continuous(tok.encode_continuous(chunks))
-        norm = tok.normalizer
-        mse[n] = float(np.mean((norm.normalize(recon) - norm.normalize(chunks)) ** 2))
-    good = [n for n in mse if mse[n] < threshold]
-    if good:
-        return NumBasisSuggestion(min(good), mse)
-    import warnings
-
-    best = min(mse, key=mse.get)
-    warnings.warn(
-        f"no num_basis in {sorted(mse)} reaches MSE < {threshold}; returning the best, {best} (MSE {mse[best]:.3g})",
-        stacklevel=2,
-    )
-    return NumBasisSuggestion(best, mse)

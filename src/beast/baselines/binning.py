@@ -18,9 +18,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from beast import _arrays as xp
-from beast._arrays import Array, NotFittedError
+from beast._arrays import Array
 from beast._base import TokenizerBase, VLMIdsMixin
 from beast._config import ConfigMixin, bounded, check_quantiles
+from beast.errors import NotFittedError
 from beast.normalization import RangeNormalizer
 
 __all__ = ["BinningConfig", "BinningTokenizer"]

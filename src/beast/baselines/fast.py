@@ -39,10 +39,11 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 
 from beast import _arrays as xp
-from beast._arrays import Array, NotFittedError
+from beast._arrays import Array
 from beast._base import TokenizerBase
 from beast._config import ConfigMixin, bounded, check_quantiles
 from beast._io import write_text_atomic
+from beast.errors import NotFittedError
 from beast.normalization import RangeNormalizer
 
 __all__ = ["FastConfig", "FastTokenizer"]
@@ -51,7 +52,6 @@ BPE_NAME = "bpe_tokenizer.json"
 # First code point of Unicode's supplementary private-use plane 15 (65534 code points): one
 # character per integer coefficient, none with special meaning to any tokenizer stage.
 SYMBOL_BASE = 0xF0000
-_FIT_BATCH = 8192
 
 
 @dataclass(frozen=True)
@@ -171,7 +171,7 @@ class FastTokenizer(TokenizerBase):
         else:
             normalizer = RangeNormalizer(-np.ones(c.action_dim), np.ones(c.action_dim))
         coeffs = np.concatenate(
-            [self._coefficients(normalizer.normalize(chunk)) for chunk in xp.iter_chunks(x, c.seq_len, _FIT_BATCH)]
+            [self._coefficients(normalizer.normalize(chunk)) for chunk in xp.iter_chunks(x, c.seq_len)]
         )
         low, high = int(coeffs.min()), int(coeffs.max())
         alphabet = high - low + 1

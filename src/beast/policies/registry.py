@@ -40,7 +40,7 @@ class PolicySpec:
 
 def _beast_act_tokenizer(config: BeastACTConfig) -> BeastTokenizer:
     return BeastTokenizer(
-        config.action_dim, config.chunk_size, config.num_basis, config.degree, gripper_dims=config.gripper_dims
+        config.action_dim, config.chunk_size, config.num_basis, degree=config.degree, gripper_dims=config.gripper_dims
     )
 
 

@@ -87,7 +87,7 @@ def make_tokenizer(config: ActionTokensConfig) -> DiscreteTokenizer:
     """The (unfitted) tokenizer of a config: BEAST or, for the baselines, chunk binning or FAST."""
     if config.action_tokens == "beast":
         return BeastTokenizer(
-            config.action_dim, config.chunk_size, config.num_basis, config.degree,
+            config.action_dim, config.chunk_size, config.num_basis, degree=config.degree,
             vocab_size=config.vocab_size, gripper_dims=config.gripper_dims,
         )  # fmt: skip
     if config.action_tokens == "fast":
