@@ -17,6 +17,7 @@ def test_wilson_interval():
     assert evaluate_mod.wilson_interval(0, 10)[0] == 0 and evaluate_mod.wilson_interval(10, 10)[1] == 1
 
 
+@pytest.mark.slow
 def test_oracle_succeeds_and_workers_do_not_change_results(tmp_path):
     make = partial(evaluate_mod.make_policy, "scripted", "transfer_cube", 50)
     one = evaluate_mod.evaluate(make, "transfer_cube", episodes=2, seed=1000, steps_per_replan=50)
@@ -76,6 +77,7 @@ def test_instruction_reaches_the_policy_as_obs_task():
     assert seen == ["pick up the cube"] * 2 and result["instruction"] == "pick up the cube"
 
 
+@pytest.mark.slow
 def test_videos_of_the_first_episodes(tmp_path):
     import av
 
@@ -143,6 +145,7 @@ TINY_RUNS = {
 }  # fmt: skip
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("policy", sorted(TINY_RUNS))
 def test_trained_checkpoint_through_beast_train_and_eval(policy, demos_h5, tmp_path):
     """`beast train` then `beast eval --checkpoint` on the real simulator (1 short episode)."""
@@ -162,6 +165,7 @@ def test_trained_checkpoint_through_beast_train_and_eval(policy, demos_h5, tmp_p
     assert np.isfinite(ev["mean_squared_jerk"]) and np.isfinite(ev["boundary_jump"])
 
 
+@pytest.mark.slow
 def test_workers_after_torch_has_run(demos_h5, tmp_path):
     """Parallel evaluation right after training in the same process (fork after OpenMP used to hang)."""
     import torch

@@ -15,6 +15,7 @@ from beast.data import load_episodes  # noqa: E402
 from beast.data.lerobot import read_lerobot_v3  # noqa: E402
 
 
+@pytest.mark.slow
 def test_hdf5_to_lerobot_v3_round_trip(tmp_path):
     h5 = tmp_path / "demos.h5"
     args = ["record-demos", "--task", "insertion", "--episodes", "2", "--obs", "pixels", "--image-size", "32x48"]

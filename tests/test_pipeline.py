@@ -8,6 +8,7 @@ pytest.importorskip("gym_aloha", reason="needs the [sim] extra")
 from beast.experiments.pipeline import PipelineSettings, run_pipeline
 
 
+@pytest.mark.slow
 def test_pipeline_records_trains_evaluates_and_resumes(tmp_path):
     settings = PipelineSettings(demonstrations=2, steps=3, eval_episodes=1, workers=1)
     result = run_pipeline(tmp_path, settings)

@@ -27,6 +27,7 @@ def test_waypoint_noise_changes_the_trajectory_but_keeps_the_task():
     assert not np.allclose(clean, noisy) and best == 4
 
 
+@pytest.mark.slow
 def test_record_demos_writes_act_layout_reproducibly(tmp_path):
     args = ["record-demos", "--task", "transfer_cube", "--episodes", "2", "--obs", "pixels", "--image-size", "24x32"]
     for name in ("a.h5", "b.h5"):

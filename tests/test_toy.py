@@ -59,6 +59,7 @@ def test_toy_targets_pass_through_their_context_points():
         np.testing.assert_allclose(targets[:, k, -1], context[:, 2 * k + 2], atol=1e-12)  # u = 1
 
 
+@pytest.mark.slow
 def test_toy_quick_run(tmp_path):
     result = CliRunner().invoke(app, ["toy", "--quick", "--seed", "1", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output

@@ -128,6 +128,7 @@ def _torchrun(*args):
     return subprocess.run([*cmd, *args], capture_output=True, text=True, env=env, timeout=300)
 
 
+@pytest.mark.slow
 def test_two_process_data_parallel_training(demos_h5, tmp_path):
     run = tmp_path / "ddp"
     overrides = [f"{k}={v}" for k, v in TINY.items()] + ["policy.num_basis=6", "train.save_every=2"]

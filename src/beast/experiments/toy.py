@@ -204,13 +204,23 @@ class SingleStepModel(_ToyModel):
         )
 
 
+def _forward_passes(model: _ToyModel, ctx: torch.Tensor) -> int:
+    """Transformer calls that ``model.generate`` makes for one chunk, counted with a forward hook."""
+    calls = []
+    handle = model.transformer.register_forward_hook(lambda *args: calls.append(1))
+    try:
+        model.eval().generate(ctx)
+    finally:
+        handle.remove()
+    return len(calls)
+
+
 # ---------------------------------------------------------------------------- experiment
 @dataclass
 class _Variant:
     name: str
     model: nn.Module
     tokenizer: BeastTokenizer | BinningTokenizer
-    forward_passes: int
     tokens_per_sequence: int
 
 
@@ -287,10 +297,10 @@ def run_toy(out_dir: str | Path, settings: ToySettings | None = None, console: C
     V = 256
     torch.manual_seed(s.seed)
     variants = [
-        _Variant("BEAST", AutoregressiveModel(cfg, V, s.num_basis), beast, s.num_basis, s.num_basis),
-        _Variant("BEAST (PD)", ParallelModel(cfg, V, s.num_basis), beast, 1, s.num_basis),
-        _Variant("Binning+AC", AutoregressiveModel(cfg, V, s.seq_len), chunk_bins, s.seq_len, s.seq_len),
-        _Variant("Binning", SingleStepModel(cfg, V, s.seq_len), step_bins, s.seq_len, s.seq_len),
+        _Variant("BEAST", AutoregressiveModel(cfg, V, s.num_basis), beast, s.num_basis),
+        _Variant("BEAST (PD)", ParallelModel(cfg, V, s.num_basis), beast, s.num_basis),
+        _Variant("Binning+AC", AutoregressiveModel(cfg, V, s.seq_len), chunk_bins, s.seq_len),
+        _Variant("Binning", SingleStepModel(cfg, V, s.seq_len), step_bins, s.seq_len),
     ]
     ctx_t = torch.tensor(train_ctx, dtype=torch.float32)
     rows, predictions = [], {}
@@ -325,7 +335,7 @@ def run_toy(out_dir: str | Path, settings: ToySettings | None = None, console: C
                     "mse_three_chunks_mean": float(mse_all.mean()),
                     "mse_three_chunks_std": float(mse_all.std()),
                     "tokens_per_sequence": v.tokens_per_sequence,
-                    "forward_passes": v.forward_passes,
+                    "forward_passes": _forward_passes(v.model, ctx_t[:1]),
                     "boundary_jump": float(np.abs(step_pred - step_true).mean()),
                     "boundary_jump_max": float(np.abs(step_pred - step_true).max()),
                     "train_seconds": train_time,
