@@ -101,7 +101,8 @@ class TokenPolicy(ChunkPolicy):
     Subclasses call ``super().__init__(config, tokenizer)``, size their output layer with
     :attr:`num_classes` and implement ``logits(batch, tokens=None) -> (B, L, num_classes)``
     (teacher-forced on ``tokens`` when autoregressive; padded FAST positions hold ``eos``
-    there) and ``predict_tokens(batch) -> (B, L)``.
+    there) and ``_autoregressive_tokens(batch, use_cache) -> (B, L)`` (greedy, through
+    :meth:`greedy_tokens`).
 
     Attributes
     ----------
@@ -131,7 +132,19 @@ class TokenPolicy(ChunkPolicy):
     def logits(self, batch: dict[str, torch.Tensor], tokens: torch.Tensor | None = None) -> torch.Tensor:
         raise NotImplementedError
 
-    def predict_tokens(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+    @torch.no_grad()
+    def predict_tokens(self, batch: dict[str, torch.Tensor], *, use_cache: bool = True) -> torch.Tensor:
+        """(B, L) greedy tokens: one bidirectional pass, or L causal steps (with or without the KV cache).
+
+        FAST: until every sequence has emitted ``eos`` (at most ``num_action_tokens``), ``-1``
+        from each one's ``eos`` on.
+        """
+        if self.config.decoding == "parallel":
+            return self.logits(batch).argmax(-1)
+        return self._autoregressive_tokens(batch, use_cache)
+
+    def _autoregressive_tokens(self, batch: dict[str, torch.Tensor], use_cache: bool) -> torch.Tensor:
+        """Greedy tokens step by step (subclasses build ``next_logits`` for :meth:`greedy_tokens`)."""
         raise NotImplementedError
 
     def instructions(self, batch: dict[str, Any], size: int) -> list[str]:

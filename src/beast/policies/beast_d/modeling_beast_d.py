@@ -153,15 +153,7 @@ class BeastDPolicy(TokenPolicy):
         return self.head(self.transformer(x, causal=True)[:, K - 1 :])
 
     # ------------------------------------------------------------------ inference
-    @torch.no_grad()
-    def predict_tokens(self, batch: dict[str, torch.Tensor], *, use_cache: bool = True) -> torch.Tensor:
-        """(B, L) greedy tokens: one bidirectional pass, or L causal steps (with or without the KV cache).
-
-        FAST: until every sequence has emitted ``eos`` (at most ``num_action_tokens``), ``-1``
-        from each one's ``eos`` on.
-        """
-        if self.config.decoding == "parallel":
-            return self.logits(batch).argmax(-1)
+    def _autoregressive_tokens(self, batch: dict[str, torch.Tensor], use_cache: bool) -> torch.Tensor:
         obs = self._observation_tokens(batch)
         structure = self._structure()
         cache = KVCache() if use_cache else None

@@ -143,15 +143,7 @@ class BeastFPolicy(TokenPolicy):
         return self._action_logits(hidden.last_hidden_state)
 
     # ------------------------------------------------------------------ inference
-    @torch.no_grad()
-    def predict_tokens(self, batch: dict[str, torch.Tensor], *, use_cache: bool = True) -> torch.Tensor:
-        """(B, L) greedy action tokens: one bidirectional decoder pass, or L causal steps (KV cache or not).
-
-        FAST: until every sequence has emitted ``eos`` (at most ``num_action_tokens``), ``-1``
-        from each one's ``eos`` on.
-        """
-        if self.config.decoding == "parallel":
-            return self.logits(batch).argmax(-1)
+    def _autoregressive_tokens(self, batch: dict[str, torch.Tensor], use_cache: bool) -> torch.Tensor:
         decoder = self.vlm.model.language_model.decoder
         memory, memory_mask = self.encode(batch)
         ids = torch.full((memory.shape[0], 1), self.start_id, dtype=torch.long, device=memory.device)
