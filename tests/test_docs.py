@@ -45,4 +45,4 @@ def test_local_links_resolve(page):
 
 def test_nothing_points_outside_the_repository():
     for page in PAGES:
-        assert "../shared" not in page.read_text(), page
+        assert "../" + "shared" not in page.read_text(), page
