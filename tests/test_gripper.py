@@ -8,8 +8,8 @@ from hypothesis import strategies as st
 from beast.gripper import decode_switches, encode_switches
 
 
-def _constants(T, N):
-    return np.arange(1, N, dtype=np.float64), (np.arange(1, T) + 0.5) / T, np.arange(1, T + 1) / T
+def _constants(T):
+    return (np.arange(1, T) + 0.5) / T, np.arange(1, T + 1) / T
 
 
 @given(st.integers(2, 60), st.integers(1, 12), st.data())
@@ -19,18 +19,36 @@ def test_signals_with_at_most_n_minus_1_switches_come_back_exactly(T, N, data):
     signal = np.full(T, first)
     for k in sorted(switches):
         signal[k:] *= -1
-    ranks, mids, times = _constants(T, N)
-    values = encode_switches(signal[None, :, None], ranks, mids)
+    mids, times = _constants(T)
+    values = encode_switches(signal[None, :, None], N, mids)
     assert values.shape == (1, N, 1) and np.all(np.abs(values) <= 1)
     np.testing.assert_array_equal(decode_switches(values, times)[0, :, 0], signal)
 
 
 def test_numpy_and_torch_agree_and_any_values_decode_to_plus_minus_one():
     rng = np.random.default_rng(0)
-    ranks, mids, times = _constants(20, 6)
+    mids, times = _constants(20)
     signal = np.sign(rng.normal(size=(8, 20, 2)))
-    ours = encode_switches(signal, ranks, mids)
-    theirs = encode_switches(*(torch.as_tensor(a) for a in (signal, ranks, mids)))
-    np.testing.assert_allclose(theirs.numpy(), ours)
-    noisy = decode_switches(rng.uniform(-1, 1, size=(8, 6, 2)), times)
+    ours = encode_switches(signal, 6, mids)
+    theirs = encode_switches(torch.as_tensor(signal), 6, torch.as_tensor(mids))
+    np.testing.assert_array_equal(theirs.numpy(), ours)
+    values = rng.uniform(-1, 1, size=(8, 6, 2))
+    noisy = decode_switches(values, times)
     assert set(np.unique(noisy)) <= {-1.0, 1.0}
+    np.testing.assert_array_equal(decode_switches(torch.as_tensor(values), times).numpy(), noisy)
+
+
+def _reference_decode(values, times):
+    """The definition: flip the first state once per switch time below each time (O(B U N G))."""
+    level = np.where(values[:, :1] >= 0, 1.0, -1.0)
+    tau = (values[:, 1:] + 1) / 2
+    count = (np.asarray(times)[None, :, None, None] > tau[:, None]).sum(2)
+    return level * (1 - 2 * (count % 2))
+
+
+@given(st.integers(1, 12), st.lists(st.floats(0, 1), min_size=1, max_size=30), st.integers(0, 2**31))
+def test_decode_matches_the_definition_for_any_values_and_unsorted_times(N, times, seed):
+    values = np.random.default_rng(seed).uniform(-1.2, 1.2, size=(4, N, 2))
+    values[0, 1:] = np.round(values[0, 1:], 1)  # ties between switch times and requested times
+    times = np.round(np.asarray(times), 1)
+    np.testing.assert_array_equal(decode_switches(values, times), _reference_decode(values, times))

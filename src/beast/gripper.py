@@ -5,43 +5,114 @@ A binary gripper signal (normalised to -1 / +1) over ``T`` steps becomes ``N`` v
 up to ``N - 1`` state switches (``2 u - 1``; ``+1``, i.e. ``u = 1``, when there are fewer), each at
 the midpoint between the two steps where the state changes. Decoding counts the switches before
 each requested time. Signals with at most ``N - 1`` switches per chunk come back exactly.
-Both functions are pure and work on NumPy arrays and torch tensors alike.
+
+Both functions are pure, work on NumPy arrays and torch tensors alike, and cost O(B G (T + N))
+(a scatter of the switches, a histogram of the switch times over the requested times), not
+O(B G T N).
 """
 
 from __future__ import annotations
+
+import numpy as np
+import torch
 
 from beast import _arrays as xp
 from beast._arrays import Array
 
 __all__ = ["decode_switches", "encode_switches"]
 
+# Up to this many (row, time, switch, gripper) comparisons, decoding compares them all directly (fewer
+# operations at batch 1); above it, a histogram and a matmul keep the cost O(B G (N + U)).
+_DIRECT_LIMIT = 20_000
 
-def encode_switches(signal: Array, ranks: Array, midpoints: Array) -> Array:
-    """Switch values (B, N, G) of normalised gripper signals (B, T, G).
 
-    ``ranks``: ``1..N-1`` as floats, (N-1,); ``midpoints``: spline parameters between
-    consecutive steps, ``(t + 0.5) / T`` for ``t = 1..T-1``, (T-1,); both in the backend and
-    dtype of ``signal``.
+def encode_switches(signal: Array, num_values: int, midpoints: Array) -> Array:
+    """Switch values (B, N, G) of normalised gripper signals (B, T, G), ``N = num_values``.
+
+    ``midpoints``: the spline parameters between consecutive steps, ``(t + 0.5) / T`` for
+    ``t = 1..T-1``, shape (T-1,), in the backend and dtype of ``signal``.
     """
     state = signal >= 0
     level = xp.astype_like(state[:, :1], signal) * 2 - 1  # (B, 1, G) state at the first step
-    if ranks.shape[0] == 0:
+    if num_values == 1:
         return level
-    flips = state[:, 1:] != state[:, :-1]  # (B, T-1, G): switch between steps t and t+1
+    B, T, G = signal.shape
+    flips = state[:, 1:] != state[:, :-1]  # (B, T-1, G): a switch between steps t and t+1
     rank = flips.cumsum(1)  # the k-th switch has rank k
-    nth = flips[..., None] & (xp.astype_like(rank, signal)[..., None] == ranks)  # (B, T-1, G, N-1)
-    tau = (xp.astype_like(nth, signal) * midpoints[:, None, None]).sum(1)  # (B, G, N-1)
-    tau = xp.where(nth.any(1), tau, 1.0)  # no such switch: u = 1
-    return xp.cat([level, (2 * tau - 1).swapaxes(1, 2)], axis=1)
+    keep = (flips & (rank < num_values)).reshape(-1)
+    if xp.is_tensor(signal):
+        flat = torch.nonzero(keep).flatten()
+        out = torch.ones((B, num_values - 1, G), dtype=signal.dtype, device=signal.device)
+    else:
+        flat = np.flatnonzero(keep)
+        out = np.ones((B, num_values - 1, G), dtype=signal.dtype)
+    b, rest = flat // ((T - 1) * G), flat % ((T - 1) * G)
+    t, g = rest // G, rest % G
+    out[b, rank.reshape(-1)[flat] - 1, g] = 2 * midpoints[t] - 1  # no such switch: u = 1, value +1
+    return xp.cat([level, out], axis=1)
 
 
-def decode_switches(values: Array, times: Array) -> Array:
-    """Normalised gripper signals (B, U, G), exactly -1 or +1, at spline parameters ``times`` (U,).
+def _first_index(tau: Array, times: np.ndarray) -> Array:
+    """For each switch time, the number of ``times`` (sorted, NumPy) at or before it: ``searchsorted(..., "right")``.
+
+    On the uniform grid ``times[i] = (i + 1) / U`` (every chunk decoded at its own steps) the
+    index is ``floor(U * tau)`` corrected by one comparison each way: the same integers as a
+    binary search, about 10x faster.
+    """
+    U = len(times)
+    tensor = xp.is_tensor(tau)
+    grid = torch.as_tensor(times, dtype=tau.dtype, device=tau.device) if tensor else times.astype(tau.dtype)
+    if U and np.array_equal(times, np.arange(1, U + 1) / U):
+        lo = -torch.inf if tensor else -np.inf
+        ext = (
+            torch.cat([grid.new_full((1,), lo), grid, grid.new_full((1,), -lo)])
+            if tensor
+            else (np.concatenate([[lo], grid, [-lo]]).astype(grid.dtype))
+        )  # ext[j] = times[j - 1], ext[j + 1] = times[j]
+        j = (tau * U).floor().clip(0, U).long() if tensor else np.clip(np.floor(tau * U), 0, U).astype(np.intp)
+        j = j + xp.astype_like(ext[j + 1] <= tau, j)
+        return j - xp.astype_like(ext[j] > tau, j)
+    if tensor:
+        return torch.searchsorted(grid, tau.contiguous(), right=True)
+    return np.searchsorted(grid, tau, side="right")
+
+
+def decode_switches(values: Array, times: np.ndarray) -> Array:
+    """Normalised gripper signals (B, U, G), exactly -1 or +1, at spline parameters ``times`` (U,), NumPy.
 
     ``values``: switch values (B, N, G) from :func:`encode_switches` (or a model's output: any
-    values in [-1, 1] decode).
+    values decode). The state at ``u`` is the first state flipped once per switch time ``< u``.
     """
-    level = xp.astype_like(values[:, :1] >= 0, values) * 2 - 1  # (B, 1, G)
+    times = np.asarray(times, dtype=np.float64)
+    order = np.argsort(times, kind="stable")
+    if np.any(order != np.arange(len(times))):  # work on the sorted times, then put them back in order
+        inverse = np.empty_like(order)
+        inverse[order] = np.arange(len(order))
+        return decode_switches(values, times[order])[:, inverse]
+    B, N, G = values.shape
+    U = len(times)
+    tensor = xp.is_tensor(values)
     tau = (values[:, 1:] + 1) / 2  # (B, N-1, G)
-    count = (times[None, :, None, None] > tau[:, None]).sum(2)  # (B, U, G) switches before each time
-    return level * (1 - 2 * xp.astype_like(count % 2, values))
+    if B * U * N * G <= _DIRECT_LIMIT:  # small batches (a control step): compare every time with every switch
+        grid = (
+            torch.as_tensor(times, dtype=values.dtype, device=values.device) if tensor else times.astype(values.dtype)
+        )
+        odd = (grid[None, :, None, None] > tau[:, None]).sum(2) % 2 == 1  # (B, U, G)
+        return xp.astype_like(odd != (values[:, :1] >= 0), values) * 2 - 1
+    # A switch counts from the first time after it on (times[u] > tau): a histogram of those
+    # indices per (row, gripper), summed up to each u by one matmul, gives the switches before u.
+    first = _first_index(tau, times)  # (B, N-1, G)
+    if tensor:
+        rows = torch.arange(B, device=values.device)[:, None, None] * G + torch.arange(G, device=values.device)
+        hist = torch.bincount((rows * (U + 1) + first).flatten(), minlength=B * G * (U + 1))
+        below = torch.arange(U + 1, device=values.device)[:, None] <= torch.arange(U, device=values.device)
+        count = hist.view(B, G, U + 1).to(torch.float32) @ below.to(torch.float32)  # (B, G, U), exact small ints
+        odd = (count.to(torch.int32) & 1).bool().transpose(1, 2)
+    else:
+        rows = np.arange(B)[:, None, None] * G + np.arange(G)
+        hist = np.bincount((rows * (U + 1) + first).ravel(), minlength=B * G * (U + 1))
+        below = (np.arange(U + 1)[:, None] <= np.arange(U)).astype(np.float32)
+        count = hist.reshape(B, G, U + 1).astype(np.float32) @ below  # (B, G, U), exact small ints
+        odd = (count.astype(np.int32) & 1).astype(bool).transpose(0, 2, 1)
+    state = odd != (values[:, :1] >= 0)  # (B, U, G): the first state, flipped when the count is odd
+    return xp.astype_like(state, values) * 2 - 1

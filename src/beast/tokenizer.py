@@ -406,6 +406,7 @@ bounds_margin, gripper_encoding
         consts["dequant_offset"] = state.control_low * half + center
         g = self._grip
         consts["grip_step"], consts["grip_low"] = step[:, g], state.control_low[:, g]
+        consts["grip_q_scale"], consts["grip_q_offset"] = q_scale[:, g], q_offset[:, g]
         self._consts = consts
 
     def _constant(self, name: str, like: Array) -> Array:
@@ -427,9 +428,15 @@ bounds_margin, gripper_encoding
         fixed = [normalizer.normalize(f) for f in self._fixed_raw(x, batch, init_action, init_velocity, duration)]
         k = len(fixed)
         ctrl = self._constant(f"W{k}", x) @ x  # (B, N-k, D) raw
-        if to_bins and not fixed and not self._grip:
-            # Hot path: normalisation and quantisation folded into one affine map.
-            return xp.affine_(ctrl, self._constant("bins_scale0", x), self._constant("bins_offset0", x)), batch
+        if to_bins and not fixed:
+            # Hot path: normalisation and quantisation folded into one affine map; gripper DoFs
+            # (whose columns of the fit are discarded) are then written in bin units.
+            ctrl = xp.affine_(ctrl, self._constant("bins_scale0", x), self._constant("bins_offset0", x))
+            if self._grip:
+                g = self._grip
+                grip = self._encode_gripper(normalizer.normalize(x[..., g], g))
+                ctrl[..., g] = xp.affine_(grip, self._constant("grip_q_scale", x), self._constant("grip_q_offset", x))
+            return ctrl, batch
         ctrl = xp.affine_(ctrl, self._constant("inv_half", x), self._constant(f"offset{k}", x))
         if fixed:
             anchor = xp.cat([f[:, None, :] for f in fixed], axis=1)  # (B, k, D)
@@ -486,9 +493,8 @@ bounds_margin, gripper_encoding
         if self.config.gripper_encoding == "segments":
             return self._cache.get(("segments",), g, lambda: self._segment_operator) @ g
         T, N = self.config.seq_len, self.config.num_basis
-        ranks = self._cache.get(("ranks",), g, lambda: np.arange(1, N, dtype=np.float64))
         mids = self._cache.get(("mids",), g, lambda: (np.arange(1, T) + 0.5) / T)
-        return encode_switches(g, ranks, mids)
+        return encode_switches(g, N, mids)
 
     # ------------------------------------------------------------------ decoding
     def decode(
@@ -630,7 +636,7 @@ bounds_margin, gripper_encoding
         """Normalised gripper values (B, U, G) from gripper control values (B, N, G)."""
         if self.config.gripper_encoding == "segments":
             return self._cache.get(("seg_basis", u.tobytes()), cg, lambda: design_matrix(u, self.num_basis, 0)) @ cg
-        return decode_switches(cg, self._cache.get(("u", u.tobytes()), cg, lambda: u))
+        return decode_switches(cg, u)
 
     # ------------------------------------------------------------------ VLM vocabularies
     # ------------------------------------------------------------------ persistence
