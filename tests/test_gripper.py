@@ -39,9 +39,17 @@ def test_numpy_and_torch_agree_and_any_values_decode_to_plus_minus_one():
 
 
 def _reference_decode(values, times):
-    """The definition: flip the first state once per switch time below each time (O(B U N G))."""
+    """The definition, slot by slot: flip the first state once per accepted switch time below each time."""
     level = np.where(values[:, :1] >= 0, 1.0, -1.0)
     tau = (values[:, 1:] + 1) / 2
+    for b in range(tau.shape[0]):
+        for g in range(tau.shape[2]):
+            prev = -np.inf
+            for k in range(tau.shape[1]):
+                if not (prev <= tau[b, k, g] < 1):  # the first out-of-order or unused slot ends the switches
+                    tau[b, k:, g] = 1.0
+                    break
+                prev = tau[b, k, g]
     count = (np.asarray(times)[None, :, None, None] > tau[:, None]).sum(2)
     return level * (1 - 2 * (count % 2))
 
@@ -52,3 +60,15 @@ def test_decode_matches_the_definition_for_any_values_and_unsorted_times(N, time
     values[0, 1:] = np.round(values[0, 1:], 1)  # ties between switch times and requested times
     times = np.round(np.asarray(times), 1)
     np.testing.assert_array_equal(decode_switches(values, times), _reference_decode(values, times))
+
+
+def test_a_wrong_token_in_an_unused_slot_changes_nothing():
+    T, N = 50, 10
+    mids, times = _constants(T)
+    signal = np.full((1, T, 1), -1.0)
+    signal[:, 20:] = 1.0  # one switch
+    values = encode_switches(signal, N, mids)
+    for slot in range(2, N):  # slots after the last switch hold +1; any value there is ignored
+        wrong = values.copy()
+        wrong[0, slot, 0] = -0.5
+        np.testing.assert_array_equal(decode_switches(wrong, times), signal)

@@ -2,9 +2,17 @@
 
 A binary gripper signal (normalised to -1 / +1) over ``T`` steps becomes ``N`` values in
 ``[-1, 1]``: value 0 is the state at the first step, values ``1..N-1`` the spline parameters of
-up to ``N - 1`` state switches (``2 u - 1``; ``+1``, i.e. ``u = 1``, when there are fewer), each at
-the midpoint between the two steps where the state changes. Decoding counts the switches before
-each requested time. Signals with at most ``N - 1`` switches per chunk come back exactly.
+up to ``N - 1`` state switches (``2 u - 1``; ``+1``, i.e. ``u = 1``, when there are fewer), in
+increasing order, each at the midpoint between the two steps where the state changes. Signals
+with at most ``N - 1`` switches per chunk come back exactly.
+
+Decoding reads the switch times as an encoding writes them: increasing, then ``+1`` for the
+unused slots. It stops at the first time that is not below 1 or lower than the one before, and
+ignores the rest: a wrong token in an unused slot (most slots of most chunks) then changes
+nothing, and a wrong switch time moves or drops that switch instead of adding one. Measured
+(``benchmarks/tokenizer_robustness.py``): after one random token substitution per chunk the
+gripper error falls from 0.295 (counting every switch) to 0.060, below the official
+degree-0 segment encoding's 0.101, while clean round trips stay exact.
 
 Both functions are pure, work on NumPy arrays and torch tensors alike, and cost O(B G (T + N))
 (a scatter of the switches, a histogram of the switch times over the requested times), not
@@ -77,11 +85,25 @@ def _first_index(tau: Array, times: np.ndarray) -> Array:
     return np.searchsorted(grid, tau, side="right")
 
 
+def _ordered_prefix(tau: Array) -> Array:
+    """Switch times with every slot from the first one that is ``>= 1`` or below its predecessor set to 1."""
+    if tau.shape[1] == 0:
+        return tau
+    if xp.is_tensor(tau):
+        prev = torch.cat([torch.full_like(tau[:, :1], -torch.inf), tau[:, :-1]], dim=1)
+        keep = torch.cumprod(((tau < 1) & (tau >= prev)).to(torch.uint8), dim=1).bool()
+        return torch.where(keep, tau, torch.ones_like(tau))
+    prev = np.concatenate([np.full_like(tau[:, :1], -np.inf), tau[:, :-1]], axis=1)
+    keep = np.logical_and.accumulate((tau < 1) & (tau >= prev), axis=1)
+    return np.where(keep, tau, 1.0).astype(tau.dtype, copy=False)
+
+
 def decode_switches(values: Array, times: np.ndarray) -> Array:
     """Normalised gripper signals (B, U, G), exactly -1 or +1, at spline parameters ``times`` (U,), NumPy.
 
     ``values``: switch values (B, N, G) from :func:`encode_switches` (or a model's output: any
-    values decode). The state at ``u`` is the first state flipped once per switch time ``< u``.
+    values decode). The state at ``u`` is the first state flipped once per switch time ``< u``,
+    counting the switch times up to the first that is ``>= 1`` or out of order (see above).
     """
     times = np.asarray(times, dtype=np.float64)
     order = np.argsort(times, kind="stable")
@@ -92,7 +114,7 @@ def decode_switches(values: Array, times: np.ndarray) -> Array:
     B, N, G = values.shape
     U = len(times)
     tensor = xp.is_tensor(values)
-    tau = (values[:, 1:] + 1) / 2  # (B, N-1, G)
+    tau = _ordered_prefix((values[:, 1:] + 1) / 2)  # (B, N-1, G); ignored switches at u = 1 never count
     if B * U * N * G <= _DIRECT_LIMIT:  # small batches (a control step): compare every time with every switch
         grid = (
             torch.as_tensor(times, dtype=values.dtype, device=values.device) if tensor else times.astype(values.dtype)
