@@ -121,7 +121,9 @@ def test_fast_matches_the_published_algorithm(fast, data):
     y = fast.normalizer.normalize(x)
     expected = np.rint(dct(y, type=2, norm="ortho", axis=1) * 10).astype(int)  # (B, T, D)
     for row, tokens in zip(expected, fast.encode(x), strict=True):
-        symbols = np.concatenate([fast._symbol_table[i, : fast._symbol_lengths[i]] for i in tokens])
+        symbols = np.concatenate(
+            [fast._symbol_flat[fast._symbol_start[i] :][: fast._symbol_lengths[i]] for i in tokens]
+        )
         np.testing.assert_array_equal(symbols, row.reshape(-1))  # k = 0 of every DoF first
 
 
@@ -215,3 +217,11 @@ def test_fast_bad_input(fast, data):
         FastTokenizer(3, 20, vocab_size=20).fit(data[0])
     with pytest.raises(ValueError, match="scale"):
         FastTokenizer(3, 20, scale=0)
+
+
+def test_fast_decode_is_the_same_for_small_and_large_batches(fast, data):
+    """Small batches use a matmul for the inverse DCT, large ones scipy's FFT: the same to rounding."""
+    tokens = fast.encode(data[1][:40])
+    together = fast.decode(tokens)  # 40 chunks: the FFT path
+    alone = np.stack([fast.decode(t) for t in tokens])  # one at a time: the matmul path
+    np.testing.assert_allclose(alone, together, rtol=0, atol=1e-12)

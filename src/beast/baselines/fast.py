@@ -52,6 +52,8 @@ BPE_NAME = "bpe_tokenizer.json"
 # First code point of Unicode's supplementary private-use plane 15 (65534 code points): one
 # character per integer coefficient, none with special meaning to any tokenizer stage.
 SYMBOL_BASE = 0xF0000
+# Up to this many chunks, decoding applies the inverse DCT as a matmul (less overhead than an FFT call).
+_SMALL_BATCH = 32
 
 
 @dataclass(frozen=True)
@@ -194,18 +196,22 @@ class FastTokenizer(TokenizerBase):
 
     def _install(self, normalizer: RangeNormalizer, low: int, high: int, bpe: Any) -> None:
         self._normalizer, self._min_token, self._max_token, self._bpe = normalizer, low, high, bpe
-        # Symbols of every id, padded: values of id i are table[i, :lengths[i]].
+        # Symbols of every id, concatenated: the values of id i are flat[start[i] : start[i] + lengths[i]].
         vocab = bpe.get_vocab()
         size = bpe.get_vocab_size()
-        self._symbol_lengths = np.zeros(size, dtype=np.int64)
         pieces: list[NDArray] = [np.zeros(0, dtype=np.int64)] * size
         for token, i in vocab.items():
             pieces[i] = np.array([ord(ch) - SYMBOL_BASE + low for ch in token], dtype=np.int64)
-            self._symbol_lengths[i] = len(token)
-        self._symbol_table = np.zeros((size, int(self._symbol_lengths.max())), dtype=np.int64)
-        for i, piece in enumerate(pieces):
-            self._symbol_table[i, : len(piece)] = piece
+        self._symbol_lengths = np.array([len(p) for p in pieces], dtype=np.int64)
+        self._symbol_start = np.concatenate([[0], np.cumsum(self._symbol_lengths)[:-1]]).astype(np.int64)
+        self._symbol_flat = np.concatenate(pieces) if pieces else np.zeros(0, dtype=np.int64)
         self._is_fitted = True
+
+    def _idct_matrix(self) -> NDArray[np.float64]:
+        """The (T, T) matrix of the orthonormal inverse DCT-II: ``idct(c, axis=0) == M @ c`` to rounding."""
+        if getattr(self, "_idct", None) is None or self._idct.shape[0] != self.config.seq_len:
+            self._idct = scipy.fft.idct(np.eye(self.config.seq_len), type=2, norm="ortho", axis=0)
+        return self._idct
 
     def _coefficients(self, normalized: NDArray) -> NDArray[np.int64]:
         """Rounded scaled DCT coefficients (B, T * D), frequency-major, of normalised chunks (B, T, D)."""
@@ -310,8 +316,7 @@ class FastTokenizer(TokenizerBase):
         counts = np.array([len(r) for r in rows], dtype=np.int64)
         row_of = np.repeat(np.arange(len(rows)), counts)
         in_vocab = (flat >= 0) & (flat < self.vocab_size)
-        bad_id = np.zeros(len(rows), dtype=bool)
-        np.logical_or.at(bad_id, row_of, ~in_vocab)
+        bad_id = np.bincount(row_of, weights=~in_vocab, minlength=len(rows)) > 0
         safe = np.where(in_vocab, flat, 0)
         sizes = np.where(in_vocab, self._symbol_lengths[safe], 0)
         num_coeffs = np.bincount(row_of, weights=sizes, minlength=len(rows)).astype(np.int64)
@@ -321,12 +326,21 @@ class FastTokenizer(TokenizerBase):
         # Concatenate the symbols of every token of the valid rows, in order.
         keep = valid[row_of]
         ids = safe[keep]
-        width = self._symbol_table.shape[1]
-        symbols = self._symbol_table[ids][np.arange(width)[None, :] < self._symbol_lengths[ids][:, None]]
+        lens = self._symbol_lengths[ids]
+        ends = np.cumsum(lens)
+        # Index of every output symbol in the concatenated table: each id's start, then consecutive.
+        first = np.repeat(self._symbol_start[ids] - (ends - lens), lens)
+        symbols = self._symbol_flat[first + np.arange(int(ends[-1]) if len(ends) else 0)]
         coeffs = symbols.reshape(-1, c.seq_len, c.action_dim) / c.scale  # (V, T, D) frequency-major
-        chunks = self._normalizer.unnormalize(scipy.fft.idct(coeffs, type=2, norm="ortho", axis=1))
-        actions = np.full((len(rows), c.seq_len, c.action_dim), np.nan)
-        actions[valid] = chunks
+        if len(coeffs) <= _SMALL_BATCH:  # a few chunks: one small matmul with the orthonormal DCT-III matrix
+            chunks = self._normalizer.unnormalize(self._idct_matrix() @ coeffs)
+        else:
+            chunks = self._normalizer.unnormalize(scipy.fft.idct(coeffs, type=2, norm="ortho", axis=1))
+        if valid.all():
+            actions = chunks
+        else:
+            actions = np.full((len(rows), c.seq_len, c.action_dim), np.nan)
+            actions[valid] = chunks
         if device is not None:
             out: Any = torch.as_tensor(actions, dtype=dtype or torch.get_default_dtype(), device=device)
         else:
