@@ -72,3 +72,19 @@ def test_a_wrong_token_in_an_unused_slot_changes_nothing():
         wrong = values.copy()
         wrong[0, slot, 0] = -0.5
         np.testing.assert_array_equal(decode_switches(wrong, times), signal)
+
+
+def test_the_torch_operations_agree_with_numpy():
+    """CPU tensors run the codec as NumPy; tensors that need gradients (and GPU ones) run it in torch."""
+    rng = np.random.default_rng(3)
+    mids, times = _constants(30)
+    signal = np.sign(rng.normal(size=(64, 30, 2)))
+    for dtype in (torch.float32, torch.float64):
+        s = torch.as_tensor(signal, dtype=dtype).requires_grad_()
+        m = torch.as_tensor(mids, dtype=dtype)
+        ours = encode_switches(signal.astype(s.detach().numpy().dtype), 8, mids.astype(m.numpy().dtype))
+        np.testing.assert_array_equal(encode_switches(s, 8, m).detach().numpy(), ours)
+        values = torch.as_tensor(rng.uniform(-1, 1, size=(64, 8, 2)), dtype=dtype).requires_grad_()
+        for grid in (times, times[::-1], times[:3]):  # the uniform grid, unsorted, a few points
+            expected = decode_switches(values.detach().numpy(), grid)
+            np.testing.assert_array_equal(decode_switches(values, grid).detach().numpy(), expected)

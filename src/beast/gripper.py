@@ -34,12 +34,19 @@ __all__ = ["decode_switches", "encode_switches"]
 _DIRECT_LIMIT = 20_000
 
 
+def _on_cpu(x: Array) -> bool:
+    """A CPU tensor whose codec runs faster as NumPy on the same memory (no copy either way)."""
+    return xp.is_tensor(x) and x.device.type == "cpu" and not x.requires_grad
+
+
 def encode_switches(signal: Array, num_values: int, midpoints: Array) -> Array:
     """Switch values (B, N, G) of normalised gripper signals (B, T, G), ``N = num_values``.
 
     ``midpoints``: the spline parameters between consecutive steps, ``(t + 0.5) / T`` for
     ``t = 1..T-1``, shape (T-1,), in the backend and dtype of ``signal``.
     """
+    if _on_cpu(signal):  # the same operations, with NumPy's smaller per-call cost
+        return torch.from_numpy(encode_switches(signal.numpy(), num_values, midpoints.numpy()))
     state = signal >= 0
     level = xp.astype_like(state[:, :1], signal) * 2 - 1  # (B, 1, G) state at the first step
     if num_values == 1:
@@ -105,6 +112,8 @@ def decode_switches(values: Array, times: np.ndarray) -> Array:
     values decode). The state at ``u`` is the first state flipped once per switch time ``< u``,
     counting the switch times up to the first that is ``>= 1`` or out of order (see above).
     """
+    if _on_cpu(values):  # the same operations, with NumPy's smaller per-call cost
+        return torch.from_numpy(decode_switches(values.numpy(), times))
     times = np.asarray(times, dtype=np.float64)
     order = np.argsort(times, kind="stable")
     if np.any(order != np.arange(len(times))):  # work on the sorted times, then put them back in order
