@@ -1,16 +1,14 @@
-"""Encode/decode speed of BeastTokenizer against one raw matmul of the same shape.
+"""Encode / decode speed of every tokenizer the package has, beside one raw matmul of the same shape.
 
-For every B in {1, 256, 4096}, T in {20, 50}, D = 7 (N = 10, no gripper) and both backends
-(NumPy float64 / torch float32 on the CPU, or on CUDA with ``--device cuda``), it times, in
-the same interleaved loop:
+For T in {20, 50}, B in {1, 256, 4096} and D = 7 it times, interleaved in one loop (medians,
+microseconds per call): BEAST (N = 10) without and with a binary gripper (DoF 6), on NumPy
+float64 and on torch float32 (CPU, or ``--device cuda``); Binning+AC and our FAST on NumPy;
+and the contraction every BEAST encode must do anyway, ``W @ x`` with W (N, T) and x (B, T, D),
+in each backend (its practical limit; the decode-shaped ``Phi @ c`` costs about the same). The
+last columns are the ratios to that matmul and, for the gripper rows, to the same backend's
+row without a gripper.
 
-* ``encode``: raw actions (B, T, D) -> tokens (B, N*D), checks and normalisation included;
-* ``decode``: tokens -> raw actions (B, T, D);
-* ``matmul``: ``W @ x`` with W (N, T) and x (B, T, D), the contraction that encoding must do
-  anyway (its practical limit); for decode the same-sized ``Phi @ c`` with Phi (T, N).
-
-Times are medians over repetitions, in microseconds. Run:
-``.venv/bin/python benchmarks/tokenizer_speed.py``
+Run: ``.venv/bin/python benchmarks/tokenizer_speed.py [--device cpu] [--num-basis 10]``
 """
 
 from __future__ import annotations
@@ -19,66 +17,63 @@ import argparse
 
 import numpy as np
 import torch
-from rich.console import Console
-from rich.table import Table
 
-from beast import BeastTokenizer
+from beast import BeastTokenizer, BinningTokenizer, FastTokenizer
 from beast.data import smooth_chunks
 from beast.experiments.timing import median_seconds
 
+D, GRIPPER = 7, 6
+REPEATS = {1: 400, 256: 100, 4096: 20}
+
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--device", default="cpu", help="torch device for the torch rows")
-    parser.add_argument("--num-basis", type=int, default=10)
+    parser.add_argument("--num-basis", type=int, default=10, help="BEAST control points N")
     args = parser.parse_args()
-    console = Console(width=140)
-    console.print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, numpy {np.__version__}")
-    table = Table(title=f"BEAST speed, D = 7, N = {args.num_basis}, median microseconds per call")
-    for col in ("backend", "T", "B", "encode", "matmul", "enc/mm", "decode", "matmul", "dec/mm"):
-        table.add_column(col, justify="right")
     device = torch.device(args.device)
     sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
+    print(f"torch {torch.__version__} ({torch.get_num_threads()} threads), numpy {np.__version__}, D = {D}")
+    print()
+    print(
+        "| tokenizer | backend | T | B | encode (us) | decode (us) | matmul (us) | enc / mm | dec / mm "
+        "| enc, dec vs no gripper |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for T in (20, 50):
-        data = smooth_chunks(4096, T, 7, seed=0)
-        tok = BeastTokenizer(7, T, args.num_basis).fit(data)
-        W = np.ascontiguousarray(tok._operators[0][0])  # (N, T) encoding operator
-        Phi = np.ascontiguousarray(np.linalg.pinv(W))  # (T, N), same size as the decoding basis
-        for backend in ("numpy", "torch"):
-            for B in (1, 256, 4096):
+        data = smooth_chunks(4096, T, D, seed=0, gripper_dims=(GRIPPER,))
+        tokenizers = {
+            "BEAST": BeastTokenizer(D, T, args.num_basis).fit(data),
+            "BEAST + gripper": BeastTokenizer(D, T, args.num_basis, gripper_dims=(GRIPPER,)).fit(data),
+            "Binning+AC": BinningTokenizer(D, T).fit(data),
+            "FAST (ours)": FastTokenizer(D, T).fit(data),
+        }
+        W = np.random.default_rng(0).normal(size=(args.num_basis, T))
+        for B in (1, 256, 4096):
+            rows, calls = [], {}
+            for backend in ("numpy", "torch"):
                 x = data[:B]
+                w = W
                 if backend == "torch":
                     x = torch.tensor(x, dtype=torch.float32, device=device)
                     w = torch.tensor(W, dtype=torch.float32, device=device)
-                    phi = torch.tensor(Phi, dtype=torch.float32, device=device)
-                else:
-                    w, phi = W, Phi
-                tokens = tok.encode(x)
-                ctrl = tok.encode_continuous(x)
-                repeats = {1: 400, 256: 100, 4096: 30}[B]
-                t = median_seconds(
-                    {
-                        "encode": lambda x=x, tok=tok: tok.encode(x),
-                        "enc_mm": lambda x=x, w=w: w @ x,
-                        "decode": lambda tokens=tokens, tok=tok: tok.decode(tokens),
-                        "dec_mm": lambda ctrl=ctrl, phi=phi: phi @ ctrl,
-                    },
-                    repeats,
-                    sync,
-                )
-                t = {k: 1e6 * v for k, v in t.items()}
-                table.add_row(
-                    f"{backend}" + (f" ({device.type})" if backend == "torch" else ""),
-                    str(T),
-                    str(B),
-                    f"{t['encode']:.1f}",
-                    f"{t['enc_mm']:.1f}",
-                    f"{t['encode'] / t['enc_mm']:.1f}x",
-                    f"{t['decode']:.1f}",
-                    f"{t['dec_mm']:.1f}",
-                    f"{t['decode'] / t['dec_mm']:.1f}x",
-                )
-    console.print(table)
+                calls[f"mm {backend}"] = lambda w=w, x=x: w @ x
+                for name, tok in tokenizers.items():
+                    if backend == "torch" and not name.startswith("BEAST"):
+                        continue  # the baselines compute in NumPy
+                    tokens = tok.encode(x)
+                    calls[f"enc {name} {backend}"] = lambda tok=tok, x=x: tok.encode(x)
+                    calls[f"dec {name} {backend}"] = lambda tok=tok, tokens=tokens: tok.decode(tokens)
+                    rows.append((name, backend))
+            t = {k: 1e6 * v for k, v in median_seconds(calls, REPEATS[B], sync).items()}
+            for name, backend in rows:
+                enc, dec, mm = t[f"enc {name} {backend}"], t[f"dec {name} {backend}"], t[f"mm {backend}"]
+                vs = ""
+                if name == "BEAST + gripper":
+                    vs = f"{enc / t[f'enc BEAST {backend}']:.1f}x, {dec / t[f'dec BEAST {backend}']:.1f}x"
+                label = backend + (f" ({device.type})" if backend == "torch" else "")
+                print(f"| {name} | {label} | {T} | {B} | {enc:.1f} | {dec:.1f} | {mm:.1f} | {enc / mm:.1f}x "
+                      f"| {dec / mm:.1f}x | {vs} |")  # fmt: skip
 
 
 if __name__ == "__main__":
