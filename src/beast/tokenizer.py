@@ -17,7 +17,7 @@ A chunk therefore spans ``duration = T / control_hz`` seconds of ``u``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Literal
 
@@ -116,6 +116,53 @@ class _FittedState:
             "control_low": self.control_low.tolist(),
             "control_high": self.control_high.tolist(),
         }
+
+
+@dataclass(frozen=True)
+class _Constants:
+    """What encoding and decoding need from the fitted statistics, in one backend, device and float dtype.
+
+    ``W[k]`` (N-k, T), ``G[k]`` (N-k, k) and ``offset[k]`` (N-k, D) fit a chunk with ``k`` fixed
+    leading control points; the rest are per-DoF (D,) / per-point (N, D) affine maps between raw
+    actions, normalised control points and bins, and the gripper columns of them.
+    """
+
+    W: tuple[Array, ...]
+    G: tuple[Array, ...]
+    offset: tuple[Array, ...]
+    inv_half: Array
+    q_scale: Array
+    q_offset: Array
+    bins_scale0: Array
+    bins_offset0: Array
+    dequant_scale: Array
+    dequant_offset: Array
+    grip_step: Array
+    grip_low: Array
+    grip_q_scale: Array
+    grip_q_offset: Array
+    midpoints: Array  # (T-1,) spline parameters between consecutive steps (gripper switches)
+
+    def like(self, x: Array) -> _Constants:
+        """These constants (float64 NumPy) in the backend, device and float dtype of ``x``."""
+        if xp.is_tensor(x):
+            import torch
+
+            dtype = x.dtype if x.is_floating_point() else torch.get_default_dtype()
+
+            def convert(a: Any) -> Any:
+                return torch.as_tensor(a, dtype=dtype, device=x.device)
+        else:
+            dtype = x.dtype if x.dtype.kind == "f" else np.dtype(np.float64)
+
+            def convert(a: Any) -> Any:
+                return a.astype(dtype)
+
+        values = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            values[f.name] = tuple(convert(v) for v in value) if isinstance(value, tuple) else convert(value)
+        return _Constants(**values)
 
 
 class BeastTokenizer(VLMIdsMixin, TokenizerBase):
@@ -394,26 +441,39 @@ bounds_margin, gripper_encoding
         step = np.maximum(state.control_high - state.control_low, 1e-12) / (c.vocab_size - 1)
         # bins = ctrl * q_scale + q_offset maps normalised control points to bin indices.
         q_scale, q_offset = 1.0 / step, -state.control_low / step
-        consts = {"inv_half": 1.0 / half, "q_scale": q_scale, "q_offset": q_offset}
-        for k, (W, G) in self._operators.items():
-            # Normalisation is per DoF and the fit is per time step, so they commute: fit the
-            # raw chunk, then normalise its few control points (W @ 1 carries the centre).
-            consts[f"W{k}"], consts[f"G{k}"] = W, G
-            consts[f"offset{k}"] = -W.sum(1)[:, None] * center / half  # (N-k, D)
-        consts["bins_scale0"] = q_scale / half
-        consts["bins_offset0"] = consts["offset0"] * q_scale + q_offset
-        consts["dequant_scale"] = half * step  # raw control points from bins
-        consts["dequant_offset"] = state.control_low * half + center
+        # Normalisation is per DoF and the fit is per time step, so they commute: fit the raw
+        # chunk, then normalise its few control points (W @ 1 carries the centre).
+        ops = [self._operators[k] for k in sorted(self._operators)]
+        offset = tuple(-W.sum(1)[:, None] * center / half for W, _ in ops)  # (N-k, D)
         g = self._grip
-        consts["grip_step"], consts["grip_low"] = step[:, g], state.control_low[:, g]
-        consts["grip_q_scale"], consts["grip_q_offset"] = q_scale[:, g], q_offset[:, g]
-        self._consts = consts
+        self._constants64 = _Constants(
+            W=tuple(W for W, _ in ops),
+            G=tuple(G for _, G in ops),
+            offset=offset,
+            inv_half=1.0 / half,
+            q_scale=q_scale,
+            q_offset=q_offset,
+            bins_scale0=q_scale / half,
+            bins_offset0=offset[0] * q_scale + q_offset,
+            dequant_scale=half * step,  # raw control points from bins
+            dequant_offset=state.control_low * half + center,
+            grip_step=step[:, g],
+            grip_low=state.control_low[:, g],
+            grip_q_scale=q_scale[:, g],
+            grip_q_offset=q_offset[:, g],
+            midpoints=(np.arange(1, c.seq_len) + 0.5) / c.seq_len,
+        )
+        self._converted: dict[tuple, _Constants] = {}
 
-    def _constant(self, name: str, like: Array) -> Array:
-        """A derived constant in the backend, device and float dtype of ``like`` (converted once)."""
+    def _constants(self, like: Array) -> _Constants:
+        """The fitted constants in the backend, device and float dtype of ``like`` (converted once)."""
         if self._fitted is None:
             self._state()  # raises NotFittedError
-        return self._cache.get((name,), like, lambda: self._consts[name])
+        key = (like.device, like.dtype) if xp.is_tensor(like) else (None, like.dtype)
+        found = self._converted.get(key)
+        if found is None:
+            found = self._converted[key] = self._constants64.like(like)
+        return found
 
     def _encode(
         self, actions: Any, init_action: Any, init_velocity: Any, duration: float | None, *, to_bins: bool
@@ -427,24 +487,25 @@ bounds_margin, gripper_encoding
         x = x.reshape(-1, c.seq_len, c.action_dim)  # (B, T, D) raw
         fixed = [normalizer.normalize(f) for f in self._fixed_raw(x, batch, init_action, init_velocity, duration)]
         k = len(fixed)
-        ctrl = self._constant(f"W{k}", x) @ x  # (B, N-k, D) raw
+        K = self._constants(x)
+        ctrl = K.W[k] @ x  # (B, N-k, D) raw
         if to_bins and not fixed:
             # Hot path: normalisation and quantisation folded into one affine map; gripper DoFs
             # (whose columns of the fit are discarded) are then written in bin units.
-            ctrl = xp.affine_(ctrl, self._constant("bins_scale0", x), self._constant("bins_offset0", x))
+            ctrl = xp.affine_(ctrl, K.bins_scale0, K.bins_offset0)
             if self._grip:
                 g = self._grip
-                grip = self._encode_gripper(normalizer.normalize(x[..., g], g))
-                ctrl[..., g] = xp.affine_(grip, self._constant("grip_q_scale", x), self._constant("grip_q_offset", x))
+                ctrl[..., g] = xp.affine_(self._encode_gripper(normalizer.normalize(x[..., g], g), K), K.grip_q_scale,
+                                          K.grip_q_offset)  # fmt: skip
             return ctrl, batch
-        ctrl = xp.affine_(ctrl, self._constant("inv_half", x), self._constant(f"offset{k}", x))
+        ctrl = xp.affine_(ctrl, K.inv_half, K.offset[k])
         if fixed:
             anchor = xp.cat([f[:, None, :] for f in fixed], axis=1)  # (B, k, D)
-            ctrl = xp.cat([anchor, ctrl - self._constant(f"G{k}", x) @ anchor], axis=1)  # (B, N, D)
+            ctrl = xp.cat([anchor, ctrl - K.G[k] @ anchor], axis=1)  # (B, N, D)
         if self._grip:
-            ctrl[..., self._grip] = self._encode_gripper(normalizer.normalize(x[..., self._grip], self._grip))
+            ctrl[..., self._grip] = self._encode_gripper(normalizer.normalize(x[..., self._grip], self._grip), K)
         if to_bins:
-            ctrl = xp.affine_(ctrl, self._constant("q_scale", x), self._constant("q_offset", x))
+            ctrl = xp.affine_(ctrl, K.q_scale, K.q_offset)
         return ctrl, batch
 
     def _fixed_raw(
@@ -488,13 +549,11 @@ bounds_margin, gripper_encoding
         v = v.reshape(-1, D)
         return v.expand(B, D) if xp.is_tensor(v) else np.broadcast_to(v, (B, D))
 
-    def _encode_gripper(self, g: Array) -> Array:
+    def _encode_gripper(self, g: Array, K: _Constants) -> Array:
         """Gripper control values (B, N, G) from normalised gripper signals (B, T, G)."""
         if self.config.gripper_encoding == "segments":
             return self._cache.get(("segments",), g, lambda: self._segment_operator) @ g
-        T, N = self.config.seq_len, self.config.num_basis
-        mids = self._cache.get(("mids",), g, lambda: (np.arange(1, T) + 0.5) / T)
-        return encode_switches(g, N, mids)
+        return encode_switches(g, self.config.num_basis, K.midpoints)
 
     # ------------------------------------------------------------------ decoding
     def decode(
@@ -543,18 +602,19 @@ bounds_margin, gripper_encoding
         batch = tuple(tokens.shape[:-1])
         tokens = tokens.reshape(-1, c.num_basis, c.action_dim)  # (B, N, D) bins
         like = xp.empty_float(tokens, dtype)
-        scale, offset = self._constant("dequant_scale", like), self._constant("dequant_offset", like)
+        K = self._constants(like)
+        scale, offset = K.dequant_scale, K.dequant_offset
         # (B, N, D) raw; the product converts the ints in the same pass
         product = tokens * scale if xp.is_tensor(tokens) else np.multiply(tokens, scale, dtype=like.dtype)
         ctrl = xp.affine_(product, 1.0, offset)
         grip = None
         if self._grip:
             g = self._grip
-            step = self._constant("grip_step", like)
+            step = K.grip_step
             product = (
                 tokens[..., g] * step if xp.is_tensor(tokens) else np.multiply(tokens[..., g], step, dtype=like.dtype)
             )
-            grip = xp.affine_(product, 1.0, self._constant("grip_low", like))  # normalised
+            grip = xp.affine_(product, 1.0, K.grip_low)  # normalised
         return self._decode(ctrl, grip, batch, init_action, init_velocity, times, derivative, duration)
 
     def decode_continuous(
