@@ -257,7 +257,9 @@ bounds_margin, gripper_encoding
         # Derivative at u = 0 only involves the first two points: y'(0) = d0 c0 + d1 c1.
         self._start_slope = design_matrix([0.0], N, P, derivative=1)[0, :2] if N >= 2 else None
         self._grip = list(config.gripper_dims)
+        self._grip_at = _index(self._grip)  # a slice when contiguous: much cheaper to index with
         self._joint = [d for d in range(D) if d not in config.gripper_dims]
+        self._joint_at = _index(self._joint)
         self._segment_operator = ridge_projection(design_matrix(self._times, N, 0), config.ridge)
         self._cache = xp.ConstantCache()
         self._fitted: _FittedState | None = None
@@ -494,8 +496,8 @@ bounds_margin, gripper_encoding
             # (whose columns of the fit are discarded) are then written in bin units.
             ctrl = xp.affine_(ctrl, K.bins_scale0, K.bins_offset0)
             if self._grip:
-                g = self._grip
-                ctrl[..., g] = xp.affine_(self._encode_gripper(normalizer.normalize(x[..., g], g), K), K.grip_q_scale,
+                g, at = self._grip, self._grip_at
+                ctrl[..., at] = xp.affine_(self._encode_gripper(normalizer.normalize(x[..., at], g), K), K.grip_q_scale,
                                           K.grip_q_offset)  # fmt: skip
             return ctrl, batch
         ctrl = xp.affine_(ctrl, K.inv_half, K.offset[k])
@@ -503,7 +505,8 @@ bounds_margin, gripper_encoding
             anchor = xp.cat([f[:, None, :] for f in fixed], axis=1)  # (B, k, D)
             ctrl = xp.cat([anchor, ctrl - K.G[k] @ anchor], axis=1)  # (B, N, D)
         if self._grip:
-            ctrl[..., self._grip] = self._encode_gripper(normalizer.normalize(x[..., self._grip], self._grip), K)
+            at = self._grip_at
+            ctrl[..., at] = self._encode_gripper(normalizer.normalize(x[..., at], self._grip), K)
         if to_bins:
             ctrl = xp.affine_(ctrl, K.q_scale, K.q_offset)
         return ctrl, batch
@@ -609,7 +612,7 @@ bounds_margin, gripper_encoding
         ctrl = xp.affine_(product, 1.0, offset)
         grip = None
         if self._grip:
-            g = self._grip
+            g = self._grip_at
             step = K.grip_step
             product = (
                 tokens[..., g] * step if xp.is_tensor(tokens) else np.multiply(tokens[..., g], step, dtype=like.dtype)
@@ -640,7 +643,7 @@ bounds_margin, gripper_encoding
         xp.check_finite(ctrl, "control_points")
         ctrl = ctrl.reshape(-1, c.num_basis, c.action_dim)  # (B, N, D) normalised
         normalizer = self._state().normalizer
-        grip = ctrl[..., self._grip] if self._grip else None
+        grip = ctrl[..., self._grip_at] if self._grip else None
         return self._decode(
             normalizer.unnormalize(ctrl), grip, batch, init_action, init_velocity, times, derivative, duration
         )
@@ -670,7 +673,7 @@ bounds_margin, gripper_encoding
         u = self._times if times is None else _check_times(times)
         fixed = self._fixed_raw(ctrl, batch, init_action, init_velocity, duration)
         for k, value in enumerate(fixed):
-            ctrl[:, k, self._joint] = value[:, self._joint]
+            ctrl[:, k, self._joint_at] = value[:, self._joint_at]
         basis = self._basis(u, derivative, ctrl)  # (U, N)
         if derivative:
             out = (basis @ ctrl) / duration**derivative
@@ -682,7 +685,7 @@ bounds_margin, gripper_encoding
             out = basis @ ctrl  # (B, U, D)
         if grip is not None:
             # Piecewise constant: zero derivative away from the switches.
-            out[..., self._grip] = (
+            out[..., self._grip_at] = (
                 0 if derivative else self._state().normalizer.unnormalize(self._decode_gripper(grip, u), self._grip)
             )
         return out.reshape(*batch, len(u), c.action_dim)
@@ -730,6 +733,13 @@ bounds_margin, gripper_encoding
     @classmethod
     def _from_description(cls, data: dict[str, Any], folder: Path, **overrides: Any) -> BeastTokenizer:
         return cls.from_dict(data, **overrides)
+
+
+def _index(dims: list[int]) -> slice | list[int]:
+    """``dims`` as a slice when they are consecutive (indexing with a slice is a view, and fast in torch)."""
+    if dims and dims == list(range(dims[0], dims[-1] + 1)):
+        return slice(dims[0], dims[-1] + 1)
+    return dims
 
 
 def _check_duration(duration: float | None) -> float:
