@@ -88,3 +88,21 @@ def test_the_torch_operations_agree_with_numpy():
         for grid in (times, times[::-1], times[:3]):  # the uniform grid, unsorted, a few points
             expected = decode_switches(values.detach().numpy(), grid)
             np.testing.assert_array_equal(decode_switches(values, grid).detach().numpy(), expected)
+
+
+def test_row_by_row_and_vectorised_paths_agree():
+    """A few rows are encoded and decoded one at a time, many at once: the same values, bit for bit."""
+    rng = np.random.default_rng(5)
+    for T, N in ((50, 10), (20, 1), (7, 12)):
+        mids, times = _constants(T)
+        signal = np.sign(rng.normal(size=(40, T, 2)))
+        signal[:10] = signal[:10, :1]  # rows without a switch
+        together = encode_switches(signal, N, mids)
+        alone = np.concatenate([encode_switches(signal[i : i + 1, :, :1], N, mids) for i in range(40)])
+        np.testing.assert_array_equal(alone[..., 0], together[..., 0])
+        values = rng.uniform(-1, 1, size=(40, N, 2))
+        values[:10, 1:] = np.sort(values[:10, 1:], axis=1)  # ordered switch times too
+        for grid in (times, np.linspace(0, 1, 7)):
+            together = decode_switches(values, grid)
+            alone = np.concatenate([decode_switches(values[i : i + 1, :, :1], grid) for i in range(40)])
+            np.testing.assert_array_equal(alone[..., 0], together[..., 0])

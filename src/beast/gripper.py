@@ -32,6 +32,39 @@ __all__ = ["decode_switches", "encode_switches"]
 # Up to this many (row, time, switch, gripper) comparisons, decoding compares them all directly (fewer
 # operations at batch 1); above it, a histogram and a matmul keep the cost O(B G (N + U)).
 _DIRECT_LIMIT = 20_000
+# Up to this many (row, gripper) pairs, NumPy encodes and decodes them one at a time.
+_ROW_LOOP = 4
+
+
+def _encode_rows(signal: np.ndarray, num_values: int, midpoints: np.ndarray) -> np.ndarray:
+    """:func:`encode_switches` one (row, gripper) at a time: fewer operations for a handful of rows."""
+    B, _, G = signal.shape
+    out = np.ones((B, num_values, G), dtype=signal.dtype)
+    for b in range(B):
+        for g in range(G):
+            state = signal[b, :, g] >= 0
+            out[b, 0, g] = 1.0 if state[0] else -1.0
+            switches = np.flatnonzero(state[1:] != state[:-1])[: num_values - 1]
+            out[b, 1 : 1 + len(switches), g] = 2 * midpoints[switches] - 1
+    return out
+
+
+def _decode_rows(values: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """:func:`decode_switches` one (row, gripper) at a time, for sorted ``times``: fewer operations, few rows."""
+    B, G = values.shape[0], values.shape[2]
+    out = np.empty((B, len(times), G), dtype=values.dtype)
+    grid = times.astype(values.dtype, copy=False)
+    for b in range(B):
+        for g in range(G):
+            tau, previous, accepted = (values[b, 1:, g] + 1) / 2, -np.inf, 0
+            for value in tau.tolist():  # the switch times up to the first unused or out-of-order one
+                if not previous <= value < 1:
+                    break
+                previous, accepted = value, accepted + 1
+            before = np.searchsorted(tau[:accepted], grid, side="left")  # switches with tau < time
+            first = values[b, 0, g] >= 0
+            out[b, :, g] = np.where((before & 1).astype(bool) != first, 1.0, -1.0)
+    return out
 
 
 def _on_cpu(x: Array) -> bool:
@@ -47,6 +80,8 @@ def encode_switches(signal: Array, num_values: int, midpoints: Array) -> Array:
     """
     if _on_cpu(signal):  # the same operations, with NumPy's smaller per-call cost
         return torch.from_numpy(encode_switches(signal.numpy(), num_values, midpoints.numpy()))
+    if not xp.is_tensor(signal) and signal.shape[0] * signal.shape[2] <= _ROW_LOOP:
+        return _encode_rows(signal, num_values, midpoints)
     state = signal >= 0
     level = xp.astype_like(state[:, :1], signal) * 2 - 1  # (B, 1, G) state at the first step
     if num_values == 1:
@@ -123,6 +158,8 @@ def decode_switches(values: Array, times: np.ndarray) -> Array:
     B, N, G = values.shape
     U = len(times)
     tensor = xp.is_tensor(values)
+    if not tensor and B * G <= _ROW_LOOP:
+        return _decode_rows(values, times)
     tau = _ordered_prefix((values[:, 1:] + 1) / 2)  # (B, N-1, G); ignored switches at u = 1 never count
     if B * U * N * G <= _DIRECT_LIMIT:  # small batches (a control step): compare every time with every switch
         grid = (

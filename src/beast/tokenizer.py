@@ -141,6 +141,7 @@ class _Constants:
     grip_low: Array
     grip_q_scale: Array
     grip_q_offset: Array
+    grip_center: Array  # raw gripper value that normalises to 0
     midpoints: Array  # (T-1,) spline parameters between consecutive steps (gripper switches)
 
     def like(self, x: Array) -> _Constants:
@@ -463,6 +464,7 @@ bounds_margin, gripper_encoding
             grip_low=state.control_low[:, g],
             grip_q_scale=q_scale[:, g],
             grip_q_offset=q_offset[:, g],
+            grip_center=center[g],
             midpoints=(np.arange(1, c.seq_len) + 0.5) / c.seq_len,
         )
         self._converted: dict[tuple, _Constants] = {}
@@ -496,9 +498,8 @@ bounds_margin, gripper_encoding
             # (whose columns of the fit are discarded) are then written in bin units.
             ctrl = xp.affine_(ctrl, K.bins_scale0, K.bins_offset0)
             if self._grip:
-                g, at = self._grip, self._grip_at
-                ctrl[..., at] = xp.affine_(self._encode_gripper(normalizer.normalize(x[..., at], g), K), K.grip_q_scale,
-                                          K.grip_q_offset)  # fmt: skip
+                at = self._grip_at
+                ctrl[..., at] = xp.affine_(self._encode_gripper(x[..., at], K), K.grip_q_scale, K.grip_q_offset)
             return ctrl, batch
         ctrl = xp.affine_(ctrl, K.inv_half, K.offset[k])
         if fixed:
@@ -506,7 +507,7 @@ bounds_margin, gripper_encoding
             ctrl = xp.cat([anchor, ctrl - K.G[k] @ anchor], axis=1)  # (B, N, D)
         if self._grip:
             at = self._grip_at
-            ctrl[..., at] = self._encode_gripper(normalizer.normalize(x[..., at], self._grip), K)
+            ctrl[..., at] = self._encode_gripper(x[..., at], K)
         if to_bins:
             ctrl = xp.affine_(ctrl, K.q_scale, K.q_offset)
         return ctrl, batch
@@ -552,11 +553,13 @@ bounds_margin, gripper_encoding
         v = v.reshape(-1, D)
         return v.expand(B, D) if xp.is_tensor(v) else np.broadcast_to(v, (B, D))
 
-    def _encode_gripper(self, g: Array, K: _Constants) -> Array:
-        """Gripper control values (B, N, G) from normalised gripper signals (B, T, G)."""
+    def _encode_gripper(self, raw: Array, K: _Constants) -> Array:
+        """Gripper control values (B, N, G), normalised, from raw gripper actions (B, T, G)."""
         if self.config.gripper_encoding == "segments":
+            g = self._state().normalizer.normalize(raw, self._grip)
             return self._cache.get(("segments",), g, lambda: self._segment_operator) @ g
-        return encode_switches(g, self.config.num_basis, K.midpoints)
+        # Only the sign of the normalised signal matters, and raw - centre has the same sign.
+        return encode_switches(raw - K.grip_center, self.config.num_basis, K.midpoints)
 
     # ------------------------------------------------------------------ decoding
     def decode(
