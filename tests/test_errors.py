@@ -40,6 +40,8 @@ def bad(tmp_path_factory, demos_h5):
         h5.create_dataset("episode_0", data=np.zeros(3))
     f["text_npy"] = root / "text.npy"
     f["text_npy"].write_text(NPY_TEXT)
+    f["object_npy"] = root / "objects.npy"
+    np.save(f["object_npy"], np.array([{"a": 1}], dtype=object), allow_pickle=True)
     f["two_npz"] = root / "two.npz"
     np.savez(f["two_npz"], a=np.zeros((4, 20, 2)), b=np.zeros((4, 20, 2)))
     f["bad_json"] = root / "bad.json"
@@ -111,7 +113,10 @@ CASES = [
     ),
     ("record-existing-file", ["record-demos", "--out", "{existing_file}"], "already exists", None),
     ("record-episodes-not-int", ["record-demos", "--episodes", "many", "--out", T + ".h5"], "episodes", T + ".h5"),
-    ("suggest-text-npy", ["suggest-n", "{text_npy}"], "not a readable NumPy", None),
+    ("suggest-text-npy", ["suggest-n", "{text_npy}"], "not a NumPy", None),
+    ("suggest-object-npy", ["suggest-n", "{object_npy}"], "never unpickled", None),
+    ("suggest-on-hdf5", ["suggest-n", "{truncated_h5}"], "not a NumPy", None),
+    ("eval-ensemble-without-checkpoint", ["eval", "--temporal-ensemble", "0.01", "--out", T], "--checkpoint", T),
     ("suggest-missing", ["suggest-n", "{tmp}/missing.npy"], "not found", None),
     ("suggest-npz-needs-key", ["suggest-n", "{two_npz}"], "--key", None),
     ("suggest-npz-unknown-key", ["suggest-n", "{two_npz}", "--key", "c"], "no array", None),
@@ -482,7 +487,7 @@ def _api_cases():
             "episodes-text-npy",
             lambda tmp: (tmp / "t.npy").write_text(NPY_TEXT) and load_episodes(tmp / "t.npy"),
             ValueError,
-            "not a readable NumPy",
+            "not a NumPy",
         ),
     ]
 

@@ -83,12 +83,27 @@ def _report(exc: Exception) -> int | None:
     return USER_ERROR_EXIT
 
 
+def _quiet_hub_logs() -> None:
+    """Hugging Face libraries log every retry of an unreachable hub on stderr; the error line says enough.
+
+    ``--debug`` / ``BEAST_DEBUG`` brings their warnings back.
+    """
+    import logging
+
+    quiet = not (_debug_enabled() or "--debug" in sys.argv)
+    for name, variable in (("huggingface_hub", "HF_HUB_VERBOSITY"), ("transformers", "TRANSFORMERS_VERBOSITY")):
+        if quiet:
+            os.environ.setdefault(variable, "error")  # read when the library is imported
+        logging.getLogger(name).setLevel(logging.ERROR if quiet else logging.WARNING)  # if it already is
+
+
 class _ErrorBoundary(TyperGroup):
     """The ``beast`` group: every user error becomes one ``error: ...`` line on stderr and a non-zero exit."""
 
     def main(self, args: Sequence[str] | None = None, prog_name: str | None = None, **extra: Any) -> Any:
         standalone = extra.pop("standalone_mode", True)
         _state["debug"] = False
+        _quiet_hub_logs()
         try:
             result = super().main(args, prog_name, standalone_mode=False, **extra)
             code = result if isinstance(result, int) else 0
@@ -311,6 +326,9 @@ def eval_policy(
     from beast.envs.evaluate import evaluate, load_policy, make_policy
 
     sensing = {}
+    if checkpoint is None and (temporal_ensemble is not None or match_velocity or instruction is not None):
+        raise ValueError("`--temporal-ensemble`, `--match-velocity` and `--instruction` apply to trained policies only "
+                         "(--checkpoint); the built-in policies take none of them")  # fmt: skip
     if checkpoint is not None:  # the policy replans itself; the harness executes what it returns
         kwargs = {
             "replan_every": steps_per_replan,
