@@ -104,6 +104,7 @@ CASES = [
     ("record-image-size-text", ["record-demos", "--image-size", "big", "--out", T + ".h5"], "HxW", T + ".h5"),
     ("record-zero-episodes", ["record-demos", "--episodes", "0", "--out", T + ".h5"], "episodes", T + ".h5"),
     ("record-negative-episodes", ["record-demos", "--episodes", "-1", "--out", T + ".h5"], "episodes", T + ".h5"),
+    ("record-negative-seed", ["record-demos", "--seed", "-1", "--out", T + ".h5"], "seed", T + ".h5"),
     ("record-negative-noise", ["record-demos", "--noise", "-1", "--out", T + ".h5"], "noise", T + ".h5"),
     (
         "record-unknown-camera",
@@ -172,6 +173,7 @@ CASES = [
         "config",
         T,
     ),
+    ("train-no-gpu", ["train", "--policy", "act", "--data", "{demos}", "--out", T, "train.device=cuda:7"], "device", T),
     ("train-zero-steps", ["train", "--policy", "act", "--data", "{demos}", "--out", T, "--steps", "0"], "steps", T),
     (
         "train-into-a-run",
@@ -257,6 +259,7 @@ CASES = [
     ("compare-zero-episodes", ["compare", "--episodes", "0", "--out", T], "--episodes", T),
     ("suggest-negative-degree", ["suggest-n", "{two_npz}", "--key", "a", "--degree", "-1"], "degree", None),
     ("eval-negative-video", ["eval", "--video", "-1", "--out", T], "videos", T),
+    ("bench-no-gpu", ["bench-inference", "--device", "cuda:9", "--out", T], "device", T),
     ("bench-image-size", ["bench-inference", "--image-size", "0x0", "--out", T], "image-size", T),
     ("demo-num-basis-too-small", ["demo", "--num-basis", "3", "--out", T], "num_basis", T),
     ("demo-out-is-a-file", ["demo", "--out", "{existing_file}"], "folder", None),

@@ -165,6 +165,39 @@ def cat(parts: list[Array], axis: int) -> Array:
     return torch.cat(parts, dim=axis) if is_tensor(parts[0]) else np.concatenate(parts, axis=axis)
 
 
+def available_device(name: str, local_rank: int = 0, argument: str = "device") -> torch.device:
+    """The torch device ``name`` names ("auto": this process's GPU if there is one, else the CPU), checked usable here.
+
+    A GPU without an index is this process's (``local_rank``). A device this torch build or
+    machine lacks raises ``ValueError`` naming ``argument``.
+    """
+    if name == "auto":
+        return torch.device(f"cuda:{local_rank}" if torch.cuda.is_available() else "cpu")
+    try:
+        device = torch.device(name)
+    except (RuntimeError, TypeError):
+        raise ValueError(f"`{argument}` expected 'auto', 'cpu', 'cuda', 'cuda:<index>', ..., got {name!r}") from None
+    if device.type == "cuda":
+        count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        if count == 0:
+            raise ValueError(
+                f"`{argument}` {name!r}: no CUDA GPU is usable here (torch {torch.__version__}); use 'cpu'"
+            )
+        index = local_rank if device.index is None else device.index
+        if index >= count:
+            raise ValueError(f"`{argument}` {name!r}: GPU {index} asked for, {count} available")
+        return torch.device("cuda", index)
+    if device.type == "mps" and not torch.backends.mps.is_available():
+        raise ValueError(f"`{argument}` {name!r}: this torch build or machine has no MPS device")
+    if device.type != "cpu":
+        try:
+            torch.empty(0, device=device)
+        except (RuntimeError, AssertionError) as exc:
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]
+            raise ValueError(f"`{argument}` {name!r} is not usable here: {first}") from None
+    return device
+
+
 def to_numpy64(x: Array) -> np.ndarray:
     return x.detach().cpu().double().numpy() if is_tensor(x) else np.asarray(x, dtype=np.float64)
 

@@ -300,6 +300,8 @@ def record_demonstrations(
         raise ValueError(f"`task` expected one of {sorted(EE_TASKS)}, got {task!r}")
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"`episodes` expected an int >= 1, got {episodes!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**32 - 3 * episodes - 10:
+        raise ValueError(f"`seed` expected an int >= 0 (and below 2**32 with every attempt), got {seed!r}")
     if not (isinstance(noise, (int, float)) and np.isfinite(noise) and noise >= 0):
         raise ValueError(f"`noise` expected a finite number of metres >= 0, got {noise!r}")
     AlohaEnv(task, obs, tuple(cameras), image_size).close()  # checks obs, cameras and image_size before any work

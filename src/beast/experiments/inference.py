@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from beast import _arrays as xp
 from beast._config import ConfigMixin, bounded
 from beast._io import write_json_atomic
 from beast.data.chunks import move_batch
@@ -149,6 +150,7 @@ def run_inference_benchmark(
     the PD latency of BEAST-D / BEAST-F when both ran.
     """
     s = settings
+    xp.available_device(s.device, argument="device")  # a clear error before any model is built
     if s.threads:
         torch.set_num_threads(s.threads)
     models, calls = {}, {}

@@ -28,6 +28,7 @@ import torch
 import torch.distributed as dist
 from torch import nn
 
+from beast import _arrays as xp
 from beast._io import POLICY_FILE, check_output_target, write_json_atomic, write_text_atomic
 from beast._progress import JobProgress
 from beast.data import ChunkDataset, load_demonstrations
@@ -72,12 +73,6 @@ class TrainResult:
     final_loss: float
     wall_seconds: float
     history: list[dict[str, float]] = field(default_factory=list)
-
-
-def _device(name: str, local_rank: int) -> torch.device:
-    if name == "auto":
-        return torch.device(f"cuda:{local_rank}" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
 
 
 def _autocast(amp: str, device: torch.device) -> tuple[Any, bool]:
@@ -200,7 +195,7 @@ def train(
     cfg = train_config if steps is None else TrainConfig.from_dict({**train_config.to_dict(), "steps": steps})
     if cfg.num_threads:
         torch.set_num_threads(cfg.num_threads)
-    device = _device(cfg.device, local_rank)
+    device = xp.available_device(cfg.device, local_rank, argument="train.device")
     if world > 1 and not dist.is_initialized():
         dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
     if device.type == "cuda":
