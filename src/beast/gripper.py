@@ -15,7 +15,7 @@ gripper error falls from 0.295 (counting every switch) to 0.060, below the offic
 degree-0 segment encoding's 0.101, while clean round trips stay exact.
 
 Both functions are pure, work on NumPy arrays and torch tensors alike, and cost O(B G (T + N))
-(a scatter of the switches, a histogram of the switch times over the requested times), not
+(a scatter of the switches; runs of constant state between the sorted switch times), not
 O(B G T N).
 """
 
@@ -150,8 +150,8 @@ def decode_switches(values: Array, times: np.ndarray) -> Array:
     if _on_cpu(values):  # the same operations, with NumPy's smaller per-call cost
         return torch.from_numpy(decode_switches(values.numpy(), times))
     times = np.asarray(times, dtype=np.float64)
-    order = np.argsort(times, kind="stable")
-    if np.any(order != np.arange(len(times))):  # work on the sorted times, then put them back in order
+    if len(times) > 1 and not (times[1:] >= times[:-1]).all():  # sort the times, then put them back in order
+        order = np.argsort(times, kind="stable")
         inverse = np.empty_like(order)
         inverse[order] = np.arange(len(order))
         return decode_switches(values, times[order])[:, inverse]
@@ -167,20 +167,21 @@ def decode_switches(values: Array, times: np.ndarray) -> Array:
         )
         odd = (grid[None, :, None, None] > tau[:, None]).sum(2) % 2 == 1  # (B, U, G)
         return xp.astype_like(odd != (values[:, :1] >= 0), values) * 2 - 1
-    # A switch counts from the first time after it on (times[u] > tau): a histogram of those
-    # indices per (row, gripper), summed up to each u by one matmul, gives the switches before u.
-    first = _first_index(tau, times)  # (B, N-1, G)
+    # Every switch counts from the first time after it on (times[u] > tau). The accepted switch
+    # times are sorted (the rest sit at u = 1, after every time), so their first indices cut each
+    # (row, gripper) into N runs of constant state, alternating from the first state.
+    first = _first_index(tau, times)  # (B, N-1, G), non-decreasing along the switches
     if tensor:
-        rows = torch.arange(B, device=values.device)[:, None, None] * G + torch.arange(G, device=values.device)
-        hist = torch.bincount((rows * (U + 1) + first).flatten(), minlength=B * G * (U + 1))
-        below = torch.arange(U + 1, device=values.device)[:, None] <= torch.arange(U, device=values.device)
-        count = hist.view(B, G, U + 1).to(torch.float32) @ below.to(torch.float32)  # (B, G, U), exact small ints
-        odd = (count.to(torch.int32) & 1).bool().transpose(1, 2)
-    else:
-        rows = np.arange(B)[:, None, None] * G + np.arange(G)
-        hist = np.bincount((rows * (U + 1) + first).ravel(), minlength=B * G * (U + 1))
-        below = (np.arange(U + 1)[:, None] <= np.arange(U)).astype(np.float32)
-        count = hist.reshape(B, G, U + 1).astype(np.float32) @ below  # (B, G, U), exact small ints
-        odd = (count.astype(np.int32) & 1).astype(bool).transpose(0, 2, 1)
-    state = odd != (values[:, :1] >= 0)  # (B, U, G): the first state, flipped when the count is odd
-    return xp.astype_like(state, values) * 2 - 1
+        zeros = torch.zeros((B, 1, G), dtype=first.dtype, device=first.device)
+        lengths = torch.diff(torch.cat([zeros, first, torch.full_like(zeros, U)], dim=1), dim=1)  # (B, N, G)
+        level = torch.where(values[:, :1] >= 0, 1.0, -1.0).to(values.dtype)  # (B, 1, G)
+        flip = torch.arange(N, device=values.device)[None, :, None] % 2 == 1
+        runs = torch.where(flip, -level, level)  # (B, N, G)
+        flat = torch.repeat_interleave(runs.transpose(1, 2).reshape(-1), lengths.transpose(1, 2).reshape(-1))
+        return flat.view(B, G, U).transpose(1, 2)
+    zeros = np.zeros((B, 1, G), dtype=first.dtype)
+    lengths = np.diff(np.concatenate([zeros, first, zeros + U], axis=1), axis=1)  # (B, N, G)
+    level = np.where(values[:, :1] >= 0, 1.0, -1.0).astype(values.dtype)  # (B, 1, G)
+    runs = np.where(np.arange(N)[None, :, None] % 2 == 1, -level, level)  # (B, N, G)
+    flat = np.repeat(runs.transpose(0, 2, 1).ravel(), lengths.transpose(0, 2, 1).ravel())
+    return flat.reshape(B, G, U).transpose(0, 2, 1)
