@@ -83,14 +83,14 @@ def _report(exc: Exception) -> int | None:
     return USER_ERROR_EXIT
 
 
-def _quiet_hub_logs() -> None:
+def _quiet_hub_logs(args: Sequence[str]) -> None:
     """Hugging Face libraries log every retry of an unreachable hub on stderr; the error line says enough.
 
     ``--debug`` / ``BEAST_DEBUG`` brings their warnings back.
     """
     import logging
 
-    quiet = not (_debug_enabled() or "--debug" in sys.argv)
+    quiet = not (_debug_enabled() or "--debug" in args)
     for name, variable in (("huggingface_hub", "HF_HUB_VERBOSITY"), ("transformers", "TRANSFORMERS_VERBOSITY")):
         if quiet:
             os.environ.setdefault(variable, "error")  # read when the library is imported
@@ -103,7 +103,7 @@ class _ErrorBoundary(TyperGroup):
     def main(self, args: Sequence[str] | None = None, prog_name: str | None = None, **extra: Any) -> Any:
         standalone = extra.pop("standalone_mode", True)
         _state["debug"] = False
-        _quiet_hub_logs()
+        _quiet_hub_logs(sys.argv[1:] if args is None else args)
         try:
             result = super().main(args, prog_name, standalone_mode=False, **extra)
             code = result if isinstance(result, int) else 0
