@@ -106,3 +106,25 @@ def test_row_by_row_and_vectorised_paths_agree():
             together = decode_switches(values, grid)
             alone = np.concatenate([decode_switches(values[i : i + 1, :, :1], grid) for i in range(40)])
             np.testing.assert_array_equal(alone[..., 0], together[..., 0])
+
+
+def test_decoded_gripper_columns_are_the_unnormalised_states_bit_for_bit():
+    """The tokenizer writes the raw closed / open values directly: the same numbers unnormalising -1 / +1 gives."""
+    from beast import BeastTokenizer
+
+    rng = np.random.default_rng(11)
+    x = rng.normal(size=(64, 20, 4)).cumsum(1)
+    x[..., 1] = np.where(rng.random((64, 20)) < 0.1, 1, 0).cumsum(1) % 2 * 0.07 + 0.013
+    x[..., 3] = np.where(rng.random((64, 20)) < 0.2, 1, 0).cumsum(1) % 2 * -3.1 + 0.4
+    tok = BeastTokenizer(4, 20, num_basis=6, gripper_dims=(1, 3)).fit(x)
+    norm = tok.normalizer
+    tokens = rng.integers(0, tok.vocab_size, size=(64, tok.num_tokens))
+    for B in (1, 3, 64):  # the row-by-row, direct and run-length paths
+        for backend in ("numpy", torch.float32, torch.float64):
+            t = tokens[:B] if backend == "numpy" else torch.as_tensor(tokens[:B])
+            out = tok.decode(t, dtype=None if backend == "numpy" else backend)
+            out = out.numpy() if torch.is_tensor(out) else out
+            grip = out[..., [1, 3]]
+            lo, hi = (norm.unnormalize(np.full((1, 4), s, dtype=grip.dtype))[0, [1, 3]] for s in (-1.0, 1.0))
+            assert np.all((grip == lo) | (grip == hi)), (B, backend)
+            assert (grip == lo).any() and (grip == hi).any()

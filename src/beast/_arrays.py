@@ -21,6 +21,17 @@ def is_tensor(x: Any) -> bool:
     return isinstance(x, torch.Tensor)
 
 
+def numpy_view(x: Array) -> Array:
+    """A CPU tensor outside autograd as a NumPy array on the same memory (writes show through); anything else as is.
+
+    For small operations NumPy's per-call cost is a fraction of torch's, and the results of
+    elementwise float arithmetic are the same bit for bit.
+    """
+    if isinstance(x, torch.Tensor) and x.device.type == "cpu" and not x.requires_grad:
+        return x.numpy()
+    return x
+
+
 def as_float_array(x: Any, name: str) -> Array:
     """Return ``x`` as a floating NumPy array or tensor; lists and integer arrays become float64."""
     if is_tensor(x):

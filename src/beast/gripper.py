@@ -27,7 +27,7 @@ import torch
 from beast import _arrays as xp
 from beast._arrays import Array
 
-__all__ = ["decode_switches", "encode_switches"]
+__all__ = ["decode_sorted", "decode_switches", "encode_switches"]
 
 # Up to this many (row, time, switch, gripper) comparisons, decoding compares them all directly (fewer
 # operations at batch 1); above it, a histogram and a matmul keep the cost O(B G (N + U)).
@@ -45,60 +45,71 @@ def _encode_rows(signal: np.ndarray, num_values: int, midpoints: np.ndarray) -> 
             state = signal[b, :, g] >= 0
             out[b, 0, g] = 1.0 if state[0] else -1.0
             switches = np.flatnonzero(state[1:] != state[:-1])[: num_values - 1]
-            out[b, 1 : 1 + len(switches), g] = 2 * midpoints[switches] - 1
+            if len(switches):
+                out[b, 1 : 1 + len(switches), g] = 2 * midpoints[switches] - 1
     return out
 
 
-def _decode_rows(values: np.ndarray, times: np.ndarray) -> np.ndarray:
+def _accepted(tau: list[float]) -> int:
+    """How many leading switch times are accepted: increasing and below 1."""
+    previous, accepted = -np.inf, 0
+    for value in tau:
+        if not previous <= value < 1:
+            break
+        previous, accepted = value, accepted + 1
+    return accepted
+
+
+def _decode_rows(values: np.ndarray, times: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
     """:func:`decode_switches` one (row, gripper) at a time, for sorted ``times``: fewer operations, few rows."""
     B, G = values.shape[0], values.shape[2]
     out = np.empty((B, len(times), G), dtype=values.dtype)
     grid = times.astype(values.dtype, copy=False)
     for b in range(B):
         for g in range(G):
-            tau, previous, accepted = (values[b, 1:, g] + 1) / 2, -np.inf, 0
-            for value in tau.tolist():  # the switch times up to the first unused or out-of-order one
-                if not previous <= value < 1:
-                    break
-                previous, accepted = value, accepted + 1
-            before = np.searchsorted(tau[:accepted], grid, side="left")  # switches with tau < time
-            first = values[b, 0, g] >= 0
-            out[b, :, g] = np.where((before & 1).astype(bool) != first, 1.0, -1.0)
+            tau = (values[b, 1:, g] + 1) / 2
+            before = np.searchsorted(tau[: _accepted(tau.tolist())], grid, side="left")  # switches with tau < time
+            even, odd = (high[g], low[g]) if values[b, 0, g] >= 0 else (low[g], high[g])  # after that many switches
+            out[b, :, g] = np.where(before & 1, odd, even)
     return out
-
-
-def _on_cpu(x: Array) -> bool:
-    """A CPU tensor whose codec runs faster as NumPy on the same memory (no copy either way)."""
-    return xp.is_tensor(x) and x.device.type == "cpu" and not x.requires_grad
 
 
 def encode_switches(signal: Array, num_values: int, midpoints: Array) -> Array:
     """Switch values (B, N, G) of normalised gripper signals (B, T, G), ``N = num_values``.
 
-    ``midpoints``: the spline parameters between consecutive steps, ``(t + 0.5) / T`` for
-    ``t = 1..T-1``, shape (T-1,), in the backend and dtype of ``signal``.
+    ``signal`` counts as on where it is ``>= 0``. ``midpoints``: the spline parameters between
+    consecutive steps, ``(t + 0.5) / T`` for ``t = 1..T-1``, shape (T-1,), in the backend and
+    dtype of ``signal``.
     """
-    if _on_cpu(signal):  # the same operations, with NumPy's smaller per-call cost
+    if xp.is_tensor(signal) and not xp.is_tensor(xp.numpy_view(signal)):  # CPU: the same operations in NumPy
         return torch.from_numpy(encode_switches(signal.numpy(), num_values, midpoints.numpy()))
-    if not xp.is_tensor(signal) and signal.shape[0] * signal.shape[2] <= _ROW_LOOP:
+    tensor = xp.is_tensor(signal)
+    B, T, G = signal.shape
+    if not tensor and B * G <= _ROW_LOOP:
         return _encode_rows(signal, num_values, midpoints)
     state = signal >= 0
     level = xp.astype_like(state[:, :1], signal) * 2 - 1  # (B, 1, G) state at the first step
     if num_values == 1:
         return level
-    B, T, G = signal.shape
-    flips = state[:, 1:] != state[:, :-1]  # (B, T-1, G): a switch between steps t and t+1
-    rank = flips.cumsum(1)  # the k-th switch has rank k
-    keep = (flips & (rank < num_values)).reshape(-1)
-    if xp.is_tensor(signal):
-        flat = torch.nonzero(keep).flatten()
+    # Every switch, in (row, gripper, time) order: the switches of one (row, gripper) are
+    # consecutive, and a switch's rank is its position minus that of the first of its group.
+    flips = (state[:, 1:] != state[:, :-1]).swapaxes(1, 2)  # (B, G, T-1)
+    if tensor:
+        flat = torch.nonzero(flips.reshape(-1)).flatten()
         out = torch.ones((B, num_values - 1, G), dtype=signal.dtype, device=signal.device)
     else:
-        flat = np.flatnonzero(keep)
+        flat = np.flatnonzero(flips)
         out = np.ones((B, num_values - 1, G), dtype=signal.dtype)
-    b, rest = flat // ((T - 1) * G), flat % ((T - 1) * G)
-    t, g = rest // G, rest % G
-    out[b, rank.reshape(-1)[flat] - 1, g] = 2 * midpoints[t] - 1  # no such switch: u = 1, value +1
+    if len(flat):
+        group, t = flat // (T - 1), flat % (T - 1)
+        position = torch.arange(len(flat), device=flat.device) if tensor else np.arange(len(flat))
+        new = xp.cat([group[:1] >= 0, group[1:] != group[:-1]], axis=0)  # the first switch of its group
+        start = xp.where(new, position, position[:1] * 0)
+        start = torch.cummax(start, 0).values if tensor else np.maximum.accumulate(start)
+        rank = position - start
+        keep = rank < num_values - 1  # at most N - 1 switches; no switch: u = 1, value +1
+        group, t, rank = group[keep], t[keep], rank[keep]
+        out[group // G, rank, group % G] = 2 * midpoints[t] - 1
     return xp.cat([level, out], axis=1)
 
 
@@ -140,33 +151,57 @@ def _ordered_prefix(tau: Array) -> Array:
     return np.where(keep, tau, 1.0).astype(tau.dtype, copy=False)
 
 
-def decode_switches(values: Array, times: np.ndarray) -> Array:
-    """Normalised gripper signals (B, U, G), exactly -1 or +1, at spline parameters ``times`` (U,), NumPy.
+def _levels(low: Array | float, high: Array | float, G: int, like: Array) -> tuple[Array, Array]:
+    """The two output values as (G,) arrays in the backend, device and dtype of ``like``."""
+    if xp.is_tensor(like):
+        if not (xp.is_tensor(low) and xp.is_tensor(high) and low.dtype == high.dtype == like.dtype):
+            low, high = (torch.as_tensor(v, dtype=like.dtype, device=like.device) for v in (low, high))
+        return low.expand(G), high.expand(G)
+    if not (isinstance(low, np.ndarray) and isinstance(high, np.ndarray) and low.dtype == high.dtype == like.dtype):
+        low, high = (np.asarray(v, dtype=like.dtype) for v in (low, high))
+    if low.shape == high.shape == (G,):
+        return low, high
+    return np.broadcast_to(low, (G,)), np.broadcast_to(high, (G,))
+
+
+def decode_switches(values: Array, times: np.ndarray, low: Array | float = -1.0, high: Array | float = 1.0) -> Array:
+    """Gripper signals (B, U, G), each value exactly ``low`` or ``high``, at spline parameters ``times`` (U,), NumPy.
 
     ``values``: switch values (B, N, G) from :func:`encode_switches` (or a model's output: any
     values decode). The state at ``u`` is the first state flipped once per switch time ``< u``,
     counting the switch times up to the first that is ``>= 1`` or out of order (see above).
+    ``low``, ``high``: the values written for the off and on states, scalars or (G,) in the
+    backend of ``values`` (for instance a gripper's raw closed and open positions); by default
+    the normalised -1 and +1.
     """
-    if _on_cpu(values):  # the same operations, with NumPy's smaller per-call cost
-        return torch.from_numpy(decode_switches(values.numpy(), times))
     times = np.asarray(times, dtype=np.float64)
     if len(times) > 1 and not (times[1:] >= times[:-1]).all():  # sort the times, then put them back in order
         order = np.argsort(times, kind="stable")
         inverse = np.empty_like(order)
         inverse[order] = np.arange(len(order))
-        return decode_switches(values, times[order])[:, inverse]
+        return decode_sorted(values, times[order], low, high)[:, inverse]
+    return decode_sorted(values, times, low, high)
+
+
+def decode_sorted(values: Array, times: np.ndarray, low: Array | float = -1.0, high: Array | float = 1.0) -> Array:
+    """:func:`decode_switches` for ``times`` known to be sorted (float64 NumPy): skips that check."""
+    if xp.is_tensor(values) and not xp.is_tensor(xp.numpy_view(values)):  # CPU: the same operations in NumPy
+        as_numpy = [v.numpy() if xp.is_tensor(v) else v for v in (low, high)]
+        return torch.from_numpy(decode_sorted(values.numpy(), times, *as_numpy))
     B, N, G = values.shape
     U = len(times)
     tensor = xp.is_tensor(values)
+    low, high = _levels(low, high, G, values)
     if not tensor and B * G <= _ROW_LOOP:
-        return _decode_rows(values, times)
+        return _decode_rows(values, times, low, high)
+    on = values[:, :1] >= 0  # (B, 1, G) the first state
     tau = _ordered_prefix((values[:, 1:] + 1) / 2)  # (B, N-1, G); ignored switches at u = 1 never count
-    if B * U * N * G <= _DIRECT_LIMIT:  # small batches (a control step): compare every time with every switch
+    if B * U * N * G <= _DIRECT_LIMIT:  # small batches: compare every time with every switch
         grid = (
             torch.as_tensor(times, dtype=values.dtype, device=values.device) if tensor else times.astype(values.dtype)
         )
         odd = (grid[None, :, None, None] > tau[:, None]).sum(2) % 2 == 1  # (B, U, G)
-        return xp.astype_like(odd != (values[:, :1] >= 0), values) * 2 - 1
+        return xp.where(odd != on, high, low)
     # Every switch counts from the first time after it on (times[u] > tau). The accepted switch
     # times are sorted (the rest sit at u = 1, after every time), so their first indices cut each
     # (row, gripper) into N runs of constant state, alternating from the first state.
@@ -174,14 +209,12 @@ def decode_switches(values: Array, times: np.ndarray) -> Array:
     if tensor:
         zeros = torch.zeros((B, 1, G), dtype=first.dtype, device=first.device)
         lengths = torch.diff(torch.cat([zeros, first, torch.full_like(zeros, U)], dim=1), dim=1)  # (B, N, G)
-        level = torch.where(values[:, :1] >= 0, 1.0, -1.0).to(values.dtype)  # (B, 1, G)
         flip = torch.arange(N, device=values.device)[None, :, None] % 2 == 1
-        runs = torch.where(flip, -level, level)  # (B, N, G)
+        runs = torch.where(flip != on, high, low)  # (B, N, G)
         flat = torch.repeat_interleave(runs.transpose(1, 2).reshape(-1), lengths.transpose(1, 2).reshape(-1))
         return flat.view(B, G, U).transpose(1, 2)
     zeros = np.zeros((B, 1, G), dtype=first.dtype)
     lengths = np.diff(np.concatenate([zeros, first, zeros + U], axis=1), axis=1)  # (B, N, G)
-    level = np.where(values[:, :1] >= 0, 1.0, -1.0).astype(values.dtype)  # (B, 1, G)
-    runs = np.where(np.arange(N)[None, :, None] % 2 == 1, -level, level)  # (B, N, G)
+    runs = np.where((np.arange(N)[None, :, None] % 2 == 1) != on, high, low)  # (B, N, G)
     flat = np.repeat(runs.transpose(0, 2, 1).ravel(), lengths.transpose(0, 2, 1).ravel())
     return flat.reshape(B, G, U).transpose(0, 2, 1)

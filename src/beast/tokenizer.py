@@ -30,7 +30,7 @@ from beast._base import TokenizerBase, VLMIdsMixin
 from beast._config import ConfigMixin, bounded, check_arg, check_quantiles
 from beast.bspline import check_schoenberg_whitney, clamped_uniform_knots, design_matrix, ridge_projection
 from beast.errors import NotFittedError
-from beast.gripper import decode_switches, encode_switches
+from beast.gripper import decode_sorted, decode_switches, encode_switches
 from beast.normalization import RangeNormalizer
 
 __all__ = ["BeastConfig", "BeastTokenizer"]
@@ -142,6 +142,9 @@ class _Constants:
     grip_q_scale: Array
     grip_q_offset: Array
     grip_center: Array  # raw gripper value that normalises to 0
+    grip_half: Array  # raw gripper half range: normalised -1 / +1 are centre -/+ half
+    grip_off: Array  # raw value of the normalised -1 (centre - half, in this dtype)
+    grip_on: Array  # raw value of the normalised +1 (centre + half, in this dtype)
     midpoints: Array  # (T-1,) spline parameters between consecutive steps (gripper switches)
 
     def like(self, x: Array) -> _Constants:
@@ -163,6 +166,9 @@ class _Constants:
         for f in fields(self):
             value = getattr(self, f.name)
             values[f.name] = tuple(convert(v) for v in value) if isinstance(value, tuple) else convert(value)
+        # exactly what unnormalising -1 and +1 gives in this dtype
+        values["grip_off"] = values["grip_center"] - values["grip_half"]
+        values["grip_on"] = values["grip_center"] + values["grip_half"]
         return _Constants(**values)
 
 
@@ -465,6 +471,9 @@ bounds_margin, gripper_encoding
             grip_q_scale=q_scale[:, g],
             grip_q_offset=q_offset[:, g],
             grip_center=center[g],
+            grip_half=half[g],
+            grip_off=center[g] - half[g],
+            grip_on=center[g] + half[g],
             midpoints=(np.arange(1, c.seq_len) + 0.5) / c.seq_len,
         )
         self._converted: dict[tuple, _Constants] = {}
@@ -498,16 +507,14 @@ bounds_margin, gripper_encoding
             # (whose columns of the fit are discarded) are then written in bin units.
             ctrl = xp.affine_(ctrl, K.bins_scale0, K.bins_offset0)
             if self._grip:
-                at = self._grip_at
-                ctrl[..., at] = xp.affine_(self._encode_gripper(x[..., at], K), K.grip_q_scale, K.grip_q_offset)
+                self._write_gripper_(ctrl, x, bins=True)
             return ctrl, batch
         ctrl = xp.affine_(ctrl, K.inv_half, K.offset[k])
         if fixed:
             anchor = xp.cat([f[:, None, :] for f in fixed], axis=1)  # (B, k, D)
             ctrl = xp.cat([anchor, ctrl - K.G[k] @ anchor], axis=1)  # (B, N, D)
         if self._grip:
-            at = self._grip_at
-            ctrl[..., at] = self._encode_gripper(x[..., at], K)
+            self._write_gripper_(ctrl, x, bins=False)
         if to_bins:
             ctrl = xp.affine_(ctrl, K.q_scale, K.q_offset)
         return ctrl, batch
@@ -553,13 +560,24 @@ bounds_margin, gripper_encoding
         v = v.reshape(-1, D)
         return v.expand(B, D) if xp.is_tensor(v) else np.broadcast_to(v, (B, D))
 
-    def _encode_gripper(self, raw: Array, K: _Constants) -> Array:
-        """Gripper control values (B, N, G), normalised, from raw gripper actions (B, T, G)."""
+    def _write_gripper_(self, ctrl: Array, x: Array, *, bins: bool) -> None:
+        """Overwrite the gripper columns of ``ctrl`` (B, N, D) with the encoding of raw actions ``x`` (B, T, D).
+
+        Normalised values, or with ``bins`` fractional bin indices. The switch codec works on
+        NumPy views of CPU tensors: the same elementwise operations at a fraction of torch's
+        per-call cost, which dominates at batch 1.
+        """
+        at = self._grip_at
         if self.config.gripper_encoding == "segments":
-            g = self._state().normalizer.normalize(raw, self._grip)
-            return self._cache.get(("segments",), g, lambda: self._segment_operator) @ g
-        # Only the sign of the normalised signal matters, and raw - centre has the same sign.
-        return encode_switches(raw - K.grip_center, self.config.num_basis, K.midpoints)
+            K = self._constants(x)
+            g = self._state().normalizer.normalize(x[..., at], self._grip)
+            values = self._cache.get(("segments",), g, lambda: self._segment_operator) @ g
+        else:
+            ctrl, x = xp.numpy_view(ctrl), xp.numpy_view(x)
+            K = self._constants(x)
+            # Only the sign of the normalised signal matters, and raw - centre has the same sign.
+            values = encode_switches(x[..., at] - K.grip_center, self.config.num_basis, K.midpoints)
+        ctrl[..., at] = xp.affine_(values, K.grip_q_scale, K.grip_q_offset) if bins else values
 
     # ------------------------------------------------------------------ decoding
     def decode(
@@ -614,13 +632,14 @@ bounds_margin, gripper_encoding
         product = tokens * scale if xp.is_tensor(tokens) else np.multiply(tokens, scale, dtype=like.dtype)
         ctrl = xp.affine_(product, 1.0, offset)
         grip = None
-        if self._grip:
+        if self._grip:  # normalised gripper values, on NumPy views of CPU tensors (as in encoding)
+            view, Kg = xp.numpy_view(tokens), K
+            if not xp.is_tensor(view):
+                Kg = self._constants(xp.numpy_view(like))
             g = self._grip_at
-            step = K.grip_step
-            product = (
-                tokens[..., g] * step if xp.is_tensor(tokens) else np.multiply(tokens[..., g], step, dtype=like.dtype)
-            )
-            grip = xp.affine_(product, 1.0, K.grip_low)  # normalised
+            step = Kg.grip_step
+            product = view[..., g] * step if xp.is_tensor(view) else np.multiply(view[..., g], step, dtype=step.dtype)
+            grip = xp.affine_(product, 1.0, Kg.grip_low)
         return self._decode(ctrl, grip, batch, init_action, init_velocity, times, derivative, duration)
 
     def decode_continuous(
@@ -688,9 +707,7 @@ bounds_margin, gripper_encoding
             out = basis @ ctrl  # (B, U, D)
         if grip is not None:
             # Piecewise constant: zero derivative away from the switches.
-            out[..., self._grip_at] = (
-                0 if derivative else self._state().normalizer.unnormalize(self._decode_gripper(grip, u), self._grip)
-            )
+            xp.numpy_view(out)[..., self._grip_at] = 0 if derivative else self._decode_gripper(grip, u)
         return out.reshape(*batch, len(u), c.action_dim)
 
     def _basis(self, u: NDArray[np.float64], derivative: int, like: Array) -> Array:
@@ -699,10 +716,14 @@ bounds_margin, gripper_encoding
         return self._cache.get(key, like, lambda: design_matrix(u, c.num_basis, c.degree, derivative=derivative))
 
     def _decode_gripper(self, cg: Array, u: NDArray[np.float64]) -> Array:
-        """Normalised gripper values (B, U, G) from gripper control values (B, N, G)."""
+        """Raw gripper values (B, U, G) from normalised gripper control values (B, N, G)."""
         if self.config.gripper_encoding == "segments":
-            return self._cache.get(("seg_basis", u.tobytes()), cg, lambda: design_matrix(u, self.num_basis, 0)) @ cg
-        return decode_switches(cg, u)
+            basis = self._cache.get(("seg_basis", u.tobytes()), cg, lambda: design_matrix(u, self.num_basis, 0))
+            return self._state().normalizer.unnormalize(basis @ cg, self._grip)
+        K = self._constants(cg)
+        # the raw values of -1 and +1: no unnormalising pass; the default times are sorted
+        decode = decode_sorted if u is self._times else decode_switches
+        return decode(cg, u, K.grip_off, K.grip_on)
 
     # ------------------------------------------------------------------ VLM vocabularies
     # ------------------------------------------------------------------ persistence
