@@ -6,7 +6,8 @@ float64 and on torch float32 (CPU, or ``--device cuda``); Binning+AC and our FAS
 and the contraction every BEAST encode must do anyway, ``W @ x`` with W (N, T) and x (B, T, D),
 in each backend (its practical limit; the decode-shaped ``Phi @ c`` costs about the same). The
 last columns are the ratios to that matmul and, for the gripper rows, to the same backend's
-row without a gripper.
+row without a gripper. A second table times BEAST at batch 1 (a control step) each call in a loop
+of its own (fastest of five loops of 1000 calls).
 
 Run: ``.venv/bin/python benchmarks/tokenizer_speed.py [--device cpu] [--num-basis 10]``
 """
@@ -20,7 +21,7 @@ import torch
 
 from beast import BeastTokenizer, BinningTokenizer, FastTokenizer
 from beast.data import smooth_chunks
-from beast.experiments.timing import median_seconds
+from beast.experiments.timing import loop_seconds, median_seconds
 
 D, GRIPPER = 7, 6
 REPEATS = {1: 400, 256: 100, 4096: 20}
@@ -74,6 +75,22 @@ def main() -> None:
                 label = backend + (f" ({device.type})" if backend == "torch" else "")
                 print(f"| {name} | {label} | {T} | {B} | {enc:.1f} | {dec:.1f} | {mm:.1f} | {enc / mm:.1f}x "
                       f"| {dec / mm:.1f}x | {vs} |")  # fmt: skip
+    print()
+    print("Batch 1 (a control step), each call in a loop of its own (us per call):")
+    print()
+    print("| tokenizer | backend | T | encode (us) | decode (us) |")
+    print("|---|---|---|---|---|")
+    for T in (20, 50):
+        data = smooth_chunks(256, T, D, seed=0, gripper_dims=(GRIPPER,))
+        for name, dims in (("BEAST", ()), ("BEAST + gripper", (GRIPPER,))):
+            tok = BeastTokenizer(D, T, args.num_basis, gripper_dims=dims).fit(data)
+            for backend in ("numpy", "torch"):
+                x = data[:1] if backend == "numpy" else torch.tensor(data[:1], dtype=torch.float32, device=device)
+                tokens = tok.encode(x)
+                enc = 1e6 * loop_seconds(lambda tok=tok, x=x: (tok.encode(x), sync()))
+                dec = 1e6 * loop_seconds(lambda tok=tok, tokens=tokens: (tok.decode(tokens), sync()))
+                label = backend + (f" ({device.type})" if backend == "torch" else "")
+                print(f"| {name} | {label} | {T} | {enc:.1f} | {dec:.1f} |")
 
 
 if __name__ == "__main__":

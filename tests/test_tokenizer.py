@@ -71,6 +71,42 @@ def test_torch_and_numpy_agree(tokenizer, chunks):
     )
 
 
+def test_small_cpu_tensor_calls_match_the_torch_operations(tokenizer, chunks, monkeypatch):
+    """Small CPU calls run on NumPy views: same types, the torch path's values up to float rounding."""
+    from beast import _arrays
+
+    x = torch.tensor(chunks[:3], dtype=torch.float32)
+    tokens = tokenizer.encode(x)
+    ctrl = tokenizer.encode_continuous(x, init_action=x[:, 0])
+    decoded = tokenizer.decode(tokens.to(torch.int32), init_action=x[:, 0])
+    again = tokenizer.decode_continuous(ctrl, init_action=x[:, 0], times=np.linspace(0, 1, 5))
+    monkeypatch.setattr(_arrays, "SMALL_CALL", 0)  # everything through torch's own operations
+    np.testing.assert_array_equal(tokens.numpy(), tokenizer.encode(x).numpy())
+    for small, large in (
+        (ctrl, tokenizer.encode_continuous(x, init_action=x[:, 0])),
+        (decoded, tokenizer.decode(tokens.to(torch.int32), init_action=x[:, 0])),
+        (again, tokenizer.decode_continuous(ctrl, init_action=x[:, 0], times=np.linspace(0, 1, 5))),
+    ):
+        assert isinstance(small, torch.Tensor) and small.dtype == large.dtype == torch.float32
+        assert small.shape == large.shape
+        np.testing.assert_allclose(small.numpy(), large.numpy(), rtol=0, atol=1e-6)
+    # tensors in autograd stay in torch, and gradients flow
+    y = x.clone().requires_grad_()
+    tokenizer.encode_continuous(y).sum().backward()
+    assert y.grad is not None and torch.isfinite(y.grad).all()
+
+
+def test_small_cpu_tensor_calls_keep_the_torch_errors(tokenizer, chunks):
+    with pytest.raises(TypeError, match="`actions` expected a floating-point tensor"):
+        tokenizer.encode(torch.zeros(20, 4, dtype=torch.int64))
+    with pytest.raises(TypeError, match="`tokens` expected an integer tensor"):
+        tokenizer.decode(torch.zeros(32))
+    with pytest.raises(TypeError, match="float32 or float64"):
+        tokenizer.encode(torch.zeros(20, 4, dtype=torch.float16))
+    with pytest.raises(ValueError, match="`init_action` expected shape"):
+        tokenizer.decode(torch.zeros(32, dtype=torch.int64), init_action=torch.zeros(3))
+
+
 def test_lists_are_accepted(tokenizer, chunks):
     tokens = tokenizer.encode(chunks[0].tolist())
     np.testing.assert_array_equal(tokens, tokenizer.encode(chunks[0]))

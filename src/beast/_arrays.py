@@ -32,6 +32,43 @@ def numpy_view(x: Array) -> Array:
     return x
 
 
+# Up to this many elements, a call on CPU tensors runs on NumPy views of them: torch's fixed cost
+# of several microseconds an operation would otherwise dominate (a control step is batch 1).
+SMALL_CALL = 8192
+_NUMPY_FLOATS = {torch.float32: np.float32, torch.float64: np.float64}
+
+
+def small_cpu_views(primary: Any, *others: Any, integer: bool = False) -> list[Any] | None:
+    """NumPy views of a small call's tensors, or None where the call should stay in torch.
+
+    ``primary`` must be a CPU tensor outside autograd with at most :data:`SMALL_CALL`
+    elements, of an integer dtype if ``integer`` else float32 / float64 (others go to torch,
+    which names the problem); ``others`` may be anything but tensors elsewhere or in autograd.
+    """
+    if not (isinstance(primary, torch.Tensor) and primary.device.type == "cpu" and not primary.requires_grad):
+        return None
+    if primary.numel() > SMALL_CALL:
+        return None
+    if integer:
+        if primary.dtype.is_floating_point or primary.dtype.is_complex or primary.dtype == torch.bool:
+            return None
+    elif primary.dtype not in _NUMPY_FLOATS:
+        return None
+    views = [primary.numpy()]
+    for x in others:
+        if isinstance(x, torch.Tensor):
+            if x.device.type != "cpu" or x.requires_grad:
+                return None
+            x = x.numpy()
+        views.append(x)
+    return views
+
+
+def numpy_float_dtype(dtype: Any) -> Any:
+    """The NumPy dtype of a float32 / float64 torch dtype (None: torch's default); None if it has none."""
+    return _NUMPY_FLOATS.get(torch.get_default_dtype() if dtype is None else dtype)
+
+
 def as_float_array(x: Any, name: str) -> Array:
     """Return ``x`` as a floating NumPy array or tensor; lists and integer arrays become float64."""
     if is_tensor(x):

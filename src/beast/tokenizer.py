@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+import torch
 from numpy.typing import ArrayLike, NDArray
 
 from beast import _arrays as xp
@@ -411,6 +412,10 @@ bounds_margin, gripper_encoding
         control_points : same type as ``actions``, shape (..., N, D)
             Normalised units; gripper DoFs hold their ``gripper_encoding`` values in [-1, 1].
         """
+        small = xp.small_cpu_views(actions, init_action, init_velocity)
+        if small is not None:  # the same operations on NumPy views: a fraction of torch's per-call cost
+            x, a, v = small
+            return torch.from_numpy(self.encode_continuous(x, a, init_velocity=v, duration=duration))
         ctrl, batch = self._encode(actions, init_action, init_velocity, duration, to_bins=False)
         return ctrl.reshape(*batch, self.num_basis, self.action_dim)
 
@@ -435,6 +440,10 @@ bounds_margin, gripper_encoding
             Token ``k * D + d`` is control point ``k`` of DoF ``d``. Control points outside
             the fitted bounds are clamped to the first or last bin.
         """
+        small = xp.small_cpu_views(actions, init_action, init_velocity)
+        if small is not None:  # the same operations on NumPy views: a fraction of torch's per-call cost
+            x, a, v = small
+            return torch.from_numpy(self.encode(x, a, init_velocity=v, duration=duration))
         bins, batch = self._encode(actions, init_action, init_velocity, duration, to_bins=True)
         return xp.quantize_(bins, 0, self.vocab_size - 1).reshape(*batch, self.num_tokens)
 
@@ -621,6 +630,14 @@ bounds_margin, gripper_encoding
         -------
         actions : ndarray or Tensor (like ``tokens``), shape (..., U, D)
         """
+        small = xp.small_cpu_views(tokens, init_action, init_velocity, integer=True)
+        if small is not None and xp.numpy_float_dtype(dtype) is not None:  # on NumPy views, as in encoding
+            t, a, v = small
+            out = self.decode(
+                t, a, init_velocity=v, times=times, derivative=derivative, duration=duration,
+                dtype=xp.numpy_float_dtype(dtype),
+            )  # fmt: skip
+            return torch.from_numpy(out)
         c = self.config
         tokens = xp.check_int_tokens(tokens, "tokens", self.num_tokens, c.vocab_size)
         batch = tuple(tokens.shape[:-1])
@@ -657,6 +674,13 @@ bounds_margin, gripper_encoding
         The arguments after ``control_points`` are those of :meth:`decode`; the result has
         the type, device and dtype of ``control_points`` and shape (..., U, D).
         """
+        small = xp.small_cpu_views(control_points, init_action, init_velocity)
+        if small is not None:  # on NumPy views, as in encoding
+            p, a, v = small
+            out = self.decode_continuous(
+                p, a, init_velocity=v, times=times, derivative=derivative, duration=duration
+            )  # fmt: skip
+            return torch.from_numpy(out)
         c = self.config
         ctrl = xp.as_float_array(control_points, "control_points")
         batch = xp.check_trailing_shape(

@@ -1,4 +1,4 @@
-"""Side-by-side wall-clock timing: candidates interleaved in one loop, medians reported."""
+"""Side-by-side wall-clock timing: candidates interleaved in one loop (medians), or each in a loop of its own."""
 
 from __future__ import annotations
 
@@ -30,3 +30,19 @@ def median_seconds(
             sync()
             samples[name].append(time.perf_counter() - start)
     return {name: statistics.median(values) for name, values in samples.items()}
+
+
+def loop_seconds(fn: Callable[[], object], calls: int = 1000, rounds: int = 5) -> float:
+    """Seconds per call of ``fn`` run ``calls`` times back to back, the fastest of ``rounds`` loops.
+
+    What a tight loop of one operation costs (a control loop calling the tokenizer at batch 1),
+    without the cache and dispatch effects of interleaving it with other work.
+    """
+    fn()
+    best = float("inf")
+    for _ in range(rounds):
+        start = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        best = min(best, (time.perf_counter() - start) / calls)
+    return best
