@@ -31,7 +31,9 @@ class ChunkDataset:
     chunk_size : int
         T actions per sample.
     cameras : sequence of str
-        Images to include, stacked as ``images`` (B, C, 3, H, W) uint8.
+        Images to include, stacked as ``images`` (B, C, 3, H, W) uint8. Each episode's
+        ``images[camera]`` is any frame source (an array in memory or a lazy reader, see
+        :mod:`beast.data.frames`): only the frames of a batch are read.
     """
 
     def __init__(self, episodes: Sequence[Episode], chunk_size: int, *, cameras: Sequence[str] = ()) -> None:
@@ -76,13 +78,30 @@ class ChunkDataset:
         return tuple(sorted({ep.task for ep in self.episodes if ep.task is not None}))
 
     def stats(self) -> dict[str, dict[str, np.ndarray]]:
-        """Mean and std of ``qpos``, ``action`` and ``env_state`` over every step of every episode."""
+        """Mean and (population) std of ``qpos``, ``action`` and ``env_state`` over every step of every episode.
+
+        One streaming pass, episode by episode (Chan et al.'s pairwise update of mean and sum of
+        squared deviations), so nothing is concatenated.
+        """
         out = {}
         for key in ("qpos", "action", "env_state"):
-            parts = [getattr(ep, key) for ep in self.episodes if getattr(ep, key) is not None]
-            if parts:
-                x = np.concatenate(parts).astype(np.float64)
-                out[key] = {"mean": x.mean(0), "std": x.std(0)}
+            count, mean, m2 = 0, None, None
+            for ep in self.episodes:
+                x = getattr(ep, key)
+                if x is None or not len(x):
+                    continue
+                x = x.astype(np.float64)
+                n, m = len(x), x.mean(0)
+                d2 = ((x - m) ** 2).sum(0)
+                if mean is None:
+                    count, mean, m2 = n, m, d2
+                    continue
+                delta, total = m - mean, count + n
+                mean = mean + delta * (n / total)
+                m2 = m2 + d2 + delta**2 * (count * n / total)
+                count = total
+            if mean is not None:
+                out[key] = {"mean": mean, "std": np.sqrt(m2 / count)}
         return out
 
     def all_actions(self) -> np.ndarray:

@@ -10,22 +10,28 @@ import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from beast._config import check_arg
+from beast.data.frames import to_memory
 from beast.data.hdf5 import HDF5_SUFFIXES, natural_key, read_episodes
 from beast.data.synthetic import smooth_chunks
 
-__all__ = ["Episode", "load_array", "load_demonstrations", "load_episodes", "sliding_chunks", "synthetic_episodes"]
+__all__ = [
+    "Episode", "cache_images", "load_array", "load_demonstrations", "load_episodes", "sliding_chunks",
+    "synthetic_episodes",
+]
 
 
 @dataclass
 class Episode:
     """One demonstration: ``action`` (S, D), ``qpos`` (S, J), ``env_state`` (S, E), ``images[cam]`` (S, H, W, 3) uint8.
 
-    Stored as float32. ``task``: its language instruction, when the data has one (LeRobot's ``tasks``, an HDF5
+    Stored as float32. ``images[cam]`` is an array or a lazy frame source (:mod:`beast.data.frames`):
+    ``images[cam][t]`` is frame ``t`` either way. ``task``: its language instruction, when the data has one (LeRobot's ``tasks``, an HDF5
     ``instruction`` attribute).
     """
 
@@ -112,12 +118,12 @@ def load_array(path: str | Path, key: str | None = None) -> np.ndarray:
     return data
 
 
-def _episode_dicts(path: Path, cameras: Sequence[str], require_state: bool) -> list[dict[str, Any]]:
+def _episode_dicts(path: Path, cameras: Sequence[str], require_state: bool, lazy: bool = False) -> list[dict[str, Any]]:
     """The one dispatcher from a path to episodes: a LeRobot v3 folder, an HDF5 file or a folder of them."""
     if path.is_dir() and (path / "meta" / "info.json").is_file():
         from beast.data.lerobot import read_lerobot_v3
 
-        episodes = read_lerobot_v3(path, videos=bool(cameras))
+        episodes = read_lerobot_v3(path, videos=bool(cameras), lazy=True)
         for ep in episodes:
             if require_state and "qpos" not in ep:
                 raise ValueError(f"{path}: expected an observation.state column for the joint positions")
@@ -126,28 +132,54 @@ def _episode_dicts(path: Path, cameras: Sequence[str], require_state: bool) -> l
                 have = sorted(ep.get("images", {}))
                 raise ValueError(f"{path}: cameras {missing} are not in the data (it has {have})")
             ep["images"] = {c: ep["images"][c] for c in cameras}
+            if not lazy:
+                ep["images"] = {c: to_memory(frames) for c, frames in ep["images"].items()}
         return episodes
     if path.is_dir():
         files = sorted((p for p in path.iterdir() if p.suffix in HDF5_SUFFIXES), key=lambda p: natural_key(p.name))
         if not files:
             raise ValueError(f"{path}: expected .h5/.hdf5 files or a LeRobot v3 dataset, found neither")
-        return [ep for f in files for ep in read_episodes(f, cameras=cameras, require_state=require_state)]
+        return [
+            ep for f in files for ep in read_episodes(f, cameras=cameras, require_state=require_state, lazy_images=lazy)
+        ]
     if path.suffix in HDF5_SUFFIXES and path.is_file():
-        return read_episodes(path, cameras=cameras, require_state=require_state)
+        return read_episodes(path, cameras=cameras, require_state=require_state, lazy_images=lazy)
     if not path.exists():
         raise ValueError(f"`data` expected an existing ACT-layout HDF5 file or a LeRobot v3 folder, got {path}")
     raise ValueError(f"`data` expected an ACT-layout .h5/.hdf5 file or a LeRobot v3 folder, got {path}")
 
 
-def load_demonstrations(path: str | Path, *, cameras: Sequence[str] = ()) -> list[Episode]:
+def load_demonstrations(
+    path: str | Path, *, cameras: Sequence[str] = (), images: Literal["lazy", "memory"] = "lazy"
+) -> list[Episode]:
     """Episodes with observations from ACT-layout HDF5 (a file, or a folder of files) or a LeRobot v3 folder.
 
-    Only the ``cameras`` asked for are read (decoding video is the slow part).
+    Only the ``cameras`` asked for are read. ``images="lazy"`` (default): each camera is a frame
+    source that reads a frame when a batch needs it (HDF5 by slices, video by timestamp, encoded
+    images decoded one at a time; :mod:`beast.data.frames`), so memory does not grow with the
+    dataset; ``"memory"``: every frame decoded up front into arrays (faster batches for data
+    that fits in RAM).
     """
+    check_arg("images", images, Literal["lazy", "memory"])
     return [
         Episode(ep["action"], ep["qpos"], ep.get("env_state"), ep["images"], ep.get("task"))
-        for ep in _episode_dicts(Path(path), tuple(cameras), require_state=True)
+        for ep in _episode_dicts(Path(path), tuple(cameras), require_state=True, lazy=images == "lazy")
     ]
+
+
+def cache_images(episodes: Sequence[Episode], max_gb: float | None = None) -> bool:
+    """Decode every camera of ``episodes`` into memory, in place, if the frames take at most ``max_gb`` GiB.
+
+    ``None``: whatever their size. Returns whether the frames are now in memory.
+    """
+    from beast.data.frames import frames_nbytes
+
+    total = sum(frames_nbytes(frames) for ep in episodes for frames in ep.images.values())
+    if max_gb is not None and total > max_gb * 2**30:
+        return False
+    for ep in episodes:
+        ep.images = {c: to_memory(frames) for c, frames in ep.images.items()}
+    return True
 
 
 def load_episodes(path: str | Path, key: str | None = None) -> list[NDArray[np.float64]]:

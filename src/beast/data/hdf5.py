@@ -75,7 +75,7 @@ def write_episodes(path: str | Path, episodes: Iterable[Mapping[str, Any]], attr
 
 
 def read_episodes(
-    path: str | Path, *, cameras: Sequence[str] | None = (), require_state: bool = True
+    path: str | Path, *, cameras: Sequence[str] | None = (), require_state: bool = True, lazy_images: bool = False
 ) -> list[dict[str, Any]]:
     """Episodes of an ACT-layout HDF5 file, as :func:`write_episodes` takes them.
 
@@ -84,6 +84,8 @@ def read_episodes(
     ``qpos``, ``qvel``, ``env_state``, ``images`` (``{camera: (S, H, W, 3) uint8}``, only the
     ``cameras`` asked for; ``None``: every camera) and ``task`` (the ``instruction`` attribute of
     the group or the file). ``require_state``: every episode must have ``observations/qpos``.
+    ``lazy_images``: cameras as :class:`~beast.data.frames.HDF5Frames` that read a frame when
+    asked for it, instead of arrays.
     """
     h5py = require("h5py", "reading HDF5")
     with read_hdf5(path) as f:
@@ -108,7 +110,15 @@ def read_episodes(
             missing = [c for c in wanted if c not in stored]
             if missing:
                 raise ValueError(f"{path}: cameras {missing} are not in the data (it has {list(stored)})")
-            episode["images"] = {c: stored[c][()] for c in wanted}
+            for c in wanted:
+                if stored[c].ndim != 4 or stored[c].shape[-1] != 3:
+                    raise ValueError(f"{path}: expected images (S, H, W, 3) in {stored[c].name}, got {stored[c].shape}")
+            if lazy_images:
+                from beast.data.frames import HDF5Frames
+
+                episode["images"] = {c: HDF5Frames(path, stored[c].name, stored[c].shape) for c in wanted}
+            else:
+                episode["images"] = {c: stored[c][()] for c in wanted}
             task = _instruction(g) or _instruction(f)
             if task:
                 episode["task"] = task

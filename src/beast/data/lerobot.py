@@ -1,6 +1,6 @@
 """LeRobot dataset v3.0 folders, written and read with pyarrow and PyAV (no ``lerobot`` dependency).
 
-Layout (one chunk, one file per table, which v3 readers accept)::
+Layout (``chunk-XXX/file-YYY``: a new file once one passes its size limit, 1000 files per chunk)::
 
     meta/info.json                                   codebase_version "v3.0", fps, features, path templates
     meta/stats.json                                  min / max / mean / std / count per numeric feature
@@ -9,7 +9,7 @@ Layout (one chunk, one file per table, which v3 readers accept)::
                                                      data/ and videos/<key>/ chunk, file and timestamps
     data/chunk-000/file-000.parquet                  one row per frame: observation.state, action, ...,
                                                      timestamp, frame_index, episode_index, index, task_index
-    videos/observation.images.<cam>/chunk-000/file-000.mp4   every episode's frames back to back
+    videos/observation.images.<cam>/chunk-000/file-000.mp4   episodes' frames back to back, a keyframe every 2
 
 Our episodes map as: ``qpos`` -> ``observation.state``, ``env_state`` ->
 ``observation.environment_state``, ``action`` -> ``action``, ``images[cam]`` ->
@@ -18,9 +18,9 @@ Our episodes map as: ``qpos`` -> ``observation.state``, ``env_state`` ->
 
 from __future__ import annotations
 
-import io
 import json
-from collections.abc import Mapping, Sequence
+import shutil
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -28,14 +28,14 @@ import numpy as np
 
 from beast._io import write_json_atomic
 from beast.data.hdf5 import read_episodes, read_hdf5
-from beast.data.video import read_video, write_video
 from beast.errors import require
 
-__all__ = ["hdf5_to_lerobot_v3", "read_lerobot_v3", "write_lerobot_v3"]
+__all__ = ["LeRobotV3Writer", "hdf5_to_lerobot_v3", "read_lerobot_v3", "write_lerobot_v3"]
 
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 EPISODES_PATH = "meta/episodes/chunk-000/file-000.parquet"
+CHUNKS_SIZE = 1000  # files per chunk folder, as LeRobot
 VECTORS = {"qpos": "observation.state", "env_state": "observation.environment_state", "action": "action"}
 
 
@@ -47,9 +47,262 @@ def _vector_column(pa: Any, values: np.ndarray) -> Any:
     return pa.FixedSizeListArray.from_arrays(pa.array(values.astype(np.float32).reshape(-1)), values.shape[1])
 
 
+def _file_path(template: str, number: int, chunks_size: int, **keys: str) -> tuple[str, int, int]:
+    """The relative path of file ``number`` (counted across chunks), and its chunk and file index."""
+    chunk, file = divmod(number, chunks_size)
+    return template.format(chunk_index=chunk, file_index=file, **keys), chunk, file
+
+
+class _Moments:
+    """Streaming min / max / mean / std / count of (n, d) blocks (Chan et al.'s pairwise update)."""
+
+    def __init__(self) -> None:
+        self.count, self.mean, self.m2, self.low, self.high = 0, None, None, None, None
+
+    def add(self, x: np.ndarray) -> None:
+        x = np.asarray(x, dtype=np.float64)
+        if not len(x):
+            return
+        n, m = len(x), x.mean(0)
+        d2 = ((x - m) ** 2).sum(0)
+        if self.mean is None:
+            self.count, self.mean, self.m2, self.low, self.high = n, m, d2, x.min(0), x.max(0)
+            return
+        delta, total = m - self.mean, self.count + n
+        self.mean = self.mean + delta * (n / total)
+        self.m2 = self.m2 + d2 + delta**2 * (self.count * n / total)
+        self.count = total
+        self.low, self.high = np.minimum(self.low, x.min(0)), np.maximum(self.high, x.max(0))
+
+    def as_dict(self, shape: tuple[int, ...] = (-1,)) -> dict[str, list]:
+        def out(v: np.ndarray) -> list:
+            return v.reshape(shape).tolist()
+
+        std = np.sqrt(self.m2 / self.count)
+        return {"min": out(self.low), "max": out(self.high), "mean": out(self.mean), "std": out(std),
+                "count": [int(self.count)]}  # fmt: skip
+
+
+class LeRobotV3Writer:
+    """Writes episodes one at a time into a LeRobot v3.0 folder, in bounded memory.
+
+    Low-dimensional columns are gathered in memory (they are small) and written on
+    :meth:`close`; camera frames go straight into H.264 videos with a keyframe every
+    :data:`~beast.data.video.DATASET_KEYFRAME_INTERVAL` frames, a new file once one passes
+    ``video_file_mb`` (episodes never straddle files, as in LeRobot). ``meta/stats.json`` holds
+    min / max / mean / std / count of every numeric feature and, per camera, of its pixels in
+    [0, 1] (shape (3, 1, 1), every other pixel of every frame), as LeRobot's own writer does.
+
+    Parameters
+    ----------
+    root : path
+        An empty or new folder.
+    fps : int
+    task : str
+        The instruction of episodes that carry no ``task`` of their own.
+    robot_type : str
+    video_file_mb, data_file_mb : float
+        Size at which a new video / data file is started.
+    """
+
+    def __init__(
+        self, root: str | Path, *, fps: int, task: str, robot_type: str = "aloha",
+        video_file_mb: float = 200.0, data_file_mb: float = 100.0,
+    ) -> None:  # fmt: skip
+        _modules()
+        self.root, self.fps, self.task, self.robot_type = Path(root), int(fps), task, robot_type
+        self.video_file_mb, self.data_file_mb = video_file_mb, data_file_mb
+        if (self.root / "meta" / "info.json").exists():
+            raise ValueError(f"`root` {self.root} already holds a dataset; choose an empty folder")
+        self._created = not self.root.exists()  # removed again by abort()
+        self._columns: dict[str, list[np.ndarray]] = {}
+        self._episodes: list[dict[str, Any]] = []
+        self._keys: list[str] | None = None
+        self._cams: list[str] | None = None
+        self._videos: dict[str, Any] = {}  # cam -> open VideoWriter
+        self._video_file: dict[str, int] = {}  # cam -> number of the file being written
+        self._video_frames: dict[str, int] = {}  # cam -> frames in that file so far
+        self._image_shape: dict[str, tuple[int, int]] = {}
+        self._stats: dict[str, _Moments] = {}
+
+    def add_episode(self, episode: Mapping[str, Any]) -> None:
+        """Append one episode: ``action`` (S, D), optional ``qpos``, ``env_state``, ``images`` {cam: frames}, ``task``.
+
+        ``images[cam]`` may be an (S, H, W, 3) uint8 array or any frame source
+        (:mod:`beast.data.frames`), read in blocks.
+        """
+        from beast.data.video import DATASET_KEYFRAME_INTERVAL, VideoWriter
+
+        action = np.asarray(episode["action"])
+        if action.ndim != 2 or not len(action):
+            raise ValueError(f"`action` expected shape (steps, D) with steps >= 1, got {action.shape}")
+        n = len(action)
+        keys = [k for k in VECTORS if episode.get(k) is not None]
+        cams = sorted(episode.get("images", {}) or {})
+        if self._keys is None:
+            self._keys, self._cams = keys, cams
+        if keys != self._keys or cams != self._cams:
+            raise ValueError(
+                f"episode {len(self._episodes)} has {keys} and cameras {cams}; the first had {self._keys} and {self._cams}"
+            )
+        for k in keys:
+            values = np.asarray(episode[k], dtype=np.float64)
+            if values.ndim != 2 or len(values) != n:
+                raise ValueError(f"`{k}` expected shape ({n}, dim) like `action`, got {values.shape}")
+            self._columns.setdefault(k, []).append(values.astype(np.float32))
+            self._stats.setdefault(VECTORS[k], _Moments()).add(values)
+        row: dict[str, Any] = {"length": n, "task": str(episode.get("task") or self.task)}
+        for cam in cams:
+            key = f"observation.images.{cam}"
+            frames = episode["images"][cam]
+            if len(frames) != n:
+                raise ValueError(f"`images[{cam!r}]` expected {n} frames like `action`, got {len(frames)}")
+            writer = self._videos.get(cam)
+            if writer is not None and writer.nbytes > self.video_file_mb * 2**20:
+                writer.close()
+                writer = None
+                self._video_file[cam] += 1
+            if writer is None:
+                number = self._video_file.setdefault(cam, 0)
+                rel, _, _ = _file_path(VIDEO_PATH, number, CHUNKS_SIZE, video_key=key)
+                writer = self._videos[cam] = VideoWriter(
+                    self.root / rel, self.fps, keyframe_interval=DATASET_KEYFRAME_INTERVAL
+                )
+                self._video_frames[cam] = 0
+            start = self._video_frames[cam]
+            stats = self._stats.setdefault(key, _Moments())
+            for lo in range(0, n, 64):
+                block = np.asarray(frames[lo : lo + 64]) if isinstance(frames, np.ndarray) else np.stack(
+                    [frames[t] for t in range(lo, min(n, lo + 64))]
+                )
+                writer.write(block)
+                stats.add(block[:, ::2, ::2].reshape(-1, 3) / 255.0)
+            self._image_shape[cam] = tuple(int(v) for v in np.asarray(frames[0]).shape[:2])
+            self._video_frames[cam] = start + n
+            chunk, file = divmod(self._video_file[cam], CHUNKS_SIZE)
+            row[f"videos/{key}/chunk_index"], row[f"videos/{key}/file_index"] = chunk, file
+            row[f"videos/{key}/from_timestamp"] = start / self.fps
+            row[f"videos/{key}/to_timestamp"] = (start + n) / self.fps
+        self._episodes.append(row)
+
+    def abort(self) -> None:
+        """Discard what was written: the folder if this writer created it, else the videos being written."""
+        for writer in self._videos.values():
+            writer.abort()
+        self._videos.clear()
+        if self._created:
+            shutil.rmtree(self.root, ignore_errors=True)
+
+    def close(self) -> Path:
+        """Write the data files and the metadata; return ``root``."""
+        pa, pq = _modules()
+        if not self._episodes:
+            raise ValueError("`episodes` expected at least one episode, got none")
+        for writer in self._videos.values():
+            writer.close()
+        self._videos.clear()
+        lengths = np.array([r["length"] for r in self._episodes], dtype=np.int64)
+        starts = np.concatenate([[0], np.cumsum(lengths)])
+        task_names = list(dict.fromkeys(r["task"] for r in self._episodes))  # first-appearance order
+        task_of_episode = np.array([task_names.index(r["task"]) for r in self._episodes], dtype=np.int64)
+        bytes_per_frame = 4 * sum(self._columns[k][0].shape[1] for k in self._keys) + 40
+        per_file = max(1, int(self.data_file_mb * 2**20 / bytes_per_frame))
+        files: list[list[int]] = [[]]  # episodes of each data file, never split
+        for e, n in enumerate(lengths):
+            if files[-1] and sum(lengths[i] for i in files[-1]) + n > per_file:
+                files.append([])
+            files[-1].append(e)
+        data_where = np.zeros((len(self._episodes), 2), dtype=np.int64)
+        for number, members in enumerate(files):
+            rel, chunk, file = _file_path(DATA_PATH, number, CHUNKS_SIZE)
+            data_where[members] = (chunk, file)
+            columns: dict[str, Any] = {
+                VECTORS[k]: _vector_column(pa, np.concatenate([self._columns[k][e] for e in members]))
+                for k in self._keys
+            }
+            frame_index = np.concatenate([np.arange(lengths[e]) for e in members])
+            columns["timestamp"] = pa.array((frame_index / self.fps).astype(np.float32))
+            columns["frame_index"] = pa.array(frame_index.astype(np.int64))
+            columns["episode_index"] = pa.array(np.repeat(np.array(members), lengths[members]).astype(np.int64))
+            columns["index"] = pa.array(np.concatenate([np.arange(starts[e], starts[e + 1]) for e in members]))
+            columns["task_index"] = pa.array(np.repeat(task_of_episode[members], lengths[members]))
+            (self.root / rel).parent.mkdir(parents=True, exist_ok=True)
+            pq.write_table(pa.table(columns), self.root / rel)
+
+        episode_rows: dict[str, Any] = {
+            "episode_index": np.arange(len(self._episodes), dtype=np.int64),
+            "tasks": [[r["task"]] for r in self._episodes],
+            "length": lengths,
+            "data/chunk_index": data_where[:, 0],
+            "data/file_index": data_where[:, 1],
+            "dataset_from_index": starts[:-1].astype(np.int64),
+            "dataset_to_index": starts[1:].astype(np.int64),
+        }
+        features: dict[str, Any] = {
+            VECTORS[k]: {"dtype": "float32", "shape": [int(self._columns[k][0].shape[1])], "names": None}
+            for k in self._keys
+        }
+        for cam in self._cams:
+            key = f"observation.images.{cam}"
+            for column in ("chunk_index", "file_index", "from_timestamp", "to_timestamp"):
+                episode_rows[f"videos/{key}/{column}"] = [r[f"videos/{key}/{column}"] for r in self._episodes]
+            h, w = self._image_shape[cam]
+            features[key] = {
+                "dtype": "video",
+                "shape": [h, w, 3],
+                "names": ["height", "width", "channels"],
+                "info": {"video.height": h, "video.width": w, "video.channels": 3, "video.fps": self.fps,
+                         "video.codec": "h264", "video.pix_fmt": "yuv420p", "video.is_depth_map": False,
+                         "has_audio": False},
+            }  # fmt: skip
+        episode_rows["meta/episodes/chunk_index"] = np.zeros(len(self._episodes), dtype=np.int64)
+        episode_rows["meta/episodes/file_index"] = np.zeros(len(self._episodes), dtype=np.int64)
+        features["timestamp"] = {"dtype": "float32", "shape": [1], "names": None}
+        for name in ("frame_index", "episode_index", "index", "task_index"):
+            features[name] = {"dtype": "int64", "shape": [1], "names": None}
+        (self.root / EPISODES_PATH).parent.mkdir(parents=True, exist_ok=True)
+        pq.write_table(pa.table(episode_rows), self.root / EPISODES_PATH)
+        tasks_table = {"task": task_names, "task_index": np.arange(len(task_names), dtype=np.int64)}
+        pq.write_table(pa.table(tasks_table), self.root / "meta/tasks.parquet")
+        stats = {}
+        for name, moments in self._stats.items():
+            stats[name] = moments.as_dict((3, 1, 1) if name.startswith("observation.images.") else (-1,))
+        write_json_atomic(self.root / "meta/stats.json", stats)
+        info = {
+            "codebase_version": "v3.0",
+            "robot_type": self.robot_type,
+            "total_episodes": len(self._episodes),
+            "total_frames": int(starts[-1]),
+            "total_tasks": len(task_names),
+            "fps": self.fps,
+            "chunks_size": CHUNKS_SIZE,
+            "data_files_size_in_mb": self.data_file_mb,
+            "video_files_size_in_mb": self.video_file_mb,
+            "splits": {"train": f"0:{len(self._episodes)}"},
+            "data_path": DATA_PATH,
+            "video_path": VIDEO_PATH if self._cams else None,
+            "features": features,
+        }
+        write_json_atomic(self.root / "meta/info.json", info)  # last: its presence marks a complete dataset
+        return self.root
+
+    def __enter__(self) -> LeRobotV3Writer:
+        return self
+
+    def __exit__(self, kind: Any, value: Any, tb: Any) -> None:
+        if kind is not None:
+            self.abort()
+            return
+        try:
+            self.close()
+        except BaseException:
+            self.abort()
+            raise
+
+
 def write_lerobot_v3(
     root: str | Path,
-    episodes: Sequence[Mapping[str, Any]],
+    episodes: Iterable[Mapping[str, Any]],
     *,
     fps: int,
     task: str,
@@ -57,122 +310,40 @@ def write_lerobot_v3(
 ) -> Path:
     """Write episodes (``action``, ``qpos``, optional ``env_state``, ``images`` and ``task``) as a LeRobot v3 folder.
 
-    ``task``: the instruction of the episodes that carry no ``task`` of their own.
+    ``task``: the instruction of the episodes that carry no ``task`` of their own. ``episodes``
+    may be any iterable (a generator keeps one episode in memory at a time); see
+    :class:`LeRobotV3Writer`.
     """
-    pa, pq = _modules()
-
-    root = Path(root)
-    if not episodes:
-        raise ValueError("`episodes` expected at least one episode, got none")
-    if (root / "meta" / "info.json").exists():
-        raise ValueError(f"`root` {root} already holds a dataset; choose an empty folder")
-    lengths = [len(ep["action"]) for ep in episodes]
-    starts = np.concatenate([[0], np.cumsum(lengths)])
-    keys = [k for k in VECTORS if all(k in ep for ep in episodes)]
-    cams = sorted(episodes[0].get("images", {})) if episodes else []
-    columns: dict[str, Any] = {VECTORS[k]: _vector_column(pa, np.concatenate([ep[k] for ep in episodes])) for k in keys}
-    frame_index = np.concatenate([np.arange(n) for n in lengths])
-    columns["timestamp"] = pa.array((frame_index / fps).astype(np.float32))
-    columns["frame_index"] = pa.array(frame_index.astype(np.int64))
-    columns["episode_index"] = pa.array(np.repeat(np.arange(len(episodes)), lengths).astype(np.int64))
-    columns["index"] = pa.array(np.arange(starts[-1], dtype=np.int64))
-    episode_tasks = [str(ep.get("task") or task) for ep in episodes]
-    task_names = list(dict.fromkeys(episode_tasks))  # first-appearance order
-    task_of_episode = np.array([task_names.index(t) for t in episode_tasks], dtype=np.int64)
-    columns["task_index"] = pa.array(np.repeat(task_of_episode, lengths))
-    data_file = root / DATA_PATH.format(chunk_index=0, file_index=0)
-    data_file.parent.mkdir(parents=True, exist_ok=True)
-    pq.write_table(pa.table(columns), data_file)
-
-    episode_rows: dict[str, Any] = {
-        "episode_index": np.arange(len(episodes), dtype=np.int64),
-        "tasks": [[t] for t in episode_tasks],
-        "length": np.array(lengths, dtype=np.int64),
-        "data/chunk_index": np.zeros(len(episodes), dtype=np.int64),
-        "data/file_index": np.zeros(len(episodes), dtype=np.int64),
-        "dataset_from_index": starts[:-1].astype(np.int64),
-        "dataset_to_index": starts[1:].astype(np.int64),
-        "meta/episodes/chunk_index": np.zeros(len(episodes), dtype=np.int64),
-        "meta/episodes/file_index": np.zeros(len(episodes), dtype=np.int64),
-    }
-    features: dict[str, Any] = {
-        VECTORS[k]: {"dtype": "float32", "shape": [int(episodes[0][k].shape[1])], "names": None} for k in keys
-    }
-    for cam in cams:
-        key = f"observation.images.{cam}"
-        frames = np.concatenate([ep["images"][cam] for ep in episodes])
-        write_video(root / VIDEO_PATH.format(video_key=key, chunk_index=0, file_index=0), frames, fps)
-        episode_rows[f"videos/{key}/chunk_index"] = np.zeros(len(episodes), dtype=np.int64)
-        episode_rows[f"videos/{key}/file_index"] = np.zeros(len(episodes), dtype=np.int64)
-        episode_rows[f"videos/{key}/from_timestamp"] = starts[:-1] / fps
-        episode_rows[f"videos/{key}/to_timestamp"] = starts[1:] / fps
-        h, w = frames.shape[1:3]
-        features[key] = {
-            "dtype": "video",
-            "shape": [int(h), int(w), 3],
-            "names": ["height", "width", "channels"],
-            "info": {"video.fps": fps, "video.codec": "h264", "video.pix_fmt": "yuv420p"},
-        }
-    for name in ("timestamp",):
-        features[name] = {"dtype": "float32", "shape": [1], "names": None}
-    for name in ("frame_index", "episode_index", "index", "task_index"):
-        features[name] = {"dtype": "int64", "shape": [1], "names": None}
-    (root / EPISODES_PATH).parent.mkdir(parents=True, exist_ok=True)
-    pq.write_table(pa.table(episode_rows), root / EPISODES_PATH)
-    tasks_table = {"task": task_names, "task_index": np.arange(len(task_names), dtype=np.int64)}
-    pq.write_table(pa.table(tasks_table), root / "meta/tasks.parquet")
-    stats = {}
-    for k in keys:
-        values = np.concatenate([ep[k] for ep in episodes])
-        stats[VECTORS[k]] = {
-            "min": values.min(0).tolist(),
-            "max": values.max(0).tolist(),
-            "mean": values.mean(0).tolist(),
-            "std": values.std(0).tolist(),
-            "count": [len(values)],
-        }
-    write_json_atomic(root / "meta/stats.json", stats)
-    info = {
-        "codebase_version": "v3.0",
-        "robot_type": robot_type,
-        "total_episodes": len(episodes),
-        "total_frames": int(starts[-1]),
-        "total_tasks": len(task_names),
-        "fps": fps,
-        "chunks_size": 1000,
-        "data_files_size_in_mb": 100,
-        "video_files_size_in_mb": 200,
-        "splits": {"train": f"0:{len(episodes)}"},
-        "data_path": DATA_PATH,
-        "video_path": VIDEO_PATH if cams else None,
-        "features": features,
-    }
-    (root / "meta/info.json").write_text(json.dumps(info, indent=2) + "\n")
-    return root
+    with LeRobotV3Writer(root, fps=fps, task=task, robot_type=robot_type) as writer:
+        for episode in episodes:
+            writer.add_episode(episode)
+    return Path(root)
 
 
-def _decode_images(column: Any) -> np.ndarray:
-    """(S, H, W, 3) uint8 frames of an ``image`` feature (PNG/JPEG bytes in the parquet file)."""
-    Image = require("PIL.Image", "image features of LeRobot datasets")
-    frames = []
-    for cell in column.to_pylist():
-        data = cell["bytes"] if isinstance(cell, dict) else cell
-        if data is None:
-            raise ValueError("an image feature holds a path instead of bytes; only embedded images can be read")
-        frames.append(np.asarray(Image.open(io.BytesIO(data)).convert("RGB")))
-    return np.stack(frames)
+def _image_shape(spec: Mapping[str, Any], key: str, root: Path) -> tuple[int, int]:
+    """(H, W) of an image / video feature from its ``shape`` and ``names``."""
+    shape, names = list(spec.get("shape", [])), spec.get("names") or []
+    if len(shape) != 3:
+        raise ValueError(f"{root}: feature {key} expected a shape of 3 numbers, got {shape}")
+    if names and list(names)[:1] in (["channels"], ["channel"], ["c"]):
+        return int(shape[1]), int(shape[2])
+    return int(shape[0]), int(shape[1])
 
 
-def read_lerobot_v3(root: str | Path, *, videos: bool = True) -> list[dict[str, Any]]:
+def read_lerobot_v3(root: str | Path, *, videos: bool = True, lazy: bool = False) -> list[dict[str, Any]]:
     """Episodes of a LeRobot v3 folder: ``action``, ``qpos`` / ``env_state`` when present, ``images``, ``task``.
 
-    Reads every episodes and data file the metadata names; frames of a video feature are
-    decoded and cut by each episode's ``from_timestamp`` / ``to_timestamp``, frames of an
-    ``image`` feature (LIBERO's datasets) decoded from the data file. ``task``: the episode's
-    first task string (``meta/episodes`` ``tasks``, else ``meta/tasks.parquet`` by ``task_index``).
-    ``videos=False`` skips every camera.
+    Reads the data files the metadata names once each; a camera of a video feature is the
+    episode's frames from its ``from_timestamp`` on, of an ``image`` feature the PNG / JPEG
+    bytes in the data file (LIBERO's datasets). ``lazy``: cameras as frame sources that decode
+    a frame when asked for it (:class:`~beast.data.frames.VideoFrames`,
+    :class:`~beast.data.frames.EncodedFrames`; the encoded bytes stay in memory), else decoded
+    (S, H, W, 3) uint8 arrays. ``task``: the episode's first task string (``meta/episodes``
+    ``tasks``, else ``meta/tasks.parquet`` by ``task_index``). ``videos=False`` skips every camera.
     """
-    _, pq = _modules()
+    from beast.data.frames import EncodedFrames, VideoFrames, to_memory
+
+    pa, pq = _modules()
     root = Path(root)
     try:
         info = json.loads((root / "meta" / "info.json").read_text())
@@ -181,63 +352,95 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True) -> list[dict[str, 
     if not str(info.get("codebase_version", "")).startswith("v3"):
         raise ValueError(f"{root}: expected codebase_version v3.x, got {info.get('codebase_version')!r}")
     fps = info["fps"]
-    meta = pq.read_table(sorted((root / "meta" / "episodes").rglob("*.parquet"))).to_pydict()
+    features = info.get("features", {})
+    episode_files = sorted((root / "meta" / "episodes").rglob("*.parquet"))
+    if not episode_files:
+        raise ValueError(f"{root}: expected meta/episodes/*/*.parquet, found none")
+    meta = pa.concat_tables([pq.read_table(f) for f in episode_files], promote_options="default").to_pydict()
     tasks_file = root / "meta" / "tasks.parquet"
     task_names = {}
     if tasks_file.is_file():
         table = pq.read_table(tasks_file).to_pydict()
         names = table.get("task", table.get("__index_level_0__", []))  # pandas writes the index column
         task_names = dict(zip(table["task_index"], names, strict=True))
-    tables: dict[tuple[int, int], Any] = {}
-    frames_cache: dict[str, np.ndarray] = {}
-    out = []
-    inverse = {v: k for k, v in VECTORS.items()}
-    for i in range(len(meta["episode_index"])):
-        where = (meta["data/chunk_index"][i], meta["data/file_index"][i])
+    images = [k for k, spec in features.items() if spec.get("dtype") == "image"] if videos else []
+    video_keys = [k for k, spec in features.items() if spec.get("dtype") == "video"] if videos else []
+    tables: dict[tuple[int, int], dict[str, Any]] = {}
+
+    def data_file(where: tuple[int, int]) -> dict[str, Any]:
+        """The columns of one data file as arrays (read once), rows sorted by ``index``."""
         if where not in tables:
             path = root / info["data_path"].format(chunk_index=where[0], file_index=where[1])
-            tables[where] = pq.read_table(path)
-        table = tables[where]
-        index = np.asarray(table.column("index"))
-        rows = (index >= meta["dataset_from_index"][i]) & (index < meta["dataset_to_index"][i])
-        episode: dict[str, Any] = {}
-        for feature, ours in inverse.items():
-            if feature in table.column_names:
-                column = table.column(feature).combine_chunks()
-                flat = column.flatten().to_numpy(zero_copy_only=False).astype(np.float64)
-                episode[ours] = flat.reshape(len(column), -1)[rows]
+            try:
+                table = pq.read_table(path)
+            except (OSError, pa.ArrowInvalid) as exc:
+                raise ValueError(f"{path}: not a readable parquet data file ({exc})") from None
+            if "index" not in table.column_names:
+                raise ValueError(f"{path}: expected an `index` column")
+            index = np.asarray(table.column("index"))
+            order = np.argsort(index, kind="stable") if np.any(index[1:] < index[:-1]) else None
+            columns: dict[str, Any] = {"index": index if order is None else index[order]}
+            for feature, ours in ((v, k) for k, v in VECTORS.items()):
+                if feature in table.column_names:
+                    column = table.column(feature).combine_chunks()
+                    flat = column.flatten().to_numpy(zero_copy_only=False).astype(np.float64)
+                    values = flat.reshape(len(column), -1)
+                    columns[ours] = values if order is None else values[order]
+            if "task_index" in table.column_names:
+                task = np.asarray(table.column("task_index"))
+                columns["task_index"] = task if order is None else task[order]
+            for key in images:
+                if key in table.column_names:
+                    cells = table.column(key).to_pylist()
+                    cells = cells if order is None else [cells[i] for i in order]
+                    columns[key] = [c["bytes"] if isinstance(c, dict) else c for c in cells]
+            tables[where] = columns
+        return tables[where]
+
+    out = []
+    for i in range(len(meta["episode_index"])):
+        columns = data_file((meta["data/chunk_index"][i], meta["data/file_index"][i]))
+        lo, hi = np.searchsorted(columns["index"], [meta["dataset_from_index"][i], meta["dataset_to_index"][i]])
+        episode: dict[str, Any] = {k: columns[k][lo:hi] for k in VECTORS if k in columns}
         listed = meta.get("tasks", [None] * len(meta["episode_index"]))[i]
         if listed:
             episode["task"] = str(listed[0])
-        elif "task_index" in table.column_names and rows.any():
-            first = int(np.asarray(table.column("task_index"))[rows][0])
+        elif "task_index" in columns and hi > lo:
+            first = int(columns["task_index"][lo])
             if first in task_names:
                 episode["task"] = str(task_names[first])
         if videos:
             episode["images"] = {}
-            for key, spec in info["features"].items():
-                if spec.get("dtype") == "image":
-                    frames = _decode_images(table.column(key).take(np.flatnonzero(rows)))
+            source = f"{root}: episode {meta['episode_index'][i]}"
+            for key in images:
+                if key in columns:
+                    cells = columns[key][lo:hi]
+                    if any(c is None for c in cells):
+                        raise ValueError(f"{source}: an image of {key} is a path, not bytes; only embedded images can be read")
+                    h, w = _image_shape(features[key], key, root)
+                    frames = EncodedFrames(cells, (hi - lo, h, w, 3), source=f"{source} {key}")
                     episode["images"][key.removeprefix("observation.images.")] = frames
-                if spec.get("dtype") != "video":
-                    continue
+            for key in video_keys:
                 ci, fi = meta[f"videos/{key}/chunk_index"][i], meta[f"videos/{key}/file_index"][i]
                 path = root / info["video_path"].format(video_key=key, chunk_index=ci, file_index=fi)
-                if str(path) not in frames_cache:
-                    frames_cache[str(path)] = read_video(path)
-                start = round(meta[f"videos/{key}/from_timestamp"][i] * fps)
-                stop = round(meta[f"videos/{key}/to_timestamp"][i] * fps)
-                episode["images"][key.removeprefix("observation.images.")] = frames_cache[str(path)][start:stop]
+                h, w = _image_shape(features[key], key, root)
+                frames = VideoFrames(path, meta[f"videos/{key}/from_timestamp"][i], fps, (hi - lo, h, w, 3))
+                episode["images"][key.removeprefix("observation.images.")] = frames
+            if not lazy:
+                episode["images"] = {k: to_memory(v) for k, v in episode["images"].items()}
         out.append(episode)
     return out
 
 
 def hdf5_to_lerobot_v3(h5_path: str | Path, root: str | Path) -> Path:
-    """Convert a file written by ``beast record-demos`` (ACT layout) into a LeRobot v3 folder (every camera)."""
+    """Convert a file written by ``beast record-demos`` (ACT layout) into a LeRobot v3 folder (every camera).
+
+    Frames are read from the HDF5 file as they are written: one episode's frames are never all in memory.
+    """
     with read_hdf5(h5_path) as f:
         task = str(f.attrs.get("instruction", f.attrs.get("task", "unknown")))
         fps = int(f.attrs.get("fps", 50))
-    episodes = read_episodes(h5_path, cameras=None)
+    episodes = read_episodes(h5_path, cameras=None, lazy_images=True)
     for ep in episodes:
         ep.pop("qvel", None)
     return write_lerobot_v3(root, episodes, fps=fps, task=task)

@@ -36,6 +36,17 @@ class TrainConfig(ConfigMixin):
         keep_checkpoints: how many recent checkpoints to keep.
         val_episodes: the last episodes of the data held out for a validation loss (0: none).
         val_every: steps between validation losses.
+        num_workers: DataLoader worker processes that read and assemble batches (``None``: up
+            to 4 when camera frames are read lazily, else 0, which is faster for batches in
+            memory). The batches, and so the run, are the same for any number.
+        prefetch_factor: batches each worker prepares ahead.
+        image_cache: where camera frames come from. ``"auto"``: decoded into memory when they
+            take at most ``image_cache_gb``, else read lazily per batch; ``"memory"``, ``"lazy"``
+            force either.
+        image_cache_gb: the limit of ``"auto"`` in GiB of decoded uint8 frames.
+        random_shift: augment camera images by random shifts of up to this many pixels each
+            way (edges repeated, one shift per sample and camera; DrQ's augmentation, which the
+            official BEAST-F applies with 10 pixels at 224 and 4 at 112); 0: none.
     """
 
     steps: int = bounded(100_000, ge=1)
@@ -58,6 +69,11 @@ class TrainConfig(ConfigMixin):
     keep_checkpoints: int = bounded(2, ge=1)
     val_episodes: int = bounded(0, ge=0)
     val_every: int = bounded(1_000, ge=1)
+    num_workers: int | None = bounded(None, ge=0)
+    prefetch_factor: int = bounded(2, ge=1)
+    image_cache: Literal["auto", "memory", "lazy"] = "auto"
+    image_cache_gb: float = bounded(2.0, ge=0)
+    random_shift: int = bounded(0, ge=0)
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -4,9 +4,13 @@ Multi-GPU and multi-node runs go through ``torchrun`` (PyTorch's DDP launcher): 
 ``torchrun --nproc_per_node K -m beast.cli train ...``, each process trains on its own
 batches, gradients are averaged by ``DistributedDataParallel``, and rank 0 writes the files.
 
-Reproducibility: the batch of step ``s`` and the random numbers of the model (dropout, the
-CVAE sample) are drawn from generators seeded by ``(seed, s, rank)``, so a resumed run
-continues exactly like an uninterrupted one on the same device.
+Data: batches are read and assembled by DataLoader workers (``train.num_workers``); camera
+frames are decoded into memory when they fit ``train.image_cache_gb``, else read per batch.
+
+Reproducibility: the batch of step ``s`` (:class:`beast.data.loader.StepBatchSampler`: epoch
+permutations sharded across ranks, augmentation seeded by the step) and the random numbers of
+the model (dropout, the CVAE sample) depend only on ``(seed, s, rank)``, so a resumed run
+continues exactly like an uninterrupted one on the same device, with any number of workers.
 """
 
 from __future__ import annotations
@@ -31,8 +35,9 @@ from torch import nn
 from beast import _arrays as xp
 from beast._io import POLICY_FILE, check_output_target, write_json_atomic, write_text_atomic
 from beast._progress import JobProgress
-from beast.data import ChunkDataset, load_demonstrations
+from beast.data import ChunkDataset, cache_images, load_demonstrations
 from beast.data.chunks import move_batch
+from beast.data.loader import StepBatchSampler, default_workers, make_loader
 from beast.errors import MissingDependencyError
 from beast.policies.pretrained import (
     CONFIG_FILE,
@@ -202,9 +207,13 @@ def train(
         torch.cuda.set_device(device)
 
     cameras = policy_config.cameras if policy_config.obs == "pixels" else ()
-    episodes = load_demonstrations(data, cameras=cameras)
+    episodes = load_demonstrations(data, cameras=cameras, images="lazy")
     if cameras:  # pixel policies never read the object pose (tasks with different poses can then mix)
         episodes = [replace(ep, env_state=None) for ep in episodes]
+        if cfg.image_cache != "lazy":
+            limit = cfg.image_cache_gb if cfg.image_cache == "auto" else None
+            cached = cache_images(episodes, limit)
+            logger.info("camera frames %s", "decoded into memory" if cached else "read lazily per batch")
     if cfg.val_episodes >= len(episodes):
         raise ValueError(f"`val_episodes` expected < {len(episodes)} episodes in {data}, got {cfg.val_episodes}")
     split = len(episodes) - cfg.val_episodes
@@ -299,17 +308,23 @@ def train(
             scaler_state=scaler.state_dict() if scale_loss else None, keep=cfg.keep_checkpoints,
         )  # fmt: skip
 
+    sampler = StepBatchSampler(
+        len(train_set), cfg.batch_size, cfg.seed, start, cfg.steps, rank=rank, world_size=world
+    )  # fmt: skip
+    workers = cfg.num_workers if cfg.num_workers is not None else default_workers(train_set)
+    loader = make_loader(
+        train_set, sampler, seed=cfg.seed, num_workers=workers, pin_memory=device.type == "cuda",
+        prefetch_factor=cfg.prefetch_factor, shift=cfg.random_shift,
+    )  # fmt: skip
     bar = JobProgress(f"train {policy}", cfg.steps, start=start, enabled=progress and rank == 0)
     window: dict[str, list[float]] = {}
     t0, last_log_time, last_log_step = time.perf_counter(), time.perf_counter(), start
     loss_value = float("nan")
     with _discard_unless_checkpointed(out, enabled=not resume and rank == 0):
-        for step in range(start, cfg.steps):
+        for step, batch in zip(range(start, cfg.steps), loader, strict=True):
             net.train()
-            rng = np.random.default_rng([cfg.seed, step, rank])
-            torch.manual_seed(int(rng.integers(2**62)))
-            rows = rng.integers(len(train_set), size=cfg.batch_size)
-            batch = move_batch(train_set.batch(rows), device)
+            torch.manual_seed(int(np.random.default_rng([cfg.seed, step, rank]).integers(2**62)))
+            batch = move_batch(batch, device)
             factor = lr_factor(step, cfg)
             for group in optimizer.param_groups:
                 group["lr"] = group["base_lr"] * factor
