@@ -5,7 +5,9 @@ frame anywhere in a file decodes after at most one other: random single-frame re
 run at 2000-3000 frames/s instead of about 200 with ffmpeg's default GOP of 250.
 :func:`read_frame` keeps one open decoder per file and process (at most
 :data:`MAX_OPEN_VIDEOS`, least recently used closed first) and decodes forward without seeking
-when the next frame asked for follows the last one.
+when the next frame asked for follows the last one. Frames are converted to RGB on one thread
+(``threads=1``): swscale's automatic thread pool does not survive ``fork``, and DataLoader
+workers forked after the parent converted a frame would hang.
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ def read_video(path: str | Path) -> np.ndarray:
         raise ValueError(f"{path}: video file not found")
     try:
         with av.open(str(path)) as container:
-            frames = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
+            frames = [f.to_ndarray(format="rgb24", threads=1) for f in container.decode(video=0)]
     except (av.error.FFmpegError, OSError, ValueError) as exc:
         raise _error(path, exc) from None
     if not frames:
@@ -70,11 +72,12 @@ class VideoWriter:
         self.path, self.fps, self.frames_written = Path(path), int(fps), 0
         self.keyframe_interval, self.crf = keyframe_interval, crf
         self._atomic = self._container = self._stream = None
+        self._bytes = 0
 
     def _open(self, height: int, width: int) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._atomic = atomic_path(self.path)
-        tmp = self._tmp = self._atomic.__enter__()
+        tmp = self._atomic.__enter__()
         self._container = self._av.open(str(tmp), "w", format="mp4")
         options = {"crf": str(self.crf)}
         if self.keyframe_interval is not None:
@@ -86,13 +89,13 @@ class VideoWriter:
 
     @property
     def nbytes(self) -> int:
-        """Bytes of the file so far (0 before the first frame)."""
-        if self._container is None:
-            return 0
-        try:
-            return os.path.getsize(self._tmp)
-        except OSError:
-            return 0
+        """Bytes of encoded video so far (the encoder holds back a few frames until :meth:`close`)."""
+        return self._bytes
+
+    def _mux(self, packets: Any) -> None:
+        for packet in packets:
+            self._bytes += packet.size
+            self._container.mux(packet)
 
     def write(self, frames: np.ndarray) -> None:
         """Append uint8 RGB frames (N, H, W, 3), H and W even, the size of the first ones written."""
@@ -109,14 +112,14 @@ class VideoWriter:
         for image in frames:
             frame = self._av.VideoFrame.from_ndarray(image, format="rgb24")
             frame.pts, frame.time_base = self.frames_written, Fraction(1, self.fps)
-            self._container.mux(self._stream.encode(frame))
+            self._mux(self._stream.encode(frame))
             self.frames_written += 1
 
     def close(self) -> Path:
         """Flush and move the file into place (a writer that wrote nothing raises ``ValueError``)."""
         if self._container is None:
             raise ValueError(f"`frames` expected at least one frame for {self.path}, got none")
-        self._container.mux(self._stream.encode())
+        self._mux(self._stream.encode())
         self._container.close()
         self._container = None
         self._atomic.__exit__(None, None, None)
@@ -172,7 +175,7 @@ class _Cursor:
         try:
             ahead = self.last is not None and 0 < seconds - self.last.time <= _FORWARD_FRAMES * 2 * tolerance
             if self.last is not None and abs(self.last.time - seconds) <= tolerance:
-                return self.last.to_ndarray(format="rgb24")
+                return self.last.to_ndarray(format="rgb24", threads=1)
             if not ahead:
                 self._decode_from(seconds)
             for frame in self.frames:
@@ -187,7 +190,7 @@ class _Cursor:
             found = "the end of the file" if self.last is None else f"a frame at {self.last.time:.4f} s"
             self.last = None
             raise ValueError(f"{self.path}: no frame at {seconds:.4f} s (+-{tolerance:.4f} s); found {found}")
-        return self.last.to_ndarray(format="rgb24")
+        return self.last.to_ndarray(format="rgb24", threads=1)
 
     def close(self) -> None:
         self.container.close()
