@@ -56,7 +56,7 @@ def test_lazy_video_frames_equal_the_decoded_video_in_any_order(lerobot_root):
     for e in range(3):
         np.testing.assert_array_equal(to_memory(lazy[e].images["top"]), eager[e].images["top"])
     originals = _episodes()
-    assert np.abs(eager[1].images["top"].astype(float) - originals[1]["images"]["top"]).mean() < 10  # lossy H.264 (4:2:0 chroma at 16x24)
+    assert np.abs(eager[1].images["top"].astype(float) - originals[1]["images"]["top"]).mean() < 10  # lossy H.264
     with pytest.raises(IndexError, match="outside the episode's 31 frames"):
         lazy[1].images["top"][31]
 
@@ -226,3 +226,42 @@ def test_a_failing_writer_leaves_no_folder(tmp_path):
             for ep in episodes:
                 writer.add_episode(ep)
     assert not (tmp_path / "ds").exists()
+
+
+def test_streaming_stats_equal_the_concatenated_ones():
+    from beast.data import Episode
+
+    rng = np.random.default_rng(4)
+    episodes = [Episode(rng.normal(size=(n, 3)) * 7 + 1e3, rng.normal(size=(n, 2))) for n in (1, 9, 33, 2)]
+    stats = ChunkDataset(episodes, 4).stats()
+    for key in ("action", "qpos"):
+        x = np.concatenate([getattr(ep, key) for ep in episodes]).astype(np.float64)
+        np.testing.assert_allclose(stats[key]["mean"], x.mean(0), rtol=1e-12)
+        np.testing.assert_allclose(stats[key]["std"], x.std(0), rtol=1e-12)
+
+
+# ---------------------------------------------------------------- what a dataset lacks
+def test_training_names_what_the_data_lacks_and_the_setting_that_fits(lerobot_root, tmp_path):
+    from beast.training import make_configs, train
+
+    pcfg, tcfg = make_configs("beast-act", overrides={"train.steps": 1})  # obs='state' needs the object pose
+    fits = r"observation.environment_state.*policy.obs=pixels policy.cameras=\[\"top\", \"wrist\"\]"
+    with pytest.raises(ValueError, match=fits):
+        train("beast-act", lerobot_root, tmp_path / "a", policy_config=pcfg, train_config=tcfg, progress=False)
+    pcfg, tcfg = make_configs("beast-act", overrides={"policy.obs": "pixels", "policy.cameras": ["front"]})
+    with pytest.raises(ValueError, match=r"includes \['front'\], which it lacks .*some of \[\"top\", \"wrist\"\]"):
+        train("beast-act", lerobot_root, tmp_path / "b", policy_config=pcfg, train_config=tcfg, progress=False)
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_tasks_are_stored_as_lerobot_stores_them(lerobot_root):
+    """LeRobot reads an item's task as the pandas index label of its task_index row."""
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(lerobot_root / "meta/tasks.parquet")
+    assert table.column_names == ["task_index", "__index_level_0__"]
+    assert json.loads(table.schema.metadata[b"pandas"])["index_columns"] == ["__index_level_0__"]
+    assert table.column("__index_level_0__").to_pylist() == ["task 0", "task 1"]
+    pandas = pytest.importorskip("pandas")
+    frame = pandas.read_parquet(lerobot_root / "meta/tasks.parquet")
+    assert list(frame.index) == ["task 0", "task 1"] and list(frame["task_index"]) == [0, 1]

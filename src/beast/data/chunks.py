@@ -113,9 +113,13 @@ class ChunkDataset:
         chunk = self.episodes[e].action[t : t + self.chunk_size]
         return np.concatenate([chunk, np.repeat(chunk[-1:], self.chunk_size - len(chunk), axis=0)])
 
-    def action_chunks(self) -> np.ndarray:
-        """The action chunk of every sample, (len(self), T, D) float64, padded as in :meth:`batch` (no images read)."""
-        return np.stack([self._chunk(e, t) for e, t in self.index]).astype(np.float64)
+    def action_chunks(self, rows: np.ndarray | None = None) -> np.ndarray:
+        """The action chunk of every sample (or of ``rows``), (B, T, D) float64, padded as in :meth:`batch`.
+
+        No images are read.
+        """
+        index = self.index if rows is None else self.index[rows]
+        return np.stack([self._chunk(e, t) for e, t in index]).astype(np.float64)
 
     def batch(self, rows: np.ndarray) -> dict[str, torch.Tensor]:
         """The samples ``self.index[rows]`` as a dict of CPU tensors (float32; ``images`` uint8)."""

@@ -21,7 +21,7 @@ from beast.data.hdf5 import HDF5_SUFFIXES, natural_key, read_episodes
 from beast.data.synthetic import smooth_chunks
 
 __all__ = [
-    "Episode", "cache_images", "load_array", "load_demonstrations", "load_episodes", "sliding_chunks",
+    "Episode", "cache_images", "camera_names", "load_array", "load_demonstrations", "load_episodes", "sliding_chunks",
     "synthetic_episodes",
 ]
 
@@ -31,14 +31,14 @@ class Episode:
     """One demonstration: ``action`` (S, D), ``qpos`` (S, J), ``env_state`` (S, E), ``images[cam]`` (S, H, W, 3) uint8.
 
     Stored as float32. ``images[cam]`` is an array or a lazy frame source (:mod:`beast.data.frames`):
-    ``images[cam][t]`` is frame ``t`` either way. ``task``: its language instruction, when the data has one (LeRobot's ``tasks``, an HDF5
-    ``instruction`` attribute).
+    ``images[cam][t]`` is frame ``t`` either way. ``task``: its language instruction, when the data
+    has one (LeRobot's ``tasks``, an HDF5 ``instruction`` attribute).
     """
 
     action: np.ndarray
     qpos: np.ndarray
     env_state: np.ndarray | None = None
-    images: dict[str, np.ndarray] = field(default_factory=dict)
+    images: dict[str, Any] = field(default_factory=dict)
     task: str | None = None
 
     def __post_init__(self) -> None:  # the policies compute in float32
@@ -147,6 +147,33 @@ def _episode_dicts(path: Path, cameras: Sequence[str], require_state: bool, lazy
     if not path.exists():
         raise ValueError(f"`data` expected an existing ACT-layout HDF5 file or a LeRobot v3 folder, got {path}")
     raise ValueError(f"`data` expected an ACT-layout .h5/.hdf5 file or a LeRobot v3 folder, got {path}")
+
+
+def camera_names(path: str | Path) -> list[str]:
+    """The cameras a demonstrations file or folder holds (LeRobot ``observation.images.<cam>``, HDF5 ``images/<cam>``).
+
+    Read from the metadata (LeRobot ``meta/info.json``) or the first episode (HDF5); nothing decoded.
+    """
+    path = Path(path)
+    if path.is_dir() and (path / "meta" / "info.json").is_file():
+        import json
+
+        try:
+            features = json.loads((path / "meta" / "info.json").read_text()).get("features", {})
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path}: meta/info.json is not readable JSON ({exc})") from None
+        return sorted(
+            k.removeprefix("observation.images.") for k, v in features.items() if v.get("dtype") in ("video", "image")
+        )
+    files = sorted(path.glob("*.h5")) + sorted(path.glob("*.hdf5")) if path.is_dir() else [path]
+    if not files or files[0].suffix not in HDF5_SUFFIXES or not files[0].is_file():
+        return []
+    from beast.data.hdf5 import read_hdf5
+
+    with read_hdf5(files[0]) as f:
+        group = f if "action" in f else next((f[k] for k in sorted(f, key=natural_key) if "action" in f[k]), f)
+        images = group.get("observations/images")
+        return sorted(images) if images is not None else []
 
 
 def load_demonstrations(

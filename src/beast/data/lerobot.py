@@ -83,6 +83,30 @@ class _Moments:
                 "count": [int(self.count)]}  # fmt: skip
 
 
+def _tasks_table(pa: Any, task_names: list[str]) -> Any:
+    """``meta/tasks.parquet`` as LeRobot writes it: a pandas frame of ``task_index`` indexed by the task strings.
+
+    LeRobot reads an item's ``task`` as the index label of its ``task_index`` row, so the strings
+    must be the (pandas) index, stored in the column ``__index_level_0__`` with pandas' metadata.
+    """
+    pandas_meta = {
+        "index_columns": ["__index_level_0__"],
+        "column_indexes": [{"name": None, "field_name": None, "pandas_type": "unicode", "numpy_type": "object",
+                            "metadata": {"encoding": "UTF-8"}}],
+        "columns": [
+            {"name": "task_index", "field_name": "task_index", "pandas_type": "int64", "numpy_type": "int64",
+             "metadata": None},
+            {"name": None, "field_name": "__index_level_0__", "pandas_type": "unicode", "numpy_type": "object",
+             "metadata": None},
+        ],
+        "attributes": {},
+        "creator": {"library": "pyarrow", "version": pa.__version__},
+        "pandas_version": "2.2.3",
+    }  # fmt: skip
+    table = pa.table({"task_index": np.arange(len(task_names), dtype=np.int64), "__index_level_0__": task_names})
+    return table.replace_schema_metadata({b"pandas": json.dumps(pandas_meta).encode()})
+
+
 class LeRobotV3Writer:
     """Writes episodes one at a time into a LeRobot v3.0 folder, in bounded memory.
 
@@ -143,7 +167,8 @@ class LeRobotV3Writer:
             self._keys, self._cams = keys, cams
         if keys != self._keys or cams != self._cams:
             raise ValueError(
-                f"episode {len(self._episodes)} has {keys} and cameras {cams}; the first had {self._keys} and {self._cams}"
+                f"episode {len(self._episodes)} has {keys} and cameras {cams}; "
+                f"the first had {self._keys} and {self._cams}"
             )
         for k in keys:
             values = np.asarray(episode[k], dtype=np.float64)
@@ -262,8 +287,7 @@ class LeRobotV3Writer:
             features[name] = {"dtype": "int64", "shape": [1], "names": None}
         (self.root / EPISODES_PATH).parent.mkdir(parents=True, exist_ok=True)
         pq.write_table(pa.table(episode_rows), self.root / EPISODES_PATH)
-        tasks_table = {"task": task_names, "task_index": np.arange(len(task_names), dtype=np.int64)}
-        pq.write_table(pa.table(tasks_table), self.root / "meta/tasks.parquet")
+        pq.write_table(_tasks_table(pa, task_names), self.root / "meta/tasks.parquet")
         stats = {}
         for name, moments in self._stats.items():
             stats[name] = moments.as_dict((3, 1, 1) if name.startswith("observation.images.") else (-1,))
@@ -361,7 +385,8 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True, lazy: bool = False
     task_names = {}
     if tasks_file.is_file():
         table = pq.read_table(tasks_file).to_pydict()
-        names = table.get("task", table.get("__index_level_0__", []))  # pandas writes the index column
+        # LeRobot (and we) keep the strings in the pandas index column; early exports had a `task` column
+        names = table.get("__index_level_0__", table.get("task", []))
         task_names = dict(zip(table["task_index"], names, strict=True))
     images = [k for k, spec in features.items() if spec.get("dtype") == "image"] if videos else []
     video_keys = [k for k, spec in features.items() if spec.get("dtype") == "video"] if videos else []
@@ -416,7 +441,9 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True, lazy: bool = False
                 if key in columns:
                     cells = columns[key][lo:hi]
                     if any(c is None for c in cells):
-                        raise ValueError(f"{source}: an image of {key} is a path, not bytes; only embedded images can be read")
+                        raise ValueError(
+                            f"{source}: an image of {key} is a path, not bytes; only embedded images can be read"
+                        )
                     h, w = _image_shape(features[key], key, root)
                     frames = EncodedFrames(cells, (hi - lo, h, w, 3), source=f"{source} {key}")
                     episode["images"][key.removeprefix("observation.images.")] = frames

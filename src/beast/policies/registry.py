@@ -59,6 +59,9 @@ def policy_spec(policy: str) -> PolicySpec:
     return POLICIES[policy]
 
 
+FAST_FIT_CHUNKS = 50_000  # chunks FAST fits on at most (50 x 14 float64 each: 280 MB)
+
+
 def fit_tokenizer(config: Any, data: ChunkDataset | np.ndarray) -> TokenizerBase | None:
     """The tokenizer a policy config asks for, fitted on the training data; ``None`` for ACT.
 
@@ -69,7 +72,13 @@ def fit_tokenizer(config: Any, data: ChunkDataset | np.ndarray) -> TokenizerBase
     if tok is None:
         return None
     if isinstance(data, ChunkDataset):
-        data = data.action_chunks() if isinstance(tok, FastTokenizer) else data.all_actions()
+        if isinstance(tok, FastTokenizer):  # its BPE needs chunks; a seeded subset bounds memory on large data
+            rows = None
+            if len(data) > FAST_FIT_CHUNKS:
+                rows = np.sort(np.random.default_rng(0).choice(len(data), FAST_FIT_CHUNKS, replace=False))
+            data = data.action_chunks(rows)
+        else:
+            data = data.all_actions()
     return tok.fit(data)
 
 

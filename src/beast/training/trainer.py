@@ -16,6 +16,7 @@ continues exactly like an uninterrupted one on the same device, with any number 
 from __future__ import annotations
 
 import csv
+import json
 import logging
 import math
 import os
@@ -37,6 +38,7 @@ from beast._io import POLICY_FILE, check_output_target, write_json_atomic, write
 from beast._progress import JobProgress
 from beast.data import ChunkDataset, cache_images, load_demonstrations
 from beast.data.chunks import move_batch
+from beast.data.episodes import camera_names
 from beast.data.loader import StepBatchSampler, default_workers, make_loader
 from beast.errors import MissingDependencyError
 from beast.policies.pretrained import (
@@ -207,6 +209,7 @@ def train(
         torch.cuda.set_device(device)
 
     cameras = policy_config.cameras if policy_config.obs == "pixels" else ()
+    _check_cameras(data, cameras)
     episodes = load_demonstrations(data, cameras=cameras, images="lazy")
     if cameras:  # pixel policies never read the object pose (tasks with different poses can then mix)
         episodes = [replace(ep, env_state=None) for ep in episodes]
@@ -219,6 +222,17 @@ def train(
     split = len(episodes) - cfg.val_episodes
     train_set = ChunkDataset(episodes[:split], policy_config.chunk_size, cameras=cameras)
     val_set = ChunkDataset(episodes[split:], policy_config.chunk_size, cameras=cameras) if cfg.val_episodes else None
+    if policy_config.obs == "state" and train_set.env_state_dim == 0:
+        have = camera_names(data)
+        hint = (
+            f"train on its cameras instead: policy.obs=pixels policy.cameras={json.dumps(have)}"
+            if have
+            else "it has no cameras either, so record the object pose with the demonstrations"
+        )
+        raise ValueError(
+            f"`data` {data}: policy.obs='state' reads the object pose (LeRobot feature "
+            f"`observation.environment_state`, HDF5 `observations/env_state`), which these episodes lack; {hint}"
+        )
     if not resume:
         changes = dict(
             state_dim=train_set.state_dim, env_state_dim=train_set.env_state_dim, action_dim=train_set.action_dim
@@ -371,6 +385,20 @@ def train(
     if world > 1:
         dist.barrier()
     return TrainResult(out, cfg.steps, loss_value, wall, history)
+
+
+def _check_cameras(data: str | Path, cameras: tuple[str, ...]) -> None:
+    """Every camera a pixel policy asks for is in ``data``, or one error naming the ones it has."""
+    if not cameras:
+        return
+    have = camera_names(data)
+    missing = [c for c in cameras if c not in have]
+    if missing:
+        fix = f"set policy.cameras to some of {json.dumps(have)}" if have else "record demonstrations with cameras"
+        raise ValueError(
+            f"`data` {data}: policy.cameras {list(cameras)} includes {missing}, which it lacks (it has "
+            f"{have or 'no cameras'}); {fix}"
+        )
 
 
 @torch.no_grad()
