@@ -173,8 +173,10 @@ def main() -> None:
         return format(entry[key], spec) if key in entry else "error"
 
     print()
-    print("| episodes | frames | train peak MB (main / worker) | ours 0 / 1 / 2 workers (samples/s) | 2 vs 0 "
-          "| ours first batch (s) | LeRobot default 0 / 1 / 2 | LeRobot PyAV 0 / 1 / 2 | LeRobot first batch (s) |")
+    print(
+        "| episodes | frames | train peak MB (main / worker) | ours 0 / 1 / 2 workers (samples/s) | 2 vs 0 "
+        "| ours first batch (s) | LeRobot default 0 / 1 / 2 | LeRobot PyAV 0 / 1 / 2 | LeRobot first batch (s) |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for row in results:
         ours = " / ".join(fmt(row[f"ours_{w}"], "samples_per_s", ".0f") for w in (0, 1, 2))
@@ -184,8 +186,10 @@ def main() -> None:
         lr_first = fmt(row.get("lerobot_default_0", {}), "first_batch_s", ".1f")
         train = row["train"]
         peak = f"{fmt(train, 'main_peak_mb', '.0f')} / {fmt(train, 'worker_peak_mb', '.0f')}"
-        print(f"| {row['episodes']} | {row['frames']} | {peak} | {ours} | {ratio:.2f}x "
-              f"| {fmt(row['ours_0'], 'first_batch_s', '.2f')} | {lr['default']} | {lr['pyav']} | {lr_first} |")
+        print(
+            f"| {row['episodes']} | {row['frames']} | {peak} | {ours} | {ratio:.2f}x "
+            f"| {fmt(row['ours_0'], 'first_batch_s', '.2f')} | {lr['default']} | {lr['pyav']} | {lr_first} |"
+        )
     from beast._io import write_json_atomic
 
     write_json_atomic(args.root / "data_scale.json", {"results": results})

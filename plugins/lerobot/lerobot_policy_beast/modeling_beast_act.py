@@ -103,7 +103,7 @@ class BeastACTPolicy(PreTrainedPolicy):
 
     def reset(self) -> None:
         """Call at the start of every episode."""
-        self._queue: deque[Tensor] = deque([], maxlen=self.config.n_action_steps)
+        self._queue: deque[Tensor] = deque(maxlen=self.config.n_action_steps)
         self._last_action: Tensor | None = None
 
     def _batch(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:

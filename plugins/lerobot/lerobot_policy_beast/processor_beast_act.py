@@ -22,10 +22,14 @@ from lerobot_policy_beast.configuration_beast_act import BeastACTConfig
 __all__ = ["make_beast_act_pre_post_processors"]
 
 
+Pre = PolicyProcessorPipeline[dict[str, Any], dict[str, Any]]
+Post = PolicyProcessorPipeline[PolicyAction, PolicyAction]
+
+
 def make_beast_act_pre_post_processors(
     config: BeastACTConfig, dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None
-) -> tuple[PolicyProcessorPipeline[dict[str, Any], dict[str, Any]], PolicyProcessorPipeline[PolicyAction, PolicyAction]]:
-    """Inputs: renamed, batched, on ``config.device``, state and action standardised; outputs unstandardised, on the CPU."""
+) -> tuple[Pre, Post]:
+    """Inputs renamed, batched, on ``config.device``, state and action standardised; outputs back, on the CPU."""
     features = {**config.input_features, **config.output_features}
     pre = [
         RenameObservationsProcessorStep(rename_map={}),

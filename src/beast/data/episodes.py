@@ -21,7 +21,13 @@ from beast.data.hdf5 import HDF5_SUFFIXES, natural_key, read_episodes
 from beast.data.synthetic import smooth_chunks
 
 __all__ = [
-    "Episode", "cache_images", "camera_names", "load_array", "load_demonstrations", "load_episodes", "sliding_chunks",
+    "Episode",
+    "cache_images",
+    "camera_names",
+    "load_array",
+    "load_demonstrations",
+    "load_episodes",
+    "sliding_chunks",
     "synthetic_episodes",
 ]
 

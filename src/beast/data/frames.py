@@ -22,7 +22,13 @@ from beast.data.video import close_videos, read_frame
 from beast.errors import require
 
 __all__ = [
-    "EncodedFrames", "FrameSource", "HDF5Frames", "VideoFrames", "close_open_files", "frames_nbytes", "to_memory",
+    "EncodedFrames",
+    "FrameSource",
+    "HDF5Frames",
+    "VideoFrames",
+    "close_open_files",
+    "frames_nbytes",
+    "to_memory",
 ]
 
 

@@ -197,8 +197,10 @@ class LeRobotV3Writer:
             start = self._video_frames[cam]
             stats = self._stats.setdefault(key, _Moments())
             for lo in range(0, n, 64):
-                block = np.asarray(frames[lo : lo + 64]) if isinstance(frames, np.ndarray) else np.stack(
-                    [frames[t] for t in range(lo, min(n, lo + 64))]
+                block = (
+                    np.asarray(frames[lo : lo + 64])
+                    if isinstance(frames, np.ndarray)
+                    else np.stack([frames[t] for t in range(lo, min(n, lo + 64))])
                 )
                 writer.write(block)
                 stats.add(block[:, ::2, ::2].reshape(-1, 3) / 255.0)

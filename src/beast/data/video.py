@@ -24,7 +24,12 @@ from beast._io import atomic_path
 from beast.errors import require
 
 __all__ = [
-    "DATASET_KEYFRAME_INTERVAL", "MAX_OPEN_VIDEOS", "VideoWriter", "close_videos", "read_frame", "read_video",
+    "DATASET_KEYFRAME_INTERVAL",
+    "MAX_OPEN_VIDEOS",
+    "VideoWriter",
+    "close_videos",
+    "read_frame",
+    "read_video",
     "write_video",
 ]
 
@@ -37,6 +42,20 @@ def _error(path: Path, exc: BaseException) -> ValueError:
     return ValueError(f"{path}: not a readable video ({' '.join(str(exc).split())})")
 
 
+_ONE_THREAD = {"threads": 1}  # PyAV < 16 has no `threads` (nor a thread pool to avoid)
+
+
+def _rgb(frame: Any) -> np.ndarray:
+    """A decoded frame as (H, W, 3) uint8 RGB, converted on one thread."""
+    try:
+        return frame.to_ndarray(format="rgb24", **_ONE_THREAD)
+    except TypeError:
+        if not _ONE_THREAD:
+            raise
+        _ONE_THREAD.clear()
+        return frame.to_ndarray(format="rgb24")
+
+
 def read_video(path: str | Path) -> np.ndarray:
     """Every frame of a video file as uint8 RGB (T, H, W, 3); an unreadable file raises ``ValueError`` naming it."""
     av = require("av", "reading videos")
@@ -45,7 +64,7 @@ def read_video(path: str | Path) -> np.ndarray:
         raise ValueError(f"{path}: video file not found")
     try:
         with av.open(str(path)) as container:
-            frames = [f.to_ndarray(format="rgb24", threads=1) for f in container.decode(video=0)]
+            frames = [_rgb(f) for f in container.decode(video=0)]
     except (av.error.FFmpegError, OSError, ValueError) as exc:
         raise _error(path, exc) from None
     if not frames:
@@ -175,7 +194,7 @@ class _Cursor:
         try:
             ahead = self.last is not None and 0 < seconds - self.last.time <= _FORWARD_FRAMES * 2 * tolerance
             if self.last is not None and abs(self.last.time - seconds) <= tolerance:
-                return self.last.to_ndarray(format="rgb24", threads=1)
+                return _rgb(self.last)
             if not ahead:
                 self._decode_from(seconds)
             for frame in self.frames:
@@ -190,7 +209,7 @@ class _Cursor:
             found = "the end of the file" if self.last is None else f"a frame at {self.last.time:.4f} s"
             self.last = None
             raise ValueError(f"{self.path}: no frame at {seconds:.4f} s (+-{tolerance:.4f} s); found {found}")
-        return self.last.to_ndarray(format="rgb24", threads=1)
+        return _rgb(self.last)
 
     def close(self) -> None:
         self.container.close()

@@ -217,8 +217,9 @@ class ACTPolicy(ChunkPolicy):
         """Raw joint-position chunks (B, T, D) for a batch of observations, latent zero.
 
         ``init_action`` (B, D): the last executed actions (BEAST-ACT fixes the first control
-        point to them; default: ``qpos`` where it has D dimensions, else nothing is fixed). ``init_velocity`` (B, D), raw units per second:
-        BEAST-ACT also fixes the second control point so the velocity is continuous (C1).
+        point to them; default: ``qpos`` where it has D dimensions, else nothing is fixed).
+        ``init_velocity`` (B, D), raw units per second: BEAST-ACT also fixes the second control
+        point so the velocity is continuous (C1).
         ACT ignores both. ``return_valid``: also the validity mask (B,), always true here.
         """
         cfg = self.config

@@ -1,0 +1,146 @@
+"""Against the real LeRobot (0.4.4), in its own virtual environment: ``make test-lerobot``.
+
+Our v3 exports read by ``LeRobotDataset`` (task strings, images, statistics), LeRobot's own
+datasets read by ``beast``, ``lerobot-train`` with ``--policy.type=act`` and ``beast_act`` on an
+export, the trained ``beast_act`` loaded back through LeRobot's factory, and ``lerobot-eval`` on
+gym-aloha when it is installed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+lerobot = pytest.importorskip("lerobot")
+
+from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: E402
+
+from beast.data import load_demonstrations, smooth_chunks  # noqa: E402
+from beast.data.lerobot import read_lerobot_v3, write_lerobot_v3  # noqa: E402
+
+BIN = Path(sys.executable).parent
+ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+TINY = ["--policy.hidden_dim=32", "--policy.n_heads=4", "--policy.dim_feedforward=64", "--policy.n_encoder_layers=1",
+        "--policy.n_decoder_layers=1", "--policy.n_vae_encoder_layers=1", "--policy.num_basis=5"]  # fmt: skip
+
+
+def _export(root: Path, *, size=(64, 64), episodes=4, steps=60, tasks=("pick up the cube", "open the drawer")) -> Path:
+    rng = np.random.default_rng(0)
+    eps = []
+    for e in range(episodes):
+        action = smooth_chunks(1, steps, 14, seed=e)[0] * 0.5
+        base = rng.integers(0, 255, (1, *size, 3))
+        frames = np.clip(base + np.arange(steps)[:, None, None, None], 0, 255).astype(np.uint8)
+        eps.append({"action": action, "qpos": np.concatenate([action[:1], action[:-1]]), "images": {"top": frames},
+                    "task": tasks[e % len(tasks)]})  # fmt: skip
+    return write_lerobot_v3(root, eps, fps=50, task=tasks[0])
+
+
+@pytest.fixture(scope="module")
+def export(tmp_path_factory) -> Path:
+    return _export(tmp_path_factory.mktemp("export") / "ds")
+
+
+def _train(tmp: Path, data: Path, policy: str, *extra: str) -> Path:
+    out = tmp / f"out_{policy}"
+    cmd = [str(BIN / "lerobot-train"), "--dataset.repo_id=local/test", f"--dataset.root={data}",
+           f"--policy.type={policy}", "--policy.device=cpu", "--policy.push_to_hub=false", "--policy.chunk_size=10",
+           "--policy.n_action_steps=10", "--steps=2", "--batch_size=2", "--num_workers=0", "--save_freq=2",
+           "--log_freq=1", "--wandb.enable=false", f"--output_dir={out}", *extra]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "End of training" in proc.stdout + proc.stderr
+    return out / "checkpoints" / "last" / "pretrained_model"
+
+
+def test_our_export_is_a_lerobot_dataset_with_tasks_images_and_stats(export):
+    ds = LeRobotDataset("local/test", root=export, delta_timestamps={"action": [i / 50 for i in range(10)]})
+    ours = read_lerobot_v3(export)
+    assert ds.num_episodes == 4 and ds.num_frames == 240
+    item = ds[65]  # episode 1, frame 5
+    assert item["task"] == "open the drawer"
+    np.testing.assert_allclose(item["action"].numpy(), ours[1]["action"][5:15], atol=1e-6)
+    np.testing.assert_allclose(item["observation.state"].numpy(), ours[1]["qpos"][5], atol=1e-6)
+    image = item["observation.images.top"]
+    assert image.shape == (3, 64, 64) and image.dtype == torch.float32
+    np.testing.assert_allclose(image.permute(1, 2, 0).numpy() * 255, ours[1]["images"]["top"][5], atol=1.5)
+    stats = ds.meta.stats
+    assert set(stats) >= {"action", "observation.state", "observation.images.top"}
+    assert np.asarray(stats["observation.images.top"]["mean"]).shape == (3, 1, 1)
+
+
+def test_lerobot_written_datasets_read_the_same_in_beast(tmp_path):
+    features = {
+        "observation.state": {"dtype": "float32", "shape": (6,), "names": None},
+        "action": {"dtype": "float32", "shape": (6,), "names": None},
+        "observation.images.cam": {"dtype": "video", "shape": (32, 32, 3), "names": ["height", "width", "channels"]},
+    }
+    ds = LeRobotDataset.create("local/written", fps=10, features=features, root=tmp_path / "lr", use_videos=True)
+    rng = np.random.default_rng(1)
+    actions = []
+    for e, task in enumerate(["stack the blocks", "wipe the table"]):
+        a = rng.normal(size=(12, 6)).astype(np.float32)
+        actions.append(a)
+        for t in range(12):
+            frame = np.full((32, 32, 3), 20 * t + e, dtype=np.uint8)
+            ds.add_frame({"observation.state": a[t], "action": a[t], "observation.images.cam": frame, "task": task})
+        ds.save_episode()
+    ds.finalize()
+    demos = load_demonstrations(tmp_path / "lr", cameras=("cam",))
+    assert [d.task for d in demos] == ["stack the blocks", "wipe the table"]
+    for d, a in zip(demos, actions, strict=True):
+        np.testing.assert_allclose(d.action, a, atol=1e-6)
+        assert d.images["cam"].shape == (12, 32, 32, 3)
+        assert abs(float(d.images["cam"][7].mean()) - 140) < 6  # lossy video
+    # a state-only dataset for a policy that needs the object pose: one clear error, naming the fix
+    from beast.training import make_configs, train
+
+    pcfg, tcfg = make_configs("beast-act", overrides={"train.steps": 1})
+    fits = r"observation.environment_state.*policy.obs=pixels policy.cameras=\[\"cam\"\]"
+    with pytest.raises(ValueError, match=fits):
+        train("beast-act", tmp_path / "lr", tmp_path / "run", policy_config=pcfg, train_config=tcfg, progress=False)
+
+
+def test_lerobot_train_runs_act_and_beast_act_and_the_checkpoint_acts(export, tmp_path):
+    _train(tmp_path, export, "act", "--policy.pretrained_backbone_weights=null", "--policy.dim_model=32",
+           "--policy.dim_feedforward=64", "--policy.n_encoder_layers=1", "--policy.n_decoder_layers=1")  # fmt: skip
+    ckpt = _train(tmp_path, export, "beast_act", *TINY)
+    config = json.loads((ckpt / "config.json").read_text())
+    assert config["type"] == "beast_act" and json.loads(config["tokenizer_json"])["fitted"] is not None
+
+    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+    from lerobot.utils.import_utils import register_third_party_plugins
+
+    register_third_party_plugins()  # what LeRobot's commands do first: finds lerobot_policy_beast by its name
+    policy = get_policy_class("beast_act").from_pretrained(ckpt)
+    pre, post = make_pre_post_processors(policy.config, pretrained_path=ckpt)
+    item = LeRobotDataset("local/test", root=export)[70]
+    obs = {k: v for k, v in item.items() if k.startswith("observation.")}
+    policy.reset()
+    actions = torch.stack([post(policy.select_action(pre(obs)))[0] for _ in range(12)])  # two chunks
+    assert actions.shape == (12, 14) and torch.isfinite(actions).all()
+    # the first action of the second chunk continues from the last one executed (the first control point)
+    step = (actions[10] - actions[9]).abs().max()
+    assert step < (actions[1:10] - actions[:9]).abs().max() * 5 + 1e-3
+
+
+@pytest.mark.skipif(
+    __import__("importlib").util.find_spec("gym_aloha") is None, reason="gym-aloha is not installed here"
+)
+def test_lerobot_eval_runs_a_trained_beast_act_on_aloha(tmp_path):
+    data = _export(tmp_path / "aloha", size=(480, 640), episodes=2, steps=20, tasks=("transfer the cube",))
+    ckpt = _train(tmp_path, data, "beast_act", *TINY)
+    cmd = [str(BIN / "lerobot-eval"), f"--policy.path={ckpt}", "--env.type=aloha", "--env.task=AlohaTransferCube-v0",
+           "--env.episode_length=12", "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu",
+           f"--output_dir={tmp_path / 'eval'}"]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
+    assert "overall" in info or "aggregated" in info
