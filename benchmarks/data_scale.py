@@ -115,10 +115,32 @@ print(json.dumps({"first_batch_s": ready - imported, "samples_per_s": batches * 
 """
 
 TRAIN = """
-import json, resource, sys
+import json, os, resource, sys, threading, time
 from beast.cli import main
+
+def pss_mb(pid):
+    try:
+        with open(f"/proc/{pid}/smaps_rollup") as fh:
+            return next(int(l.split()[1]) for l in fh if l.startswith("Pss:")) / 1024
+    except (OSError, StopIteration):
+        return 0.0
+
+def children(pid):
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as fh:
+            return [int(p) for p in fh.read().split()]
+    except OSError:
+        return []
+
+peak = {"total_pss_mb": 0.0}
+def watch():  # the proportional set size of this process and its workers (shared pages counted once)
+    while True:
+        peak["total_pss_mb"] = max(peak["total_pss_mb"], pss_mb(os.getpid()) + sum(map(pss_mb, children(os.getpid()))))
+        time.sleep(0.2)
+
+threading.Thread(target=watch, daemon=True).start()
 code = main(sys.argv[1:])
-print(json.dumps({"code": code,
+print(json.dumps({"code": code, **peak,
                   "main_peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                   "worker_peak_mb": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024}))
 """
@@ -174,10 +196,11 @@ def main() -> None:
 
     print()
     print(
-        "| episodes | frames | train peak MB (main / worker) | ours 0 / 1 / 2 workers (samples/s) | 2 vs 0 "
+        "| episodes | frames | train peak PSS MB (all) | peak RSS MB (main / worker) "
+        "| ours 0 / 1 / 2 workers (samples/s) | 2 vs 0 "
         "| ours first batch (s) | LeRobot default 0 / 1 / 2 | LeRobot PyAV 0 / 1 / 2 | LeRobot first batch (s) |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for row in results:
         ours = " / ".join(fmt(row[f"ours_{w}"], "samples_per_s", ".0f") for w in (0, 1, 2))
         ratio = row["ours_2"].get("samples_per_s", float("nan")) / row["ours_0"].get("samples_per_s", float("nan"))
@@ -186,8 +209,9 @@ def main() -> None:
         lr_first = fmt(row.get("lerobot_default_0", {}), "first_batch_s", ".1f")
         train = row["train"]
         peak = f"{fmt(train, 'main_peak_mb', '.0f')} / {fmt(train, 'worker_peak_mb', '.0f')}"
+        pss = fmt(train, "total_pss_mb", ".0f")
         print(
-            f"| {row['episodes']} | {row['frames']} | {peak} | {ours} | {ratio:.2f}x "
+            f"| {row['episodes']} | {row['frames']} | {pss} | {peak} | {ours} | {ratio:.2f}x "
             f"| {fmt(row['ours_0'], 'first_batch_s', '.2f')} | {lr['default']} | {lr['pyav']} | {lr_first} |"
         )
     from beast._io import write_json_atomic
@@ -199,6 +223,7 @@ def main() -> None:
         plt = pyplot("the data-scale figure")
         fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
         counts = [r["episodes"] for r in results]
+        a.plot(counts, [r["train"].get("total_pss_mb", np.nan) for r in results], marker="o", label="all (PSS)")
         a.plot(counts, [r["train"].get("main_peak_mb", np.nan) for r in results], marker="o", label="training process")
         a.plot(counts, [r["train"].get("worker_peak_mb", np.nan) for r in results], marker="o", label="largest worker")
         a.set_xscale("log")

@@ -47,6 +47,12 @@ class ChunkDataset:
         env_dims = {0 if ep.env_state is None else ep.env_state.shape[1] for ep in episodes}
         if len(env_dims) != 1:
             raise ValueError(f"`episodes` expected one env_state size for all (0: none), got {sorted(env_dims)}")
+        for camera in cameras:
+            shapes = {tuple(ep.images[camera].shape[1:]) for ep in episodes if camera in ep.images}
+            if any(camera not in ep.images for ep in episodes) or len(shapes) != 1:
+                raise ValueError(f"`episodes` expected camera {camera!r} in every episode at one size, got {shapes}")
+            if next(iter(shapes))[-1] != 3:
+                raise ValueError(f"`episodes` expected RGB frames (H, W, 3) for camera {camera!r}, got {shapes}")
         self.episodes, self.chunk_size, self.cameras = list(episodes), chunk_size, tuple(cameras)
         self.index = np.array([(e, t) for e, ep in enumerate(self.episodes) for t in range(len(ep))], dtype=np.int64)
 
@@ -121,11 +127,26 @@ class ChunkDataset:
         index = self.index if rows is None else self.index[rows]
         return np.stack([self._chunk(e, t) for e, t in index]).astype(np.float64)
 
+    def _image_buffer(self, size: int) -> tuple[torch.Tensor, np.ndarray]:
+        """A (size, C, 3, H, W) uint8 tensor to fill, and its NumPy view.
+
+        In a DataLoader worker the tensor is allocated in shared memory from the start, so
+        passing the batch to the training process copies no pixels.
+        """
+        from torch.utils.data import get_worker_info
+
+        H, W = self.image_size
+        tensor = torch.empty((size, len(self.cameras), 3, H, W), dtype=torch.uint8)
+        if get_worker_info() is not None:
+            tensor.share_memory_()
+        return tensor, tensor.numpy()
+
     def batch(self, rows: np.ndarray) -> dict[str, torch.Tensor]:
         """The samples ``self.index[rows]`` as a dict of CPU tensors (float32; ``images`` uint8)."""
         T = self.chunk_size
-        qpos, env, action, pad, prev, images, tasks = [], [], [], [], [], [], []
-        for e, t in self.index[rows]:
+        qpos, env, action, pad, prev, tasks = [], [], [], [], [], []
+        images_tensor, images = self._image_buffer(len(rows)) if self.cameras else (None, None)
+        for i, (e, t) in enumerate(self.index[rows]):
             ep = self.episodes[e]
             action.append(self._chunk(e, t))
             pad.append(np.arange(T) >= len(ep) - t)
@@ -137,8 +158,8 @@ class ChunkDataset:
             tasks.append(ep.task)
             if ep.env_state is not None:
                 env.append(ep.env_state[t])
-            if self.cameras:
-                images.append(np.stack([ep.images[c][t] for c in self.cameras]))
+            for c, camera in enumerate(self.cameras):
+                images[i, c] = np.asarray(ep.images[camera][t]).transpose(2, 0, 1)  # (3, H, W)
         out = {
             "qpos": torch.from_numpy(np.stack(qpos)),
             "action": torch.from_numpy(np.stack(action)),
@@ -147,8 +168,8 @@ class ChunkDataset:
         }
         if env:
             out["env_state"] = torch.from_numpy(np.stack(env))
-        if images:
-            out["images"] = torch.from_numpy(np.stack(images)).permute(0, 1, 4, 2, 3).contiguous()  # (B, C, 3, H, W)
+        if images_tensor is not None:
+            out["images"] = images_tensor  # (B, C, 3, H, W)
         if all(task is not None for task in tasks):
             out["task"] = tasks
         return out

@@ -22,11 +22,11 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset, Sampler
+from torch.utils.data import DataLoader, Dataset, Sampler, get_worker_info
 
 from beast.data.chunks import ChunkDataset
 
-__all__ = ["ChunkBatches", "StepBatchSampler", "default_workers", "make_loader", "random_shift"]
+__all__ = ["BatchLoader", "ChunkBatches", "StepBatchSampler", "default_workers", "make_loader", "random_shift"]
 
 
 class StepBatchSampler(Sampler):
@@ -118,12 +118,31 @@ class ChunkBatches(Dataset):
         batch = self.dataset.batch(rows)
         if "images" in batch and self.shift:
             rng = np.random.default_rng([self.seed, step, self.rank, 1])
-            batch["images"] = torch.from_numpy(random_shift(batch["images"].numpy(), self.shift, rng))
+            shifted = random_shift(batch["images"].numpy(), self.shift, rng)
+            batch["images"].numpy()[...] = shifted  # in place: the tensor may live in shared memory
+        if get_worker_info() is not None:
+            # Small arrays travel pickled with the batch; every tensor would cost a file descriptor
+            # handed over on its own. Only the images stay a (shared-memory) tensor.
+            batch = {k: v.numpy() if isinstance(v, torch.Tensor) and k != "images" else v for k, v in batch.items()}
         return batch
 
 
 def _identity(batch: Any) -> Any:
     return batch
+
+
+class BatchLoader:
+    """The batches of a DataLoader over :class:`ChunkBatches`, every array as a CPU tensor again."""
+
+    def __init__(self, loader: DataLoader) -> None:
+        self.loader = loader
+
+    def __len__(self) -> int:
+        return len(self.loader)
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        for batch in self.loader:
+            yield {k: torch.from_numpy(v) if isinstance(v, np.ndarray) else v for k, v in batch.items()}
 
 
 def default_workers(dataset: ChunkDataset) -> int:
@@ -145,15 +164,15 @@ def make_loader(
     pin_memory: bool = False,
     prefetch_factor: int = 2,
     shift: int = 0,
-) -> DataLoader:
-    """A DataLoader yielding the batches of ``sampler``'s steps in order, built by ``num_workers`` processes."""
+) -> BatchLoader:
+    """The batches of ``sampler``'s steps in order (dicts of CPU tensors), built by ``num_workers`` processes."""
     from beast.data.frames import close_open_files
 
     close_open_files()  # forked workers open their own
     workers = dict(num_workers=num_workers)
     if num_workers > 0:
         workers.update(prefetch_factor=prefetch_factor, persistent_workers=False)
-    return DataLoader(
+    loader = DataLoader(
         ChunkBatches(dataset, seed=seed, rank=sampler.rank, shift=shift),
         sampler=sampler,
         batch_size=None,
@@ -161,3 +180,4 @@ def make_loader(
         pin_memory=pin_memory,
         **workers,
     )
+    return BatchLoader(loader)
