@@ -1,9 +1,10 @@
-"""BEAST policies inside LeRobot: ``lerobot-train --policy.type=beast_act``, ``lerobot-eval --policy.path=...``.
+"""BEAST policies inside LeRobot: ``lerobot-train --policy.type=beast_act`` (or ``beast_d``), ``lerobot-eval``.
 
 LeRobot imports this package at start-up (its distribution name starts with
 ``lerobot_policy_``), which registers the policy types below with ``PreTrainedConfig``.
 """
 
 from lerobot_policy_beast.configuration_beast_act import BeastACTConfig
+from lerobot_policy_beast.configuration_beast_d import BeastDConfig
 
-__all__ = ["BeastACTConfig"]
+__all__ = ["BeastACTConfig", "BeastDConfig"]

@@ -27,6 +27,7 @@ from beast.data.lerobot import read_lerobot_v3, write_lerobot_v3  # noqa: E402
 
 BIN = Path(sys.executable).parent
 ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+TINY_D = ["--policy.d_model=32", "--policy.n_layer=1", "--policy.n_head=2", "--policy.num_basis=5"]
 TINY = ["--policy.hidden_dim=32", "--policy.n_heads=4", "--policy.dim_feedforward=64", "--policy.n_encoder_layers=1",
         "--policy.n_decoder_layers=1", "--policy.n_vae_encoder_layers=1", "--policy.num_basis=5"]  # fmt: skip
 
@@ -108,21 +109,27 @@ def test_lerobot_written_datasets_read_the_same_in_beast(tmp_path):
         train("beast-act", tmp_path / "lr", tmp_path / "run", policy_config=pcfg, train_config=tcfg, progress=False)
 
 
-def test_lerobot_train_runs_act_and_beast_act_and_the_checkpoint_acts(export, tmp_path):
+def test_lerobot_train_runs_act(export, tmp_path):
     _train(tmp_path, export, "act", "--policy.pretrained_backbone_weights=null", "--policy.dim_model=32",
            "--policy.dim_feedforward=64", "--policy.n_encoder_layers=1", "--policy.n_decoder_layers=1")  # fmt: skip
-    ckpt = _train(tmp_path, export, "beast_act", *TINY)
+
+
+@pytest.mark.parametrize(("policy_type", "sizes"), [("beast_act", TINY), ("beast_d", TINY_D)])
+def test_lerobot_train_runs_beast_policies_and_the_checkpoint_acts(export, tmp_path, policy_type, sizes):
+    ckpt = _train(tmp_path, export, policy_type, *sizes)
     config = json.loads((ckpt / "config.json").read_text())
-    assert config["type"] == "beast_act" and json.loads(config["tokenizer_json"])["fitted"] is not None
+    assert config["type"] == policy_type and json.loads(config["tokenizer_json"])["fitted"] is not None
+    if policy_type == "beast_d":  # the dataset's instructions, learned one embedding each
+        assert sorted(config["tasks"]) == ["open the drawer", "pick up the cube"]
 
     from lerobot.policies.factory import get_policy_class, make_pre_post_processors
     from lerobot.utils.import_utils import register_third_party_plugins
 
     register_third_party_plugins()  # what LeRobot's commands do first: finds lerobot_policy_beast by its name
-    policy = get_policy_class("beast_act").from_pretrained(ckpt)
+    policy = get_policy_class(policy_type).from_pretrained(ckpt)
     pre, post = make_pre_post_processors(policy.config, pretrained_path=ckpt)
     item = LeRobotDataset("local/test", root=export)[70]
-    obs = {k: v for k, v in item.items() if k.startswith("observation.")}
+    obs = {k: v for k, v in item.items() if k.startswith("observation.")} | {"task": item["task"]}
     policy.reset()
     actions = torch.stack([post(policy.select_action(pre(obs)))[0] for _ in range(12)])  # two chunks
     assert actions.shape == (12, 14) and torch.isfinite(actions).all()

@@ -398,8 +398,10 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True, lazy: bool = False
         """The columns of one data file as arrays (read once), rows sorted by ``index``."""
         if where not in tables:
             path = root / info["data_path"].format(chunk_index=where[0], file_index=where[1])
+            wanted = ["index", "task_index", *VECTORS.values(), *images]
             try:
-                table = pq.read_table(path)
+                present = pq.read_schema(path).names
+                table = pq.read_table(path, columns=[c for c in wanted if c in present])
             except (OSError, pa.ArrowInvalid) as exc:
                 raise ValueError(f"{path}: not a readable parquet data file ({exc})") from None
             if "index" not in table.column_names:
@@ -410,8 +412,9 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True, lazy: bool = False
             for feature, ours in ((v, k) for k, v in VECTORS.items()):
                 if feature in table.column_names:
                     column = table.column(feature).combine_chunks()
-                    flat = column.flatten().to_numpy(zero_copy_only=False).astype(np.float64)
-                    values = flat.reshape(len(column), -1)
+                    flat = column.flatten().to_numpy(zero_copy_only=False)  # float32 as stored: exact
+                    dtype = np.float32 if flat.dtype.itemsize <= 4 else np.float64
+                    values = flat.reshape(len(column), -1).astype(dtype, copy=False)
                     columns[ours] = values if order is None else values[order]
             if "task_index" in table.column_names:
                 task = np.asarray(table.column("task_index"))
@@ -421,6 +424,7 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True, lazy: bool = False
                     cells = table.column(key).to_pylist()
                     cells = cells if order is None else [cells[i] for i in order]
                     columns[key] = [c["bytes"] if isinstance(c, dict) else c for c in cells]
+            del table
             tables[where] = columns
         return tables[where]
 
@@ -458,6 +462,7 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True, lazy: bool = False
             if not lazy:
                 episode["images"] = {k: to_memory(v) for k, v in episode["images"].items()}
         out.append(episode)
+    pa.default_memory_pool().release_unused()  # the parquet buffers are gone; give their pages back
     return out
 
 

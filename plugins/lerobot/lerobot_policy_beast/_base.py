@@ -1,0 +1,268 @@
+"""What every BEAST policy type of the plugin shares: config fields, the policy wrapper, the processors.
+
+LeRobot's processors standardise ``observation.state`` and ``action`` with the dataset's mean and
+std before they reach the policy (and unstandardise the actions it returns), so the module's own
+standardisers stay at identity and the tokenizer is fitted on standardised actions: every action
+of the dataset, read once from its parquet files when the policy is first built, then kept in
+``config.tokenizer_json``. A batch's ``action`` holds ``chunk_size + 1`` steps (delta indices
+-1 .. T-1): the one before the chunk is the last executed action, which fixes the first control
+point, as in ``beast train``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.configs.types import NormalizationMode
+from lerobot.optim.optimizers import AdamWConfig
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.processor import (
+    AddBatchDimensionProcessorStep,
+    DeviceProcessorStep,
+    NormalizerProcessorStep,
+    PolicyAction,
+    PolicyProcessorPipeline,
+    RenameObservationsProcessorStep,
+    UnnormalizerProcessorStep,
+)
+from lerobot.processor.converters import policy_action_to_transition, transition_to_policy_action
+from lerobot.utils.constants import POLICY_POSTPROCESSOR_DEFAULT_NAME, POLICY_PREPROCESSOR_DEFAULT_NAME
+from torch import Tensor
+
+from beast import BeastTokenizer
+from beast.data.lerobot import read_lerobot_v3
+from beast.policies.registry import build_policy, policy_spec
+
+STATE, ENV_STATE, ACTION = "observation.state", "observation.environment_state", "action"
+
+
+@dataclass
+class BeastLeRobotConfig(PreTrainedConfig):
+    """Fields of every BEAST policy type (see the registered subclasses)."""
+
+    n_obs_steps: int = 1
+    chunk_size: int = 100
+    n_action_steps: int = 100
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            "VISUAL": NormalizationMode.IDENTITY,  # the backbone takes [0, 1] images, as in beast train
+            "STATE": NormalizationMode.MEAN_STD,
+            "ACTION": NormalizationMode.MEAN_STD,
+        }
+    )
+    num_basis: int = 15
+    degree: int = 4
+    gripper_dims: tuple[int, ...] = ()
+    backbone_norm: str = "group"
+    control_hz: float = 50.0
+    optimizer_lr: float = 1e-4
+    optimizer_lr_backbone: float = 1e-4
+    optimizer_weight_decay: float = 1e-4
+    tokenizer_json: str | None = None  # the fitted tokenizer; set when the policy is first built
+
+    MODEL_FIELDS = ("chunk_size", "num_basis", "degree", "gripper_dims", "backbone_norm", "control_hz")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.n_obs_steps != 1:
+            raise ValueError(f"`n_obs_steps` expected 1 (one observation per chunk), got {self.n_obs_steps}")
+        if not 1 <= self.n_action_steps <= self.chunk_size:
+            raise ValueError(
+                f"`n_action_steps` expected in [1, chunk_size={self.chunk_size}], got {self.n_action_steps}"
+            )
+
+    def model_fields(self) -> dict[str, Any]:
+        """The fields of this repository's policy config that this config sets."""
+        return {k: getattr(self, k) for k in self.MODEL_FIELDS}
+
+    def get_optimizer_preset(self) -> AdamWConfig:
+        return AdamWConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
+
+    def get_scheduler_preset(self) -> None:
+        return None
+
+    def validate_features(self) -> None:
+        if self.robot_state_feature is None:
+            raise ValueError(f"{self.type} expected an `observation.state` feature (the joint positions)")
+        if not self.image_features and self.env_state_feature is None:
+            raise ValueError(
+                f"{self.type} expected camera features (`observation.images.<name>`) or an "
+                "`observation.environment_state` feature; the dataset has neither"
+            )
+        if self.action_feature is None:
+            raise ValueError(f"{self.type} expected an `action` feature")
+
+    @property
+    def observation_delta_indices(self) -> None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> list[int]:
+        # the action before the chunk (the last executed one, the first control point) and the chunk
+        return list(range(-1, self.chunk_size))
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
+
+
+def _standardize(x: np.ndarray, stats: dict[str, Any]) -> np.ndarray:
+    mean = np.asarray(stats["mean"], dtype=np.float64).reshape(-1)
+    std = np.asarray(stats["std"], dtype=np.float64).reshape(-1)
+    return (x - mean) / np.maximum(std, 1e-8)  # as LeRobot's MEAN_STD normaliser, which adds a tiny eps
+
+
+class BeastLeRobotPolicy(PreTrainedPolicy):
+    """LeRobot's policy interface around one of this repository's policy modules (``MODEL_TYPE``)."""
+
+    config_class = BeastLeRobotConfig  # each policy type sets its own (LeRobot requires both on every subclass)
+    name = "beast"
+    MODEL_TYPE = ""
+
+    def __init__(
+        self,
+        config: BeastLeRobotConfig,
+        dataset_stats: dict[str, dict[str, Any]] | None = None,
+        dataset_meta: Any = None,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(config)
+        config.validate_features()
+        self.config = config
+        self.image_keys = sorted(config.image_features)
+        fields = config.model_fields()
+        if dataset_meta is not None and "tasks" in fields and not fields["tasks"]:
+            config.tasks = fields["tasks"] = tuple(str(t) for t in dataset_meta.tasks.index)
+        state_dim = config.robot_state_feature.shape[0]
+        fields.update(state_dim=state_dim, action_dim=config.action_feature.shape[0])
+        if self.image_keys:
+            shape = config.image_features[self.image_keys[0]].shape  # (3, H, W)
+            cameras = tuple(k.removeprefix("observation.images.") for k in self.image_keys)
+            fields.update(obs="pixels", cameras=cameras, image_size=(int(shape[1]), int(shape[2])))
+        else:
+            fields.update(obs="state", env_state_dim=int(config.env_state_feature.shape[0]))
+        spec = policy_spec(self.MODEL_TYPE)
+        model_config = spec.config_class(**fields)
+        if config.tokenizer_json is None:
+            if dataset_meta is None or dataset_stats is None or ACTION not in dataset_stats:
+                raise ValueError(
+                    f"{config.type} fits its tokenizer on the training dataset: build it from a dataset "
+                    "(lerobot-train) or load a trained one (--policy.path)"
+                )
+            episodes = read_lerobot_v3(dataset_meta.root, videos=False)
+            actions = np.concatenate([_standardize(ep["action"], dataset_stats[ACTION]) for ep in episodes])
+            tokenizer = spec.tokenizer(model_config)
+            if not isinstance(tokenizer, BeastTokenizer):
+                raise ValueError(f"{config.type} in LeRobot supports BEAST tokens, got {type(tokenizer).__name__}")
+            config.tokenizer_json = json.dumps(tokenizer.fit(actions).to_dict())
+        tokenizer = BeastTokenizer.from_dict(json.loads(config.tokenizer_json))
+        self.model = build_policy(model_config, tokenizer)  # its standardisers stay at identity (see above)
+        # state -> action units, for the first chunk of an episode (nothing executed yet)
+        self.register_buffer("state_to_action", torch.zeros(2, state_dim))  # (scale, offset)
+        if dataset_stats is not None and STATE in dataset_stats and state_dim == model_config.action_dim:
+            s, a = dataset_stats[STATE], dataset_stats[ACTION]
+            s_mean, s_std = (torch.as_tensor(np.asarray(s[k], dtype=np.float32)).reshape(-1) for k in ("mean", "std"))
+            a_mean, a_std = (torch.as_tensor(np.asarray(a[k], dtype=np.float32)).reshape(-1) for k in ("mean", "std"))
+            self.state_to_action.copy_(torch.stack([s_std / a_std.clamp_min(1e-8), (s_mean - a_mean) / a_std]))
+        self.reset()
+
+    def get_optim_params(self) -> list[dict[str, Any]]:
+        backbone = [p for n, p in self.named_parameters() if "backbone" in n and p.requires_grad]
+        rest = [p for n, p in self.named_parameters() if "backbone" not in n and p.requires_grad]
+        groups = [{"params": rest}]
+        if backbone:
+            groups.append({"params": backbone, "lr": self.config.optimizer_lr_backbone})
+        return groups
+
+    def reset(self) -> None:
+        """Call at the start of every episode."""
+        self._queue: deque[Tensor] = deque(maxlen=self.config.n_action_steps)
+        self._last_action: Tensor | None = None
+
+    def _batch(self, batch: dict[str, Any]) -> dict[str, Any]:
+        """LeRobot's keys as the module's: ``qpos``, ``images`` (B, C, 3, H, W) or ``env_state``, ``task``."""
+        ours: dict[str, Any] = {"qpos": batch[STATE]}
+        if self.image_keys:
+            ours["images"] = torch.stack([batch[k] for k in self.image_keys], dim=1)
+        else:
+            ours["env_state"] = batch[ENV_STATE]
+        if batch.get("task") is not None:
+            task = batch["task"]
+            ours["task"] = [task] * len(ours["qpos"]) if isinstance(task, str) else list(task)
+        return ours
+
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
+        """Training loss on a batch whose ``action`` (B, T + 1, D) starts with the action before the chunk."""
+        ours = self._batch(batch)
+        ours.update(
+            prev_action=batch[ACTION][:, 0],
+            action=batch[ACTION][:, 1:],
+            action_is_pad=batch["action_is_pad"][:, 1:],
+        )
+        return self.model(ours)
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor]) -> Tensor:
+        """Standardised action chunks (B, T, D), continuing from the last executed action."""
+        self.eval()
+        ours = self._batch(batch)
+        init = self._last_action
+        if init is not None and init.shape[0] != ours["qpos"].shape[0]:
+            init = None
+        if init is None and self.model.config.state_dim == self.model.config.action_dim:
+            init = ours["qpos"] * self.state_to_action[0] + self.state_to_action[1]
+        chunk, valid = self.model.predict_action_chunk(ours, init_action=init, return_valid=True)
+        if not bool(valid.all()) and init is not None:  # an undecodable chunk (FAST) holds the last action
+            chunk[~valid] = init[~valid, None, :]
+        return chunk
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor]) -> Tensor:
+        """One action (B, D) per call; a new chunk every ``n_action_steps`` calls."""
+        self.eval()
+        if not self._queue:
+            chunk = self.predict_action_chunk(batch)[:, : self.config.n_action_steps]
+            self._queue.extend(chunk.transpose(0, 1))
+        action = self._queue.popleft()
+        self._last_action = action
+        return action
+
+
+Pre = PolicyProcessorPipeline[dict[str, Any], dict[str, Any]]
+Post = PolicyProcessorPipeline[PolicyAction, PolicyAction]
+
+
+def make_processors(
+    config: BeastLeRobotConfig, dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None
+) -> tuple[Pre, Post]:
+    """Inputs renamed, batched, on ``config.device``, state and action standardised; outputs back, on the CPU."""
+    features = {**config.input_features, **config.output_features}
+    pre = [
+        RenameObservationsProcessorStep(rename_map={}),
+        AddBatchDimensionProcessorStep(),
+        DeviceProcessorStep(device=config.device),
+        NormalizerProcessorStep(
+            features=features, norm_map=config.normalization_mapping, stats=dataset_stats, device=config.device
+        ),
+    ]
+    post = [
+        UnnormalizerProcessorStep(
+            features=config.output_features, norm_map=config.normalization_mapping, stats=dataset_stats
+        ),
+        DeviceProcessorStep(device="cpu"),
+    ]
+    return (
+        Pre(steps=pre, name=POLICY_PREPROCESSOR_DEFAULT_NAME),
+        Post(
+            steps=post,
+            name=POLICY_POSTPROCESSOR_DEFAULT_NAME,
+            to_transition=policy_action_to_transition,
+            to_output=transition_to_policy_action,
+        ),
+    )
