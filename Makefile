@@ -36,6 +36,8 @@ $(LEROBOT_VENV)/.ok: pyproject.toml plugins/lerobot/pyproject.toml
 	@ldconfig -p | grep -q libavcodec || { echo "test-lerobot needs FFmpeg's shared libraries: apt-get install ffmpeg"; exit 1; }
 	test -x $(LEROBOT_VENV)/bin/python || $(PYTHON) -m venv $(LEROBOT_VENV)
 	$(LEROBOT_VENV)/bin/pip install --quiet "lerobot==0.4.4" "gym-aloha>=0.1.2,<0.2" pytest pytest-timeout
+	# BEAST-F's Florence-2; transformers < 4.58 keeps LeRobot's huggingface-hub < 0.36
+	$(LEROBOT_VENV)/bin/pip install --quiet "transformers>=4.50,<4.58" pillow "huggingface-hub>=0.34.2,<0.36"
 	$(LEROBOT_VENV)/bin/pip install --quiet -e . -e plugins/lerobot
 	touch $@
 

@@ -1,4 +1,4 @@
-"""BEAST policies inside LeRobot: ``lerobot-train --policy.type=beast_act`` (or ``beast_d``), ``lerobot-eval``.
+"""BEAST policies in LeRobot: ``lerobot-train --policy.type=beast_act`` (``beast_d``, ``beast_f``), ``lerobot-eval``.
 
 LeRobot imports this package at start-up (its distribution name starts with
 ``lerobot_policy_``), which registers the policy types below with ``PreTrainedConfig``.
@@ -6,5 +6,6 @@ LeRobot imports this package at start-up (its distribution name starts with
 
 from lerobot_policy_beast.configuration_beast_act import BeastACTConfig
 from lerobot_policy_beast.configuration_beast_d import BeastDConfig
+from lerobot_policy_beast.configuration_beast_f import BeastFConfig
 
-__all__ = ["BeastACTConfig", "BeastDConfig"]
+__all__ = ["BeastACTConfig", "BeastDConfig", "BeastFConfig"]

@@ -114,7 +114,18 @@ def test_lerobot_train_runs_act(export, tmp_path):
            "--policy.dim_feedforward=64", "--policy.n_encoder_layers=1", "--policy.n_decoder_layers=1")  # fmt: skip
 
 
-@pytest.mark.parametrize(("policy_type", "sizes"), [("beast_act", TINY), ("beast_d", TINY_D)])
+TINY_F = ["--policy.vlm=tiny", "--policy.vlm_image_size=[64,64]", "--policy.num_basis=5"]
+HAS_TRANSFORMERS = __import__("importlib").util.find_spec("transformers") is not None
+
+
+@pytest.mark.parametrize(
+    ("policy_type", "sizes"),
+    [
+        ("beast_act", TINY),
+        ("beast_d", TINY_D),
+        pytest.param("beast_f", TINY_F, marks=pytest.mark.skipif(not HAS_TRANSFORMERS, reason="needs transformers")),
+    ],
+)
 def test_lerobot_train_runs_beast_policies_and_the_checkpoint_acts(export, tmp_path, policy_type, sizes):
     ckpt = _train(tmp_path, export, policy_type, *sizes)
     config = json.loads((ckpt / "config.json").read_text())

@@ -105,7 +105,9 @@ class BeastFPolicy(TokenPolicy):
         if tuple(pixels.shape[-2:]) != cfg.vlm_image_size:
             pixels = F.interpolate(pixels, size=cfg.vlm_image_size, mode="bilinear", align_corners=False)
         pixels = (pixels - self.image_mean) / self.image_std
-        feats = self.vlm.get_image_features(pixels).pooler_output  # (B*C, n, H)
+        feats = self.vlm.get_image_features(pixels)  # (B*C, n, H): projected DaViT tokens
+        if not isinstance(feats, torch.Tensor):  # transformers 5 wraps them in an output object
+            feats = feats.pooler_output
         feats = feats.view(B, C, feats.shape[1], -1) + self.camera_embed[:, None, :]
         parts = [feats.flatten(1, 2)]
         if cfg.use_proprio:
