@@ -284,9 +284,20 @@ def record_demos(
 
 
 def _observations_of(checkpoint: Path) -> dict:
-    """What a trained policy observes (obs type, cameras, image size), from its run folder's config.json."""
-    from beast.policies.pretrained import read_run_config
+    """What a trained policy observes (obs type, cameras, image size).
 
+    From the ``observations`` entry of its ``policy.json`` when it has one (checkpoints of other
+    tools, such as LeRobot's through the plugin), else from a ``beast train`` folder's config.json.
+    """
+    from beast._io import POLICY_FILE
+    from beast.policies.pretrained import read_json_file, read_run_config
+
+    if (checkpoint / POLICY_FILE).is_file():
+        declared = read_json_file(checkpoint / POLICY_FILE).get("observations")
+        if isinstance(declared, dict) and declared.get("obs") == "pixels":
+            return {"obs": "pixels", "cameras": tuple(declared["cameras"]), "image_size": tuple(declared["image_size"])}
+        if isinstance(declared, dict):
+            return {}
     if not (checkpoint / "config.json").is_file():
         return {}  # not a beast train folder: the policy.json factory decides, state observations
     cfg = read_run_config(checkpoint)["policy"]

@@ -172,6 +172,20 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
             self.state_to_action.copy_(torch.stack([s_std / a_std.clamp_min(1e-8), (s_mean - a_mean) / a_std]))
         self.reset()
 
+    def _save_pretrained(self, save_directory: Any) -> None:
+        """LeRobot's files, and a ``policy.json`` that lets ``beast eval --checkpoint`` run the folder."""
+        super()._save_pretrained(save_directory)
+        from pathlib import Path
+
+        from beast._io import POLICY_FILE, write_json_atomic
+
+        cfg = self.model.config
+        observations = {"obs": cfg.obs}
+        if cfg.obs == "pixels":
+            observations.update(cameras=list(cfg.cameras), image_size=list(cfg.image_size))
+        spec = {"factory": "lerobot_policy_beast.beast_eval:load", "kwargs": {}, "observations": observations}
+        write_json_atomic(Path(save_directory) / POLICY_FILE, spec)
+
     def get_optim_params(self) -> list[dict[str, Any]]:
         backbone = [p for n, p in self.named_parameters() if "backbone" in n and p.requires_grad]
         rest = [p for n, p in self.named_parameters() if "backbone" not in n and p.requires_grad]

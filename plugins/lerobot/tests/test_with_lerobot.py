@@ -162,3 +162,23 @@ def test_lerobot_eval_runs_a_trained_beast_act_on_aloha(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
     assert "overall" in info or "aggregated" in info
+
+
+@pytest.mark.skipif(
+    __import__("importlib").util.find_spec("gym_aloha") is None, reason="gym-aloha is not installed here"
+)
+def test_beast_eval_runs_a_lerobot_checkpoint(tmp_path):
+    """Plugin checkpoints carry a policy.json: beast's own ALOHA harness evaluates them."""
+    data = _export(tmp_path / "small", size=(48, 64), episodes=2, steps=20, tasks=("transfer the cube",))
+    ckpt = _train(tmp_path, data, "beast_act", *TINY)
+    spec = json.loads((ckpt / "policy.json").read_text())
+    assert spec["observations"] == {"obs": "pixels", "cameras": ["top"], "image_size": [48, 64]}
+    cmd = [str(BIN / "beast"), "eval", "--checkpoint", str(ckpt), "--task", "transfer_cube", "--episodes", "1",
+           "--out", str(tmp_path / "eval")]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result = json.loads((tmp_path / "eval" / "eval.json").read_text())
+    assert result["episodes"] == 1 and len(result["per_episode"]) == 1 and result["per_episode"][0]["steps"] == 400
+    bad = subprocess.run([*cmd[:-1], str(tmp_path / "eval2"), "--temporal-ensemble", "0.01"], capture_output=True,
+                         text=True, env=ENV, timeout=600)  # fmt: skip
+    assert bad.returncode == 2 and "not supported for LeRobot checkpoints" in bad.stderr

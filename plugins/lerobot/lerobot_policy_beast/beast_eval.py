@@ -1,0 +1,68 @@
+"""A LeRobot checkpoint of the plugin as a ``beast eval --checkpoint`` policy (``policy.json`` names :func:`load`).
+
+Every ``pretrained_model`` folder the plugin saves carries a ``policy.json`` (the factory below
+and what the policy observes), so ``beast eval --checkpoint .../pretrained_model`` runs it in this
+repository's ALOHA harness, with LeRobot's processors, in an environment that has both.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+__all__ = ["LeRobotController", "load"]
+
+
+class LeRobotController:
+    """``reset()`` and ``predict_chunk(obs) -> (n, D)`` raw actions for a plugin policy and its processors."""
+
+    def __init__(self, checkpoint_dir: str | Path, *, device: str = "cpu", replan_every: int | None = None) -> None:
+        from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+        from lerobot.utils.import_utils import register_third_party_plugins
+
+        from beast.policies.pretrained import read_json_file
+
+        register_third_party_plugins()
+        kind = read_json_file(Path(checkpoint_dir) / "config.json").get("type")
+        self.policy = get_policy_class(kind).from_pretrained(str(checkpoint_dir))
+        self.policy.config.device = device
+        self.policy.to(device)
+        self.pre, self.post = make_pre_post_processors(self.policy.config, pretrained_path=str(checkpoint_dir))
+        self.replan_every = replan_every or self.policy.config.n_action_steps
+        if not 1 <= self.replan_every <= self.policy.config.chunk_size:
+            raise ValueError(
+                f"`replan_every` expected in [1, chunk_size={self.policy.config.chunk_size}], got {self.replan_every}"
+            )
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
+        """The next ``replan_every`` actions (raw units) for an observation of the ALOHA harness."""
+        batch: dict[str, Any] = {"observation.state": torch.as_tensor(np.asarray(obs["qpos"], dtype=np.float32))}
+        for key in self.policy.image_keys:
+            frame = np.asarray(obs["images"][key.removeprefix("observation.images.")])
+            batch[key] = torch.from_numpy(np.ascontiguousarray(frame)).permute(2, 0, 1).float() / 255.0
+        if not self.policy.image_keys:
+            batch["observation.environment_state"] = torch.as_tensor(np.asarray(obs["env_state"], dtype=np.float32))
+        if obs.get("task") is not None:
+            batch["task"] = str(obs["task"])
+        chunk = self.policy.predict_action_chunk(self.pre(batch))[:, : self.replan_every]  # standardised
+        self.policy._last_action = chunk[:, -1]  # the next chunk continues from the last executed action
+        return self.post(chunk)[0].double().cpu().numpy()
+
+
+def load(
+    checkpoint_dir: str,
+    device: str = "cpu",
+    replan_every: int | None = None,
+    temporal_ensemble_coeff: float | None = None,
+    match_velocity: bool | None = None,
+) -> LeRobotController:
+    """The factory ``policy.json`` names; ``beast eval`` passes its options."""
+    if temporal_ensemble_coeff is not None or match_velocity:
+        raise ValueError("`--temporal-ensemble` and `--match-velocity` are not supported for LeRobot checkpoints")
+    return LeRobotController(checkpoint_dir, device=device, replan_every=replan_every)
