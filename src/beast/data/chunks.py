@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from beast.data.episodes import Episode
+from beast.data.moments import RunningMoments
 
 __all__ = ["ChunkDataset", "move_batch"]
 
@@ -86,28 +87,17 @@ class ChunkDataset:
     def stats(self) -> dict[str, dict[str, np.ndarray]]:
         """Mean and (population) std of ``qpos``, ``action`` and ``env_state`` over every step of every episode.
 
-        One streaming pass, episode by episode (Chan et al.'s pairwise update of mean and sum of
-        squared deviations), so nothing is concatenated.
+        One streaming pass, episode by episode (:class:`~beast.data.moments.RunningMoments`), so
+        nothing is concatenated.
         """
         out = {}
         for key in ("qpos", "action", "env_state"):
-            count, mean, m2 = 0, None, None
+            moments = RunningMoments()
             for ep in self.episodes:
-                x = getattr(ep, key)
-                if x is None or not len(x):
-                    continue
-                x = x.astype(np.float64)
-                n, m = len(x), x.mean(0)
-                d2 = ((x - m) ** 2).sum(0)
-                if mean is None:
-                    count, mean, m2 = n, m, d2
-                    continue
-                delta, total = m - mean, count + n
-                mean = mean + delta * (n / total)
-                m2 = m2 + d2 + delta**2 * (count * n / total)
-                count = total
-            if mean is not None:
-                out[key] = {"mean": mean, "std": np.sqrt(m2 / count)}
+                if getattr(ep, key) is not None:
+                    moments.add(getattr(ep, key))
+            if moments.count:
+                out[key] = {"mean": moments.mean, "std": moments.std}
         return out
 
     def all_actions(self) -> np.ndarray:

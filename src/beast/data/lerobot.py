@@ -28,6 +28,7 @@ import numpy as np
 
 from beast._io import write_json_atomic
 from beast.data.hdf5 import read_episodes, read_hdf5
+from beast.data.moments import RunningMoments
 from beast.errors import require
 
 __all__ = ["LeRobotV3Writer", "hdf5_to_lerobot_v3", "read_lerobot_v3", "write_lerobot_v3"]
@@ -51,36 +52,6 @@ def _file_path(template: str, number: int, chunks_size: int, **keys: str) -> tup
     """The relative path of file ``number`` (counted across chunks), and its chunk and file index."""
     chunk, file = divmod(number, chunks_size)
     return template.format(chunk_index=chunk, file_index=file, **keys), chunk, file
-
-
-class _Moments:
-    """Streaming min / max / mean / std / count of (n, d) blocks (Chan et al.'s pairwise update)."""
-
-    def __init__(self) -> None:
-        self.count, self.mean, self.m2, self.low, self.high = 0, None, None, None, None
-
-    def add(self, x: np.ndarray) -> None:
-        x = np.asarray(x, dtype=np.float64)
-        if not len(x):
-            return
-        n, m = len(x), x.mean(0)
-        d2 = ((x - m) ** 2).sum(0)
-        if self.mean is None:
-            self.count, self.mean, self.m2, self.low, self.high = n, m, d2, x.min(0), x.max(0)
-            return
-        delta, total = m - self.mean, self.count + n
-        self.mean = self.mean + delta * (n / total)
-        self.m2 = self.m2 + d2 + delta**2 * (self.count * n / total)
-        self.count = total
-        self.low, self.high = np.minimum(self.low, x.min(0)), np.maximum(self.high, x.max(0))
-
-    def as_dict(self, shape: tuple[int, ...] = (-1,)) -> dict[str, list]:
-        def out(v: np.ndarray) -> list:
-            return v.reshape(shape).tolist()
-
-        std = np.sqrt(self.m2 / self.count)
-        return {"min": out(self.low), "max": out(self.high), "mean": out(self.mean), "std": out(std),
-                "count": [int(self.count)]}  # fmt: skip
 
 
 def _tasks_table(pa: Any, task_names: list[str]) -> Any:
@@ -147,7 +118,7 @@ class LeRobotV3Writer:
         self._video_file: dict[str, int] = {}  # cam -> number of the file being written
         self._video_frames: dict[str, int] = {}  # cam -> frames in that file so far
         self._image_shape: dict[str, tuple[int, int]] = {}
-        self._stats: dict[str, _Moments] = {}
+        self._stats: dict[str, RunningMoments] = {}
 
     def add_episode(self, episode: Mapping[str, Any]) -> None:
         """Append one episode: ``action`` (S, D), optional ``qpos``, ``env_state``, ``images`` {cam: frames}, ``task``.
@@ -175,7 +146,7 @@ class LeRobotV3Writer:
             if values.ndim != 2 or len(values) != n:
                 raise ValueError(f"`{k}` expected shape ({n}, dim) like `action`, got {values.shape}")
             self._columns.setdefault(k, []).append(values.astype(np.float32))
-            self._stats.setdefault(VECTORS[k], _Moments()).add(values)
+            self._stats.setdefault(VECTORS[k], RunningMoments()).add(values)
         row: dict[str, Any] = {"length": n, "task": str(episode.get("task") or self.task)}
         for cam in cams:
             key = f"observation.images.{cam}"
@@ -195,7 +166,7 @@ class LeRobotV3Writer:
                 )
                 self._video_frames[cam] = 0
             start = self._video_frames[cam]
-            stats = self._stats.setdefault(key, _Moments())
+            stats = self._stats.setdefault(key, RunningMoments())
             for lo in range(0, n, 64):
                 block = (
                     np.asarray(frames[lo : lo + 64])
