@@ -3,8 +3,9 @@
 # budget and seed, evaluate each on 100 episodes (seeds 1000-1099, disjoint from the
 # demonstration seeds) under the same execution protocols, then write the table.
 # One lane of one thread per policy, run side by side (2 cores: two policies at a time).
-#   bash benchmarks/aloha_policies.sh [STEPS] [OUT] [POLICY ...]
-# POLICY: act, beast-act (default: both), beast-d, beast-d-ar, binning-ar.
+#   [SEED=S] bash benchmarks/aloha_policies.sh [STEPS] [OUT] [POLICY ...]
+# POLICY: act, beast-act (default: both), beast-d, beast-d-ar, binning-ar, flow, beast-flow. SEED: the training
+# seed (default 0); the evaluation seeds stay 1000-1099.
 set -euo pipefail
 STEPS=${1:-3000}
 OUT=${2:-outputs/aloha_policies}
@@ -12,6 +13,7 @@ shift $(( $# < 2 ? $# : 2 ))
 LANES=("$@")
 [ $# -gt 0 ] || LANES=(act beast-act)
 BEAST=${BEAST:-.venv/bin/beast}
+SEED=${SEED:-0}
 mkdir -p "$OUT"
 for task in transfer_cube insertion; do
   [ -f "data/aloha_${task}.h5" ] || "$BEAST" record-demos --task "$task" --episodes 50 --out "data/aloha_${task}.h5"
@@ -39,11 +41,11 @@ lane() {  # run name
     else
       # shellcheck disable=SC2086  # the overrides are separate words
       "$BEAST" train --policy "$policy" --data "data/aloha_${task}.h5" --out "$run" --preset cpu --steps "$STEPS" \
-        train.num_threads=1 $overrides > "$run.train.log" 2>&1
+        train.num_threads=1 train.seed="$SEED" $overrides > "$run.train.log" 2>&1
     fi
     evaluate "$1" "$task" eval --video 2                      # execute whole chunks (100 actions)
     evaluate "$1" "$task" eval_replan50 --steps-per-replan 50  # replan every 50 actions
-    if [ "$1" = beast-act ] || [ "$1" = beast-d ]; then       # C1 continuity at replanning (beyond the paper)
+    if [ "$1" = beast-act ] || [ "$1" = beast-d ] || [ "$1" = beast-flow ]; then  # C1 at replanning (beyond the paper)
       evaluate "$1" "$task" eval_c1 --match-velocity
       evaluate "$1" "$task" eval_replan50_c1 --steps-per-replan 50 --match-velocity
     fi

@@ -16,9 +16,9 @@ from beast.policies.pretrained import latest_checkpoint
 PAPER = {("act", "transfer_cube"): 0.83, ("beast-act", "transfer_cube"): 0.83, ("act", "insertion"): 0.21,
          ("beast-act", "insertion"): 0.23}  # fmt: skip
 NAMES = {"act": "ACT", "beast-act": "BEAST-ACT", "beast-d": "BEAST-D (PD)", "beast-d-ar": "BEAST-D (AR)",
-         "binning-ar": "Binning-AR"}  # fmt: skip
+         "binning-ar": "Binning-AR", "flow": "Flow", "beast-flow": "BEAST-Flow"}  # fmt: skip
 COLORS = {"act": "tab:orange", "beast-act": "tab:blue", "beast-d": "tab:green", "beast-d-ar": "tab:olive",
-          "binning-ar": "tab:gray"}  # fmt: skip
+          "binning-ar": "tab:gray", "flow": "tab:red", "beast-flow": "tab:purple"}  # fmt: skip
 # (name suffix, eval folder, actions executed per prediction)
 VARIANTS = (
     ("", "eval", "100"),
@@ -70,6 +70,11 @@ def _outputs(cfg: dict) -> str:
         return f"{cfg['chunk_size']} actions"
     if cfg["type"] == "beast-act":
         return f"{cfg['num_basis']} points"
+    if cfg["type"] == "flow":
+        return f"{cfg['chunk_size']} actions x {cfg['num_flow_steps']} steps"
+    if cfg["type"] == "beast-flow":
+        generated = cfg["num_basis"] - (not cfg["gripper_dims"])
+        return f"{generated} points x {cfg['num_flow_steps']} steps"
     slots = cfg["num_basis"] if cfg["action_tokens"] == "beast" else cfg["chunk_size"]
     return f"{slots * cfg['action_dim']} tokens"
 

@@ -6,7 +6,8 @@ standardisers stay at identity and the tokenizer is fitted on standardised actio
 of the dataset, read once from its parquet files when the policy is first built, then kept in
 ``config.tokenizer_json``. A batch's ``action`` holds ``chunk_size + 1`` steps (delta indices
 -1 .. T-1): the one before the chunk is the last executed action, which fixes the first control
-point, as in ``beast train``.
+point, as in ``beast train``; at an episode's first frame (where LeRobot pads that index) it is
+the robot's pose, the joint positions in action units, as at the first chunk of an episode.
 """
 
 from __future__ import annotations
@@ -214,12 +215,18 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         """Training loss on a batch whose ``action`` (B, T + 1, D) starts with the action before the chunk."""
         ours = self._batch(batch)
-        ours.update(
-            prev_action=batch[ACTION][:, 0],
-            action=batch[ACTION][:, 1:],
-            action_is_pad=batch["action_is_pad"][:, 1:],
-        )
+        prev = batch[ACTION][:, 0]
+        if self.model.config.state_dim == self.model.config.action_dim:
+            # at an episode's first frame LeRobot pads index -1 with the first action; nothing has been
+            # executed yet, so the chunk starts at the robot's pose, as at inference and in beast train
+            start = batch["action_is_pad"][:, 0]
+            prev = torch.where(start[:, None], self._state_as_action(ours["qpos"]), prev)
+        ours.update(prev_action=prev, action=batch[ACTION][:, 1:], action_is_pad=batch["action_is_pad"][:, 1:])
         return self.model(ours)
+
+    def _state_as_action(self, qpos: Tensor) -> Tensor:
+        """Standardised joint positions (B, D) as standardised actions: the pose the robot holds."""
+        return qpos * self.state_to_action[0] + self.state_to_action[1]
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor]) -> Tensor:
@@ -230,7 +237,7 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
         if init is not None and init.shape[0] != ours["qpos"].shape[0]:
             init = None
         if init is None and self.model.config.state_dim == self.model.config.action_dim:
-            init = ours["qpos"] * self.state_to_action[0] + self.state_to_action[1]
+            init = self._state_as_action(ours["qpos"])
         chunk, valid = self.model.predict_action_chunk(ours, init_action=init, return_valid=True)
         if not bool(valid.all()) and init is not None:  # an undecodable chunk (FAST) holds the last action
             chunk[~valid] = init[~valid, None, :]

@@ -39,7 +39,7 @@ def _export(root: Path, *, size=(64, 64), episodes=4, steps=60, tasks=("pick up 
         action = smooth_chunks(1, steps, 14, seed=e)[0] * 0.5
         base = rng.integers(0, 255, (1, *size, 3))
         frames = np.clip(base + np.arange(steps)[:, None, None, None], 0, 255).astype(np.uint8)
-        eps.append({"action": action, "qpos": np.concatenate([action[:1], action[:-1]]), "images": {"top": frames},
+        eps.append({"action": action, "qpos": np.concatenate([action[:1] - 0.05, action[:-1]]), "images": {"top": frames},
                     "task": tasks[e % len(tasks)]})  # fmt: skip
     return write_lerobot_v3(root, eps, fps=50, task=tasks[0])
 
@@ -182,3 +182,31 @@ def test_beast_eval_runs_a_lerobot_checkpoint(tmp_path):
     bad = subprocess.run([*cmd[:-1], str(tmp_path / "eval2"), "--temporal-ensemble", "0.01"], capture_output=True,
                          text=True, env=ENV, timeout=600)  # fmt: skip
     assert bad.returncode == 2 and "not supported for LeRobot checkpoints" in bad.stderr
+
+
+def test_training_batches_start_an_episode_at_the_robot_pose(export):
+    """At frame 0 LeRobot pads index -1 with the first action; the plugin gives the module the pose instead."""
+    from lerobot.policies.factory import make_policy, make_pre_post_processors
+    from lerobot.utils.import_utils import register_third_party_plugins
+
+    register_third_party_plugins()
+    from lerobot_policy_beast import BeastACTConfig
+
+    ds = LeRobotDataset("local/test", root=export, delta_timestamps={"action": [i / 50 for i in range(-1, 10)]})
+    config = BeastACTConfig(chunk_size=10, n_action_steps=10, device="cpu", hidden_dim=32, n_heads=4,
+                            dim_feedforward=64, n_encoder_layers=1, n_decoder_layers=1, n_vae_encoder_layers=1,
+                            num_basis=5)  # fmt: skip
+    policy = make_policy(config, ds_meta=ds.meta)
+    pre, _ = make_pre_post_processors(config, dataset_stats=ds.meta.stats)
+    seen = {}
+    policy.model.forward = lambda batch: seen.update(batch) or (torch.zeros(()), {})
+    items = [ds[60], ds[65]]  # episode 1: its first frame (the robot 0.05 off its first action), and frame 5
+    batch = pre({k: torch.stack([it[k] for it in items]) for k in items[0] if k != "task"} | {"task": ["x"] * 2})
+    assert bool(batch["action_is_pad"][0, 0]) and not bool(batch["action_is_pad"][1, 0])
+    policy.forward(batch)
+    ours = read_lerobot_v3(export)[1]
+    a = ds.meta.stats["action"]
+    pose = (ours["qpos"][0] - np.asarray(a["mean"])) / np.asarray(a["std"])  # the joints in standardised action units
+    np.testing.assert_allclose(seen["prev_action"][0].numpy(), pose, atol=1e-4)
+    executed = (ours["action"][4] - np.asarray(a["mean"])) / np.asarray(a["std"])
+    np.testing.assert_allclose(seen["prev_action"][1].numpy(), executed, atol=1e-4)

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+import torch
 from gym_aloha.constants import DT
 
 from beast._io import POLICY_FILE, write_json_atomic
@@ -175,6 +176,7 @@ def _run_episode(job: _Job) -> dict[str, Any]:
     env = AlohaEnv(job.task, job.obs, cameras=job.cameras, image_size=job.image_size)
     obs, _ = env.reset(seed=job.seed)
     policy.reset()
+    torch.manual_seed(job.seed)  # what a sampling policy (Flow) draws: the episode's seed, with any workers
     best, t, latencies, executed, starts = 0.0, 0, [], [], []
     frames = [_frame(env, job.video_size)] if job.video else []
     while t < EPISODE_STEPS and best < env.max_reward:

@@ -53,6 +53,12 @@ class KVCache:
     def length(self, layer: int) -> int:
         return self.keys[layer].shape[2] if layer < len(self.keys) else 0
 
+    def fork(self) -> KVCache:
+        """A cache holding these positions; what is appended to it leaves this one as it is."""
+        other = KVCache()
+        other.keys, other.values = list(self.keys), list(self.values)
+        return other
+
     def update(self, layer: int, k: torch.Tensor, v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Append (B, H, S, hd) keys and values for ``layer``; return all of them so far."""
         if layer == len(self.keys):

@@ -15,12 +15,26 @@ from torch import nn
 from beast.models.standardizer import Standardizer
 from beast.policies.config import PolicyConfig
 
-__all__ = ["ChunkPolicy", "images_to_float"]
+__all__ = ["ChunkPolicy", "decoded_action_l1", "images_to_float"]
 
 
 def images_to_float(images: torch.Tensor) -> torch.Tensor:
     """Camera images (..., 3, H, W) as floats in [0, 1]: uint8 is divided by 255, floats pass as they are."""
     return images.float() / 255.0 if images.dtype == torch.uint8 else images
+
+
+def decoded_action_l1(
+    tokenizer: Any, control_points: torch.Tensor, batch: dict[str, torch.Tensor], valid: torch.Tensor
+) -> torch.Tensor:
+    """L1 between the chunk decoded from continuous BEAST tokens and the demonstrated one.
+
+    ``control_points`` (B, N, D) normalised, decoded by ``tokenizer`` (a fitted
+    :class:`~beast.BeastTokenizer`) with the first point at ``batch["prev_action"]``; the error
+    is in the tokenizer's normalised units, averaged over the steps where ``valid`` (B, T, 1) is 1.
+    """
+    decoded = tokenizer.decode_continuous(control_points, init_action=batch["prev_action"])  # (B, T, D) raw
+    err = (decoded - batch["action"]).abs() / tokenizer.normalizer.scale_like(decoded)
+    return (err * valid).sum() / (valid.sum() * control_points.shape[-1])
 
 
 class ChunkPolicy(nn.Module):
@@ -42,6 +56,15 @@ class ChunkPolicy(nn.Module):
                     f"got {config.env_state_dim}: train with obs='pixels' or on data with an environment state"
                 )
             self.env_norm = Standardizer(config.env_state_dim)
+
+    def instructions(self, batch: dict[str, Any], size: int) -> list[str]:
+        """The instruction of each of the ``size`` samples: ``batch["task"]``, else ``config.instruction``."""
+        tasks = batch.get("task")
+        if tasks is None:
+            return [getattr(self.config, "instruction", "")] * size
+        if isinstance(tasks, str) or len(tasks) != size or not all(isinstance(t, str) for t in tasks):
+            raise ValueError(f"`batch['task']` expected a list of {size} strings, got {tasks!r}")
+        return list(tasks)
 
     def set_normalization(self, stats: dict[str, dict[str, Any]]) -> None:
         """Install mean/std of ``qpos``, ``action`` and (state setting) ``env_state``, from the training data."""

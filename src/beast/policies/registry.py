@@ -20,6 +20,7 @@ from beast.data.chunks import ChunkDataset
 from beast.policies.act import ACTConfig, ACTPolicy, BeastACTConfig
 from beast.policies.beast_d import BeastDConfig, BeastDPolicy
 from beast.policies.beast_f import BeastFConfig, BeastFPolicy
+from beast.policies.flow import BeastFlowConfig, FlowConfig, FlowPolicy
 from beast.policies.tokens import make_tokenizer
 from beast.tokenizer import BeastTokenizer
 
@@ -38,7 +39,7 @@ class PolicySpec:
     tokenizer: Callable[[Any], TokenizerBase | None]
 
 
-def _beast_act_tokenizer(config: BeastACTConfig) -> BeastTokenizer:
+def _continuous_tokenizer(config: BeastACTConfig | BeastFlowConfig) -> BeastTokenizer:
     return BeastTokenizer(
         config.action_dim, config.chunk_size, config.num_basis, degree=config.degree, gripper_dims=config.gripper_dims
     )
@@ -46,9 +47,11 @@ def _beast_act_tokenizer(config: BeastACTConfig) -> BeastTokenizer:
 
 POLICIES: dict[str, PolicySpec] = {
     "act": PolicySpec(ACTConfig, ACTPolicy, tokenizer=lambda config: None),
-    "beast-act": PolicySpec(BeastACTConfig, ACTPolicy, tokenizer=_beast_act_tokenizer),
+    "beast-act": PolicySpec(BeastACTConfig, ACTPolicy, tokenizer=_continuous_tokenizer),
     "beast-d": PolicySpec(BeastDConfig, BeastDPolicy, tokenizer=make_tokenizer),
     "beast-f": PolicySpec(BeastFConfig, BeastFPolicy, tokenizer=make_tokenizer),
+    "flow": PolicySpec(FlowConfig, FlowPolicy, tokenizer=lambda config: None),
+    "beast-flow": PolicySpec(BeastFlowConfig, FlowPolicy, tokenizer=_continuous_tokenizer),
 }
 
 
@@ -63,7 +66,7 @@ FAST_FIT_CHUNKS = 50_000  # chunks FAST fits on at most (50 x 14 float64 each: 2
 
 
 def fit_tokenizer(config: Any, data: ChunkDataset | np.ndarray) -> TokenizerBase | None:
-    """The tokenizer a policy config asks for, fitted on the training data; ``None`` for ACT.
+    """The tokenizer a policy config asks for, fitted on the training data; ``None`` for ACT and Flow.
 
     ``data``: the training :class:`~beast.data.chunks.ChunkDataset` (BEAST and binning fit on
     its actions, FAST on its sample chunks), or an array of actions (S, D) / chunks (B, T, D).
@@ -83,7 +86,7 @@ def fit_tokenizer(config: Any, data: ChunkDataset | np.ndarray) -> TokenizerBase
 
 
 def load_policy_tokenizer(config: Any, folder: str | Path) -> TokenizerBase | None:
-    """The fitted tokenizer of a policy config saved in ``folder`` (``save_pretrained``); ``None`` for ACT."""
+    """The fitted tokenizer of a policy config saved in ``folder`` (``save_pretrained``); ``None`` for ACT and Flow."""
     tok = policy_spec(config.type).tokenizer(config)
     return None if tok is None else type(tok).from_pretrained(folder)
 

@@ -147,15 +147,6 @@ class TokenPolicy(ChunkPolicy):
         """Greedy tokens step by step (subclasses build ``next_logits`` for :meth:`greedy_tokens`)."""
         raise NotImplementedError
 
-    def instructions(self, batch: dict[str, Any], size: int) -> list[str]:
-        """The instruction of each of the ``size`` samples: ``batch["task"]``, else ``config.instruction``."""
-        tasks = batch.get("task")
-        if tasks is None:
-            return [self.config.instruction] * size
-        if isinstance(tasks, str) or len(tasks) != size or not all(isinstance(t, str) for t in tasks):
-            raise ValueError(f"`batch['task']` expected a list of {size} strings, got {tasks!r}")
-        return list(tasks)
-
     def target_tokens(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """(B, L) int64 targets of the demonstrated chunks.
 

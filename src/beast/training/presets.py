@@ -128,6 +128,9 @@ PRESETS: dict[str, dict[str, dict[str, dict[str, Any]]]] = {
     "beast-act": ACT_PRESETS,
     "beast-d": BEAST_D_PRESETS,
     "beast-f": BEAST_F_PRESETS,
+    # BEAST-D's network and optimiser: the flow heads differ from it only in their output.
+    "flow": BEAST_D_PRESETS,
+    "beast-flow": BEAST_D_PRESETS,
 }
 
 

@@ -23,7 +23,7 @@ from torch import nn
 
 from beast.models.resnet import ResNet18, load_resnet_weights
 from beast.policies.act.configuration_act import ACTConfig, BeastACTConfig
-from beast.policies.base import ChunkPolicy, images_to_float
+from beast.policies.base import ChunkPolicy, decoded_action_l1, images_to_float
 from beast.tokenizer import BeastTokenizer
 
 __all__ = ["ACTPolicy"]
@@ -189,20 +189,12 @@ class ACTPolicy(ChunkPolicy):
                 recon = recon + info["l1_control_points"]
             uses_actions = cfg.beast_loss in ("actions", "both")
             with nullcontext() if uses_actions else torch.no_grad():  # always reported, for comparisons
-                info["l1_actions"] = self._action_l1(pred, batch, valid)
+                info["l1_actions"] = decoded_action_l1(self.tokenizer, pred, batch, valid)
             if uses_actions:
                 recon = recon + info["l1_actions"]
         loss = recon + cfg.kl_weight * kl
         info.update(l1=recon, kl=kl)
         return loss, {k: float(v.detach()) for k, v in info.items()}
-
-    def _action_l1(self, ctrl: torch.Tensor, batch: dict[str, torch.Tensor], valid: torch.Tensor) -> torch.Tensor:
-        """L1 between decoded and demonstrated chunks, in the tokenizer's normalised units, padding masked."""
-        tok = self.tokenizer
-        decoded = tok.decode_continuous(ctrl, init_action=batch["prev_action"])  # (B, T, D) raw
-        scale = tok.normalizer.scale_like(decoded)
-        err = (decoded - batch["action"]).abs() / scale
-        return (err * valid).sum() / (valid.sum() * ctrl.shape[-1])
 
     # ------------------------------------------------------------------ inference
     @torch.no_grad()

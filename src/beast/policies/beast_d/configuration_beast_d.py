@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from beast._config import bounded
-from beast.models.text import TEXT_ENCODERS
+from beast.policies.observation import check_language_fields
 from beast.policies.tokens import ActionTokensConfig
 
 __all__ = ["BeastDConfig"]
@@ -50,11 +50,6 @@ class BeastDConfig(ActionTokensConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.language not in ("task", *TEXT_ENCODERS):
-            raise ValueError(f"`language` expected one of {('task', *TEXT_ENCODERS)}, got {self.language!r}")
-        if len(set(self.tasks)) != len(self.tasks) or not all(isinstance(t, str) and t for t in self.tasks):
-            raise ValueError(f"`tasks` expected distinct non-empty strings, got {self.tasks!r}")
-        if self.language != "task" and not (self.instruction or self.tasks):
-            raise ValueError(f"`instruction` or `tasks` expected with language={self.language!r}")
+        check_language_fields(self)
         if self.d_model % self.n_head:
             raise ValueError(f"`d_model` ({self.d_model}) expected a multiple of `n_head` ({self.n_head})")

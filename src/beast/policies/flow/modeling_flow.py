@@ -1,0 +1,174 @@
+"""Flow and BEAST-Flow: one transformer that generates action chunks or BEAST control points by flow matching.
+
+Sequence (K observation tokens, then L generated tokens of D values each)::
+
+    [lang, proprio, obj | cam_1..cam_C] [g_1, ..., g_L]
+     prefix: attends to itself           attend to the prefix and to each other
+
+The prefix runs once per chunk and its keys and values are cached; each of the K Euler steps
+runs only the L generated tokens. Flow generates the T actions (mean/std units, L = T);
+BEAST-Flow the control points 1..N-1 of every DoF (the tokenizer's normalised units, L = N - 1;
+the first point is the last executed action), decoded to the chunk by the fitted
+:class:`~beast.BeastTokenizer`. A generated token is ``MLP([W x_i, time_embedding(t)])`` plus
+its learned position, as pi0's action expert mixes action and flow time.
+
+Batches are the dicts of :class:`beast.data.ChunkDataset` (see :mod:`beast.policies.act.modeling_act`).
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from beast.models.flow_matching import euler_sample, flow_path, sample_flow_times, time_embedding
+from beast.models.transformer import KVCache, Transformer, TransformerConfig, init_weights
+from beast.policies.base import ChunkPolicy, decoded_action_l1
+from beast.policies.flow.configuration_flow import BeastFlowConfig, FlowConfig
+from beast.policies.observation import ObservationTokens
+from beast.tokenizer import BeastTokenizer
+
+__all__ = ["FlowPolicy"]
+
+
+class FlowPolicy(ChunkPolicy, ObservationTokens):
+    """Flow (``FlowConfig``) or BEAST-Flow (``BeastFlowConfig``, needs its fitted ``tokenizer``).
+
+    ``forward(batch) -> (loss, info)``: the flow-matching loss, the mean squared error between
+    the predicted and the target velocity ``x1 - x0`` on a point of the path at a sampled time
+    (masked where the chunk is padded (Flow) or the control point is fixed (BEAST-Flow));
+    :meth:`predict_action_chunk` integrates the learned field from Gaussian noise.
+    """
+
+    def __init__(self, config: FlowConfig, tokenizer: BeastTokenizer | None = None) -> None:
+        super().__init__(config)
+        cfg = config
+        self.is_beast = isinstance(config, BeastFlowConfig)
+        if self.is_beast:
+            expected = (cfg.action_dim, cfg.chunk_size, cfg.num_basis, cfg.degree, tuple(cfg.gripper_dims))
+            tc = getattr(tokenizer, "config", None)
+            got = None if tc is None else (tc.action_dim, tc.seq_len, tc.num_basis, tc.degree, tuple(tc.gripper_dims))
+            if not isinstance(tokenizer, BeastTokenizer) or got != expected or not tokenizer.is_fitted:
+                raise ValueError(
+                    "`tokenizer` expected a fitted BeastTokenizer with (action_dim, seq_len, num_basis, degree, "
+                    f"gripper_dims) = {expected}, got {type(tokenizer).__name__} {got}"
+                )
+        self.tokenizer = tokenizer
+        d, D = cfg.d_model, cfg.action_dim
+        n_obs = self.init_observation_tokens(cfg, d)
+        self.action_in = nn.Linear(D, d)
+        self.action_time_mlp = nn.Sequential(nn.Linear(2 * d, d), nn.SiLU(), nn.Linear(d, d))
+        self.head = nn.Linear(d, D)
+        self.apply(init_weights)
+        self.init_language_weights()
+        tcfg = TransformerConfig(d, cfg.n_layer, cfg.n_head, cfg.mlp_ratio, cfg.dropout,
+                                 max_len=n_obs + cfg.num_generated_tokens)  # fmt: skip
+        self.transformer = Transformer(tcfg)  # initialises itself
+        self.init_backbones()
+
+    # ------------------------------------------------------------------ network
+    def encode_observation(self, batch: dict[str, torch.Tensor]) -> KVCache:
+        """The observation prefix run through the transformer: its keys and values, to continue from."""
+        cache = KVCache()
+        self.transformer(self._observation_tokens(batch), causal=False, cache=cache)
+        return cache
+
+    def velocity(self, prefix: KVCache, x: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+        """Predicted velocity (B, L, D) at the points ``x`` (B, L, D) of the path at times ``t`` (B,)."""
+        L = x.shape[1]
+        if L != self.config.num_generated_tokens:
+            raise ValueError(f"`x` expected {self.config.num_generated_tokens} tokens, got {L}")
+        times = time_embedding(t, self.config.d_model).to(x.dtype)[:, None].expand(-1, L, -1)
+        tokens = self.action_time_mlp(torch.cat([self.action_in(x), times], dim=-1))
+        return self.head(self.transformer(tokens, causal=False, cache=prefix.fork()))
+
+    # ------------------------------------------------------------------ training
+    def flow_targets(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        """What the flow generates, ``x1`` (B, L, D), and the weight of each value in the loss (B, L, D)."""
+        cfg = self.config
+        if not self.is_beast:
+            x1 = self.action_norm(batch["action"])
+            weight = (~batch["action_is_pad"]).unsqueeze(-1).to(x1.dtype).expand_as(x1)
+            return x1, weight
+        with torch.no_grad():
+            ctrl = self.tokenizer.encode_continuous(batch["action"], init_action=batch["prev_action"])
+        ctrl = ctrl.to(batch["action"].dtype)  # (B, N, D)
+        if not cfg.gripper_dims:
+            return ctrl[:, 1:], torch.ones_like(ctrl[:, 1:])
+        weight = torch.ones_like(ctrl)
+        weight[:, 0, [d for d in range(cfg.action_dim) if d not in cfg.gripper_dims]] = 0.0  # fixed: no loss
+        return ctrl, weight
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
+        """Training loss (flow-matching MSE, plus the weighted decoded-action L1 when set) and its parts."""
+        cfg = self.config
+        x1, weight = self.flow_targets(batch)
+        x0 = torch.randn_like(x1)
+        t = sample_flow_times(len(x1), cfg.flow_time_sampling, device=x1.device)
+        xt, target = flow_path(x0, x1, t)
+        v = self.velocity(self.encode_observation(batch), xt, t)
+        mse = (F.mse_loss(v, target, reduction="none") * weight).sum() / weight.sum().clamp_min(1)
+        loss, info = mse, {"mse": mse}
+        if self.is_beast and cfg.action_loss_weight > 0:
+            estimate = xt + (1 - t.to(xt.dtype)).view(-1, 1, 1) * v  # the one-step estimate of x1
+            valid = (~batch["action_is_pad"]).unsqueeze(-1).to(v.dtype)
+            info["l1_actions"] = decoded_action_l1(self.tokenizer, self._control_points(estimate), batch, valid)
+            loss = loss + cfg.action_loss_weight * info["l1_actions"]
+        return loss, {k: float(val.detach()) for k, val in info.items()}
+
+    def _control_points(self, generated: torch.Tensor) -> torch.Tensor:
+        """(B, N, D) control points from the generated tokens; the fixed first point is a placeholder."""
+        if self.config.gripper_dims:
+            return generated
+        return torch.cat([generated.new_zeros(generated.shape[0], 1, generated.shape[2]), generated], dim=1)
+
+    # ------------------------------------------------------------------ inference
+    @torch.no_grad()
+    def predict_action_chunk(
+        self,
+        batch: dict[str, torch.Tensor],
+        init_action: torch.Tensor | None = None,
+        init_velocity: torch.Tensor | None = None,
+        *,
+        return_valid: bool = False,
+        noise: torch.Tensor | None = None,
+        num_steps: int | None = None,
+    ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+        """Raw action chunks (B, T, D) float32, integrated from noise in ``num_steps`` Euler steps.
+
+        ``init_action`` (B, D): the last executed actions, the first control point of BEAST-Flow
+        (default ``qpos`` where joints and actions have the same size; needed otherwise);
+        ``init_velocity`` (B, D), raw units per second, also fixes the second (C1). Flow
+        ignores both. ``noise`` (B, L, D): the starting point (default: standard normal draws
+        from torch's generator); ``num_steps``: default ``config.num_flow_steps``.
+        ``return_valid``: also the validity mask (B,), always true here.
+        """
+        cfg = self.config
+        qpos = batch["qpos"]
+        B, L = qpos.shape[0], cfg.num_generated_tokens
+        shape = (B, L, cfg.action_dim)
+        if noise is None:
+            noise = torch.randn(shape, device=qpos.device)
+        elif tuple(noise.shape) != shape:
+            raise ValueError(f"`noise` expected shape {shape}, got {tuple(noise.shape)}")
+        prefix = self.encode_observation(batch)
+        steps = cfg.num_flow_steps if num_steps is None else num_steps
+        x = euler_sample(lambda x, t: self.velocity(prefix, x, t), noise.float(), steps)
+        if not self.is_beast:
+            chunk = self.action_norm.inverse(x)
+        else:
+            if init_action is None:
+                if qpos.shape[-1] != cfg.action_dim:
+                    raise ValueError(
+                        f"`init_action` (B, {cfg.action_dim}) expected: BEAST-Flow starts each chunk at the last "
+                        f"executed action, and the joints ({qpos.shape[-1]}-D) are not actions"
+                    )
+                init_action = qpos  # nothing executed yet: the joints, where joints and actions agree
+            chunk = self.tokenizer.decode_continuous(
+                self._control_points(x),
+                init_action=init_action,
+                init_velocity=init_velocity,
+                duration=cfg.chunk_size / cfg.control_hz if init_velocity is not None else None,
+            )
+        valid = torch.ones(len(chunk), dtype=torch.bool, device=chunk.device)
+        return (chunk, valid) if return_valid else chunk
