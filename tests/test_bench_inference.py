@@ -40,6 +40,19 @@ def test_beast_f_rows(tmp_path):
     assert "BEAST-F parallel decoding" in markdown(result)
 
 
+def test_flow_rows_by_number_of_steps_and_generated_tokens():
+    names = ("flow-k1", "flow-k5", "beast-flow-k1", "beast-flow-k10")
+    flow = {k: v for k, v in SMALL.items() if k != "num_basis"}
+    small = {k: flow if k.startswith("flow") else {**SMALL, "num_basis": 6} for k in names}
+    result = run_inference_benchmark(InferenceBenchSettings(policies=names, repeats=1, extra=small), progress=False)
+    rows = {r["name"]: r for r in result["rows"]}
+    assert [rows[n]["forward_passes"] for n in names] == [2, 6, 2, 11]
+    assert rows["flow-k5"]["outputs"] == "16 actions x 5 steps"
+    assert rows["beast-flow-k10"]["outputs"] == "5 control points x 10 steps"
+    text = markdown(result)
+    assert "BEAST-Flow (K=10)" in text and "BEAST-F: pixels" not in text
+
+
 def test_pixels_and_bad_input(tmp_path):
     settings = InferenceBenchSettings(policies=("beast-d",), obs="pixels", image_size=(32, 32), repeats=1,
                                       extra={"beast-d": SMALL})  # fmt: skip

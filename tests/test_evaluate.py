@@ -77,6 +77,27 @@ def test_instruction_reaches_the_policy_as_obs_task():
     assert seen == ["pick up the cube"] * 2 and result["instruction"] == "pick up the cube"
 
 
+def test_sampling_policies_draw_from_the_episode_seed():
+    """Flow policies draw noise from torch's generator: each episode starts it at its own seed."""
+    import torch
+
+    draws = []
+
+    class Samples:
+        def reset(self):
+            pass
+
+        def predict_chunk(self, obs):
+            draws.append(float(torch.rand(())))
+            return np.repeat(obs["qpos"][None], 400, axis=0)
+
+    evaluate_mod.evaluate(Samples, "transfer_cube", episodes=2, seed=7)
+    torch.manual_seed(123)
+    evaluate_mod.evaluate(Samples, "transfer_cube", episodes=1, seed=8)
+    expected = [float(torch.rand((), generator=torch.Generator().manual_seed(s))) for s in (7, 8, 8)]
+    assert draws == expected
+
+
 @pytest.mark.slow
 def test_videos_of_the_first_episodes(tmp_path):
     import av
@@ -140,6 +161,10 @@ TINY_RUNS = {
     "beast-d": [
         "policy.d_model=32", "policy.n_head=4", "policy.n_layer=1", "policy.chunk_size=20", "policy.num_basis=6",
     ],
+    "flow": ["policy.d_model=32", "policy.n_head=4", "policy.n_layer=1", "policy.chunk_size=20",
+             "policy.num_flow_steps=2"],
+    "beast-flow": ["policy.d_model=32", "policy.n_head=4", "policy.n_layer=1", "policy.chunk_size=20",
+                   "policy.num_basis=6", "policy.num_flow_steps=2"],
     # camera images: the simulator renders the top camera at the data's 32x32
     "beast-f": ["policy.vlm=tiny", "policy.vlm_image_size=[64,64]", "policy.chunk_size=20", "policy.num_basis=6"],
 }  # fmt: skip

@@ -1,5 +1,7 @@
 """Flow and BEAST-Flow: the flow-matching math, shapes, the first control point, training, resume, evaluation."""
 
+import csv
+
 import numpy as np
 import pytest
 import torch
@@ -93,6 +95,8 @@ def test_forward_backward_and_inference_shapes(policy, obs, demos_h5):
     grads = {n: p.grad for n, p in model.named_parameters()}
     assert all(g is not None for g in grads.values()), [n for n, g in grads.items() if g is None]
     model.eval()
+    _, info = model(batch)
+    assert set(info) == {"mse", "l1"} and 0 < info["l1"] < 10  # sampled chunks against the demonstrations
     small = {k: v[:2] for k, v in batch.items()}
     for steps in (1, 3):
         chunk, valid = model.predict_action_chunk(small, num_steps=steps, return_valid=True)
@@ -239,14 +243,17 @@ def test_trains_resumes_bit_identically_and_runs_as_a_controller(policy, demos_h
 
     fields = {**TINY, "dropout": 0.1, **({"num_basis": 6} if policy == "beast-flow" else {}), "num_flow_steps": 3}
     overrides = {f"policy.{k}": v for k, v in fields.items()}
-    overrides.update({"train.steps": 4, "train.save_every": 2, "train.batch_size": 4, "train.log_every": 1})
+    overrides.update({"train.steps": 4, "train.save_every": 2, "train.batch_size": 4, "train.log_every": 1,
+                      "train.val_episodes": 1, "train.val_every": 2})  # fmt: skip
     pcfg, tcfg = make_configs(policy, overrides=overrides)
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"
     train(policy, demos_h5, straight, policy_config=pcfg, train_config=tcfg, progress=False)
     train(policy, demos_h5, stopped, policy_config=pcfg, train_config=tcfg, steps=2, progress=False)
     train(policy, demos_h5, stopped, resume=True, steps=4, progress=False)
-    losses = [(p / "metrics.csv").read_text().splitlines() for p in (straight, stopped)]
-    assert [r.split(",")[:3] for r in losses[0]] == [r.split(",")[:3] for r in losses[1]] and len(losses[0]) == 5
+    rows = [list(csv.DictReader((p / "metrics.csv").open())) for p in (straight, stopped)]
+    keys = ("step", "loss", "grad_norm", "mse", "val_l1")  # all but the timings
+    assert [[r[k] for k in keys] for r in rows[0]] == [[r[k] for k in keys] for r in rows[1]] and len(rows[0]) == 4
+    assert rows[0][1]["val_l1"] and rows[0][3]["val_l1"]
     a, b = (load_trained_policy(p) for p in (straight, stopped))
     for (name, p), q in zip(a.model.state_dict().items(), b.model.state_dict().values(), strict=True):
         assert torch.equal(p, q), name

@@ -35,6 +35,8 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
     "binning-ar": ("beast-d", {"action_tokens": "binning", "decoding": "autoregressive"}, "Binning-AR"),
     "beast-f": ("beast-f", {}, "BEAST-F (PD)"),
     "beast-f-ar": ("beast-f", {"decoding": "autoregressive"}, "BEAST-F (AR)"),
+    **{f"flow-k{k}": ("flow", {"num_flow_steps": k}, f"Flow (K={k})") for k in (1, 5, 10)},
+    **{f"beast-flow-k{k}": ("beast-flow", {"num_flow_steps": k}, f"BEAST-Flow (K={k})") for k in (1, 5, 10)},
 }
 DEFAULT_POLICIES = ("act", "beast-act", "beast-d", "beast-d-ar", "binning-ar")
 
@@ -98,7 +100,7 @@ def _build(name: str, s: InferenceBenchSettings) -> tuple[torch.nn.Module, dict[
               "image_size": list(s.image_size), "action_dim": s.action_dim, "state_dim": s.action_dim}  # fmt: skip
     if s.chunk_size is not None:
         fields["chunk_size"] = s.chunk_size
-    if s.num_basis is not None and policy != "act":
+    if s.num_basis is not None and policy not in ("act", "flow"):
         fields["num_basis"] = s.num_basis
     if s.vlm is not None and policy == "beast-f":
         fields["vlm"] = s.vlm
@@ -126,6 +128,9 @@ def _row(name: str, model: torch.nn.Module, seconds: float, batch_size: int) -> 
         outputs, passes = f"{cfg.num_action_tokens} tokens", 1 if cfg.decoding == "parallel" else cfg.num_action_tokens
     elif policy == "beast-act":
         outputs, passes = f"{cfg.num_basis} control points", 1
+    elif policy in ("flow", "beast-flow"):  # the observation once, then K passes over the generated tokens
+        what = "actions" if policy == "flow" else "control points"
+        outputs, passes = f"{cfg.num_generated_tokens} {what} x {cfg.num_flow_steps} steps", 1 + cfg.num_flow_steps
     else:
         outputs, passes = f"{cfg.chunk_size} actions", 1
     return dict(
@@ -214,8 +219,9 @@ def _device_name(device: str) -> str:
 def markdown(result: dict[str, Any]) -> str:
     """The rows as a Markdown table."""
     s = result["settings"]
-    obs = "pixels" if all(p.startswith("beast-f") for p in s["policies"]) else s["obs"]
-    obs += " (BEAST-F: pixels)" if obs == "state" and any(p.startswith("beast-f") for p in s["policies"]) else ""
+    is_f = [VARIANTS[p][0] == "beast-f" for p in s["policies"]]
+    obs = "pixels" if all(is_f) else s["obs"]
+    obs += " (BEAST-F: pixels)" if obs == "state" and any(is_f) else ""
     lines = [
         f"{result['device']}, preset {s['preset']}, obs {obs}, D {s['action_dim']}, batch {s['batch_size']}, "
         f"amp {s['amp']}",

@@ -100,7 +100,12 @@ class FlowPolicy(ChunkPolicy, ObservationTokens):
         return ctrl, weight
 
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
-        """Training loss (flow-matching MSE, plus the weighted decoded-action L1 when set) and its parts."""
+        """Training loss (flow-matching MSE, plus the weighted decoded-action L1 when set) and its parts.
+
+        In eval mode ``info`` also has ``l1``: the mean/std-unit L1 between chunks sampled from
+        noise (``predict_action_chunk``, torch's generator) and the demonstrated ones, padded
+        steps masked: what ``beast train``'s validation (``train.val_episodes``) reports.
+        """
         cfg = self.config
         x1, weight = self.flow_targets(batch)
         x0 = torch.randn_like(x1)
@@ -114,6 +119,12 @@ class FlowPolicy(ChunkPolicy, ObservationTokens):
             valid = (~batch["action_is_pad"]).unsqueeze(-1).to(v.dtype)
             info["l1_actions"] = decoded_action_l1(self.tokenizer, self._control_points(estimate), batch, valid)
             loss = loss + cfg.action_loss_weight * info["l1_actions"]
+        if not self.training:  # held-out error of what the policy would execute: chunks sampled from noise
+            with torch.no_grad():
+                chunk = self.predict_action_chunk(batch, init_action=batch["prev_action"])
+                valid = (~batch["action_is_pad"]).unsqueeze(-1).to(chunk.dtype)
+                err = (self.action_norm(chunk) - self.action_norm(batch["action"])).abs()
+                info["l1"] = (err * valid).sum() / (valid.sum() * chunk.shape[-1]).clamp_min(1)
         return loss, {k: float(val.detach()) for k, val in info.items()}
 
     def _control_points(self, generated: torch.Tensor) -> torch.Tensor:
