@@ -123,6 +123,7 @@ HAS_TRANSFORMERS = __import__("importlib").util.find_spec("transformers") is not
     [
         ("beast_act", TINY),
         ("beast_d", TINY_D),
+        ("beast_flow", [*TINY_D, "--policy.num_flow_steps=2"]),
         pytest.param("beast_f", TINY_F, marks=pytest.mark.skipif(not HAS_TRANSFORMERS, reason="needs transformers")),
     ],
 )
@@ -130,7 +131,7 @@ def test_lerobot_train_runs_beast_policies_and_the_checkpoint_acts(export, tmp_p
     ckpt = _train(tmp_path, export, policy_type, *sizes)
     config = json.loads((ckpt / "config.json").read_text())
     assert config["type"] == policy_type and json.loads(config["tokenizer_json"])["fitted"] is not None
-    if policy_type == "beast_d":  # the dataset's instructions, learned one embedding each
+    if policy_type in ("beast_d", "beast_flow"):  # the dataset's instructions, learned one embedding each
         assert sorted(config["tasks"]) == ["open the drawer", "pick up the cube"]
 
     from lerobot.policies.factory import get_policy_class, make_pre_post_processors

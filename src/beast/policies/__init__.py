@@ -11,6 +11,8 @@ through it. Presets and :func:`~beast.training.make_configs` are in :mod:`beast.
   with it Binning-AR.
 * ``beast-f``: BEAST-F, Florence-2 predicting the BEAST tokens in one bidirectional decoder
   pass (extra ``[vlm]``); the same variants.
+* ``flow``: conditional flow matching generating the T actions of a chunk from noise.
+* ``beast-flow``: the same network generating the N - 1 free continuous BEAST tokens.
 """
 
 from beast.policies.executor import ChunkExecutor
