@@ -1,6 +1,10 @@
-"""Summarise an `aloha_policies.sh` output folder: Markdown table, results.json and results.png.
+"""Summarise `aloha_policies.sh` output folders: Markdown table, results.json and results.png.
 
 .venv/bin/python benchmarks/aloha_table.py outputs/aloha_policies
+.venv/bin/python benchmarks/aloha_table.py outputs/aloha_flow outputs/aloha_flow_seed1   # one folder per training seed
+
+With several folders (the same runs with other training seeds) it also prints the success of
+each row per seed and the mean over seeds, and writes results.json / results.png in the first.
 """
 
 from __future__ import annotations
@@ -122,7 +126,8 @@ def plot(rows: list[dict], path: Path) -> None:
         ax.set_ylim(0, 105)
         ax.set_title(task)
         ax.set_ylabel("success rate (%)")
-    axes[1].legend(loc="upper left", fontsize=8)
+    if any(r["paper"] is not None for r in rows):
+        axes[1].legend(loc="upper left", fontsize=8)
     shown = [p for p in NAMES if any(r["policy"] == p for r in rows)]
     names = ", ".join(f"{NAMES[p]} {COLORS[p].removeprefix('tab:')}" for p in shown)
     title = f"ALOHA sim, state observations, CPU preset, 100 episodes (95% CI); {names}"
@@ -132,18 +137,47 @@ def plot(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def main(root: Path) -> None:
-    rows = collect(root)
-    table = markdown(rows)
-    print(table)
-    (root / "results.json").write_text(json.dumps({"rows": rows, "markdown": table}, indent=2) + "\n")
-    plot(rows, root / "results.png")
-    print(f"wrote {root / 'results.json'} and {root / 'results.png'}")
+def seed_table(rows_per_root: list[list[dict]]) -> str:
+    """Success per training seed (folder) and the mean over seeds, for the rows every folder has."""
+    keyed = [{(r["task"], r["name"], r["replan"]): r for r in rows} for rows in rows_per_root]
+    head = (
+        "| task | policy | executed per prediction | "
+        + " | ".join(f"seed folder {i + 1} (95% CI)" for i in range(len(keyed)))
+        + " | mean | boundary jump (mrad, mean) | train (min, mean) |\n|"
+        + "---|" * (len(keyed) + 6)
+    )
+    lines = [head]
+    for key in keyed[0]:
+        if not all(key in k for k in keyed):
+            continue
+        rs = [k[key] for k in keyed]
+        cells = " | ".join(f"{100 * r['success']:.0f}% ({100 * r['ci'][0]:.0f}–{100 * r['ci'][1]:.0f})" for r in rs)
+        mean = sum(r["success"] for r in rs) / len(rs)
+        jump = sum(r["boundary_jump"] for r in rs) / len(rs)
+        minutes = sum(r["train_minutes"] for r in rs) / len(rs)
+        lines.append(
+            f"| {key[0]} | {key[1]} | {key[2]} | {cells} | {100 * mean:.0f}% | {_mrad(jump)} | {minutes:.1f} |"
+        )
+    return "\n".join(lines)
+
+
+def main(roots: list[Path]) -> None:
+    rows_per_root = [collect(root) for root in roots]
+    tables = [markdown(rows) for rows in rows_per_root]
+    for root, table in zip(roots, tables, strict=True):
+        print(f"{root}:\n{table}\n")
+    result = {"rows": rows_per_root[0], "markdown": tables[0]}
+    if len(roots) > 1:
+        result["seeds"] = {"folders": [str(r) for r in roots], "markdown": seed_table(rows_per_root)}
+        print(result["seeds"]["markdown"])
+    (roots[0] / "results.json").write_text(json.dumps(result, indent=2) + "\n")
+    plot(rows_per_root[0], roots[0] / "results.png")
+    print(f"wrote {roots[0] / 'results.json'} and {roots[0] / 'results.png'}")
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument(
-        "root", nargs="?", type=Path, default=Path("outputs/aloha_policies"), help="aloha_policies.sh output"
+        "roots", nargs="*", type=Path, default=[Path("outputs/aloha_policies")], help="aloha_policies.sh outputs"
     )
-    main(parser.parse_args().root)
+    main(parser.parse_args().roots)

@@ -375,7 +375,9 @@ def eval_policy(
 @app.command("train", context_settings={"allow_extra_args": True, "ignore_unknown_options": False})
 def train_policy(
     ctx: typer.Context,
-    policy: Annotated[str, typer.Option(help="act, beast-act, beast-d, beast-f, flow or beast-flow (see beast.policies).")],
+    policy: Annotated[
+        str, typer.Option(help="act, beast-act, beast-d, beast-f, flow or beast-flow (see beast.policies).")
+    ],
     data: Annotated[Path, typer.Option(help="Demonstrations: ACT-layout HDF5 or a LeRobot v3 folder.")],
     out: Annotated[Path, typer.Option(help="Run folder (checkpoints, configs, metrics.csv, loss.png).")],
     steps: Annotated[int | None, typer.Option(help="Total optimiser steps (default: the preset's).")] = None,
@@ -434,8 +436,11 @@ def pipeline(
 @app.command("bench-inference")
 def bench_inference(
     policies: Annotated[
-        str, typer.Option(help="Comma-separated: act, beast-act, beast-d, beast-d-ar, binning-ar, beast-f, beast-f-ar, "
-                   "flow-k1, flow-k5, flow-k10, beast-flow-k1, beast-flow-k5, beast-flow-k10.")
+        str,
+        typer.Option(
+            help="Comma-separated: act, beast-act, beast-d, beast-d-ar, binning-ar, beast-f, beast-f-ar, "
+            "flow-k1, flow-k5, flow-k10, beast-flow-k1, beast-flow-k5, beast-flow-k10."
+        ),
     ] = "act,beast-act,beast-d,beast-d-ar,binning-ar",
     preset: Annotated[str, typer.Option(help="Policy sizes: cpu, default (the papers') or paper (BEAST-F).")] = "cpu",
     obs: Annotated[str, typer.Option(help="state or pixels (BEAST-F always pixels).")] = "state",

@@ -55,7 +55,10 @@ def test_path_and_its_velocity():
 @pytest.mark.parametrize("steps", [1, 5, 10])
 def test_euler_reaches_the_target_of_a_known_field(steps):
     g = torch.Generator().manual_seed(2)
-    x0, target = torch.randn(4, 6, 3, generator=g, dtype=torch.float64), torch.randn(4, 6, 3, generator=g, dtype=torch.float64)
+    x0, target = (
+        torch.randn(4, 6, 3, generator=g, dtype=torch.float64),
+        torch.randn(4, 6, 3, generator=g, dtype=torch.float64),
+    )
     # the straight field of a point target: v(x, t) = (target - x) / (1 - t); Euler is exact on it
     out = euler_sample(lambda x, t: (target - x) / (1 - t)[:, None, None], x0, steps)
     torch.testing.assert_close(out, target, rtol=0, atol=1e-12)
@@ -102,7 +105,9 @@ def test_forward_backward_and_inference_shapes(policy, obs, demos_h5):
         chunk, valid = model.predict_action_chunk(small, num_steps=steps, return_valid=True)
         assert chunk.shape == (2, CHUNK, 14) and chunk.dtype == torch.float32 and valid.all()
     noise = torch.randn(2, L, 14)
-    torch.testing.assert_close(model.predict_action_chunk(small, noise=noise), model.predict_action_chunk(small, noise=noise))
+    torch.testing.assert_close(
+        model.predict_action_chunk(small, noise=noise), model.predict_action_chunk(small, noise=noise)
+    )
     with pytest.raises(ValueError, match="`noise` expected shape"):
         model.predict_action_chunk(small, noise=torch.randn(2, L + 1, 14))
 
@@ -176,7 +181,9 @@ def test_beast_flow_decoded_action_term(demos_h5):
     model, ds = _make(demos_h5, "beast-flow", action_loss_weight=0.5)
     torch.manual_seed(3)
     loss, info = model(_batch(ds))
-    assert set(info) == {"mse", "l1_actions"} and loss.item() == pytest.approx(info["mse"] + 0.5 * info["l1_actions"], rel=1e-5)
+    assert set(info) == {"mse", "l1_actions"} and loss.item() == pytest.approx(
+        info["mse"] + 0.5 * info["l1_actions"], rel=1e-5
+    )
 
 
 def test_joints_that_are_not_actions_need_an_init_action(demos_h5):

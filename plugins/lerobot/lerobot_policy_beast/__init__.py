@@ -1,4 +1,4 @@
-"""BEAST policies in LeRobot: ``lerobot-train --policy.type=beast_act`` (``beast_d``, ``beast_f``, ``beast_flow``), ``lerobot-eval``.
+"""BEAST policies in LeRobot: ``lerobot-train --policy.type=beast_act`` (``beast_d``, ``beast_f``, ``beast_flow``).
 
 LeRobot imports this package at start-up (its distribution name starts with
 ``lerobot_policy_``), which registers the policy types below with ``PreTrainedConfig``.

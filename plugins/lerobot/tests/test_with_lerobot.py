@@ -39,8 +39,8 @@ def _export(root: Path, *, size=(64, 64), episodes=4, steps=60, tasks=("pick up 
         action = smooth_chunks(1, steps, 14, seed=e)[0] * 0.5
         base = rng.integers(0, 255, (1, *size, 3))
         frames = np.clip(base + np.arange(steps)[:, None, None, None], 0, 255).astype(np.uint8)
-        eps.append({"action": action, "qpos": np.concatenate([action[:1] - 0.05, action[:-1]]), "images": {"top": frames},
-                    "task": tasks[e % len(tasks)]})  # fmt: skip
+        qpos = np.concatenate([action[:1] - 0.05, action[:-1]])  # the robot starts a little off its first action
+        eps.append({"action": action, "qpos": qpos, "images": {"top": frames}, "task": tasks[e % len(tasks)]})
     return write_lerobot_v3(root, eps, fps=50, task=tasks[0])
 
 

@@ -24,7 +24,11 @@ FLOW_TIME_SAMPLINGS = ("beta", "uniform", "logit_normal")
 
 
 def sample_flow_times(
-    size: int, sampling: str = "beta", *, device: torch.device | str | None = None, generator: torch.Generator | None = None
+    size: int,
+    sampling: str = "beta",
+    *,
+    device: torch.device | str | None = None,
+    generator: torch.Generator | None = None,
 ) -> torch.Tensor:
     """Training times (size,) float32 in [0, 1) (``t = 0`` is noise).
 

@@ -92,7 +92,9 @@ class ObservationTokens:
         """One FiLM-ResNet-18 per camera (``obs="pixels"``), conditioned on the language embedding."""
         cfg = self.config
         if cfg.obs == "pixels":
-            self.backbone = nn.ModuleList(ResNet18(norm=cfg.backbone_norm, film_dim=self.obs_width) for _ in cfg.cameras)
+            self.backbone = nn.ModuleList(
+                ResNet18(norm=cfg.backbone_norm, film_dim=self.obs_width) for _ in cfg.cameras
+            )
             if cfg.backbone_weights:
                 for net in self.backbone:
                     load_resnet_weights(net, cfg.backbone_weights)

@@ -55,7 +55,9 @@ class FlowConfig(PolicyConfig):
         if self.d_model % self.n_head or self.d_model % 2:
             raise ValueError(f"`d_model` ({self.d_model}) expected an even multiple of `n_head` ({self.n_head})")
         if self.flow_time_sampling not in FLOW_TIME_SAMPLINGS:
-            raise ValueError(f"`flow_time_sampling` expected one of {FLOW_TIME_SAMPLINGS}, got {self.flow_time_sampling!r}")
+            raise ValueError(
+                f"`flow_time_sampling` expected one of {FLOW_TIME_SAMPLINGS}, got {self.flow_time_sampling!r}"
+            )
 
     @property
     def num_generated_tokens(self) -> int:
