@@ -65,7 +65,10 @@ def apply_physics_fixes(physics: Any, *, end_effector: bool = False) -> None:
     Disables MULTICCD on every model; on the end-effector (mocap) models also sets the weld
     torque scale (``eq_data[:, 10]``) to 3.75. Idempotent.
     """
-    physics.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_MULTICCD)
+    if hasattr(mujoco.mjtDisableBit, "mjDSBL_MULTICCD"):  # MuJoCo 4: on unless disabled
+        physics.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_MULTICCD)
+    else:  # MuJoCo 3: an enable flag, off unless a model turns it on
+        physics.model.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_MULTICCD)
     if end_effector:
         physics.model.eq_data[:, 10] = EE_WELD_TORQUESCALE
 
