@@ -47,8 +47,9 @@ def read_hdf5(path: str | Path) -> Iterator[Any]:
 def write_episodes(path: str | Path, episodes: Iterable[Mapping[str, Any]], attrs: Mapping[str, Any]) -> Path:
     """Write episodes to ``path`` (temporary file, then rename: a crash leaves no half file).
 
-    Each episode maps ``action``, ``qpos``, ``qvel``, ``env_state`` to arrays and ``images`` to a
-    dict of camera arrays (may be empty).
+    Each episode maps ``action``, ``qpos``, ``env_state`` (and ``qvel`` where it has one) to
+    arrays, ``images`` to a dict of camera arrays (may be empty) and, optionally, ``task`` to its
+    instruction (the group's ``instruction`` attribute, which :func:`read_episodes` reads).
     """
     h5py = require("h5py", "writing HDF5")
     path = Path(path)
@@ -60,7 +61,10 @@ def write_episodes(path: str | Path, episodes: Iterable[Mapping[str, Any]], attr
             g.create_dataset("action", data=ep["action"], track_times=False)
             obs = g.create_group("observations")
             for key in ("qpos", "qvel", "env_state"):
-                obs.create_dataset(key, data=ep[key], track_times=False)
+                if key != "qvel" or ep.get("qvel") is not None:
+                    obs.create_dataset(key, data=ep[key], track_times=False)
+            if ep.get("task"):
+                g.attrs["instruction"] = str(ep["task"])
             images = obs.create_group("images")
             for cam, frames in ep.get("images", {}).items():
                 images.create_dataset(

@@ -1,0 +1,90 @@
+"""Meta-World v3 with LeRobot's conventions: observations, seeded scenes, the experts, demonstrations, suites."""
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("metaworld")
+
+from beast.data import load_demonstrations  # noqa: E402
+from beast.envs import metaworld as mw  # noqa: E402
+
+
+def test_suites_groups_and_instructions():
+    assert len(mw.SUITES["mt50"]) == 50 and len(mw.SUITES["mt10"]) == 10
+    assert {k: len(v) for k, v in mw.GROUPS.items()} == {"easy": 28, "medium": 11, "hard": 6, "very_hard": 5}
+    assert sorted(sum(mw.GROUPS.values(), ())) == list(mw.SUITES["mt50"])
+    assert set(mw.SUITES["mt10"]) <= set(mw.SUITES["mt50"])
+    assert mw.INSTRUCTIONS["pick-place-v3"] == "Pick and place a puck to a goal"
+    assert len(set(mw.INSTRUCTIONS.values())) == 49  # push-v3 and push-back-v3 share theirs, as in LeRobot
+    assert mw.suite_tasks("metaworld-mt10") == mw.SUITES["mt10"] and mw.suite_tasks("hard") == mw.GROUPS["hard"]
+    with pytest.raises(ValueError, match="`suite` expected one of"):
+        mw.suite_tasks("mt45")
+
+
+def test_observations_actions_and_seeded_scenes():
+    env = mw.make_env("metaworld/pick-place-v3", obs="pixels", image_size=(32, 48))
+    obs, info = env.reset(seed=3)
+    assert obs["qpos"].shape == (4,) and obs["env_state"].shape == (39,)
+    np.testing.assert_array_equal(obs["qpos"], obs["env_state"][:4])
+    image = obs["images"]["corner2"]
+    assert image.shape == (32, 48, 3) and image.dtype == np.uint8 and image.std() > 5
+    assert info["instruction"] == "Pick and place a puck to a goal"
+    again = mw.make_env("pick-place-v3").reset(seed=3)[0]
+    np.testing.assert_array_equal(again["env_state"], obs["env_state"])  # the seed names the scene
+    assert not np.array_equal(env.reset(seed=4)[0]["env_state"], obs["env_state"])
+    obs, reward, terminated, truncated, info = env.step(np.array([0.0, 0.0, 0.5, 2.0]))  # clipped to [-1, 1]
+    assert isinstance(reward, float) and not terminated and not truncated
+    with pytest.raises(ValueError, match=r"`action` expected shape \(4,\)"):
+        env.step(np.zeros(3))
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.nan, 0, 0, 0]))
+    env.close()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"task": "pick-place-v2"}, "`task` expected a Meta-World v3 task"),
+        ({"task": "reach-v3", "obs": "rgb"}, "`obs` expected"),
+        ({"task": "reach-v3", "obs": "pixels", "camera": "top"}, "`camera` expected one of"),
+        ({"task": "reach-v3", "image_size": (0, 4)}, "`image_size` expected"),
+        ({"task": "reach-v3", "seed": -1}, "`seed` expected"),
+    ],
+)
+def test_bad_arguments(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        mw.make_env(**kwargs)
+
+
+def test_demonstrations_keep_successes_with_their_instructions(tmp_path):
+    out = tmp_path / "mw.h5"
+    counts = mw.record_demonstrations(["reach-v3", "push-v3"], 2, out, progress=False)
+    assert counts == {"reach-v3": {"kept": 2, "attempts": 2}, "push-v3": {"kept": 2, "attempts": 2}}
+    demos = load_demonstrations(out)
+    assert [d.task for d in demos] == ["Reach a goal position"] * 2 + ["Push the puck to a goal"] * 2
+    for d in demos:
+        assert d.action.shape[1] == 4 and d.qpos.shape[1] == 4 and d.env_state.shape[1] == 39
+        assert np.abs(d.action).max() <= 1 and len(d) < mw.EPISODE_STEPS  # up to the success
+    again = mw.record_episode("reach-v3", 0)
+    np.testing.assert_array_equal(again["action"], demos[0].action)  # a seed gives the same episode
+
+
+def test_the_oracle_on_a_suite_and_what_it_writes(tmp_path):
+    result = mw.evaluate_suite(mw.ExpertPolicy, ["reach-v3", "drawer-close-v3"], episodes=2, out_dir=tmp_path)
+    assert result["average"] == 1.0 and result["groups"] == {"easy": 1.0}
+    assert set(result["per_task"]) == {"reach-v3", "drawer-close-v3"} and len(result["per_episode"]) == 4
+    assert json.loads((tmp_path / "eval.json").read_text())["seeds"] == [1000, 1001]
+    assert (tmp_path / "eval.png").stat().st_size > 0
+
+    class Still:
+        def reset(self):
+            pass
+
+        def predict_chunk(self, obs):
+            assert obs["task"] == "Reach a goal position"
+            return np.zeros((50, 4))
+
+    still = mw.evaluate_suite(lambda task: Still(), ["reach-v3"], episodes=1)
+    assert still["average"] == 0.0 and still["per_episode"][0]["steps"] == mw.EPISODE_STEPS
