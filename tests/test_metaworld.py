@@ -7,8 +7,8 @@ import pytest
 
 pytest.importorskip("metaworld")
 
-from beast.data import load_demonstrations  # noqa: E402
-from beast.envs import metaworld as mw  # noqa: E402
+from beast.data import load_demonstrations
+from beast.envs import metaworld as mw
 
 
 def test_suites_groups_and_instructions():

@@ -50,7 +50,10 @@ SUITES: dict[str, tuple[str, ...]] = {"mt10": tuple(_TABLE["mt10"]), "mt50": tup
 
 
 def suite_tasks(suite: str) -> tuple[str, ...]:
-    """The tasks of ``"mt10"``, ``"mt50"`` or a difficulty group (``"easy"``, ``"medium"``, ``"hard"``, ``"very_hard"``)."""
+    """The tasks of ``"mt10"``, ``"mt50"`` or a difficulty group.
+
+    Groups: ``"easy"``, ``"medium"``, ``"hard"``, ``"very_hard"``; a ``"metaworld-"`` prefix is accepted.
+    """
     name = suite.removeprefix("metaworld-")
     if name in SUITES:
         return SUITES[name]
