@@ -88,3 +88,31 @@ def test_the_oracle_on_a_suite_and_what_it_writes(tmp_path):
 
     still = mw.evaluate_suite(lambda task: Still(), ["reach-v3"], episodes=1)
     assert still["average"] == 0.0 and still["per_episode"][0]["steps"] == mw.EPISODE_STEPS
+
+
+def test_command_line_records_trains_and_evaluates(tmp_path):
+    from typer.testing import CliRunner
+
+    from beast.cli import app
+
+    run = CliRunner()
+    data = tmp_path / "mw.h5"
+    result = run.invoke(app, ["record-demos", "--task", "metaworld/reach-v3", "--episodes", "2", "--out", str(data)])
+    assert result.exit_code == 0, result.output
+    assert "failures discarded: none" in " ".join(result.output.split())
+    bad = run.invoke(
+        app, ["record-demos", "--suite", "metaworld-mt10", "--noise", "0.1", "--out", str(tmp_path / "x.h5")]
+    )
+    assert bad.exit_code == 2 and "--noise" in bad.output
+    oracle = run.invoke(app, ["eval", "--task", "metaworld/reach-v3", "--episodes", "1", "--out", str(tmp_path / "ev")])
+    assert oracle.exit_code == 0, oracle.output
+    assert json.loads((tmp_path / "ev" / "eval.json").read_text())["average"] == 1.0
+    fields = ["policy.d_model=32", "policy.n_head=4", "policy.n_layer=1", "policy.chunk_size=10", "policy.num_basis=5"]
+    result = run.invoke(app, ["train", "--policy", "beast-flow", "--data", str(data), "--out", str(tmp_path / "run"),
+                              "--steps", "2", "train.batch_size=4", "policy.num_flow_steps=2", *fields])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    args = ["eval", "--checkpoint", str(tmp_path / "run"), "--task", "metaworld/reach-v3", "--episodes", "1",
+            "--steps-per-replan", "5", "--out", str(tmp_path / "ev2")]  # fmt: skip
+    result = run.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert json.loads((tmp_path / "ev2" / "eval.json").read_text())["per_episode"][0]["steps"] >= 1

@@ -255,25 +255,61 @@ def toy(
 
 @app.command("record-demos")
 def record_demos(
-    task: Annotated[str, typer.Option(help="transfer_cube or insertion.")] = "transfer_cube",
-    episodes: Annotated[int, typer.Option(help="Successful episodes to keep.")] = 50,
+    task: Annotated[
+        str, typer.Option(help="transfer_cube, insertion or metaworld/<task> (a Meta-World v3 task).")
+    ] = "transfer_cube",
+    suite: Annotated[
+        str | None,
+        typer.Option(help="Meta-World: metaworld-mt10, metaworld-mt50 or a difficulty group; overrides --task."),
+    ] = None,
+    episodes: Annotated[int, typer.Option(help="Successful episodes to keep (per task with --suite).")] = 50,
     obs: Annotated[str, typer.Option(help="state or pixels.")] = "state",
-    image_size: Annotated[str, typer.Option(help="HxW of the camera images (pixels).")] = "120x160",
-    cameras: Annotated[list[str] | None, typer.Option("--camera", help="Camera to record (repeatable) [top].")] = None,
-    noise: Annotated[float, typer.Option(help="Uniform waypoint noise, metres.")] = 0.0,
+    image_size: Annotated[
+        str | None, typer.Option(help="HxW of the camera images (pixels) [120x160; 128x128].")
+    ] = None,
+    cameras: Annotated[
+        list[str] | None, typer.Option("--camera", help="Camera to record (repeatable) [top; corner2].")
+    ] = None,
+    noise: Annotated[float, typer.Option(help="ALOHA: uniform waypoint noise, metres.")] = 0.0,
     seed: Annotated[int, typer.Option(help="First episode seed; episode k of the attempts uses seed + k.")] = 0,
-    out: Annotated[Path | None, typer.Option(help="HDF5 file [data/aloha_<task>.h5].")] = None,
+    out: Annotated[
+        Path | None, typer.Option(help="HDF5 file [data/aloha_<task>.h5, data/metaworld_<name>.h5].")
+    ] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
 ) -> None:
-    """Scripted ALOHA demonstrations (end-effector script, joint-space replay), kept when the replay succeeds."""
-    from beast.envs.scripted import record_demonstrations
-
-    h, w = _image_size(image_size)
-    out = out or Path(f"data/aloha_{task}.h5")
+    """Scripted demonstrations, kept when they succeed: ALOHA (end-effector script, joint replay) or Meta-World."""
+    metaworld = suite is not None or task.startswith("metaworld/")
+    h, w = _image_size(image_size or ("128x128" if metaworld else "120x160"))
+    name = (suite or task).removeprefix("metaworld/").removeprefix("metaworld-")
+    out = out or Path(f"data/metaworld_{name}.h5" if metaworld else f"data/aloha_{task}.h5")
     if out.is_dir():
         raise ValueError(f"`--out` expected an HDF5 file name, got the folder {out}")
     if out.exists() and not overwrite:
         raise ValueError(f"`--out` {out} already exists; choose another file or pass --overwrite to replace it")
+    if metaworld:
+        from beast.envs.metaworld import record_demonstrations as record_metaworld
+        from beast.envs.metaworld import suite_tasks
+
+        if noise:
+            raise ValueError("`--noise` applies to ALOHA's scripted demonstrations only")
+        if cameras is not None and len(cameras) != 1:
+            raise ValueError(f"`--camera` expected one Meta-World camera, got {cameras}")
+        tasks = suite_tasks(suite) if suite is not None else (task,)
+        counts = record_metaworld(tasks, episodes, out, obs=obs, camera=(cameras or ["corner2"])[0],
+                                  image_size=(h, w), seed=seed)  # fmt: skip
+        kept = sum(c["kept"] for c in counts.values())
+        failed = {t: c["attempts"] - c["kept"] for t, c in counts.items() if c["attempts"] > c["kept"]}
+        console.print(f"{kept} expert episodes of {len(counts)} tasks kept, failures discarded: {failed or 'none'}; "
+                      f"wrote {out}")  # fmt: skip
+        short = [t for t, c in counts.items() if c["kept"] < episodes]
+        if short:
+            typer.echo(f"error: fewer than {episodes} episodes succeeded for {short} (kept in {out})", err=True)
+            raise typer.Exit(1)
+        return
+    if suite is not None:
+        raise ValueError(f"`--suite` expected a Meta-World suite (metaworld-mt10, ...), got {suite!r}")
+    from beast.envs.scripted import record_demonstrations
+
     kept, attempts = record_demonstrations(
         task, episodes, out, obs=obs, cameras=tuple(cameras or ("top",)), image_size=(h, w), noise=noise, seed=seed
     )
@@ -312,8 +348,11 @@ def eval_policy(
     checkpoint: Annotated[
         Path | None, typer.Option(help="Folder with a policy.json (trained policies); overrides --policy.")
     ] = None,
-    task: Annotated[str, typer.Option(help="transfer_cube or insertion.")] = "transfer_cube",
-    episodes: Annotated[int, typer.Option(help="Episodes to run.")] = 50,
+    task: Annotated[str, typer.Option(help="transfer_cube, insertion or metaworld/<task>.")] = "transfer_cube",
+    suite: Annotated[
+        str | None, typer.Option(help="Meta-World: metaworld-mt10, metaworld-mt50 or a difficulty group.")
+    ] = None,
+    episodes: Annotated[int, typer.Option(help="Episodes to run (per task on Meta-World).")] = 50,
     seed: Annotated[int, typer.Option(help="First evaluation seed (demonstrations use 0, 1, ...).")] = 1000,
     steps_per_replan: Annotated[int | None, typer.Option(help="Actions executed per chunk [whole chunk].")] = None,
     temporal_ensemble: Annotated[
@@ -331,7 +370,11 @@ def eval_policy(
     out: Annotated[Path, typer.Option(help="Folder for eval.json (and videos/).")] = Path("outputs/eval"),
     overwrite: Overwrite = False,
 ) -> None:
-    """Evaluate a policy on an ALOHA task: success rate with a 95% Wilson interval, reward stages, latency."""
+    """Evaluate a policy on an ALOHA task or a Meta-World suite: success with a 95% Wilson interval, latency.
+
+    ALOHA also reports reward stages and smoothness; Meta-World success per task, per difficulty
+    group and on average (each task's instruction in every observation).
+    """
     from functools import partial
 
     from beast.envs.evaluate import evaluate, load_policy, make_policy
@@ -349,7 +392,14 @@ def eval_policy(
         make, policy = partial(load_policy, str(checkpoint), **kwargs), str(checkpoint)
         steps_per_replan = None
         sensing = _observations_of(checkpoint)
-    else:
+    if suite is not None or task.startswith("metaworld/"):
+        if instruction is not None or video or data is not None:
+            raise ValueError("`--instruction`, `--video` and `--data` do not apply to Meta-World "
+                             "(every task gives its own instruction)")  # fmt: skip
+        _eval_metaworld(make if checkpoint is not None else None, policy, task, suite, episodes, seed,
+                        steps_per_replan, workers, out, overwrite, sensing)  # fmt: skip
+        return
+    if checkpoint is None:
         make = partial(make_policy, policy, task, steps_per_replan, str(data) if data else None)
     make()  # fail early on bad arguments, before any worker starts or any file is written
     with output_folder(out, overwrite=overwrite, name="--out") as folder:
@@ -369,6 +419,36 @@ def eval_policy(
     console.print(
         f"{policy} on {task}: success {result['success_rate']:.0%} (95% CI {low:.0%}–{high:.0%}) over "
         f"{result['episodes']} episodes, {result['wall_seconds']:.1f} s; wrote {out / 'eval.json'}"
+    )
+
+
+def _eval_metaworld(
+    make: Any, policy: str, task: str, suite: str | None, episodes: int, seed: int, steps_per_replan: int | None,
+    workers: int, out: Path, overwrite: bool, sensing: dict,
+) -> None:  # fmt: skip
+    """``beast eval`` on Meta-World tasks: a trained policy (``make``) or the scripted experts."""
+    from functools import partial
+
+    from beast.envs.metaworld import ExpertPolicy, evaluate_suite, same_policy, suite_tasks
+
+    tasks = suite_tasks(suite) if suite is not None else (task,)
+    if make is None:
+        if policy != "scripted":
+            raise ValueError(f"`--policy` expected 'scripted' (Meta-World's experts) on Meta-World, got {policy!r}")
+        make_for_task: Any = ExpertPolicy
+    else:
+        make()  # fail early on a bad checkpoint
+        make_for_task = partial(same_policy, make)
+    view = {}
+    if sensing.get("obs") == "pixels":
+        view = {"obs": "pixels", "camera": sensing["cameras"][0], "image_size": tuple(sensing["image_size"])}
+    with output_folder(out, overwrite=overwrite, name="--out") as folder:
+        result = evaluate_suite(make_for_task, tasks, episodes=episodes, seed=seed, steps_per_replan=steps_per_replan,
+                                workers=workers, out_dir=folder, **view)  # fmt: skip
+    groups = ", ".join(f"{k} {v:.0%}" for k, v in result["groups"].items())
+    console.print(
+        f"{policy} on {len(tasks)} Meta-World tasks: average success {result['average']:.1%} ({groups}) over "
+        f"{episodes} episodes per task, {result['wall_seconds']:.0f} s; wrote {out / 'eval.json'} and eval.png"
     )
 
 

@@ -35,6 +35,7 @@ __all__ = [
     "make_env",
     "record_demonstrations",
     "record_episode",
+    "same_policy",
     "suite_tasks",
 ]
 
@@ -317,6 +318,11 @@ class ExpertPolicy:
 
     def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
         return np.clip(np.asarray(self._expert.get_action(obs["env_state"]), dtype=np.float64), -1, 1)[None]
+
+
+def same_policy(make: Any, task: str) -> Any:
+    """``make()``, whatever the task: a policy that reads the task from ``obs["task"]`` (picklable with partial)."""
+    return make()
 
 
 def _run_episode(job: tuple) -> dict[str, Any]:
