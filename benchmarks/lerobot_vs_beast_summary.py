@@ -57,11 +57,11 @@ def main(root: Path, figure: Path | None) -> None:
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(figsize=(7, 4))
-        for seed, (ours, theirs) in curves.items():
-            ax.plot(*zip(*ours, strict=True), color="tab:blue", alpha=0.8, label=f"beast train, seed {seed}")
-            ax.plot(
-                *zip(*theirs, strict=True), color="tab:orange", alpha=0.8, ls="--", label=f"lerobot-train, seed {seed}"
-            )
+        shades = {"beast": ("tab:blue", "navy", "tab:cyan"), "lerobot": ("tab:orange", "tab:red", "gold")}
+        for i, (seed, (ours, theirs)) in enumerate(curves.items()):
+            ax.plot(*zip(*ours, strict=True), color=shades["beast"][i % 3], label=f"beast train, seed {seed}")
+            ax.plot(*zip(*theirs, strict=True), color=shades["lerobot"][i % 3], ls="--",
+                    label=f"lerobot-train, seed {seed}")  # fmt: skip
         ax.set_yscale("log")
         ax.set_xlabel("step")
         ax.set_ylabel("training loss (L1 of decoded actions + 10 KL)")
