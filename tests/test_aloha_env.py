@@ -52,7 +52,11 @@ def test_physics_fixes_are_applied():
     import mujoco
 
     env = aloha.make_env("transfer_cube")
-    assert env.physics.model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_MULTICCD)
+    opt = env.physics.model.opt
+    if hasattr(mujoco.mjtDisableBit, "mjDSBL_MULTICCD"):  # MuJoCo 4: a disable flag
+        assert opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_MULTICCD)
+    else:  # MuJoCo 3: an enable flag, which must stay off
+        assert not opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_MULTICCD)
     assert env.physics.model.vis.quality.offsamples == 0
     env.close()
 

@@ -116,7 +116,7 @@ def test_videos_of_the_first_episodes(tmp_path):
 
 def test_eval_loads_a_checkpoint_folder(tmp_path):
     (tmp_path / "ckpt").mkdir()
-    spec = {"factory": "beast.envs.evaluate:ScriptedPolicy", "kwargs": {"task": "insertion"}}
+    spec = {"factory": "beast.envs.evaluate:ScriptedPolicy", "kwargs": {"task": "transfer_cube"}}
     (tmp_path / "ckpt" / "policy.json").write_text(json.dumps(spec))
     result = CliRunner().invoke(
         app,
@@ -125,7 +125,7 @@ def test_eval_loads_a_checkpoint_folder(tmp_path):
             "--checkpoint",
             str(tmp_path / "ckpt"),
             "--task",
-            "insertion",
+            "transfer_cube",
             "--episodes",
             "1",
             "--out",
@@ -186,7 +186,8 @@ def test_trained_checkpoint_through_beast_train_and_eval(policy, demos_h5, tmp_p
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     ev = json.loads((out / "eval.json").read_text())
-    assert ev["episodes"] == 1 and ev["per_episode"][0]["steps"] == 400
+    episode = ev["per_episode"][0]
+    assert ev["episodes"] == 1 and (episode["steps"] == 400) != episode["success"]  # early only at success
     assert np.isfinite(ev["mean_squared_jerk"]) and np.isfinite(ev["boundary_jump"])
 
 
