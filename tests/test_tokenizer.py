@@ -80,16 +80,27 @@ def test_small_cpu_tensor_calls_match_the_torch_operations(tokenizer, chunks, mo
     ctrl = tokenizer.encode_continuous(x, init_action=x[:, 0])
     decoded = tokenizer.decode(tokens.to(torch.int32), init_action=x[:, 0])
     again = tokenizer.decode_continuous(ctrl, init_action=x[:, 0], times=np.linspace(0, 1, 5))
+    x64 = x.double()
+    exact = (
+        tokenizer.encode_continuous(x64, init_action=x64[:, 0]),
+        tokenizer.decode(tokens, init_action=x64[:, 0]),
+        tokenizer.decode_continuous(ctrl.double(), init_action=x64[:, 0], times=np.linspace(0, 1, 5)),
+    )
     monkeypatch.setattr(_arrays, "SMALL_CALL", 0)  # everything through torch's own operations
     np.testing.assert_array_equal(tokens.numpy(), tokenizer.encode(x).numpy())
-    for small, large in (
-        (ctrl, tokenizer.encode_continuous(x, init_action=x[:, 0])),
-        (decoded, tokenizer.decode(tokens.to(torch.int32), init_action=x[:, 0])),
-        (again, tokenizer.decode_continuous(ctrl, init_action=x[:, 0], times=np.linspace(0, 1, 5))),
-    ):
+    larges = (
+        tokenizer.encode_continuous(x, init_action=x[:, 0]),
+        tokenizer.decode(tokens.to(torch.int32), init_action=x[:, 0]),
+        tokenizer.decode_continuous(ctrl, init_action=x[:, 0], times=np.linspace(0, 1, 5)),
+    )
+    for small, large, reference in zip((ctrl, decoded, again), larges, exact, strict=True):
         assert isinstance(small, torch.Tensor) and small.dtype == large.dtype == torch.float32
-        assert small.shape == large.shape
-        np.testing.assert_allclose(small.numpy(), large.numpy(), rtol=0, atol=1e-6)
+        assert small.shape == large.shape == reference.shape
+        # Both are float32 solutions of the float64 one; how far torch's BLAS kernels round depends on
+        # the CPU (up to 5.8e-6 measured on an AMD EPYC with MKL's AVX2 path), so each is held to it.
+        tol = 2e-5 * max(1.0, float(reference.abs().max()))
+        np.testing.assert_allclose(small.numpy(), reference.numpy(), rtol=0, atol=tol)
+        np.testing.assert_allclose(large.numpy(), reference.numpy(), rtol=0, atol=tol)
     # tensors in autograd stay in torch, and gradients flow
     y = x.clone().requires_grad_()
     tokenizer.encode_continuous(y).sum().backward()
