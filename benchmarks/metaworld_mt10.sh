@@ -38,4 +38,4 @@ lane() {  # run name
 }
 export -f lane
 printf '%s\n' "${LANES[@]}" | xargs -P 2 -I{} bash -c 'lane {}'
-.venv/bin/python benchmarks/metaworld_table.py "$OUT"
+.venv/bin/python benchmarks/metaworld_table.py "$OUT"  # with several seeds: metaworld_table.py OUT OUT_seed1 ...

@@ -1,6 +1,11 @@
 """Summarise `metaworld_mt10.sh` output: a Markdown table (success per task and average), results.json, results.png.
 
 .venv/bin/python benchmarks/metaworld_table.py outputs/metaworld_mt10
+.venv/bin/python benchmarks/metaworld_table.py outputs/metaworld_mt10 outputs/metaworld_mt10_seed1  # one per seed
+
+With several folders (the same runs with other training seeds), each task's cell is the mean over
+the seeds that ran, and the average column gives every seed's average and their mean; results.json
+and results.png go to the first folder.
 """
 
 from __future__ import annotations
@@ -9,37 +14,50 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
+
 from beast.policies.pretrained import latest_checkpoint
 
 NAMES = {"beast-d": "BEAST-D (PD)", "beast-d-ar": "BEAST-D (AR)", "beast-act": "BEAST-ACT", "act": "ACT",
          "beast-flow": "BEAST-Flow", "flow": "Flow", "scripted": "experts (oracle)"}  # fmt: skip
 
 
-def collect(root: Path) -> list[dict]:
-    """One row per run folder of ``root`` with an ``eval/eval.json``."""
+def collect(roots: list[Path]) -> list[dict]:
+    """One row per policy that has an ``<root>/<policy>/eval/eval.json`` in any of ``roots``."""
     rows = []
     for name in NAMES:
-        path = root / name / "eval" / "eval.json"
-        if not path.is_file():
+        runs = [root / name for root in roots if (root / name / "eval" / "eval.json").is_file()]
+        if not runs:
             continue
-        ev = json.loads(path.read_text())
-        row = dict(name=NAMES[name], run=name, average=ev["average"], per_task=ev["per_task"])
+        evals = [json.loads((run / "eval" / "eval.json").read_text()) for run in runs]
+        tasks = list(evals[0]["per_task"])
+        row = dict(
+            name=NAMES[name],
+            run=name,
+            seeds=[str(run.parent) for run in runs],
+            averages=[ev["average"] for ev in evals],
+            per_task={t: float(np.mean([ev["per_task"][t]["success_rate"] for ev in evals])) for t in tasks},
+            latency_ms=float(np.mean([ev["policy_latency_ms"] for ev in evals])),
+        )
         if name != "scripted":
-            state = json.loads((latest_checkpoint(root / name) / "trainer_state.json").read_text())
-            row.update(steps=state["step"], train_minutes=state["train_seconds"] / 60)
+            states = [json.loads((latest_checkpoint(run) / "trainer_state.json").read_text()) for run in runs]
+            row.update(steps=states[0]["step"], train_minutes=float(np.mean([s["train_seconds"] / 60 for s in states])))
         rows.append(row)
     return rows
 
 
 def markdown(rows: list[dict]) -> str:
     tasks = list(rows[0]["per_task"])
-    short = [t.removesuffix("-v3") for t in tasks]
-    head = "| policy | " + " | ".join(short) + " | average | train |"
-    lines = [head, "|" + "---|" * (len(tasks) + 3)]
+    names = " | ".join(t.removesuffix("-v3") for t in tasks)
+    head = f"| policy | {names} | average | latency (ms) | train (min) |"
+    lines = [head, "|" + "---|" * (len(tasks) + 4)]
     for r in rows:
-        cells = [f"{100 * r['per_task'][t]['success_rate']:.0f}" for t in tasks]
-        train = f"{r['train_minutes']:.0f} min" if "train_minutes" in r else ""
-        lines.append(f"| {r['name']} | " + " | ".join(cells) + f" | **{100 * r['average']:.0f} %** | {train} |")
+        cells = [f"{100 * r['per_task'][t]:.0f}" for t in tasks]
+        mean = 100 * float(np.mean(r["averages"]))
+        each = " / ".join(f"{100 * a:.0f}" for a in r["averages"])
+        average = f"**{mean:.0f} %**" + (f" ({each})" if len(r["averages"]) > 1 else "")
+        train = f"{r['train_minutes']:.0f}" if "train_minutes" in r else ""
+        lines.append(f"| {r['name']} | " + " | ".join(cells) + f" | {average} | {r['latency_ms']:.1f} | {train} |")
     return "\n".join(lines)
 
 
@@ -54,13 +72,14 @@ def plot(rows: list[dict], path: Path) -> None:
     width = 0.8 / len(rows)
     for i, r in enumerate(rows):
         xs = [k + (i - (len(rows) - 1) / 2) * width for k in range(len(tasks) + 1)]
-        ys = [100 * r["per_task"][t]["success_rate"] for t in tasks] + [100 * r["average"]]
+        ys = [100 * r["per_task"][t] for t in tasks] + [100 * float(np.mean(r["averages"]))]
         ax.bar(xs, ys, width, label=r["name"])
-    ax.set_xticks(range(len(tasks) + 1), [t.removesuffix("-v3") for t in tasks] + ["average"], rotation=30, ha="right")
+    labels = [t.removesuffix("-v3") for t in tasks] + ["average"]
+    ax.set_xticks(range(len(tasks) + 1), labels, rotation=30, ha="right")
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 105)
-    ax.set_title("Meta-World MT10, state observations, 10 episodes per task")
-    ax.legend(fontsize=8, ncol=3)
+    ax.set_title(f"Meta-World MT10, state observations, 10 episodes per task, {len(rows[0]['seeds'])} seed(s)")
+    ax.legend(fontsize=8, ncol=4)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -68,15 +87,15 @@ def plot(rows: list[dict], path: Path) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("root", type=Path)
-    root = parser.parse_args().root
-    rows = collect(root)
+    parser.add_argument("roots", type=Path, nargs="+", help="output folders of metaworld_mt10.sh, one per seed")
+    roots = parser.parse_args().roots
+    rows = collect(roots)
     if not rows:
-        raise SystemExit(f"no <run>/eval/eval.json under {root}")
+        raise SystemExit(f"no <policy>/eval/eval.json under {', '.join(map(str, roots))}")
     print(markdown(rows))
-    (root / "results.json").write_text(json.dumps(rows, indent=1))
-    plot(rows, root / "results.png")
-    print(f"wrote {root / 'results.json'} and {root / 'results.png'}")
+    (roots[0] / "results.json").write_text(json.dumps(rows, indent=1))
+    plot(rows, roots[0] / "results.png")
+    print(f"wrote {roots[0] / 'results.json'} and {roots[0] / 'results.png'}")
 
 
 if __name__ == "__main__":
