@@ -68,7 +68,7 @@ def plot(rows: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     tasks = list(rows[0]["per_task"])
-    fig, ax = plt.subplots(figsize=(11, 4))
+    fig, ax = plt.subplots(figsize=(11, 4.5))
     width = 0.8 / len(rows)
     for i, r in enumerate(rows):
         xs = [k + (i - (len(rows) - 1) / 2) * width for k in range(len(tasks) + 1)]
@@ -79,7 +79,7 @@ def plot(rows: list[dict], path: Path) -> None:
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 105)
     ax.set_title(f"Meta-World MT10, state observations, 10 episodes per task, {len(rows[0]['seeds'])} seed(s)")
-    ax.legend(fontsize=8, ncol=4)
+    ax.legend(fontsize=8, ncol=len(rows), loc="lower center", bbox_to_anchor=(0.5, 1.08), frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
