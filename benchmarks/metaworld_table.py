@@ -49,15 +49,16 @@ def collect(roots: list[Path]) -> list[dict]:
 def markdown(rows: list[dict]) -> str:
     tasks = list(rows[0]["per_task"])
     names = " | ".join(t.removesuffix("-v3") for t in tasks)
-    head = f"| policy | {names} | average | latency (ms) | train (min) |"
-    lines = [head, "|" + "---|" * (len(tasks) + 4)]
+    head = f"| policy | {names} | average | training seeds | latency (ms) | train (min) |"
+    lines = [head, "|" + "---|" * (len(tasks) + 5)]
     for r in rows:
         cells = [f"{100 * r['per_task'][t]:.0f}" for t in tasks]
         mean = 100 * float(np.mean(r["averages"]))
         each = " / ".join(f"{100 * a:.0f}" for a in r["averages"])
         average = f"**{mean:.0f} %**" + (f" ({each})" if len(r["averages"]) > 1 else "")
-        train = f"{r['train_minutes']:.0f}" if "train_minutes" in r else ""
-        lines.append(f"| {r['name']} | " + " | ".join(cells) + f" | {average} | {r['latency_ms']:.1f} | {train} |")
+        train = f"{r['train_minutes']:.0f}" if "train_minutes" in r else "–"
+        tail = f"{average} | {len(r['averages'])} | {r['latency_ms']:.1f} | {train}"
+        lines.append(f"| {r['name']} | " + " | ".join(cells) + f" | {tail} |")
     return "\n".join(lines)
 
 
