@@ -5,6 +5,8 @@ import json
 import numpy as np
 import pytest
 
+import beast.envs  # noqa: F401  (chooses the headless GL backend before metaworld imports mujoco)
+
 pytest.importorskip("metaworld")
 
 from beast.data import load_demonstrations
@@ -36,6 +38,8 @@ def test_observations_actions_and_seeded_scenes():
     assert not np.array_equal(env.reset(seed=4)[0]["env_state"], obs["env_state"])
     obs, reward, terminated, truncated, info = env.step(np.array([0.0, 0.0, 0.5, 2.0]))  # clipped to [-1, 1]
     assert isinstance(reward, float) and not terminated and not truncated
+    np.testing.assert_array_equal(obs["images"]["corner2"], env.render())  # the image of the current state
+    assert "images" not in env.step(np.zeros(4), render=False)[0]  # an observation nobody reads: not rendered
     with pytest.raises(ValueError, match=r"`action` expected shape \(4,\)"):
         env.step(np.zeros(3))
     with pytest.raises(ValueError, match="finite"):
@@ -67,8 +71,10 @@ def test_demonstrations_keep_successes_with_their_instructions(tmp_path):
     for d in demos:
         assert d.action.shape[1] == 4 and d.qpos.shape[1] == 4 and d.env_state.shape[1] == 39
         assert np.abs(d.action).max() <= 1 and len(d) < mw.EPISODE_STEPS  # up to the success
-    again = mw.record_episode("reach-v3", 0)
-    np.testing.assert_array_equal(again["action"], demos[0].action)  # a seed gives the same episode
+    for k in (0, 1):  # a seed gives the same episode, in a fresh environment or in the one reused per task
+        again = mw.record_episode("reach-v3", k)
+        np.testing.assert_array_equal(again["action"], demos[k].action)
+        np.testing.assert_array_equal(again["env_state"].astype(np.float32), demos[k].env_state)
 
 
 def test_the_oracle_on_a_suite_and_what_it_writes(tmp_path):

@@ -89,6 +89,41 @@ def test_beast_act_losses(loss, demos_h5):
         assert info["l1"] == pytest.approx(info["l1_control_points"])
 
 
+def _manual_action_l1(model, batch, scale, weight):
+    """The decoded-action L1 computed by hand: |decoded - action| / scale, weighted mean over real steps."""
+    ctrl = model._decode(batch, torch.zeros(batch["qpos"].shape[0], model.config.latent_dim))
+    decoded = model.tokenizer.decode_continuous(ctrl, init_action=batch["prev_action"])
+    w = (~batch["action_is_pad"]).float()[..., None] * weight[:, None]
+    return float(((decoded - batch["action"]).abs() / scale * w).sum().detach() / (w.sum() * decoded.shape[-1]))
+
+
+@pytest.mark.parametrize(("units", "tail"), [("tokenizer", 1.0), ("std", 1.0), ("tokenizer", 3.0), ("std", 0.5)])
+def test_beast_act_loss_units_and_tail_weight(units, tail, demos_h5):
+    model, ds = _make("beast-act", demos_h5, num_basis=6, use_vae=False, beast_loss_units=units, tail_weight=tail)
+    model.eval()
+    batch = ds.batch(np.arange(0, len(ds), 5))
+    scale = model.action_norm.std if units == "std" else model.tokenizer.normalizer.scale_like(batch["action"])
+    weight = torch.linspace(1.0, tail, CHUNK)
+    assert model(batch)[1]["l1_actions"] == pytest.approx(_manual_action_l1(model, batch, scale, weight), rel=1e-5)
+
+
+def test_beast_act_control_point_loss_in_std_units(demos_h5):
+    """In std units the control-point error of each DoF is scaled by half range / std."""
+    kw = dict(num_basis=6, use_vae=False, beast_loss="control_points")
+    by_range, ds = _make("beast-act", demos_h5, **kw)
+    by_std, _ = _make("beast-act", demos_h5, **kw, beast_loss_units="std")
+    by_std.load_state_dict(by_range.state_dict())
+    by_range.eval(), by_std.eval()
+    batch = ds.batch(np.arange(0, len(ds), 5))
+    pred = by_range._decode(batch, torch.zeros(batch["qpos"].shape[0], by_range.config.latent_dim))
+    target, _ = by_range._targets(batch)
+    factor = by_range.tokenizer.normalizer.scale_like(pred) / by_range.action_norm.std
+    weight = torch.ones_like(pred)
+    weight[:, 0] = 0.0
+    expected = float(((pred - target).abs() * factor * weight).sum() / weight.sum())
+    assert by_std(batch)[1]["l1_control_points"] == pytest.approx(expected, rel=1e-5)
+
+
 def test_beast_act_chunk_starts_at_init_action(demos_h5):
     model, ds = _make("beast-act", demos_h5, num_basis=6)
     model.eval()
@@ -131,6 +166,10 @@ def test_beast_config_errors_and_round_trip():
         BeastACTConfig(chunk_size=10, num_basis=20)
     with pytest.raises(ValueError, match="beast_loss"):
         BeastACTConfig(beast_loss="mse")
+    with pytest.raises(ValueError, match="beast_loss_units"):
+        BeastACTConfig(beast_loss_units="range")
+    with pytest.raises(ValueError, match="tail_weight"):
+        BeastACTConfig(tail_weight=0.0)
     cfg = BeastACTConfig(num_basis=10, gripper_dims=(6, 13), cameras=("top", "angle"))
     assert ACTConfig.from_dict(cfg.to_dict()) == cfg
     with pytest.raises(ValueError, match="unknown"):

@@ -21,10 +21,13 @@ class BeastACTConfig(BeastLeRobotConfig):
     ``chunk_size`` actions per chunk, ``n_action_steps`` of them executed before replanning,
     ``num_basis`` control points per DoF of a degree-``degree`` B-spline, ``gripper_dims`` binary
     grippers, the transformer sizes, the CVAE (``use_vae``, ``latent_dim``, ``kl_weight``) and
-    ``beast_loss`` (``"actions"``, ``"control_points"`` or ``"both"``).
+    ``beast_loss`` (``"actions"``, ``"control_points"`` or ``"both"``), ``beast_loss_units``
+    (``"tokenizer"`` or ``"std"``) and ``tail_weight`` (the loss weight at the chunk's end).
     """
 
     beast_loss: str = "actions"
+    beast_loss_units: str = "tokenizer"
+    tail_weight: float = 1.0
     hidden_dim: int = 512
     n_heads: int = 8
     dim_feedforward: int = 3200
@@ -39,6 +42,7 @@ class BeastACTConfig(BeastLeRobotConfig):
     optimizer_lr: float = 1e-5
     optimizer_lr_backbone: float = 1e-5
 
-    MODEL_FIELDS = (*BeastLeRobotConfig.MODEL_FIELDS, "beast_loss", "hidden_dim", "n_heads", "dim_feedforward",
+    MODEL_FIELDS = (*BeastLeRobotConfig.MODEL_FIELDS, "beast_loss", "beast_loss_units", "tail_weight",
+                    "hidden_dim", "n_heads", "dim_feedforward",
                     "n_encoder_layers", "n_decoder_layers", "n_vae_encoder_layers", "pre_norm", "use_vae",
                     "latent_dim", "kl_weight", "dropout")  # fmt: skip

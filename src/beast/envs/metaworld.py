@@ -159,10 +159,10 @@ class MetaWorldEnv:
         image = self._renderer.render()
         return np.ascontiguousarray(np.flip(image, (0, 1)) if self.camera == "corner2" else image)
 
-    def _format(self, raw: np.ndarray) -> dict[str, Any]:
+    def _format(self, raw: np.ndarray, render: bool = True) -> dict[str, Any]:
         self._raw = raw
         obs: dict[str, Any] = {"qpos": raw[:STATE_DIM].copy(), "env_state": raw.copy()}
-        if self.obs_type == "pixels":
+        if self.obs_type == "pixels" and render:
             obs["images"] = {self.camera: self.render()}
         return obs
 
@@ -176,8 +176,15 @@ class MetaWorldEnv:
         self._seed, self._steps = None, 0
         return self._format(np.asarray(raw, dtype=np.float64)), {"is_success": False, "instruction": self.instruction}
 
-    def step(self, action: np.ndarray) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
-        """Apply a 4-D action (clipped to [-1, 1]); terminated at success, truncated after 500 steps."""
+    def step(
+        self, action: np.ndarray, *, render: bool = True
+    ) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
+        """Apply a 4-D action (clipped to [-1, 1]); terminated at success, truncated after 500 steps.
+
+        ``render=False`` leaves the camera image out of the returned observation (no
+        ``"images"`` key), for steps whose observation nobody reads, such as those inside an
+        executed chunk: rendering takes ~14 ms a frame on a CPU, the physics ~1 ms a step.
+        """
         if self._raw is None:
             raise RuntimeError("call reset() before step()")
         action = np.asarray(action, dtype=np.float64)
@@ -190,7 +197,7 @@ class MetaWorldEnv:
         success = bool(info.get("success", 0.0))
         truncated = self._steps >= EPISODE_STEPS and not success
         return (
-            self._format(np.asarray(raw, dtype=np.float64)),
+            self._format(np.asarray(raw, dtype=np.float64), render),
             float(reward),
             success,
             truncated,
@@ -232,24 +239,29 @@ def record_episode(
     """
     env = MetaWorldEnv(task, obs, camera, image_size)
     try:
-        ob, _ = env.reset(seed=seed)
-        rows: dict[str, list] = {"action": [], "qpos": [], "env_state": [], "frames": []}
-        for _ in range(EPISODE_STEPS):
-            action = env.expert_action()
-            rows["action"].append(action)
-            rows["qpos"].append(ob["qpos"])
-            rows["env_state"].append(ob["env_state"])
-            if obs == "pixels":
-                rows["frames"].append(ob["images"][camera])
-            ob, _, success, truncated, _ = env.step(action)
-            if success or truncated:
-                break
+        return _expert_episode(env, seed)
     finally:
         env.close()
+
+
+def _expert_episode(env: MetaWorldEnv, seed: int) -> dict[str, Any] | None:
+    """``record_episode`` in an existing environment (``reset(seed=...)`` redraws the whole scene)."""
+    ob, _ = env.reset(seed=seed)
+    rows: dict[str, list] = {"action": [], "qpos": [], "env_state": [], "frames": []}
+    for _ in range(EPISODE_STEPS):
+        action = env.expert_action()
+        rows["action"].append(action)
+        rows["qpos"].append(ob["qpos"])
+        rows["env_state"].append(ob["env_state"])
+        if env.obs_type == "pixels":
+            rows["frames"].append(ob["images"][env.camera])
+        ob, _, success, truncated, _ = env.step(action)
+        if success or truncated:
+            break
     if not success:
         return None
     episode = {k: np.stack(rows[k]) for k in ("action", "qpos", "env_state")}
-    episode["images"] = {camera: np.stack(rows["frames"])} if obs == "pixels" else {}
+    episode["images"] = {env.camera: np.stack(rows["frames"])} if env.obs_type == "pixels" else {}
     episode["task"] = INSTRUCTIONS[env.task]
     return episode
 
@@ -287,14 +299,18 @@ def record_demonstrations(
     with JobProgress(f"recording {len(names)} Meta-World tasks", episodes * len(names), enabled=progress) as bar:
         for task in names:
             ok = attempts = 0
-            while ok < episodes and attempts < 2 * episodes + 10:
-                episode = record_episode(task, seed + attempts, obs=obs, camera=camera, image_size=image_size)
-                if episode is not None:
-                    kept.append(episode)
-                    seeds.append(seed + attempts)
-                    ok += 1
-                    bar.update(len(kept), f"{task}: {ok}/{attempts + 1}")
-                attempts += 1
+            env = MetaWorldEnv(task, obs, camera, image_size)  # one per task: building it costs ~0.7 s
+            try:
+                while ok < episodes and attempts < 2 * episodes + 10:
+                    episode = _expert_episode(env, seed + attempts)
+                    if episode is not None:
+                        kept.append(episode)
+                        seeds.append(seed + attempts)
+                        ok += 1
+                        bar.update(len(kept), f"{task}: {ok}/{attempts + 1}")
+                    attempts += 1
+            finally:
+                env.close()
             counts[task] = {"kept": ok, "attempts": attempts}
     versions = {f"version_{p}": md.version(p) for p in ("metaworld", "mujoco", "beast-tokenizer")}
     attrs = dict(task=",".join(names), fps=CONTROL_HZ, obs=obs, seeds=np.array(seeds), **versions)
@@ -344,8 +360,9 @@ def _run_episode(job: tuple) -> dict[str, Any]:
             latencies.append(time.perf_counter() - start)
             if chunk.ndim != 2 or chunk.shape[1] != ACTION_DIM or len(chunk) == 0:
                 raise ValueError(f"`predict_chunk` expected an array of shape (T, {ACTION_DIM}), got {chunk.shape}")
-            for action in chunk[: steps_per_replan or len(chunk)]:
-                obs, _, success, truncated, _ = env.step(action)
+            executed = chunk[: steps_per_replan or len(chunk)]
+            for i, action in enumerate(executed):  # only the observation the next prediction reads is rendered
+                obs, _, success, truncated, _ = env.step(action, render=i == len(executed) - 1)
                 steps += 1
                 if success or truncated:
                     break

@@ -24,16 +24,21 @@ def images_to_float(images: torch.Tensor) -> torch.Tensor:
 
 
 def decoded_action_l1(
-    tokenizer: Any, control_points: torch.Tensor, batch: dict[str, torch.Tensor], valid: torch.Tensor
+    tokenizer: Any,
+    control_points: torch.Tensor,
+    batch: dict[str, torch.Tensor],
+    valid: torch.Tensor,
+    scale: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """L1 between the chunk decoded from continuous BEAST tokens and the demonstrated one.
 
     ``control_points`` (B, N, D) normalised, decoded by ``tokenizer`` (a fitted
     :class:`~beast.BeastTokenizer`) with the first point at ``batch["prev_action"]``; the error
-    is in the tokenizer's normalised units, averaged over the steps where ``valid`` (B, T, 1) is 1.
+    is divided by ``scale`` (D,) (default: the tokenizer's half range, its normalised units) and
+    averaged over the steps weighted by ``valid`` (B, T, 1) (1 where real, 0 at padding).
     """
     decoded = tokenizer.decode_continuous(control_points, init_action=batch["prev_action"])  # (B, T, D) raw
-    err = (decoded - batch["action"]).abs() / tokenizer.normalizer.scale_like(decoded)
+    err = (decoded - batch["action"]).abs() / (tokenizer.normalizer.scale_like(decoded) if scale is None else scale)
     return (err * valid).sum() / (valid.sum() * control_points.shape[-1])
 
 

@@ -71,12 +71,21 @@ class BeastACTConfig(ACTConfig):
         beast_loss: ``"actions"`` (L1 between the decoded chunk and the demonstration,
             tokenizer-normalised units, padded steps masked), ``"control_points"`` (L1 on the
             fitted control points) or ``"both"`` (their sum).
+        beast_loss_units: ``"tokenizer"`` (errors divided by the tokenizer's half range per
+            DoF) or ``"std"`` (divided by the action standard deviation per DoF: ACT's loss
+            units, so each DoF weighs, and the reconstruction term sits against the KL term,
+            as in ACT).
+        tail_weight: the weight of the decoded-action loss rises linearly along the chunk,
+            from 1 at its first step to ``tail_weight`` at its last (1: uniform); the mean
+            stays a weighted mean. Not applied to the control-point loss.
     """
 
     num_basis: int = bounded(15, ge=1)
     degree: int = bounded(4, ge=0)
     gripper_dims: tuple[int, ...] = ()
     beast_loss: Literal["actions", "control_points", "both"] = "actions"
+    beast_loss_units: Literal["tokenizer", "std"] = "tokenizer"
+    tail_weight: float = bounded(1.0, gt=0)
 
     type: str = field(default="beast-act", init=False)
 

@@ -180,16 +180,26 @@ class ACTPolicy(ChunkPolicy):
             recon = (F.l1_loss(pred, target, reduction="none") * valid).sum() / (valid.sum() * pred.shape[-1])
         else:
             recon = pred.new_zeros(())
+            # Per-DoF divisor of the errors: the tokenizer's half range, or ACT's action std.
+            scale = self.action_norm.std.to(pred.dtype) if cfg.beast_loss_units == "std" else None
             if cfg.beast_loss in ("control_points", "both"):
                 # The first point of every non-gripper DoF is fixed by init_action: no loss there.
                 weight = torch.ones_like(pred)
                 joints = [d for d in range(cfg.action_dim) if d not in cfg.gripper_dims]
                 weight[:, 0, joints] = 0.0
-                info["l1_control_points"] = (F.l1_loss(pred, target, reduction="none") * weight).sum() / weight.sum()
+                err = F.l1_loss(pred, target, reduction="none")
+                if scale is not None:  # joint points are in half-range units; decoding is linear in them
+                    factor = self.tokenizer.normalizer.scale_like(pred) / scale
+                    err = err * factor.index_fill(0, torch.tensor(list(cfg.gripper_dims), dtype=torch.long,
+                                                                  device=factor.device), 1.0)  # fmt: skip
+                info["l1_control_points"] = (err * weight).sum() / weight.sum()
                 recon = recon + info["l1_control_points"]
+            if cfg.tail_weight != 1.0:  # a weight rising linearly along the chunk
+                valid = valid * torch.linspace(1.0, cfg.tail_weight, valid.shape[1], dtype=valid.dtype,
+                                               device=valid.device)[:, None]  # fmt: skip
             uses_actions = cfg.beast_loss in ("actions", "both")
             with nullcontext() if uses_actions else torch.no_grad():  # always reported, for comparisons
-                info["l1_actions"] = decoded_action_l1(self.tokenizer, pred, batch, valid)
+                info["l1_actions"] = decoded_action_l1(self.tokenizer, pred, batch, valid, scale)
             if uses_actions:
                 recon = recon + info["l1_actions"]
         loss = recon + cfg.kl_weight * kl
