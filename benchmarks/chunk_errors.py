@@ -1,6 +1,7 @@
 """Teacher-forced chunk errors of trained ACT and BEAST-ACT runs on fresh scripted demonstrations.
 
     .venv/bin/python benchmarks/chunk_errors.py insertion [RUNS_DIR]
+    .venv/bin/python benchmarks/chunk_errors.py insertion --runs RUN [RUN ...]   # any run folders
 
 Records 10 demonstrations with seeds 5000-5009 (unseen in training), predicts the chunk at the
 start steps 0/100/200/300 from the demonstrated observations (the action before the chunk as
@@ -26,13 +27,13 @@ ARM = list(ARM_JOINTS)
 RANGES = ((0, 10), (10, 40), (40, 70), (70, 100))
 
 
-def main(task: str, runs: Path) -> None:
+def main(task: str, runs: list[Path]) -> None:
     torch.set_num_threads(1)
     path = Path(tempfile.mkdtemp()) / f"fresh_{task}.h5"
     record_demonstrations(task, 10, path, seed=5000, progress=False)
     data = ChunkDataset(load_demonstrations(path), 100)
-    for policy in ("act", "beast-act"):
-        model = from_pretrained(runs / f"{policy}_{task}")
+    for run in runs:
+        model = from_pretrained(run)
         starts, first = {}, None
         for t in (0, 100, 200, 300):
             batch = data.batch(np.flatnonzero(data.index[:, 1] == t))
@@ -40,14 +41,15 @@ def main(task: str, runs: Path) -> None:
             starts[t] = round(1e3 * float(err[..., ARM].mean()), 1)
             if t == 0:
                 first = [round(1e3 * float(err[:, a:b][..., ARM].mean()), 1) for a, b in RANGES]
-        print(f"{task} {policy}: at chunk starts {starts} mrad; first chunk, steps {RANGES}: {first} mrad")
+        print(f"{task} {run}: at chunk starts {starts} mrad; first chunk, steps {RANGES}: {first} mrad")
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("task", nargs="?", default="insertion", help="transfer_cube or insertion")
     parser.add_argument(
-        "runs", nargs="?", type=Path, default=Path("outputs/aloha_policies"), help="aloha_policies.sh output"
+        "root", nargs="?", type=Path, default=Path("outputs/aloha_policies"), help="aloha_policies.sh output"
     )
+    parser.add_argument("--runs", nargs="+", type=Path, help="run folders (instead of ROOT's act and beast-act)")
     args = parser.parse_args()
-    main(args.task, args.runs)
+    main(args.task, args.runs or [args.root / f"{policy}_{args.task}" for policy in ("act", "beast-act")])

@@ -1,0 +1,159 @@
+"""Summarise `insertion_study.sh` output: one row per setting and protocol, Markdown, results.json, results.png.
+
+.venv/bin/python benchmarks/insertion_study_table.py outputs/insertion_study
+
+Each cell is one training seed's success over its evaluation episodes (95 % Wilson interval);
+"mean" is the mean over the seeds that ran, with the Wilson interval of all their episodes
+pooled (it describes the evaluation noise, not the spread between training seeds, which the
+per-seed cells show).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+from pathlib import Path
+
+from beast.envs.evaluate import wilson_interval
+from beast.policies.pretrained import latest_checkpoint
+
+# Row name -> what differs from BEAST-ACT's CPU preset (N = 15, degree 4, L1 on decoded actions).
+SETTINGS = {
+    "act": "ACT (100 actions)",
+    "beast-act": "BEAST-ACT, N = 15 (default)",
+    "n10": "BEAST-ACT, N = 10",
+    "n20": "BEAST-ACT, N = 20",
+    "n25": "BEAST-ACT, N = 25",
+    "n30": "BEAST-ACT, N = 30",
+    "degree3": "BEAST-ACT, degree 3",
+    "cp": "BEAST-ACT, loss on control points",
+    "both": "BEAST-ACT, both losses",
+    "std": "BEAST-ACT, loss in ACT's std units",
+    "tail2": "BEAST-ACT, weight 1 -> 2 along the chunk",
+    "long": "BEAST-ACT, 6000 steps",
+}
+PROTOCOLS = {"whole": "whole chunks", "replan50": "every 50", "c1": "whole chunks + C1", "replan50_c1": "every 50 + C1"}
+
+
+def collect(root: Path) -> list[dict]:
+    """One dict per (row, protocol) with the per-seed results found under ``root``."""
+    runs: dict[tuple[str, str], list[dict]] = {}
+    for path in sorted(root.glob("*_s*/eval_*/eval.json")):
+        run = path.parent.parent
+        match = re.fullmatch(r"(.+)_s(\d+)", run.name)
+        protocol = path.parent.name.removeprefix("eval_")
+        if match is None or protocol not in PROTOCOLS:
+            continue
+        row, seed = match.group(1), int(match.group(2))
+        ev = json.loads(path.read_text())
+        state = json.loads((latest_checkpoint(run) / "trainer_state.json").read_text())
+        wins = round(ev["success_rate"] * ev["episodes"])
+        runs.setdefault((row, protocol), []).append(
+            dict(
+                seed=seed,
+                wins=wins,
+                episodes=ev["episodes"],
+                success=ev["success_rate"],
+                ci=ev["success_rate_95ci"],
+                boundary_jump=ev["boundary_jump"],
+                steps=state["step"],
+                eval_seeds=[ev["per_episode"][0]["seed"], ev["per_episode"][-1]["seed"]],
+            )
+        )
+    order = {name: i for i, name in enumerate([*SETTINGS, *PROTOCOLS])}
+    rows = []
+    for (row, protocol), seeds in sorted(
+        runs.items(), key=lambda kv: (order.get(kv[0][1], 99), order.get(kv[0][0], 99))
+    ):
+        seeds.sort(key=lambda s: s["seed"])
+        wins, episodes = sum(s["wins"] for s in seeds), sum(s["episodes"] for s in seeds)
+        rows.append(
+            dict(
+                row=row,
+                name=SETTINGS.get(row, row),
+                protocol=protocol,
+                seeds=seeds,
+                mean=sum(s["success"] for s in seeds) / len(seeds),
+                pooled_ci=list(wilson_interval(wins, episodes)),
+            )
+        )
+    return rows
+
+
+def markdown(rows: list[dict]) -> str:
+    width = max((len(r["seeds"]) for r in rows), default=0)
+    head = (
+        "| protocol | setting | "
+        + " | ".join(f"seed {i + 1} (95% CI)" for i in range(width))
+        + " | mean over seeds (pooled 95% CI) |\n|"
+        + "---|" * (width + 3)
+    )
+    lines = [head]
+    for r in rows:
+        cells = [
+            f"s{s['seed']}: {100 * s['success']:.0f}% ({100 * s['ci'][0]:.0f}–{100 * s['ci'][1]:.0f})"
+            for s in r["seeds"]
+        ] + ["–"] * (width - len(r["seeds"]))
+        lo, hi = r["pooled_ci"]
+        lines.append(
+            f"| {PROTOCOLS[r['protocol']]} | {r['name']} | "
+            + " | ".join(cells)
+            + f" | **{100 * r['mean']:.0f}%** ({100 * lo:.0f}–{100 * hi:.0f}) |"
+        )
+    return "\n".join(lines)
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.55 * len(rows) + 2), 4.5))
+    for i, r in enumerate(rows):
+        color = "tab:orange" if r["row"] == "act" else "tab:blue"
+        hatch = None if r["protocol"] == "whole" else "//"
+        lo, hi = r["pooled_ci"]
+        ax.bar(
+            i,
+            100 * r["mean"],
+            yerr=[[100 * (r["mean"] - lo)], [100 * (hi - r["mean"])]],
+            capsize=3,
+            color=color,
+            hatch=hatch,
+            alpha=0.8,
+        )
+        ax.scatter([i] * len(r["seeds"]), [100 * s["success"] for s in r["seeds"]], color="black", s=10, zorder=3)
+    ax.set_xticks(
+        range(len(rows)),
+        [f"{r['name']}\n{PROTOCOLS[r['protocol']]}" for r in rows],
+        rotation=60,
+        ha="right",
+        fontsize=7,
+    )
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 100)
+    ax.set_title(
+        "ALOHA Insertion, state, CPU preset: mean over training seeds (dots: each seed; pooled 95% CI)", fontsize=8
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(root: Path) -> None:
+    rows = collect(root)
+    if not rows:
+        raise SystemExit(f"no evaluations under {root} (expected ROW_sSEED/eval_PROTOCOL/eval.json)")
+    table = markdown(rows)
+    print(table)
+    (root / "results.json").write_text(json.dumps({"rows": rows, "markdown": table}, indent=2) + "\n")
+    plot(rows, root / "results.png")
+    print(f"wrote {root / 'results.json'} and {root / 'results.png'}")
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("root", nargs="?", type=Path, default=Path("outputs/insertion_study"))
+    main(parser.parse_args().root)
