@@ -1,6 +1,7 @@
 """Summarise `metaworld_mt10.sh` output: a Markdown table (success per task and average), results.json, results.png.
 
 .venv/bin/python benchmarks/metaworld_table.py outputs/metaworld_mt10
+.venv/bin/python benchmarks/metaworld_table.py outputs/metaworld_mt50_pixels   # MT50: groups, then one row per task
 .venv/bin/python benchmarks/metaworld_table.py outputs/metaworld_mt10 outputs/metaworld_mt10_seed1  # one per seed
 
 With several folders (the same runs with other training seeds), each task's cell is the mean over
@@ -36,11 +37,14 @@ def collect(roots: list[Path]) -> list[dict]:
             run=name,
             seeds=[str(run.parent) for run in runs],
             averages=[ev["average"] for ev in evals],
+            groups={g: float(np.mean([ev["groups"][g] for ev in evals])) for g in evals[0]["groups"]},
             per_task={t: float(np.mean([ev["per_task"][t]["success_rate"] for ev in evals])) for t in tasks},
             latency_ms=float(np.mean([ev["policy_latency_ms"] for ev in evals])),
         )
         if name != "scripted":
             states = [json.loads((latest_checkpoint(run) / "trainer_state.json").read_text()) for run in runs]
+            policy = json.loads((runs[0] / "config.json").read_text())["policy"]
+            row["obs"] = policy["obs"] if policy["obs"] == "state" else f"{policy['obs']} {policy['image_size']}"
             row.update(steps=states[0]["step"], train_minutes=float(np.mean([s["train_seconds"] / 60 for s in states])))
         rows.append(row)
     return rows
@@ -48,6 +52,8 @@ def collect(roots: list[Path]) -> list[dict]:
 
 def markdown(rows: list[dict]) -> str:
     tasks = list(rows[0]["per_task"])
+    if len(tasks) > 10:
+        return _long_markdown(rows)
     names = " | ".join(t.removesuffix("-v3") for t in tasks)
     head = f"| policy | {names} | average | training seeds | latency (ms) | train (min) |"
     lines = [head, "|" + "---|" * (len(tasks) + 5)]
@@ -62,6 +68,22 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _long_markdown(rows: list[dict]) -> str:
+    """Many tasks (MT50): the difficulty groups and the average per policy, then a row per task."""
+    groups = list(rows[0]["groups"])
+    lines = [f"| policy | {' | '.join(groups)} | average | training seeds | latency (ms) | train (min) |",
+             "|" + "---|" * (len(groups) + 5)]  # fmt: skip
+    for r in rows:
+        train = f"{r['train_minutes']:.0f}" if "train_minutes" in r else "–"
+        cells = " | ".join(f"{100 * r['groups'][g]:.0f}" for g in groups)
+        lines.append(f"| {r['name']} | {cells} | **{100 * float(np.mean(r['averages'])):.1f} %** | "
+                     f"{len(r['averages'])} | {r['latency_ms']:.1f} | {train} |")  # fmt: skip
+    lines += ["", "| task | " + " | ".join(r["name"] for r in rows) + " |", "|" + "---|" * (len(rows) + 1)]
+    for t in rows[0]["per_task"]:
+        lines.append(f"| {t.removesuffix('-v3')} | " + " | ".join(f"{100 * r['per_task'][t]:.0f}" for r in rows) + " |")
+    return "\n".join(lines)
+
+
 def plot(rows: list[dict], path: Path) -> None:
     import matplotlib
 
@@ -69,17 +91,19 @@ def plot(rows: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     tasks = list(rows[0]["per_task"])
-    fig, ax = plt.subplots(figsize=(11, 4.5))
+    fig, ax = plt.subplots(figsize=(max(11, 0.3 * len(tasks)), 4.5))
     width = 0.8 / len(rows)
     for i, r in enumerate(rows):
         xs = [k + (i - (len(rows) - 1) / 2) * width for k in range(len(tasks) + 1)]
         ys = [100 * r["per_task"][t] for t in tasks] + [100 * float(np.mean(r["averages"]))]
         ax.bar(xs, ys, width, label=r["name"])
     labels = [t.removesuffix("-v3") for t in tasks] + ["average"]
-    ax.set_xticks(range(len(tasks) + 1), labels, rotation=30, ha="right")
+    ax.set_xticks(range(len(tasks) + 1), labels, rotation=30 if len(tasks) <= 10 else 90, ha="right", fontsize=8)
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 105)
-    ax.set_title(f"Meta-World MT10, state observations, 10 episodes per task, {len(rows[0]['seeds'])} seed(s)")
+    suite = {10: "MT10", 50: "MT50"}.get(len(tasks), f"{len(tasks)} tasks")
+    obs = rows[0].get("obs", "state")
+    ax.set_title(f"Meta-World {suite}, {obs} observations, 10 episodes per task, {len(rows[0]['seeds'])} seed(s)")
     ax.legend(fontsize=8, ncol=len(rows), loc="lower center", bbox_to_anchor=(0.5, 1.08), frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
