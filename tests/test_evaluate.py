@@ -181,6 +181,9 @@ def test_trained_checkpoint_through_beast_train_and_eval(policy, demos_h5, tmp_p
     assert result.exit_code == 0, result.output
     bad = CliRunner().invoke(app, ["train", "--policy", policy, "--data", str(demos_h5), "--out", str(run)])
     assert bad.exit_code == 2 and "already holds" in " ".join(bad.output.split())
+    again = CliRunner().invoke(app, ["train", "--policy", policy, "--data", str(demos_h5), "--out", str(run),
+                                     "--resume", "--steps", "2"])  # fmt: skip
+    assert again.exit_code == 0 and "already at step 2: nothing to train" in " ".join(again.output.split())
     out = tmp_path / "eval"
     args = ["eval", "--checkpoint", str(run), "--episodes", "1", "--steps-per-replan", "10", "--out", str(out)]
     result = CliRunner().invoke(app, args)

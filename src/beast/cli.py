@@ -11,6 +11,7 @@ failed command leaves nothing at its target.
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 import traceback
@@ -487,6 +488,9 @@ def train_policy(
         policy, data, out, policy_config=policy_cfg, train_config=train_cfg, resume=resume, steps=steps,
         overwrite=overwrite,
     )  # fmt: skip
+    if math.isnan(result.final_loss):  # resumed at its last step: no step ran
+        console.print(f"{out} is already at step {result.step}: nothing to train")
+        return
     console.print(
         f"trained {policy} to step {result.step} in {result.wall_seconds:.0f} s (final loss {result.final_loss:.4f}); "
         f"wrote {out} (metrics.csv, loss.png, checkpoints/)"
