@@ -44,6 +44,19 @@ def test_cli_suggest_n(tmp_path):
     assert bad.exit_code == 2 and "seq_len" in bad.output
 
 
+def test_cli_suggest_n_on_demonstrations(demos_h5):
+    """Windows inside each episode (none across episodes), the same answer as the function on them."""
+    from beast.data import load_demonstrations
+
+    result = CliRunner().invoke(app, ["suggest-n", str(demos_h5), "--seq-len", "20", "--threshold", "1e-4"])
+    assert result.exit_code == 0, result.output
+    episodes = load_demonstrations(demos_h5)
+    windows = np.stack([e.action[s : s + 20] for e in episodes for s in range(0, len(e.action) - 19, 2)])
+    assert f"{len(windows)} windows of 20 steps from {len(episodes)} episodes" in " ".join(result.output.split())
+    expected = suggest_num_basis(windows, threshold=1e-4).num_basis
+    assert f"suggested num_basis: {expected}" in result.output
+
+
 def test_cli_demo_writes_figure_and_numbers(tmp_path):
     result = CliRunner().invoke(app, ["demo", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output

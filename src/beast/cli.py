@@ -576,7 +576,13 @@ def to_lerobot(
 
 @app.command("suggest-n")
 def suggest_n(
-    data: Annotated[Path, typer.Argument(help=".npy (or .npz) of raw actions, shape (B, T, D) or (S, D).")],
+    data: Annotated[
+        Path,
+        typer.Argument(
+            help=".npy (or .npz) of raw actions, shape (B, T, D) or (S, D); or demonstrations (HDF5, a LeRobot v3 "
+            "folder): windows of --seq-len steps inside each episode."
+        ),
+    ],
     seq_len: Annotated[int | None, typer.Option(help="Steps per chunk; required for (S, D) data.")] = None,
     degree: Annotated[int, typer.Option(help="B-spline degree.")] = 4,
     threshold: Annotated[float, typer.Option(help="MSE bound in normalised units.")] = 1e-2,
@@ -588,7 +594,10 @@ def suggest_n(
     """Smallest number of control points with reconstruction MSE under the threshold (paper appendix)."""
     from beast.data.episodes import load_array
 
-    actions = load_array(data, key)
+    if data.is_dir() or data.suffix.lower() in (".h5", ".hdf5"):
+        actions = _episode_windows(data, seq_len)
+    else:
+        actions = load_array(data, key)
     n, mse = beast.suggest_num_basis(
         actions, seq_len, degree=degree, threshold=threshold, gripper_dims=tuple(gripper_dims or ())
     )
@@ -599,6 +608,24 @@ def suggest_n(
         table.add_row(str(k), f"{v:.3g}", style="bold green" if k == n else None)
     console.print(table)
     console.print(f"suggested num_basis: [bold]{n}[/bold]")
+
+
+def _episode_windows(data: Path, seq_len: int | None) -> Any:
+    """(B, T, D) windows of ``seq_len`` actions inside each demonstration, a start every ``T // 10`` steps."""
+    import numpy as np
+
+    from beast.data import load_demonstrations
+
+    if seq_len is None or seq_len < 1:
+        raise ValueError(f"`--seq-len` expected the chunk length (an int >= 1) for demonstrations, got {seq_len}")
+    episodes = load_demonstrations(data)
+    stride = max(1, seq_len // 10)
+    windows = [ep.action[s : s + seq_len] for ep in episodes for s in range(0, len(ep.action) - seq_len + 1, stride)]
+    if not windows:
+        longest = max(len(ep.action) for ep in episodes)
+        raise ValueError(f"`--seq-len` expected at most the longest episode of {data} ({longest} steps), got {seq_len}")
+    console.print(f"{len(windows)} windows of {seq_len} steps from {len(episodes)} episodes (a start every {stride})")
+    return np.stack(windows)
 
 
 def _image_size(text: str) -> tuple[int, int]:
