@@ -32,6 +32,7 @@ SETTINGS = {
     "std": "BEAST-ACT, loss in ACT's std units",
     "tail2": "BEAST-ACT, weight 1 -> 2 along the chunk",
     "long": "BEAST-ACT, 6000 steps",
+    "novae": "BEAST-ACT, no CVAE",
 }
 PROTOCOLS = {"whole": "whole chunks", "replan50": "every 50", "c1": "whole chunks + C1", "replan50_c1": "every 50 + C1"}
 
