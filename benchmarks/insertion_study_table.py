@@ -83,19 +83,22 @@ def collect(root: Path) -> list[dict]:
 
 
 def markdown(rows: list[dict]) -> str:
-    width = max((len(r["seeds"]) for r in rows), default=0)
+    seeds = sorted({s["seed"] for r in rows for s in r["seeds"]})
     head = (
         "| protocol | setting | "
-        + " | ".join(f"seed {i + 1} (95% CI)" for i in range(width))
+        + " | ".join(f"training seed {k} (95% CI)" for k in seeds)
         + " | mean over seeds (pooled 95% CI) |\n|"
-        + "---|" * (width + 3)
+        + "---|" * (len(seeds) + 3)
     )
     lines = [head]
     for r in rows:
+        by_seed = {s["seed"]: s for s in r["seeds"]}
         cells = [
-            f"s{s['seed']}: {100 * s['success']:.0f}% ({100 * s['ci'][0]:.0f}–{100 * s['ci'][1]:.0f})"
-            for s in r["seeds"]
-        ] + ["–"] * (width - len(r["seeds"]))
+            f"{100 * by_seed[k]['success']:.0f}% ({100 * by_seed[k]['ci'][0]:.0f}–{100 * by_seed[k]['ci'][1]:.0f})"
+            if k in by_seed
+            else "–"
+            for k in seeds
+        ]
         lo, hi = r["pooled_ci"]
         lines.append(
             f"| {PROTOCOLS[r['protocol']]} | {r['name']} | "
