@@ -77,8 +77,9 @@ def test_demonstrations_keep_successes_with_their_instructions(tmp_path):
         np.testing.assert_array_equal(again["env_state"].astype(np.float32), demos[k].env_state)
 
 
-def test_the_oracle_on_a_suite_and_what_it_writes(tmp_path):
+def test_the_oracle_on_a_suite_and_what_it_writes(tmp_path, capsys):
     result = mw.evaluate_suite(mw.ExpertPolicy, ["reach-v3", "drawer-close-v3"], episodes=2, out_dir=tmp_path)
+    assert "eval 2 Meta-World tasks: 4/4 (100%) 4 successes" in capsys.readouterr().out  # progress, per episode
     assert result["average"] == 1.0 and result["groups"] == {"easy": 1.0}
     assert set(result["per_task"]) == {"reach-v3", "drawer-close-v3"} and len(result["per_episode"]) == 4
     assert json.loads((tmp_path / "eval.json").read_text())["seeds"] == [1000, 1001]

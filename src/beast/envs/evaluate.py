@@ -15,6 +15,7 @@ import multiprocessing
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
@@ -34,6 +35,7 @@ __all__ = [
     "evaluate",
     "load_policy",
     "make_policy",
+    "run_episodes",
     "smoothness",
     "wilson_interval",
 ]
@@ -233,6 +235,29 @@ def smoothness(actions: np.ndarray, chunk_starts: list[int]) -> dict[str, float]
     }
 
 
+def run_episodes(
+    run: Callable[[Any], dict[str, Any]], jobs: list[Any], workers: int, description: str, progress: bool = True
+) -> list[dict[str, Any]]:
+    """``run(job)`` for every job, in order, here or in ``workers`` fresh processes, showing progress.
+
+    Every result is a dict with a ``"success"`` entry; the progress line counts them.
+    """
+    from beast._progress import JobProgress
+
+    rows: list[dict[str, Any]] = []
+    with JobProgress(description, len(jobs), enabled=progress) as bar, ExitStack() as stack:
+        if workers > 1:
+            # Fresh interpreters: forking a process whose torch/OpenMP threads have run can deadlock.
+            pool = stack.enter_context(ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")))
+            results = pool.map(run, jobs)
+        else:
+            results = map(run, jobs)
+        for row in results:
+            rows.append(row)
+            bar.update(len(rows), f"{sum(r['success'] for r in rows)} successes")
+    return rows
+
+
 def evaluate(
     make: Callable[[], Policy],
     task: str,
@@ -248,6 +273,7 @@ def evaluate(
     videos: int = 0,
     video_size: tuple[int, int] = (240, 320),
     instruction: str | None = None,
+    progress: bool = True,
 ) -> dict[str, Any]:
     """Run ``episodes`` episodes (seeds ``seed, seed + 1, ...``); return and optionally write ``eval.json``.
 
@@ -255,7 +281,8 @@ def evaluate(
     picklable, e.g. a ``functools.partial``). Results do not depend on ``workers``. The first
     ``videos`` episodes are also rendered (top camera, ``video_size``) to
     ``out_dir/videos/episode_<seed>.mp4``. ``instruction``: passed in every observation as
-    ``obs["task"]``, for policies trained on several instructions.
+    ``obs["task"]``, for policies trained on several instructions. ``progress``: a line per
+    finished episode with the successes so far (plain lines every 10 s in a log file).
     """
     for name, value, least in (("episodes", episodes, 1), ("workers", workers, 1), ("videos", videos, 0)):
         if isinstance(value, bool) or not isinstance(value, int) or value < least:
@@ -282,12 +309,7 @@ def evaluate(
         for i in range(episodes)
     ]
     start = time.perf_counter()
-    if workers > 1:
-        # Fresh interpreters: forking a process whose torch/OpenMP threads have run can deadlock.
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            rows = list(pool.map(_run_episode, jobs))
-    else:
-        rows = [_run_episode(job) for job in jobs]
+    rows = run_episodes(_run_episode, jobs, workers, f"eval {task}", progress)
     wall = time.perf_counter() - start
     successes = sum(r["success"] for r in rows)
     low, high = wilson_interval(successes, len(rows))

@@ -384,6 +384,7 @@ def evaluate_suite(
     image_size: tuple[int, int] = (128, 128),
     workers: int = 1,
     out_dir: str | Path | None = None,
+    progress: bool = True,
 ) -> dict[str, Any]:
     """``episodes`` episodes of every task (seeds ``seed, seed + 1, ...``): success per task, group and overall.
 
@@ -391,14 +392,13 @@ def evaluate_suite(
     observation carries the task's instruction as ``obs["task"]``. Returns (and writes
     ``out_dir/eval.json`` and ``eval.png``): ``per_task`` (success rate, its 95 % Wilson interval,
     mean steps), ``groups`` (the mean success of the difficulty groups' tasks that ran),
-    ``average`` (the mean over tasks) and every episode.
+    ``average`` (the mean over tasks) and every episode. ``progress``: a line per finished
+    episode with the successes so far.
     """
-    import multiprocessing
     import time
-    from concurrent.futures import ProcessPoolExecutor
 
     from beast._io import write_json_atomic
-    from beast.envs.evaluate import wilson_interval
+    from beast.envs.evaluate import run_episodes, wilson_interval
 
     names = [_check_task(t) for t in tasks]
     for name, value in (("episodes", episodes), ("workers", workers)):
@@ -410,11 +410,7 @@ def evaluate_suite(
         (make, t, seed + i, steps_per_replan, obs, camera, tuple(image_size)) for t in names for i in range(episodes)
     ]
     start = time.perf_counter()
-    if workers > 1:
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            rows = list(pool.map(_run_episode, jobs))
-    else:
-        rows = [_run_episode(job) for job in jobs]
+    rows = run_episodes(_run_episode, jobs, workers, f"eval {len(names)} Meta-World tasks", progress)
     per_task = {}
     for task in names:
         mine = [r for r in rows if r["task"] == task]
