@@ -44,7 +44,8 @@ def collect(roots: list[Path]) -> list[dict]:
         if name != "scripted":
             states = [json.loads((latest_checkpoint(run) / "trainer_state.json").read_text()) for run in runs]
             policy = json.loads((runs[0] / "config.json").read_text())["policy"]
-            row["obs"] = policy["obs"] if policy["obs"] == "state" else f"{policy['obs']} {policy['image_size']}"
+            size = "x".join(map(str, policy["image_size"]))
+            row["obs"] = policy["obs"] if policy["obs"] == "state" else f"{policy['obs']} ({size})"
             row.update(steps=states[0]["step"], train_minutes=float(np.mean([s["train_seconds"] / 60 for s in states])))
         rows.append(row)
     return rows
@@ -70,7 +71,8 @@ def markdown(rows: list[dict]) -> str:
 
 def _long_markdown(rows: list[dict]) -> str:
     """Many tasks (MT50): the difficulty groups and the average per policy, then a row per task."""
-    groups = list(rows[0]["groups"])
+    order = ("easy", "medium", "hard", "very_hard")  # the JSON's keys come back sorted
+    groups = sorted(rows[0]["groups"], key=lambda g: order.index(g) if g in order else len(order))
     lines = [f"| policy | {' | '.join(groups)} | average | training seeds | latency (ms) | train (min) |",
              "|" + "---|" * (len(groups) + 5)]  # fmt: skip
     for r in rows:
