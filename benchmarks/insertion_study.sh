@@ -9,7 +9,8 @@
 #   [SEEDS="0 1 2"] [STEPS=3000] [PROTOCOLS="whole replan50"] bash benchmarks/insertion_study.sh ROW [ROW ...]
 # ROW: act, beast-act (N = 15, the default), n10 n20 n25 n30 (other N), degree3, cp (loss on the
 # control points), both (both losses), std (loss in ACT's mean/std units), tail2 (weight rising
-# linearly to 2 at the chunk's end), long (6000 steps), novae (no CVAE: no latent, no KL term). Then:
+# linearly to 2 at the chunk's end), long (6000 steps), novae (no CVAE: no latent, no KL term),
+# kl30 (KL weight 30 instead of 10). Then:
 #   .venv/bin/python benchmarks/insertion_study_table.py outputs/insertion_study
 set -euo pipefail
 BEAST=${BEAST:-.venv/bin/beast}
@@ -34,6 +35,7 @@ row_args() {  # row -> policy, steps, overrides
     tail2) echo "beast-act $STEPS policy.tail_weight=2.0" ;;
     long) echo "beast-act $((2 * STEPS))" ;;
     novae) echo "beast-act $STEPS policy.use_vae=false" ;;
+    kl30) echo "beast-act $STEPS policy.kl_weight=30" ;;
     *) echo "unknown row: $1" >&2; exit 2 ;;
   esac
 }

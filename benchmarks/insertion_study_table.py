@@ -33,6 +33,7 @@ SETTINGS = {
     "tail2": "BEAST-ACT, weight 1 -> 2 along the chunk",
     "long": "BEAST-ACT, 6000 steps",
     "novae": "BEAST-ACT, no CVAE",
+    "kl30": "BEAST-ACT, KL weight 30",
 }
 PROTOCOLS = {"whole": "whole chunks", "replan50": "every 50", "c1": "whole chunks + C1", "replan50_c1": "every 50 + C1"}
 
