@@ -252,9 +252,11 @@ def run_episodes(
             results = pool.map(run, jobs)
         else:
             results = map(run, jobs)
+        wins = 0
         for row in results:
             rows.append(row)
-            bar.update(len(rows), f"{sum(r['success'] for r in rows)} successes")
+            wins += bool(row["success"])
+            bar.update(len(rows), f"{wins} successes")
     return rows
 
 
