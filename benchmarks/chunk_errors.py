@@ -6,7 +6,7 @@
 Records 10 demonstrations with seeds 5000-5009 (unseen in training), predicts the chunk at the
 start steps 0/100/200/300 from the demonstrated observations (the action before the chunk as
 ``init_action``), and prints the mean absolute error of the arm joints in mrad: per start step,
-and within the first chunk per range of steps.
+and per range of steps within each of those chunks.
 """
 
 from __future__ import annotations
@@ -34,14 +34,13 @@ def main(task: str, runs: list[Path]) -> None:
     data = ChunkDataset(load_demonstrations(path), 100)
     for run in runs:
         model = from_pretrained(run)
-        starts, first = {}, None
+        starts, along = {}, {}
         for t in (0, 100, 200, 300):
             batch = data.batch(np.flatnonzero(data.index[:, 1] == t))
             err = (model.predict_action_chunk(batch, init_action=batch["prev_action"]) - batch["action"]).abs()
             starts[t] = round(1e3 * float(err[..., ARM].mean()), 1)
-            if t == 0:
-                first = [round(1e3 * float(err[:, a:b][..., ARM].mean()), 1) for a, b in RANGES]
-        print(f"{task} {run}: at chunk starts {starts} mrad; first chunk, steps {RANGES}: {first} mrad")
+            along[t] = [round(1e3 * float(err[:, a:b][..., ARM].mean()), 1) for a, b in RANGES]
+        print(f"{task} {run}: at chunk starts {starts} mrad; along each chunk, steps {RANGES}: {along} mrad")
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@
 #   c1 / replan50_c1 (the same with the first velocity matched, BEAST policies only).
 # Runs one after the other, one thread each (run two invocations side by side on 2 cores).
 #   [SEEDS="0 1 2"] [STEPS=3000] [PROTOCOLS="whole replan50"] bash benchmarks/insertion_study.sh ROW [ROW ...]
-# ROW: act, beast-act (N = 15, the default), n10 n20 n25 n30 (other N), degree3, cp (loss on the
+# ROW: act, beast-act (N = 15, the default), nK (N = K, e.g. n5 n10 n20 n25 n30), degree3, cp (loss on the
 # control points), both (both losses), std (loss in ACT's mean/std units), tail2 (weight rising
 # linearly to 2 at the chunk's end), long (6000 steps), novae (no CVAE: no latent, no KL term),
 # kl30 (KL weight 30 instead of 10). Then:
@@ -27,7 +27,7 @@ row_args() {  # row -> policy, steps, overrides
   case $1 in
     act) echo "act $STEPS" ;;
     beast-act) echo "beast-act $STEPS" ;;
-    n10 | n20 | n25 | n30) echo "beast-act $STEPS policy.num_basis=${1#n}" ;;
+    n[0-9]*) echo "beast-act $STEPS policy.num_basis=${1#n}" ;;
     degree3) echo "beast-act $STEPS policy.degree=3" ;;
     cp) echo "beast-act $STEPS policy.beast_loss=control_points" ;;
     both) echo "beast-act $STEPS policy.beast_loss=both" ;;

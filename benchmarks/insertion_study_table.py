@@ -22,6 +22,7 @@ from beast.policies.pretrained import latest_checkpoint
 SETTINGS = {
     "act": "ACT (100 actions)",
     "beast-act": "BEAST-ACT, N = 15 (default)",
+    "n5": "BEAST-ACT, N = 5 (suggest-n)",
     "n10": "BEAST-ACT, N = 10",
     "n20": "BEAST-ACT, N = 20",
     "n25": "BEAST-ACT, N = 25",
@@ -35,6 +36,9 @@ SETTINGS = {
     "novae": "BEAST-ACT, no CVAE",
     "kl30": "BEAST-ACT, KL weight 30",
 }
+# Insertion's reward stages (gym-aloha): 1 both grippers touch, 2 both objects lifted, 3 the peg
+# touches the socket, 4 inserted (success).
+STAGES = {1: "touch both", 2: "lift both", 3: "peg meets socket", 4: "inserted"}
 PROTOCOLS = {"whole": "whole chunks", "replan50": "every 50", "c1": "whole chunks + C1", "replan50_c1": "every 50 + C1"}
 
 
@@ -59,6 +63,7 @@ def collect(root: Path) -> list[dict]:
                 success=ev["success_rate"],
                 ci=ev["success_rate_95ci"],
                 boundary_jump=ev["boundary_jump"],
+                stages={int(k): v for k, v in ev["reward_stages_reached"].items()},
                 steps=state["step"],
                 eval_seeds=[ev["per_episode"][0]["seed"], ev["per_episode"][-1]["seed"]],
             )
@@ -78,6 +83,8 @@ def collect(root: Path) -> list[dict]:
                 seeds=seeds,
                 mean=sum(s["success"] for s in seeds) / len(seeds),
                 pooled_ci=list(wilson_interval(wins, episodes)),
+                # Fraction of episodes reaching each reward stage, mean over seeds.
+                stages={k: sum(s["stages"][k] for s in seeds) / len(seeds) for k in STAGES},
             )
         )
     return rows
@@ -106,6 +113,20 @@ def markdown(rows: list[dict]) -> str:
             + " | ".join(cells)
             + f" | **{100 * r['mean']:.0f}%** ({100 * lo:.0f}–{100 * hi:.0f}) |"
         )
+    return "\n".join(lines)
+
+
+def stages_markdown(rows: list[dict]) -> str:
+    """Where the episodes stop: the fraction reaching each reward stage, mean over seeds."""
+    lines = [
+        "| protocol | setting | seeds | " + " | ".join(STAGES.values()) + " | inserted once met |",
+        "|" + "---|" * (len(STAGES) + 4),
+    ]
+    for r in rows:
+        st = r["stages"]
+        once_met = f"{100 * st[4] / st[3]:.0f}%" if st[3] > 0 else "–"
+        cells = " | ".join(f"{100 * st[k]:.0f}%" for k in STAGES)
+        lines.append(f"| {PROTOCOLS[r['protocol']]} | {r['name']} | {len(r['seeds'])} | {cells} | {once_met} |")
     return "\n".join(lines)
 
 
@@ -151,9 +172,11 @@ def main(root: Path) -> None:
     rows = collect(root)
     if not rows:
         raise SystemExit(f"no evaluations under {root} (expected ROW_sSEED/eval_PROTOCOL/eval.json)")
-    table = markdown(rows)
-    print(table)
-    (root / "results.json").write_text(json.dumps({"rows": rows, "markdown": table}, indent=2) + "\n")
+    table, stages = markdown(rows), stages_markdown(rows)
+    print(table, stages, sep="\n\n")
+    (root / "results.json").write_text(
+        json.dumps({"rows": rows, "markdown": table, "stages_markdown": stages}, indent=2) + "\n"
+    )
     plot(rows, root / "results.png")
     print(f"wrote {root / 'results.json'} and {root / 'results.png'}")
 
