@@ -1,11 +1,13 @@
 """Summarise `insertion_study.sh` output: one row per setting and protocol, Markdown, results.json, results.png.
 
-.venv/bin/python benchmarks/insertion_study_table.py outputs/insertion_study
+.venv/bin/python benchmarks/insertion_study_table.py outputs/insertion_study [--data data/aloha_insertion.h5]
 
 Each cell is one training seed's success over its evaluation episodes (95 % Wilson interval);
 "mean" is the mean over the seeds that ran, with the Wilson interval of all their episodes
 pooled (it describes the evaluation noise, not the spread between training seeds, which the
-per-seed cells show).
+per-seed cells show). Two more tables: the fraction of episodes reaching each of the task's
+reward stages, and the success on the central and the outer half of the evaluation object
+poses (split at the median distance from the demonstrations' poses).
 """
 
 from __future__ import annotations
@@ -66,6 +68,7 @@ def collect(root: Path) -> list[dict]:
                 stages={int(k): v for k, v in ev["reward_stages_reached"].items()},
                 steps=state["step"],
                 eval_seeds=[ev["per_episode"][0]["seed"], ev["per_episode"][-1]["seed"]],
+                per_episode={e["seed"]: bool(e["success"]) for e in ev["per_episode"]},
             )
         )
     order = {name: i for i, name in enumerate([*SETTINGS, *PROTOCOLS])}
@@ -112,6 +115,46 @@ def markdown(rows: list[dict]) -> str:
             f"| {PROTOCOLS[r['protocol']]} | {r['name']} | "
             + " | ".join(cells)
             + f" | **{100 * r['mean']:.0f}%** ({100 * lo:.0f}–{100 * hi:.0f}) |"
+        )
+    return "\n".join(lines)
+
+
+def pose_split(rows: list[dict], data: Path) -> dict[str, list[int]]:
+    """Evaluation seeds split at the median distance of their object poses from the demonstrations'.
+
+    The distance: peg and socket x-y (4 numbers, from the seed as the environment draws them)
+    from the mean over the demonstrations, in the demonstrations' standard deviations. Adds
+    ``central`` and ``outer`` (success, mean over seeds) to every row.
+    """
+    import h5py
+    import numpy as np
+
+    from beast.envs.aloha import sample_object_pose
+
+    xy = [0, 1, 7, 8]  # peg x, y; socket x, y
+    with h5py.File(data, "r") as f:
+        demo = np.array([sample_object_pose("insertion", int(k)) for k in f.attrs["seeds"]])[:, xy]
+    seeds = sorted({k for r in rows for s in r["seeds"] for k in s["per_episode"]})
+    poses = np.array([sample_object_pose("insertion", k) for k in seeds])[:, xy]
+    dist = np.sqrt((((poses - demo.mean(0)) / demo.std(0)) ** 2).sum(1))
+    cut = np.median(dist)
+    split = {
+        "central": [k for k, d in zip(seeds, dist, strict=True) if d <= cut],
+        "outer": [k for k, d in zip(seeds, dist, strict=True) if d > cut],
+    }
+    for r in rows:
+        for half, keys in split.items():
+            rates = [np.mean([s["per_episode"][k] for k in keys if k in s["per_episode"]]) for s in r["seeds"]]
+            r[half] = float(np.mean(rates))
+    return split
+
+
+def pose_markdown(rows: list[dict]) -> str:
+    lines = ["| protocol | setting | seeds | central half of the poses | outer half |", "|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(
+            f"| {PROTOCOLS[r['protocol']]} | {r['name']} | {len(r['seeds'])} | {100 * r['central']:.0f}% "
+            f"| {100 * r['outer']:.0f}% |"
         )
     return "\n".join(lines)
 
@@ -168,14 +211,22 @@ def plot(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def main(root: Path) -> None:
+def main(root: Path, data: Path) -> None:
     rows = collect(root)
     if not rows:
         raise SystemExit(f"no evaluations under {root} (expected ROW_sSEED/eval_PROTOCOL/eval.json)")
-    table, stages = markdown(rows), stages_markdown(rows)
-    print(table, stages, sep="\n\n")
+    split = pose_split(rows, data)
+    table, stages, poses = markdown(rows), stages_markdown(rows), pose_markdown(rows)
+    print(table, stages, poses, sep="\n\n")
+    for r in rows:  # JSON keys are strings
+        for s in r["seeds"]:
+            s["per_episode"] = {str(k): v for k, v in s["per_episode"].items()}
     (root / "results.json").write_text(
-        json.dumps({"rows": rows, "markdown": table, "stages_markdown": stages}, indent=2) + "\n"
+        json.dumps(
+            {"rows": rows, "pose_split": split, "markdown": table, "stages_markdown": stages, "pose_markdown": poses},
+            indent=2,
+        )
+        + "\n"
     )
     plot(rows, root / "results.png")
     print(f"wrote {root / 'results.json'} and {root / 'results.png'}")
@@ -184,4 +235,8 @@ def main(root: Path) -> None:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("root", nargs="?", type=Path, default=Path("outputs/insertion_study"))
-    main(parser.parse_args().root)
+    parser.add_argument(
+        "--data", type=Path, default=Path("data/aloha_insertion.h5"), help="the demonstrations the runs trained on"
+    )
+    args = parser.parse_args()
+    main(args.root, args.data)
