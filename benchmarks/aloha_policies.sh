@@ -28,6 +28,7 @@ train_args() {  # run name -> beast train --policy and overrides
   case $1 in
     beast-d-ar) echo "beast-d policy.decoding=autoregressive" ;;
     binning-ar) echo "beast-d policy.action_tokens=binning policy.decoding=autoregressive" ;;
+    beast-act) echo "beast-act policy.tail_weight=1.0" ;;  # the uniform loss weight its published rows trained with
     *) echo "$1" ;;
   esac
 }

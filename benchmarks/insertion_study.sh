@@ -7,9 +7,10 @@
 #   c1 / replan50_c1 (the same with the first velocity matched, BEAST policies only).
 # Runs one after the other, one thread each (run two invocations side by side on 2 cores).
 #   [SEEDS="0 1 2"] [STEPS=3000] [PROTOCOLS="whole replan50"] bash benchmarks/insertion_study.sh ROW [ROW ...]
-# ROW: act, beast-act (N = 15, the default), nK (N = K, e.g. n5 n10 n20 n25 n30), degree3, cp (loss on the
-# control points), both (both losses), std (loss in ACT's mean/std units), tail2 (weight rising
-# linearly to 2 at the chunk's end), long (6000 steps), novae (no CVAE: no latent, no KL term),
+# ROW: act, beast-act (N = 15, uniform loss weight: the paper's BEAST-ACT), nK (N = K, e.g. n5
+# n10 n20 n25 n30), degree3, cp (loss on the control points), both (both losses), std (loss in
+# ACT's mean/std units), tail2 (weight rising linearly to 2 at the chunk's end: BEAST-ACT's
+# default since this study), long (6000 steps), novae (no CVAE: no latent, no KL term),
 # kl30 (KL weight 30 instead of 10). Then:
 #   .venv/bin/python benchmarks/insertion_study_table.py outputs/insertion_study
 set -euo pipefail
@@ -23,19 +24,20 @@ EPISODES=${EPISODES:-100}
 DATA=data/aloha_insertion.h5
 mkdir -p "$OUT"
 [ -f "$DATA" ] || "$BEAST" record-demos --task insertion --episodes 50 --out "$DATA"
-row_args() {  # row -> policy, steps, overrides
+row_args() {  # row -> policy, steps, overrides (every BEAST-ACT row but tail2 with the uniform weight)
+  local u=policy.tail_weight=1.0
   case $1 in
     act) echo "act $STEPS" ;;
-    beast-act) echo "beast-act $STEPS" ;;
-    n[0-9]*) echo "beast-act $STEPS policy.num_basis=${1#n}" ;;
-    degree3) echo "beast-act $STEPS policy.degree=3" ;;
-    cp) echo "beast-act $STEPS policy.beast_loss=control_points" ;;
-    both) echo "beast-act $STEPS policy.beast_loss=both" ;;
-    std) echo "beast-act $STEPS policy.beast_loss_units=std" ;;
+    beast-act) echo "beast-act $STEPS $u" ;;
+    n[0-9]*) echo "beast-act $STEPS $u policy.num_basis=${1#n}" ;;
+    degree3) echo "beast-act $STEPS $u policy.degree=3" ;;
+    cp) echo "beast-act $STEPS $u policy.beast_loss=control_points" ;;
+    both) echo "beast-act $STEPS $u policy.beast_loss=both" ;;
+    std) echo "beast-act $STEPS $u policy.beast_loss_units=std" ;;
     tail2) echo "beast-act $STEPS policy.tail_weight=2.0" ;;
-    long) echo "beast-act $((2 * STEPS))" ;;
-    novae) echo "beast-act $STEPS policy.use_vae=false" ;;
-    kl30) echo "beast-act $STEPS policy.kl_weight=30" ;;
+    long) echo "beast-act $((2 * STEPS)) $u" ;;
+    novae) echo "beast-act $STEPS $u policy.use_vae=false" ;;
+    kl30) echo "beast-act $STEPS $u policy.kl_weight=30" ;;
     *) echo "unknown row: $1" >&2; exit 2 ;;
   esac
 }

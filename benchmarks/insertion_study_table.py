@@ -20,10 +20,11 @@ from pathlib import Path
 from beast.envs.evaluate import wilson_interval
 from beast.policies.pretrained import latest_checkpoint
 
-# Row name -> what differs from BEAST-ACT's CPU preset (N = 15, degree 4, L1 on decoded actions).
+# Row name -> what differs from BEAST-ACT's CPU preset with the paper's loss (N = 15, degree 4, uniform
+# L1 on decoded actions); tail2 is BEAST-ACT's default since this study.
 SETTINGS = {
     "act": "ACT (100 actions)",
-    "beast-act": "BEAST-ACT, N = 15 (default)",
+    "beast-act": "BEAST-ACT, N = 15, uniform weight (paper)",
     "n5": "BEAST-ACT, N = 5 (suggest-n)",
     "n10": "BEAST-ACT, N = 10",
     "n20": "BEAST-ACT, N = 20",
@@ -33,7 +34,7 @@ SETTINGS = {
     "cp": "BEAST-ACT, loss on control points",
     "both": "BEAST-ACT, both losses",
     "std": "BEAST-ACT, loss in ACT's std units",
-    "tail2": "BEAST-ACT, weight 1 -> 2 along the chunk",
+    "tail2": "BEAST-ACT, weight 1 -> 2 along the chunk (default)",
     "long": "BEAST-ACT, 6000 steps",
     "novae": "BEAST-ACT, no CVAE",
     "kl30": "BEAST-ACT, KL weight 30",

@@ -21,6 +21,7 @@ lane() {  # run name
   local name=$1 policy=$1 extra="" run="$OUT/$1"
   case $name in
     beast-d-ar) policy=beast-d extra="policy.decoding=autoregressive" ;;
+    beast-act) extra="policy.tail_weight=1.0" ;;  # the uniform loss weight its published rows trained with
   esac
   case $policy in
     act | flow) chunking="policy.chunk_size=20" ;;

@@ -27,7 +27,7 @@ class BeastACTConfig(BeastLeRobotConfig):
 
     beast_loss: str = "actions"
     beast_loss_units: str = "tokenizer"
-    tail_weight: float = 1.0
+    tail_weight: float = 2.0
     hidden_dim: int = 512
     n_heads: int = 8
     dim_feedforward: int = 3200

@@ -76,8 +76,12 @@ class BeastACTConfig(ACTConfig):
             units, so each DoF weighs, and the reconstruction term sits against the KL term,
             as in ACT).
         tail_weight: the weight of the decoded-action loss rises linearly along the chunk,
-            from 1 at its first step to ``tail_weight`` at its last (1: uniform); the mean
-            stays a weighted mean. Not applied to the control-point loss.
+            from 1 at its first step to ``tail_weight`` at its last (1: uniform, the paper's
+            loss); the mean stays a weighted mean. Not applied to the control-point loss.
+            Default 2: on ALOHA Insertion with whole chunks executed it raised success from
+            31 % to 52 % over three training seeds (TransferCube unchanged, 94 -> 95 %); when
+            replanning every 50 actions the uniform weight did better (59 % against 50 %),
+            see docs/results/aloha.md.
     """
 
     num_basis: int = bounded(15, ge=1)
@@ -85,7 +89,7 @@ class BeastACTConfig(ACTConfig):
     gripper_dims: tuple[int, ...] = ()
     beast_loss: Literal["actions", "control_points", "both"] = "actions"
     beast_loss_units: Literal["tokenizer", "std"] = "tokenizer"
-    tail_weight: float = bounded(1.0, gt=0)
+    tail_weight: float = bounded(2.0, gt=0)
 
     type: str = field(default="beast-act", init=False)
 
