@@ -229,11 +229,12 @@ def test_a_failing_writer_leaves_no_folder(tmp_path):
 
 
 def test_streaming_stats_equal_the_concatenated_ones():
+    from beast.action_space import ActionSpace
     from beast.data import Episode
 
     rng = np.random.default_rng(4)
     episodes = [Episode(rng.normal(size=(n, 3)) * 7 + 1e3, rng.normal(size=(n, 2))) for n in (1, 9, 33, 2)]
-    stats = ChunkDataset(episodes, 4).stats()
+    stats = ChunkDataset(episodes, 4, action_space=ActionSpace(kind="delta")).stats()
     for key in ("action", "qpos"):
         x = np.concatenate([getattr(ep, key) for ep in episodes]).astype(np.float64)
         np.testing.assert_allclose(stats[key]["mean"], x.mean(0), rtol=1e-12)

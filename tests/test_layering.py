@@ -14,7 +14,18 @@ from pathlib import Path
 import beast
 
 ROOT = Path(beast.__file__).parent
-CORE = ("bspline", "normalization", "tokenizer", "gripper", "suggest", "baselines", "interface", "errors", "__init__")
+CORE = (
+    "action_space",
+    "bspline",
+    "normalization",
+    "tokenizer",
+    "gripper",
+    "suggest",
+    "baselines",
+    "interface",
+    "errors",
+    "__init__",
+)
 LAYERS = {name: 0 for name in CORE} | {"data": 1, "models": 1, "policies": 2, "training": 3, "envs": 4}
 LAYERS |= {"experiments": 5, "cli": 6, "__main__": 6}
 

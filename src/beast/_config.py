@@ -8,7 +8,8 @@ annotation when the dataclass is built (from Python or from a saved dict):
 * ``str`` takes strings; ``Literal[...]`` one of its choices;
 * ``tuple[X, ...]`` / ``tuple[X, Y]`` take lists or tuples whose items check as ``X`` (JSON
   lists come back as tuples);
-* ``X | None`` also takes ``None``.
+* ``X | None`` also takes ``None``;
+* a nested config class takes an instance or a mapping (checked by its own ``from_dict``).
 
 Ranges are field metadata (:func:`bounded`). Errors name the field, what was expected and what
 came: ``TypeError`` for a wrong type, ``ValueError`` for a value out of range or an unknown key.
@@ -172,6 +173,12 @@ def _coerce(value: Any, tp: Any) -> Any:
         if isinstance(value, Mapping):
             return dict(value)
         raise _Mismatch
+    if isinstance(tp, type) and issubclass(tp, ConfigMixin):  # a nested config: its own checks, its own errors
+        if isinstance(value, tp):
+            return value
+        if isinstance(value, Mapping):
+            return tp.from_dict(value)
+        raise _Mismatch
     if isinstance(tp, type):
         if isinstance(value, tp):
             return value
@@ -195,6 +202,8 @@ def check_value(name: str, value: Any, tp: Any, bounds: tuple | None = None) -> 
         raise TypeError(f"`{name}` expected {describe(tp)}, got {_got(value)}") from None
     except _NotAChoice:
         raise ValueError(f"`{name}` expected {describe(tp)}, got {value!r}") from None
+    except (TypeError, ValueError) as exc:  # a nested config's own message, under this field's name
+        raise type(exc)(f"`{name}`: {exc}") from None
     nums = _numbers(value)
     for v in nums:
         if isinstance(v, float) and not math.isfinite(v):
@@ -275,6 +284,8 @@ def config_from_dict(cls: type[C], data: Any, *, source: str | None = None) -> C
 
 
 def _plain(value: Any) -> Any:
+    if isinstance(value, ConfigMixin):
+        return value.to_dict()
     if isinstance(value, tuple):
         return [_plain(v) for v in value]
     if isinstance(value, list):

@@ -7,17 +7,19 @@ import pytest
 import torch
 from torch import nn
 
+from beast.action_space import DEFAULT_ACTION_SPACE, ActionSpace
 from beast.policies import ChunkExecutor
 
 
 class _Recorder(nn.Module):
     """A fake policy: chunk k is ``init_action + (k * 100 + step)``; records every init_action."""
 
-    def __init__(self, chunk_size=5, state_dim=3, action_dim=3):
+    def __init__(self, chunk_size=5, state_dim=3, action_dim=3, action_space=DEFAULT_ACTION_SPACE):
         super().__init__()
         self.config = SimpleNamespace(
-            chunk_size=chunk_size, obs="state", state_dim=state_dim, env_state_dim=2, action_dim=action_dim
-        )
+            chunk_size=chunk_size, obs="state", state_dim=state_dim, env_state_dim=2, action_dim=action_dim,
+            action_space=action_space,
+        )  # fmt: skip
         self.w = nn.Parameter(torch.zeros(1))
         self.inits, self.batches, self.calls = [], [], 0
 
@@ -30,7 +32,8 @@ class _Recorder(nn.Module):
         offsets = self.calls * 100 + torch.arange(1, T + 1, dtype=torch.float32)[:, None]
         self.calls += 1
         chunk = init_action[:, None, :] + offsets  # (1, T, D)
-        return (chunk, torch.ones(1, dtype=torch.bool)) if return_valid else chunk
+        valid = torch.full((1,), getattr(self, "valid", True), dtype=torch.bool)
+        return (chunk, valid) if return_valid else chunk
 
 
 def _obs(q=0.0):
@@ -100,10 +103,31 @@ def test_match_velocity_passes_the_executed_velocity():
     torch.testing.assert_close(model.velocities[1][0], torch.as_tensor((first[-1] - first[-2]) * 50.0).float())
 
 
-def test_first_chunk_has_no_init_action_when_joints_and_actions_differ_and_task_is_passed():
-    model = _Recorder(state_dim=3, action_dim=2)
+def test_first_chunk_starts_from_the_pose_the_action_space_names_and_task_is_passed():
+    model = _Recorder(state_dim=3, action_dim=2, action_space=ActionSpace(state_index=(2, 0)))
     ex = ChunkExecutor(model)
-    ex.predict_chunk({**_obs(), "task": "open the drawer"})
+    ex.predict_chunk({"qpos": np.array([1.0, 2.0, 3.0]), "env_state": np.zeros(2), "task": "open the drawer"})
     ex.predict_chunk(_obs())
-    assert model.inits[0] is None and model.inits[1].shape == (1, 2)
+    torch.testing.assert_close(model.inits[0], torch.tensor([[3.0, 1.0]]))
+    assert model.inits[1].shape == (1, 2)
     assert model.batches[0]["task"] == ["open the drawer"] and "task" not in model.batches[1]
+
+
+def test_first_chunk_of_delta_actions_starts_from_zero_motion_whatever_the_state_size():
+    """Meta-World: a 4-D hand position and 4-D deltas; the hand position is never read as a delta."""
+    space = ActionSpace(kind="delta", gripper_dims=(3,), gripper_start=(-1.0,))
+    model = _Recorder(state_dim=4, action_dim=4, action_space=space)
+    ex = ChunkExecutor(model, replan_every=2)
+    ex.predict_chunk({"qpos": np.array([0.0, 0.6, 0.2, 1.0]), "env_state": np.zeros(2)})
+    torch.testing.assert_close(model.inits[0], torch.tensor([[0.0, 0.0, 0.0, -1.0]]))
+
+
+def test_an_invalid_delta_chunk_holds_still_with_the_gripper_as_commanded():
+    space = ActionSpace(kind="delta", gripper_dims=(1,))
+    model = _Recorder(state_dim=2, action_dim=2, action_space=space)
+    model.valid = False
+    ex = ChunkExecutor(model, replan_every=2)
+    ex._last_action = np.array([0.5, 0.7])
+    chunk = ex.predict_chunk({"qpos": np.zeros(2), "env_state": np.zeros(2)})
+    np.testing.assert_allclose(chunk, [[0.0, 0.7], [0.0, 0.7]])
+    assert ex.invalid_chunks == 1

@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from beast import BeastTokenizer
+from beast.action_space import ActionSpace
 from beast.data import ChunkDataset, load_demonstrations
 from beast.models.flow_matching import euler_sample, flow_path, sample_flow_times, time_embedding
 from beast.policies import build_policy, fit_tokenizer, load_trained_policy
@@ -186,14 +187,21 @@ def test_beast_flow_decoded_action_term(demos_h5):
     )
 
 
-def test_joints_that_are_not_actions_need_an_init_action(demos_h5):
+def test_the_first_chunk_starts_from_the_action_space_start_action(demos_h5):
+    """Delta actions: zero motion (never the joints read as a delta); absolute: the pose it names."""
     model, ds = _make(demos_h5, "beast-flow")
-    other = build_policy(model.config.updated(state_dim=10), model.tokenizer).eval()  # joints are not its actions
     batch = _batch(ds, 2)
     batch["qpos"] = batch["qpos"][:, :10]
-    with pytest.raises(ValueError, match=r"`init_action` \(B, 14\) expected"):
-        other.predict_action_chunk(batch)
-    assert other.predict_action_chunk(batch, init_action=batch["prev_action"]).shape == (2, CHUNK, 14)
+    delta = ActionSpace(kind="delta", gripper_dims=(6, 13), gripper_start=(0.5, 0.25))
+    other = build_policy(model.config.updated(state_dim=10, action_space=delta), model.tokenizer).eval()
+    noise = torch.randn(2, model.config.num_generated_tokens, 14)
+    start = torch.zeros(2, 14)
+    start[:, 6], start[:, 13] = 0.5, 0.25
+    torch.testing.assert_close(
+        other.predict_action_chunk(batch, noise=noise), other.predict_action_chunk(batch, start, noise=noise)
+    )
+    with pytest.raises(ValueError, match="the state has 10 values"):
+        model.config.updated(state_dim=10)  # absolute 14-D actions cannot be read from 10 joints
 
 
 def test_needs_a_matching_fitted_tokenizer():

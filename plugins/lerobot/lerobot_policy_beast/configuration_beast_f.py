@@ -31,11 +31,11 @@ class BeastFConfig(BeastLeRobotConfig):
     freeze_vision: bool = False
     use_proprio: bool = True
     agent: str = "2-arm ALOHA"
-    action_space: str = "Joint Position"
+    prompt_action_space: str = "Joint Position"
     max_prompt_tokens: int = 77
 
     MODEL_FIELDS = (*BeastLeRobotConfig.MODEL_FIELDS, "decoding", "fix_first_point", "vocab_size", "instruction",
-                    "vlm", "vlm_image_size", "freeze_vision", "use_proprio", "agent", "action_space",
+                    "vlm", "vlm_image_size", "freeze_vision", "use_proprio", "agent", "prompt_action_space",
                     "max_prompt_tokens")  # fmt: skip
 
     def validate_features(self) -> None:

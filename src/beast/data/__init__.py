@@ -6,6 +6,7 @@ from beast.data.episodes import (
     cache_images,
     load_demonstrations,
     load_episodes,
+    read_action_space,
     sliding_chunks,
     synthetic_episodes,
 )
@@ -17,6 +18,7 @@ __all__ = [
     "cache_images",
     "load_demonstrations",
     "load_episodes",
+    "read_action_space",
     "sliding_chunks",
     "smooth_chunks",
     "synthetic_episodes",

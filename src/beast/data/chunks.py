@@ -3,10 +3,11 @@
 A sample is a start step ``t`` of an episode: the observation at ``t`` and the next
 ``chunk_size`` actions. Chunks that run past the episode end are padded with the last action
 (holding the pose, which a spline can fit) and flagged in ``action_is_pad``, so losses skip
-those steps. ``prev_action`` is the action executed before ``t`` (the joint positions at
-``t = 0``, or the first action when joints and actions differ in size): BEAST fixes its first
-control point to it. Episodes that carry a language instruction (``task``) put it in the
-batches as ``task``, a list of strings, which the language-conditioned policies read.
+those steps. ``prev_action`` is the action executed before ``t`` (at ``t = 0`` the action
+space's start action, :func:`~beast.action_space.start_action`: the pose for absolute actions,
+zero motion for deltas): BEAST fixes its first control point to it. Episodes that carry a
+language instruction (``task``) put it in the batches as ``task``, a list of strings, which the
+language-conditioned policies read.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from beast.action_space import DEFAULT_ACTION_SPACE, ActionSpace, start_action
 from beast.data.episodes import Episode
 from beast.data.moments import RunningMoments
 
@@ -35,9 +37,20 @@ class ChunkDataset:
         Images to include, stacked as ``images`` (B, C, 3, H, W) uint8. Each episode's
         ``images[camera]`` is any frame source (an array in memory or a lazy reader, see
         :mod:`beast.data.frames`): only the frames of a batch are read.
+    action_space : ActionSpace
+        What the actions are (:func:`~beast.data.read_action_space` reads a dataset's); it gives
+        ``prev_action`` at the first step of every episode. Default: absolute actions, the pose the
+        first D joints (:data:`~beast.action_space.DEFAULT_ACTION_SPACE`).
     """
 
-    def __init__(self, episodes: Sequence[Episode], chunk_size: int, *, cameras: Sequence[str] = ()) -> None:
+    def __init__(
+        self,
+        episodes: Sequence[Episode],
+        chunk_size: int,
+        *,
+        cameras: Sequence[str] = (),
+        action_space: ActionSpace = DEFAULT_ACTION_SPACE,
+    ) -> None:
         if not episodes:
             raise ValueError("`episodes` expected at least one episode, got none")
         if chunk_size < 1:
@@ -54,6 +67,9 @@ class ChunkDataset:
                 raise ValueError(f"`episodes` expected camera {camera!r} in every episode at one size, got {shapes}")
             if next(iter(shapes))[-1] != 3:
                 raise ValueError(f"`episodes` expected RGB frames (H, W, 3) for camera {camera!r}, got {shapes}")
+        if not isinstance(action_space, ActionSpace):
+            raise TypeError(f"`action_space` expected an ActionSpace, got {type(action_space).__name__}")
+        self.action_space = action_space.check(*next(iter(dims)))
         self.episodes, self.chunk_size, self.cameras = list(episodes), chunk_size, tuple(cameras)
         self.index = np.array([(e, t) for e, ep in enumerate(self.episodes) for t in range(len(ep))], dtype=np.int64)
 
@@ -143,8 +159,8 @@ class ChunkDataset:
             qpos.append(ep.qpos[t])
             if t > 0:
                 prev.append(ep.action[t - 1])
-            else:  # nothing executed yet: the robot's pose, where joints and actions agree
-                prev.append(ep.qpos[0] if ep.qpos.shape[1] == ep.action.shape[1] else ep.action[0])
+            else:  # nothing executed yet: the action space's start action
+                prev.append(start_action(self.action_space, ep.qpos[0], self.action_dim))
             tasks.append(ep.task)
             if ep.env_state is not None:
                 env.append(ep.env_state[t])

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beast._config import check_arg
+from beast.action_space import ActionSpace, default_action_space
 from beast.data.frames import to_memory
 from beast.data.hdf5 import HDF5_SUFFIXES, natural_key, read_episodes
 from beast.data.synthetic import smooth_chunks
@@ -27,6 +28,7 @@ __all__ = [
     "load_array",
     "load_demonstrations",
     "load_episodes",
+    "read_action_space",
     "sliding_chunks",
     "synthetic_episodes",
 ]
@@ -153,6 +155,43 @@ def _episode_dicts(path: Path, cameras: Sequence[str], require_state: bool, lazy
     if not path.exists():
         raise ValueError(f"`data` expected an existing ACT-layout HDF5 file or a LeRobot v3 folder, got {path}")
     raise ValueError(f"`data` expected an ACT-layout .h5/.hdf5 file or a LeRobot v3 folder, got {path}")
+
+
+def read_action_space(path: str | Path) -> ActionSpace:
+    """The :class:`~beast.action_space.ActionSpace` a demonstrations file or folder declares.
+
+    HDF5: the file attribute ``action_space`` (JSON; a folder of files must agree); LeRobot v3:
+    the ``beast_action_space`` object of ``meta/info.json``. Data that declares none (ACT's own
+    files, other LeRobot datasets) gets :data:`~beast.action_space.DEFAULT_ACTION_SPACE` with a
+    :class:`~beast.action_space.MissingActionSpaceWarning`.
+    """
+    import json
+
+    path = Path(path)
+    if path.is_dir() and (path / "meta" / "info.json").is_file():
+        info_path = path / "meta" / "info.json"
+        try:
+            info = json.loads(info_path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{info_path}: not readable JSON ({exc})") from None
+        stored = info.get("beast_action_space") if isinstance(info, dict) else None
+        if stored is None:
+            return default_action_space(str(path))
+        return ActionSpace.from_dict(stored, source=f"{info_path} `beast_action_space`")
+    files = [path]
+    if path.is_dir():
+        files = sorted((p for p in path.iterdir() if p.suffix in HDF5_SUFFIXES), key=lambda p: natural_key(p.name))
+    from beast.data.hdf5 import ACTION_SPACE_ATTR, read_hdf5
+
+    found = set()
+    for file in files:
+        with read_hdf5(file) as f:
+            stored = f.attrs.get(ACTION_SPACE_ATTR)
+        found.add(None if stored is None else ActionSpace.from_json(stored, source=f"{file} attribute 'action_space'"))
+    if len(found) > 1:
+        raise ValueError(f"{path}: its files declare different action spaces {sorted(map(str, found))}")
+    space = next(iter(found), None)
+    return default_action_space(str(path)) if space is None else space
 
 
 def camera_names(path: str | Path) -> list[str]:

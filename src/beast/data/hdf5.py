@@ -18,9 +18,10 @@ from typing import Any
 from beast._io import atomic_path
 from beast.errors import require
 
-__all__ = ["HDF5_SUFFIXES", "natural_key", "read_episodes", "read_hdf5", "write_episodes"]
+__all__ = ["ACTION_SPACE_ATTR", "HDF5_SUFFIXES", "natural_key", "read_episodes", "read_hdf5", "write_episodes"]
 
 HDF5_SUFFIXES = (".h5", ".hdf5")
+ACTION_SPACE_ATTR = "action_space"  # file attribute: the dataset's ActionSpace, as JSON
 
 
 def natural_key(name: str) -> list:

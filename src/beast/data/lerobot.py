@@ -27,16 +27,18 @@ from typing import Any
 import numpy as np
 
 from beast._io import write_json_atomic
-from beast.data.hdf5 import read_episodes, read_hdf5
+from beast.action_space import ActionSpace
+from beast.data.hdf5 import ACTION_SPACE_ATTR, read_episodes, read_hdf5
 from beast.data.moments import RunningMoments
 from beast.errors import require
 
-__all__ = ["LeRobotV3Writer", "hdf5_to_lerobot_v3", "read_lerobot_v3", "write_lerobot_v3"]
+__all__ = ["ACTION_SPACE_KEY", "LeRobotV3Writer", "hdf5_to_lerobot_v3", "read_lerobot_v3", "write_lerobot_v3"]
 
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 EPISODES_PATH = "meta/episodes/chunk-000/file-000.parquet"
 CHUNKS_SIZE = 1000  # files per chunk folder, as LeRobot
+ACTION_SPACE_KEY = "beast_action_space"  # meta/info.json: the dataset's ActionSpace, as a JSON object
 VECTORS = {"qpos": "observation.state", "env_state": "observation.environment_state", "action": "action"}
 
 
@@ -98,14 +100,17 @@ class LeRobotV3Writer:
     robot_type : str
     video_file_mb, data_file_mb : float
         Size at which a new video / data file is started.
+    action_space : ActionSpace, optional
+        Stored as ``beast_action_space`` in ``meta/info.json`` (LeRobot ignores the key).
     """
 
     def __init__(
         self, root: str | Path, *, fps: int, task: str, robot_type: str = "aloha",
-        video_file_mb: float = 200.0, data_file_mb: float = 100.0,
+        video_file_mb: float = 200.0, data_file_mb: float = 100.0, action_space: ActionSpace | None = None,
     ) -> None:  # fmt: skip
         _modules()
         self.root, self.fps, self.task, self.robot_type = Path(root), int(fps), task, robot_type
+        self.action_space = action_space
         self.video_file_mb, self.data_file_mb = video_file_mb, data_file_mb
         if (self.root / "meta" / "info.json").exists():
             raise ValueError(f"`root` {self.root} already holds a dataset; choose an empty folder")
@@ -280,6 +285,8 @@ class LeRobotV3Writer:
             "video_path": VIDEO_PATH if self._cams else None,
             "features": features,
         }
+        if self.action_space is not None:
+            info[ACTION_SPACE_KEY] = self.action_space.to_dict()
         write_json_atomic(self.root / "meta/info.json", info)  # last: its presence marks a complete dataset
         return self.root
 
@@ -304,6 +311,7 @@ def write_lerobot_v3(
     fps: int,
     task: str,
     robot_type: str = "aloha",
+    action_space: ActionSpace | None = None,
 ) -> Path:
     """Write episodes (``action``, ``qpos``, optional ``env_state``, ``images`` and ``task``) as a LeRobot v3 folder.
 
@@ -311,7 +319,7 @@ def write_lerobot_v3(
     may be any iterable (a generator keeps one episode in memory at a time); see
     :class:`LeRobotV3Writer`.
     """
-    with LeRobotV3Writer(root, fps=fps, task=task, robot_type=robot_type) as writer:
+    with LeRobotV3Writer(root, fps=fps, task=task, robot_type=robot_type, action_space=action_space) as writer:
         for episode in episodes:
             writer.add_episode(episode)
     return Path(root)
@@ -445,7 +453,11 @@ def hdf5_to_lerobot_v3(h5_path: str | Path, root: str | Path) -> Path:
     with read_hdf5(h5_path) as f:
         task = str(f.attrs.get("instruction", f.attrs.get("task", "unknown")))
         fps = int(f.attrs.get("fps", 50))
+        stored = f.attrs.get(ACTION_SPACE_ATTR)
+    space = (
+        None if stored is None else ActionSpace.from_json(stored, source=f"{h5_path} attribute {ACTION_SPACE_ATTR!r}")
+    )
     episodes = read_episodes(h5_path, cameras=None, lazy_images=True)
     for ep in episodes:
         ep.pop("qvel", None)
-    return write_lerobot_v3(root, episodes, fps=fps, task=task)
+    return write_lerobot_v3(root, episodes, fps=fps, task=task, action_space=space)

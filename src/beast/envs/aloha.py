@@ -38,7 +38,10 @@ from gym_aloha.tasks.sim import BimanualViperXTask, InsertionTask, TransferCubeT
 from gym_aloha.utils import sample_box_pose, sample_insertion_pose
 from gymnasium import spaces
 
+from beast.action_space import ActionSpace
+
 __all__ = [
+    "ACTION_SPACE",
     "ARM_JOINTS",
     "EPISODE_STEPS",
     "GRIPPER_JOINTS",
@@ -52,6 +55,8 @@ __all__ = [
 # Indices into ALOHA's 14-D joint positions and actions: 6 arm joints then the gripper, left then right.
 ARM_JOINTS = (0, 1, 2, 3, 4, 5, 7, 8, 9, 10, 11, 12)
 GRIPPER_JOINTS = (6, 13)
+# Absolute joint positions, read back from qpos (the same 14 values in the same units).
+ACTION_SPACE = ActionSpace(kind="absolute", gripper_dims=GRIPPER_JOINTS)
 
 EPISODE_STEPS = 400
 ACTION_DIM = 14

@@ -24,7 +24,10 @@ from typing import Any
 
 import numpy as np
 
+from beast.action_space import ActionSpace
+
 __all__ = [
+    "ACTION_SPACE",
     "EPISODE_STEPS",
     "GROUPS",
     "INSTRUCTIONS",
@@ -43,6 +46,10 @@ EPISODE_STEPS = 500  # Meta-World's max_path_length, LeRobot's rollout cap
 CONTROL_HZ = 80.0  # 5 MuJoCo steps of 2.5 ms per action
 ACTION_DIM, STATE_DIM, ENV_STATE_DIM = 4, 4, 39
 CORNER2_POSITION = (0.75, 0.075, 0.7)
+# End-effector xyz displacement and the gripper's position command (-1 open, as every reset leaves it).
+ACTION_SPACE = ActionSpace(
+    kind="delta", gripper_dims=(3,), gripper_start=(-1.0,), low=(-1.0,) * ACTION_DIM, high=(1.0,) * ACTION_DIM
+)
 
 _TABLE = json.loads((Path(__file__).with_name("metaworld_tasks.json")).read_text())
 INSTRUCTIONS: dict[str, str] = dict(_TABLE["instructions"])
@@ -285,7 +292,7 @@ def record_demonstrations(
     import importlib.metadata as md
 
     from beast._progress import JobProgress
-    from beast.data.hdf5 import write_episodes
+    from beast.data.hdf5 import ACTION_SPACE_ATTR, write_episodes
 
     names = [_check_task(t) for t in tasks]
     if not names or len(set(names)) != len(names):
@@ -314,6 +321,7 @@ def record_demonstrations(
             counts[task] = {"kept": ok, "attempts": attempts}
     versions = {f"version_{p}": md.version(p) for p in ("metaworld", "mujoco", "beast-tokenizer")}
     attrs = dict(task=",".join(names), fps=CONTROL_HZ, obs=obs, seeds=np.array(seeds), **versions)
+    attrs[ACTION_SPACE_ATTR] = ACTION_SPACE.to_json()
     if len(names) == 1:
         attrs["instruction"] = INSTRUCTIONS[names[0]]
     write_episodes(out, kept, attrs)

@@ -36,7 +36,14 @@ from gym_aloha.tasks.sim_end_effector import (
 from scipy.spatial.transform import Rotation
 
 from beast._progress import JobProgress
-from beast.envs.aloha import EPISODE_STEPS, INSTRUCTIONS, AlohaEnv, apply_physics_fixes, sample_object_pose
+from beast.envs.aloha import (
+    ACTION_SPACE,
+    EPISODE_STEPS,
+    INSTRUCTIONS,
+    AlohaEnv,
+    apply_physics_fixes,
+    sample_object_pose,
+)
 
 __all__ = ["Demonstration", "WaypointPolicy", "record_demonstrations", "record_episode", "scripted_joint_trajectory"]
 
@@ -294,7 +301,7 @@ def record_demonstrations(
     """
     import importlib.metadata as md
 
-    from beast.data.hdf5 import write_episodes
+    from beast.data.hdf5 import ACTION_SPACE_ATTR, write_episodes
 
     if task not in EE_TASKS:
         raise ValueError(f"`task` expected one of {sorted(EE_TASKS)}, got {task!r}")
@@ -320,6 +327,7 @@ def record_demonstrations(
                 bar.update(len(kept), f"{attempts} attempts")
     versions = {f"version_{p}": md.version(p) for p in ("mujoco", "dm-control", "gym-aloha", "beast-tokenizer")}
     attrs = dict(task=task, instruction=INSTRUCTIONS[task], fps=50, obs=obs, noise=noise, seeds=np.array(seeds))
+    attrs[ACTION_SPACE_ATTR] = ACTION_SPACE.to_json()
     attrs.update(attempts=attempts, **versions)
     write_episodes(out, kept, attrs)
     return len(kept), attempts

@@ -12,6 +12,7 @@ from typing import Any
 import torch
 from torch import nn
 
+from beast.action_space import start_action
 from beast.models.standardizer import Standardizer
 from beast.policies.config import PolicyConfig
 
@@ -61,6 +62,10 @@ class ChunkPolicy(nn.Module):
                     f"got {config.env_state_dim}: train with obs='pixels' or on data with an environment state"
                 )
             self.env_norm = Standardizer(config.env_state_dim)
+
+    def start_action(self, batch: dict[str, Any]) -> torch.Tensor:
+        """(B, D) the action before the first of an episode, from ``batch["qpos"]`` (the config's action space)."""
+        return start_action(self.config.action_space, batch["qpos"], self.config.action_dim)
 
     def instructions(self, batch: dict[str, Any], size: int) -> list[str]:
         """The instruction of each of the ``size`` samples: ``batch["task"]``, else ``config.instruction``."""

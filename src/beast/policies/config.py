@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Literal, TypeVar
 
 from beast._config import ConfigMixin, bounded, config_from_dict
+from beast.action_space import DEFAULT_ACTION_SPACE, ActionSpace
 
 __all__ = ["PolicyConfig"]
 
@@ -32,6 +33,9 @@ class PolicyConfig(ConfigMixin):
         backbone_weights: optional torchvision ResNet-18 state dict file.
     Output
         action_dim: D.
+        action_space: what an action is (:class:`~beast.action_space.ActionSpace`: absolute or
+            delta, bounds, grippers); it decides the action before the first of an episode. Set
+            from the training data; configs saved without it are absolute (the first D joints).
         chunk_size: T actions per chunk.
         control_hz: control rate of the actions (ALOHA: 50 Hz); a chunk spans
             ``chunk_size / control_hz`` seconds.
@@ -49,6 +53,7 @@ class PolicyConfig(ConfigMixin):
     backbone_norm: Literal["group", "batch"] = "group"
     backbone_weights: str | None = None
     action_dim: int = bounded(14, ge=1)
+    action_space: ActionSpace = DEFAULT_ACTION_SPACE
     chunk_size: int = bounded(100, ge=1)
     control_hz: float = bounded(50.0, gt=0)
     replan_every: int | None = bounded(None, ge=1)
@@ -62,6 +67,7 @@ class PolicyConfig(ConfigMixin):
             raise ValueError("`cameras` expected at least one camera with obs='pixels'")
         if len(set(self.cameras)) != len(self.cameras) or not all(self.cameras):
             raise ValueError(f"`cameras` expected distinct non-empty names, got {self.cameras!r}")
+        self.action_space.check(self.action_dim, self.state_dim)
         if self.replan_every is not None and self.replan_every > self.chunk_size:
             raise ValueError(f"`replan_every` expected in [1, chunk_size={self.chunk_size}], got {self.replan_every}")
 
@@ -86,6 +92,8 @@ class PolicyConfig(ConfigMixin):
             prefix = f"{source}: " if source else ""
             raise TypeError(f"{prefix}policy config expected a mapping (JSON object), got {type(data).__name__}")
         data = dict(data)
+        if isinstance(data.get("action_space"), str):  # BEAST-F configs saved before the field was renamed
+            data["prompt_action_space"] = data.pop("action_space")
         types = cls._types()
         kind = data.pop("type", cls.__dataclass_fields__["type"].default)
         config_cls = types.get(kind) if isinstance(kind, str) else None

@@ -10,6 +10,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from beast.action_space import hold_action, start_action
 from beast.data.chunks import move_batch
 
 __all__ = ["ChunkExecutor"]
@@ -20,8 +21,9 @@ class ChunkExecutor:
 
     Every ``replan_every`` steps it predicts a chunk of T actions from the current observation
     and executes its first ``replan_every`` actions. The last executed action is passed to the
-    model as ``init_action``: BEAST fixes its first control point there, so consecutive
-    chunks join without a jump. With ``temporal_ensemble_coeff`` it predicts at every step
+    model as ``init_action`` (before the first, the action space's start action: the pose for
+    absolute actions, zero motion for deltas): BEAST fixes its first control point there, so
+    consecutive chunks join without a jump. With ``temporal_ensemble_coeff`` it predicts at every step
     and executes the average of all predictions for the current step, weighted by
     ``exp(-coeff * i)`` with ``i = 0`` for the oldest (ACT's temporal ensembling).
 
@@ -31,8 +33,9 @@ class ChunkExecutor:
         Has ``config`` (``chunk_size``, ``obs``, ``cameras``, ``image_size``) and
         ``predict_action_chunk(batch, init_action, return_valid=True) -> ((B, T, D), (B,))``: raw
         actions and whether each chunk is valid. An invalid chunk (a FAST sequence that does not
-        decode) is never executed: the executor holds the last executed action (or the current
-        pose) for that chunk instead and counts it in :attr:`invalid_chunks`.
+        decode) is never executed: the executor holds still for that chunk instead
+        (:func:`~beast.action_space.hold_action` of the last executed or start action) and counts
+        it in :attr:`invalid_chunks`.
     replan_every : int, optional
         Actions executed per chunk; default the whole chunk.
     temporal_ensemble_coeff : float, optional
@@ -105,20 +108,20 @@ class ChunkExecutor:
         return move_batch(batch, self.device)
 
     def _predict(self, obs: dict[str, Any]) -> np.ndarray:
+        cfg = self.model.config
+        batch = self._batch(obs)
         init = self._last_action
-        if init is None and np.shape(obs["qpos"]) == (self.model.config.action_dim,):
-            init = np.asarray(obs["qpos"])  # nothing executed yet: the current pose
-        kwargs = {}
-        if init is not None:
-            kwargs["init_action"] = torch.as_tensor(np.asarray(init, dtype=np.float32), device=self.device)[None]
+        if init is None:  # nothing executed yet: the action space decides (the pose, or zero motion)
+            init = start_action(cfg.action_space, np.asarray(obs["qpos"], dtype=np.float64), cfg.action_dim)
+        kwargs = {"init_action": torch.as_tensor(np.asarray(init, dtype=np.float32), device=self.device)[None]}
         if self.match_velocity and self._velocity is not None:
             kwargs["init_velocity"] = torch.as_tensor(self._velocity.astype(np.float32), device=self.device)[None]
-        chunks, valid = self.model.predict_action_chunk(self._batch(obs), **kwargs, return_valid=True)
+        chunks, valid = self.model.predict_action_chunk(batch, **kwargs, return_valid=True)
         chunk = chunks[0].float().cpu().numpy().astype(np.float64)  # (T, D)
         if not bool(valid[0]):
             self.invalid_chunks += 1
-            hold = init if init is not None else np.asarray(obs["qpos"])[: chunk.shape[1]]
-            chunk = np.repeat(np.asarray(hold, dtype=np.float64)[None], len(chunk), axis=0)
+            hold = hold_action(cfg.action_space, np.asarray(init, dtype=np.float64))
+            chunk = np.repeat(hold[None], len(chunk), axis=0)
         return chunk
 
     def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:

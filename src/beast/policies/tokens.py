@@ -44,8 +44,8 @@ class ActionTokensConfig(PolicyConfig):
         ALOHA's grippers move in ramps (see the README).
     fix_first_point: BEAST only: fix the first control point to the last executed action
         (targets are encoded with it, predictions decoded with it), so chunks join without a
-        jump. Needs actions that are positions the robot reports (joints); turn it off for
-        delta actions (the official LIBERO setting).
+        jump. The first chunk of an episode starts from the action space's start action (the
+        pose for absolute actions, zero motion for deltas); off is the official LIBERO setting.
     vocab_size: bins per value (256), beast and binning.
     fast_vocab_size, fast_scale: FAST's largest BPE vocabulary and DCT quantisation scale.
     Language
@@ -258,12 +258,12 @@ class TokenPolicy(ChunkPolicy):
         """Raw action chunks (B, T, D) float32; with ``return_valid`` also the validity mask (B,) bool.
 
         ``init_action`` (B, D): the last executed actions, where BEAST fixes the first control
-        point (default ``qpos`` when joints and actions have the same size); ``init_velocity``
+        point (default: the episode's start action, :meth:`start_action`); ``init_velocity``
         (B, D) raw units per second also fixes the second (C1). Binning ignores both. A FAST
         output that does not decode is a NaN chunk, marked invalid (see :meth:`decode_tokens`).
         """
         tokens = self.predict_tokens(batch)
-        if init_action is None and batch["qpos"].shape[-1] == self.config.action_dim:
-            init_action = batch["qpos"]
+        if init_action is None:
+            init_action = self.start_action(batch)
         chunk, valid = self.decode_tokens(tokens, init_action, init_velocity)
         return (chunk, valid) if return_valid else chunk

@@ -36,7 +36,7 @@ from torch import nn
 from beast import _arrays as xp
 from beast._io import POLICY_FILE, check_output_target, write_json_atomic, write_text_atomic
 from beast._progress import JobProgress
-from beast.data import ChunkDataset, cache_images, load_demonstrations
+from beast.data import ChunkDataset, cache_images, load_demonstrations, read_action_space
 from beast.data.chunks import move_batch
 from beast.data.episodes import camera_names
 from beast.data.loader import StepBatchSampler, default_workers, make_loader
@@ -211,6 +211,8 @@ def train(
     cameras = policy_config.cameras if policy_config.obs == "pixels" else ()
     _check_cameras(data, cameras)
     episodes = load_demonstrations(data, cameras=cameras, images="lazy")
+    # What the actions are: stored with the run once, then read from it (the data may not say).
+    action_space = policy_config.action_space if resume else read_action_space(data)
     if cameras:  # pixel policies never read the object pose (tasks with different poses can then mix)
         episodes = [replace(ep, env_state=None) for ep in episodes]
         if cfg.image_cache != "lazy":
@@ -220,8 +222,10 @@ def train(
     if cfg.val_episodes >= len(episodes):
         raise ValueError(f"`val_episodes` expected < {len(episodes)} episodes in {data}, got {cfg.val_episodes}")
     split = len(episodes) - cfg.val_episodes
-    train_set = ChunkDataset(episodes[:split], policy_config.chunk_size, cameras=cameras)
-    val_set = ChunkDataset(episodes[split:], policy_config.chunk_size, cameras=cameras) if cfg.val_episodes else None
+    train_set = ChunkDataset(episodes[:split], policy_config.chunk_size, cameras=cameras, action_space=action_space)
+    val_set = None
+    if cfg.val_episodes:
+        val_set = ChunkDataset(episodes[split:], policy_config.chunk_size, cameras=cameras, action_space=action_space)
     if policy_config.obs == "state" and train_set.env_state_dim == 0:
         have = camera_names(data)
         hint = (
@@ -235,7 +239,10 @@ def train(
         )
     if not resume:
         changes = dict(
-            state_dim=train_set.state_dim, env_state_dim=train_set.env_state_dim, action_dim=train_set.action_dim
+            state_dim=train_set.state_dim,
+            env_state_dim=train_set.env_state_dim,
+            action_dim=train_set.action_dim,
+            action_space=action_space,
         )
         if cameras:
             changes["image_size"] = train_set.image_size

@@ -219,7 +219,7 @@ class ACTPolicy(ChunkPolicy):
         """Raw joint-position chunks (B, T, D) for a batch of observations, latent zero.
 
         ``init_action`` (B, D): the last executed actions (BEAST-ACT fixes the first control
-        point to them; default: ``qpos`` where it has D dimensions, else nothing is fixed).
+        point to them; default: the episode's start action, :meth:`start_action`).
         ``init_velocity`` (B, D), raw units per second: BEAST-ACT also fixes the second control
         point so the velocity is continuous (C1).
         ACT ignores both. ``return_valid``: also the validity mask (B,), always true here.
@@ -231,8 +231,8 @@ class ACTPolicy(ChunkPolicy):
         if not self.is_beast:
             chunk = self.action_norm.inverse(pred)
         else:
-            if init_action is None and qpos.shape[-1] == cfg.action_dim:
-                init_action = qpos  # nothing executed yet: the joints, where joints and actions agree
+            if init_action is None:  # nothing executed yet
+                init_action = self.start_action(batch)
             chunk = self.tokenizer.decode_continuous(
                 pred,
                 init_action=init_action,

@@ -26,8 +26,9 @@ class BeastFConfig(ActionTokensConfig):
         freeze_vision: keep the DaViT weights fixed (the paper fine-tunes everything).
     Encoder input
         ``[image tokens of every camera, proprio token, prompt tokens]``. The prompt follows the
-        official code: ``"Agent Type: {agent}, Action Space: {action_space},  Task Instruction:
-        {instruction}"``, with the sample's ``task`` from the batch as the instruction when it
+        official code: ``"Agent Type: {agent}, Action Space: {prompt_action_space},  Task Instruction:
+        {instruction}"`` (``prompt_action_space``: the words of the prompt; the actions themselves
+        are described by ``action_space``), with the sample's ``task`` from the batch as the instruction when it
         has one, else ``instruction``.
         max_prompt_tokens: longer prompts are cut (77 as the official code, for Florence-2's BPE;
             the tiny model's byte-level tokenizer spends one token per character).
@@ -50,7 +51,7 @@ class BeastFConfig(ActionTokensConfig):
     freeze_vision: bool = False
     use_proprio: bool = True
     agent: str = "2-arm ALOHA"
-    action_space: str = "Joint Position"
+    prompt_action_space: str = "Joint Position"
     max_prompt_tokens: int = bounded(77, ge=1)
     fast_vocab_size: int = bounded(1000, ge=2)
     action_id_offset: int | None = bounded(None, ge=0)
@@ -64,4 +65,4 @@ class BeastFConfig(ActionTokensConfig):
 
     def prompt(self, instruction: str) -> str:
         """The encoder's text for one instruction (the official code's format)."""
-        return f"Agent Type: {self.agent}, Action Space: {self.action_space},  Task Instruction: {instruction}"
+        return f"Agent Type: {self.agent}, Action Space: {self.prompt_action_space},  Task Instruction: {instruction}"

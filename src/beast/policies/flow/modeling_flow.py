@@ -148,7 +148,7 @@ class FlowPolicy(ChunkPolicy, ObservationTokens):
         """Raw action chunks (B, T, D) float32, integrated from noise in ``num_steps`` Euler steps.
 
         ``init_action`` (B, D): the last executed actions, the first control point of BEAST-Flow
-        (default ``qpos`` where joints and actions have the same size; needed otherwise);
+        (default: the episode's start action, :meth:`start_action`);
         ``init_velocity`` (B, D), raw units per second, also fixes the second (C1). Flow
         ignores both. ``noise`` (B, L, D): the starting point (default: standard normal draws
         from torch's generator); ``num_steps``: default ``config.num_flow_steps``.
@@ -168,13 +168,8 @@ class FlowPolicy(ChunkPolicy, ObservationTokens):
         if not self.is_beast:
             chunk = self.action_norm.inverse(x)
         else:
-            if init_action is None:
-                if qpos.shape[-1] != cfg.action_dim:
-                    raise ValueError(
-                        f"`init_action` (B, {cfg.action_dim}) expected: BEAST-Flow starts each chunk at the last "
-                        f"executed action, and the joints ({qpos.shape[-1]}-D) are not actions"
-                    )
-                init_action = qpos  # nothing executed yet: the joints, where joints and actions agree
+            if init_action is None:  # nothing executed yet
+                init_action = self.start_action(batch)
             chunk = self.tokenizer.decode_continuous(
                 self._control_points(x),
                 init_action=init_action,
