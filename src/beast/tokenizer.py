@@ -60,11 +60,11 @@ class BeastConfig(ConfigMixin):
             and max, so both gripper states map to exactly -1 and +1).
         bounds: Quantisation range of the control points. ``"per_point"`` (default):
             min/max of each control point over the fitted chunks, as the official code.
-            ``"unit"``: ``[-1, 1]`` for every point, as the paper implies. See the README
-            for the measurement behind the default.
+            ``"unit"``: ``[-1, 1]`` for every point, as the paper implies. See
+            docs/tokenizer.md (choices we measured) for the measurement behind the default.
         bounds_margin: With ``"per_point"``, widen each fitted range by this fraction on
-            each side, so chunks unseen in ``fit`` are not clamped (0.1 cuts held-out MSE
-            about 3x at 256 bins for a 1.2x coarser step; README).
+            each side, so chunks unseen in ``fit`` are not clamped (docs/tokenizer.md measures
+            the held-out error against the coarser step).
         gripper_encoding: ``"switches"`` (default): token 0 is the gripper state at the first
             step, tokens 1..N-1 the times of up to ``N - 1`` state switches (exact switch
             timing to 1/(vocab_size-1) of a chunk). ``"segments"``: a degree-0 spline with

@@ -5,7 +5,7 @@ A sample becomes K tokens of width ``d``: its instruction (language), its joint 
 token per camera (``obs="pixels"``: a FiLM-ResNet-18 per camera, conditioned on the language
 embedding after every residual block, then global average pooling and a linear projection).
 
-:class:`LanguageFields` holds the config fields of the instruction; :class:`ObservationTokens` is
+:func:`check_language_fields` checks the config fields of the instruction; :class:`ObservationTokens` is
 the module mixin that builds and runs the encoders. Its parameter names are those BEAST-D
 checkpoints have always had (``task_embedding``, ``proprio``, ``env_proj``, ``image_proj``,
 ``backbone``).

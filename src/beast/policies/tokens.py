@@ -41,7 +41,7 @@ class ActionTokensConfig(PolicyConfig):
     decoding: ``"parallel"`` (one pass over learned action queries, bidirectional attention)
         or ``"autoregressive"`` (causal, teacher forcing, greedy decoding with a KV cache).
     num_basis, degree, gripper_dims: the BEAST tokenizer. No ``gripper_dims`` by default:
-        ALOHA's grippers move in ramps (see the README).
+        ALOHA's grippers move in ramps (docs/tokenizer.md, grippers).
     fix_first_point: BEAST only: fix the first control point to the last executed action
         (targets are encoded with it, predictions decoded with it), so chunks join without a
         jump. The first chunk of an episode starts from the action space's start action (the

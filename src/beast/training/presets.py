@@ -105,8 +105,8 @@ BEAST_F_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
         },
         "policy": {"chunk_size": 20, "num_basis": 10},
     },
-    # The tiny random Florence-2 from scratch on 2 CPU cores, small images. 1e-3: after 2400 steps its
-    # greedy chunks erred 7.6 mrad on fresh demos against 24.0 at 3e-4 (README, benchmarks/token_heads.py).
+    # The tiny random Florence-2 from scratch on 2 CPU cores, small images. The learning rate 1e-3 was
+    # chosen by benchmarks/token_heads.py (docs/results/beast-f.md).
     "cpu": {
         "train": {
             "lr": 1e-3,

@@ -66,7 +66,7 @@ class BeastACTConfig(ACTConfig):
         num_basis: N control points per DoF (the paper: 15, 6.67x fewer outputs than T=100).
         degree: B-spline degree.
         gripper_dims: DoFs encoded as binary grippers. Empty by default: ALOHA's grippers
-            move in ramps, which the binary encoding loses (measured in the README).
+            move in ramps, which the binary encoding loses (docs/tokenizer.md, grippers).
     Loss
         beast_loss: ``"actions"`` (L1 between the decoded chunk and the demonstration,
             tokenizer-normalised units, padded steps masked), ``"control_points"`` (L1 on the
@@ -78,10 +78,8 @@ class BeastACTConfig(ACTConfig):
         tail_weight: the weight of the decoded-action loss rises linearly along the chunk,
             from 1 at its first step to ``tail_weight`` at its last (1: uniform, the paper's
             loss); the mean stays a weighted mean. Not applied to the control-point loss.
-            Default 2: on ALOHA Insertion with whole chunks executed it raised success from
-            31 % to 52 % over three training seeds (TransferCube unchanged, 94 -> 95 %); when
-            replanning every 50 actions the uniform weight did better (59 % against 50 %),
-            see docs/results/aloha.md.
+            Default 2, for whole chunks executed open loop; the measurements behind it and
+            where the uniform weight does better are in docs/results/aloha.md (Insertion study).
     """
 
     num_basis: int = bounded(15, ge=1)

@@ -40,7 +40,7 @@ class BeastFConfig(ActionTokensConfig):
             (causal decoder, teacher forcing, greedy decoding with the KV cache).
         action_id_offset: first of the ``vocab_size`` consecutive language-model ids that stand
             for the action tokens; default the id of ``<loc_0>``, so the bins are Florence-2's
-            ``<loc_0>``..``<loc_255>`` location tokens (see the README). Logits are restricted
+            ``<loc_0>``..``<loc_255>`` location tokens (docs/policies.md, BEAST-F). Logits are restricted
             to these ids (and ``</s>`` for FAST's ``eos``).
         fast_vocab_size: 1000 here, so that FAST's BPE ids fit Florence-2's 1000 ``<loc>`` tokens.
     """
