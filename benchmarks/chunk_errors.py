@@ -20,7 +20,7 @@ import torch
 
 from beast.data import ChunkDataset, load_demonstrations
 from beast.envs.aloha import ARM_JOINTS
-from beast.envs.scripted import record_demonstrations
+from beast.envs.benchmark import record_demonstrations
 from beast.policies.pretrained import from_pretrained
 
 ARM = list(ARM_JOINTS)
@@ -30,7 +30,7 @@ RANGES = ((0, 10), (10, 40), (40, 70), (70, 100))
 def main(task: str, runs: list[Path]) -> None:
     torch.set_num_threads(1)
     path = Path(tempfile.mkdtemp()) / f"fresh_{task}.h5"
-    record_demonstrations(task, 10, path, seed=5000, progress=False)
+    record_demonstrations("aloha", [task], 10, path, seed=5000, progress=False)
     data = ChunkDataset(load_demonstrations(path), 100)
     for run in runs:
         model = from_pretrained(run)

@@ -25,7 +25,7 @@ import torch
 
 from beast.data import ChunkDataset, load_demonstrations
 from beast.envs.aloha import ARM_JOINTS, GRIPPER_JOINTS
-from beast.envs.scripted import record_demonstrations
+from beast.envs.benchmark import record_demonstrations
 from beast.policies import load_trained_policy
 
 ARM, GRIPPERS = list(ARM_JOINTS), list(GRIPPER_JOINTS)
@@ -104,7 +104,7 @@ def main(out: Path, runs: list[Path]) -> None:
     demos = Path(tempfile.mkdtemp()) / "fresh_transfer_cube.h5"
     obs = first.obs
     record_demonstrations(
-        "transfer_cube", 10, demos, obs=obs, cameras=first.cameras, image_size=first.image_size, seed=5000,
+        "aloha", ["transfer_cube"], 10, demos, obs=obs, cameras=first.cameras, image_size=first.image_size, seed=5000,
         progress=False,
     )  # fmt: skip
     results = []

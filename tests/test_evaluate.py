@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-evaluate_mod = pytest.importorskip("beast.envs.evaluate", reason="needs the [sim] extra")
+pytest.importorskip("gym_aloha", reason="needs the [sim] extra")
+evaluate_mod = pytest.importorskip("beast.envs.benchmark")
 from beast.cli import app  # noqa: E402
 
 
@@ -19,7 +20,7 @@ def test_wilson_interval():
 
 @pytest.mark.slow
 def test_oracle_succeeds_and_workers_do_not_change_results(tmp_path):
-    make = partial(evaluate_mod.make_policy, "scripted", "transfer_cube", 50)
+    make = partial(evaluate_mod.builtin_policy, "scripted", benchmark="aloha", steps_per_replan=50)
     one = evaluate_mod.evaluate(make, "transfer_cube", episodes=2, seed=1000, steps_per_replan=50)
     two = evaluate_mod.evaluate(make, "transfer_cube", episodes=2, seed=1000, steps_per_replan=50, workers=2)
     assert one["success_rate"] == 1.0 and one["reward_stages_reached"]["4"] == 1.0
@@ -49,7 +50,7 @@ def test_mean_replay_scores_low(tmp_path):
 
 def test_bad_policy_and_bad_chunks():
     with pytest.raises(ValueError, match="policy"):
-        evaluate_mod.make_policy("ppo", "transfer_cube")
+        evaluate_mod.builtin_policy("ppo", "transfer_cube", "aloha")
 
     class Broken:
         def reset(self):
@@ -59,7 +60,7 @@ def test_bad_policy_and_bad_chunks():
             return np.zeros(14)
 
     with pytest.raises(ValueError, match=r"shape \(T, 14\)"):
-        evaluate_mod.evaluate(Broken, "transfer_cube", episodes=1)
+        evaluate_mod.evaluate(lambda task: Broken(), "transfer_cube", episodes=1)
 
 
 def test_instruction_reaches_the_policy_as_obs_task():
@@ -73,7 +74,7 @@ def test_instruction_reaches_the_policy_as_obs_task():
             seen.append(obs.get("task"))
             return np.repeat(obs["qpos"][None], 200, axis=0)
 
-    result = evaluate_mod.evaluate(Holds, "transfer_cube", episodes=1, instruction="pick up the cube")
+    result = evaluate_mod.evaluate(lambda task: Holds(), "transfer_cube", episodes=1, instruction="pick up the cube")
     assert seen == ["pick up the cube"] * 2 and result["instruction"] == "pick up the cube"
 
 
@@ -91,9 +92,9 @@ def test_sampling_policies_draw_from_the_episode_seed():
             draws.append(float(torch.rand(())))
             return np.repeat(obs["qpos"][None], 400, axis=0)
 
-    evaluate_mod.evaluate(Samples, "transfer_cube", episodes=2, seed=7)
+    evaluate_mod.evaluate(lambda task: Samples(), "transfer_cube", episodes=2, seed=7)
     torch.manual_seed(123)
-    evaluate_mod.evaluate(Samples, "transfer_cube", episodes=1, seed=8)
+    evaluate_mod.evaluate(lambda task: Samples(), "transfer_cube", episodes=1, seed=8)
     expected = [float(torch.rand((), generator=torch.Generator().manual_seed(s))) for s in (7, 8, 8)]
     assert draws == expected
 
@@ -102,7 +103,7 @@ def test_sampling_policies_draw_from_the_episode_seed():
 def test_videos_of_the_first_episodes(tmp_path):
     import av
 
-    make = partial(evaluate_mod.make_policy, "scripted", "transfer_cube", None)
+    make = partial(evaluate_mod.builtin_policy, "scripted", benchmark="aloha")
     result = evaluate_mod.evaluate(
         make, "transfer_cube", episodes=2, seed=1000, out_dir=tmp_path, videos=1, video_size=(48, 64)
     )
@@ -116,7 +117,7 @@ def test_videos_of_the_first_episodes(tmp_path):
 
 def test_eval_loads_a_checkpoint_folder(tmp_path):
     (tmp_path / "ckpt").mkdir()
-    spec = {"factory": "beast.envs.evaluate:ScriptedPolicy", "kwargs": {"task": "transfer_cube"}}
+    spec = {"factory": "beast.envs.scripted:ScriptedPolicy", "kwargs": {"task": "transfer_cube"}}
     (tmp_path / "ckpt" / "policy.json").write_text(json.dumps(spec))
     result = CliRunner().invoke(
         app,
@@ -142,15 +143,15 @@ def test_eval_loads_a_checkpoint_folder(tmp_path):
 def test_smoothness_metrics():
     t = np.arange(20)[:, None] * np.ones((1, 14))
     linear = 0.01 * t
-    m = evaluate_mod.smoothness(linear, [10])
+    m = evaluate_mod.smoothness(linear, [10], 50.0, (6, 13))
     assert m["mean_squared_jerk"] == pytest.approx(0, abs=1e-6) and m["step_change"] == pytest.approx(0.01)
     jumped = linear.copy()
     jumped[10:, :6] += 0.5  # a jump into the second chunk on the left arm
-    m = evaluate_mod.smoothness(jumped, [10])
+    m = evaluate_mod.smoothness(jumped, [10], 50.0, (6, 13))
     assert m["boundary_jump"] == pytest.approx(0.01 + 0.5 * 6 / 12) and m["mean_squared_jerk"] > 1e6
     gripper_only = linear.copy()
     gripper_only[10:, 6] += 0.5  # grippers are excluded
-    assert evaluate_mod.smoothness(gripper_only, [10])["boundary_jump"] == pytest.approx(0.01)
+    assert evaluate_mod.smoothness(gripper_only, [10], 50.0, (6, 13))["boundary_jump"] == pytest.approx(0.01)
 
 
 TINY_RUNS = {
@@ -206,6 +207,6 @@ def test_workers_after_torch_has_run(demos_h5, tmp_path):
                  "policy.n_heads": 4, "policy.dim_feedforward": 64}  # fmt: skip
     pcfg, tcfg = make_configs("beast-act", preset="cpu", overrides=overrides)
     train("beast-act", demos_h5, tmp_path / "run", policy_config=pcfg, train_config=tcfg, progress=False)
-    make = partial(evaluate_mod.load_policy, str(tmp_path / "run"))
+    make = partial(evaluate_mod.same_policy, partial(evaluate_mod.load_policy, str(tmp_path / "run")))
     result = evaluate_mod.evaluate(make, "transfer_cube", episodes=2, workers=2)
     assert result["episodes"] == 2

@@ -11,6 +11,7 @@ pytest.importorskip("metaworld")
 
 from beast.data import load_demonstrations
 from beast.envs import metaworld as mw
+from beast.envs.benchmark import evaluate, get_benchmark, record_demonstrations, resolve
 
 
 def test_suites_groups_and_instructions():
@@ -20,9 +21,11 @@ def test_suites_groups_and_instructions():
     assert set(mw.SUITES["mt10"]) <= set(mw.SUITES["mt50"])
     assert mw.INSTRUCTIONS["pick-place-v3"] == "Pick and place a puck to a goal"
     assert len(set(mw.INSTRUCTIONS.values())) == 49  # push-v3 and push-back-v3 share theirs, as in LeRobot
-    assert mw.suite_tasks("metaworld-mt10") == mw.SUITES["mt10"] and mw.suite_tasks("hard") == mw.GROUPS["hard"]
-    with pytest.raises(ValueError, match="`suite` expected one of"):
-        mw.suite_tasks("mt45")
+    assert resolve("metaworld-mt10")[1:] == (mw.SUITES["mt10"], True)
+    assert resolve("metaworld/hard")[1] == mw.GROUPS["hard"]
+    assert resolve("metaworld/pick-place-v3")[1:] == (("pick-place-v3",), False)
+    with pytest.raises(ValueError, match="`task` expected a metaworld task or suite"):
+        resolve("metaworld/mt45")
 
 
 def test_observations_actions_and_seeded_scenes():
@@ -64,22 +67,24 @@ def test_bad_arguments(kwargs, match):
 
 def test_demonstrations_keep_successes_with_their_instructions(tmp_path):
     out = tmp_path / "mw.h5"
-    counts = mw.record_demonstrations(["reach-v3", "push-v3"], 2, out, progress=False)
+    counts = record_demonstrations("metaworld", ["reach-v3", "push-v3"], 2, out, progress=False)
     assert counts == {"reach-v3": {"kept": 2, "attempts": 2}, "push-v3": {"kept": 2, "attempts": 2}}
     demos = load_demonstrations(out)
     assert [d.task for d in demos] == ["Reach a goal position"] * 2 + ["Push the puck to a goal"] * 2
     for d in demos:
         assert d.action.shape[1] == 4 and d.qpos.shape[1] == 4 and d.env_state.shape[1] == 39
         assert np.abs(d.action).max() <= 1 and len(d) < mw.EPISODE_STEPS  # up to the success
+    bench = get_benchmark("metaworld")
     for k in (0, 1):  # a seed gives the same episode, in a fresh environment or in the one reused per task
-        again = mw.record_episode("reach-v3", k)
+        again = bench.demonstration(bench.make_env("reach-v3"), "reach-v3", k)
         np.testing.assert_array_equal(again["action"], demos[k].action)
         np.testing.assert_array_equal(again["env_state"].astype(np.float32), demos[k].env_state)
 
 
 def test_the_oracle_on_a_suite_and_what_it_writes(tmp_path, capsys):
-    result = mw.evaluate_suite(mw.ExpertPolicy, ["reach-v3", "drawer-close-v3"], episodes=2, out_dir=tmp_path)
-    assert "eval 2 Meta-World tasks: 4/4 (100%) 4 successes" in capsys.readouterr().out  # progress, per episode
+    result = evaluate(mw.ExpertPolicy, ["reach-v3", "drawer-close-v3"], benchmark="metaworld", episodes=2,
+                      out_dir=tmp_path)  # fmt: skip
+    assert "eval 2 metaworld tasks: 4/4 (100%) 4 successes" in capsys.readouterr().out  # progress, per episode
     assert result["average"] == 1.0 and result["groups"] == {"easy": 1.0}
     assert set(result["per_task"]) == {"reach-v3", "drawer-close-v3"} and len(result["per_episode"]) == 4
     assert json.loads((tmp_path / "eval.json").read_text())["seeds"] == [1000, 1001]
@@ -93,7 +98,7 @@ def test_the_oracle_on_a_suite_and_what_it_writes(tmp_path, capsys):
             assert obs["task"] == "Reach a goal position"
             return np.zeros((50, 4))
 
-    still = mw.evaluate_suite(lambda task: Still(), ["reach-v3"], episodes=1)
+    still = evaluate(lambda task: Still(), "metaworld/reach-v3", episodes=1)
     assert still["average"] == 0.0 and still["per_episode"][0]["steps"] == mw.EPISODE_STEPS
 
 

@@ -257,66 +257,51 @@ def toy(
 @app.command("record-demos")
 def record_demos(
     task: Annotated[
-        str, typer.Option(help="transfer_cube, insertion or metaworld/<task> (a Meta-World v3 task).")
-    ] = "transfer_cube",
-    suite: Annotated[
-        str | None,
-        typer.Option(help="Meta-World: metaworld-mt10, metaworld-mt50 or a difficulty group; overrides --task."),
-    ] = None,
-    episodes: Annotated[int, typer.Option(help="Successful episodes to keep (per task with --suite).")] = 50,
+        str,
+        typer.Option(
+            help="A task or suite, BENCHMARK/NAME: aloha/transfer_cube, metaworld/pick-place-v3, "
+            "metaworld/mt10 (transfer_cube, insertion, metaworld-mt10 ... too)."
+        ),
+    ] = "aloha/transfer_cube",
+    suite: Annotated[str | None, typer.Option(help="The same as --task (kept for metaworld-mt10 ...).")] = None,
+    episodes: Annotated[int, typer.Option(help="Successful episodes to keep per task.")] = 50,
     obs: Annotated[str, typer.Option(help="state or pixels.")] = "state",
     image_size: Annotated[
-        str | None, typer.Option(help="HxW of the camera images (pixels) [120x160; 128x128].")
+        str | None,
+        typer.Option(help="HxW of the camera images (pixels) [the benchmark's: aloha 120x160, metaworld 128x128]."),
     ] = None,
     cameras: Annotated[
-        list[str] | None, typer.Option("--camera", help="Camera to record (repeatable) [top; corner2].")
+        list[str] | None, typer.Option("--camera", help="Camera to record (repeatable) [aloha top, metaworld corner2].")
     ] = None,
     noise: Annotated[float, typer.Option(help="ALOHA: uniform waypoint noise, metres.")] = 0.0,
-    seed: Annotated[int, typer.Option(help="First episode seed; episode k of the attempts uses seed + k.")] = 0,
-    out: Annotated[
-        Path | None, typer.Option(help="HDF5 file [data/aloha_<task>.h5, data/metaworld_<name>.h5].")
-    ] = None,
+    seed: Annotated[int, typer.Option(help="First episode seed; attempt k of a task uses seed + k.")] = 0,
+    out: Annotated[Path | None, typer.Option(help="HDF5 file [data/<benchmark>_<name>.h5].")] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
 ) -> None:
-    """Scripted demonstrations, kept when they succeed: ALOHA (end-effector script, joint replay) or Meta-World."""
-    metaworld = suite is not None or task.startswith("metaworld/")
-    h, w = _image_size(image_size or ("128x128" if metaworld else "120x160"))
-    name = (suite or task).removeprefix("metaworld/").removeprefix("metaworld-")
-    out = out or Path(f"data/metaworld_{name}.h5" if metaworld else f"data/aloha_{task}.h5")
+    """Scripted expert demonstrations of any registered benchmark, kept when they succeed (one HDF5 file)."""
+    from beast.envs.benchmark import record_demonstrations, resolve
+
+    name = suite or task
+    bench, tasks, _ = resolve(name)
+    size = _image_size(image_size) if image_size else None
+    out = out or Path(f"data/{bench.name}_{name.rpartition('/')[2].removeprefix('metaworld-')}.h5")
     if out.is_dir():
         raise ValueError(f"`--out` expected an HDF5 file name, got the folder {out}")
     if out.exists() and not overwrite:
         raise ValueError(f"`--out` {out} already exists; choose another file or pass --overwrite to replace it")
-    if metaworld:
-        from beast.envs.metaworld import record_demonstrations as record_metaworld
-        from beast.envs.metaworld import suite_tasks
-
-        if noise:
-            raise ValueError("`--noise` applies to ALOHA's scripted demonstrations only")
-        if cameras is not None and len(cameras) != 1:
-            raise ValueError(f"`--camera` expected one Meta-World camera, got {cameras}")
-        tasks = suite_tasks(suite) if suite is not None else (task,)
-        counts = record_metaworld(tasks, episodes, out, obs=obs, camera=(cameras or ["corner2"])[0],
-                                  image_size=(h, w), seed=seed)  # fmt: skip
-        kept = sum(c["kept"] for c in counts.values())
-        failed = {t: c["attempts"] - c["kept"] for t, c in counts.items() if c["attempts"] > c["kept"]}
-        console.print(f"{kept} expert episodes of {len(counts)} tasks kept, failures discarded: {failed or 'none'}; "
-                      f"wrote {out}")  # fmt: skip
-        short = [t for t, c in counts.items() if c["kept"] < episodes]
-        if short:
-            typer.echo(f"error: fewer than {episodes} episodes succeeded for {short} (kept in {out})", err=True)
-            raise typer.Exit(1)
-        return
-    if suite is not None:
-        raise ValueError(f"`--suite` expected a Meta-World suite (metaworld-mt10, ...), got {suite!r}")
-    from beast.envs.scripted import record_demonstrations
-
-    kept, attempts = record_demonstrations(
-        task, episodes, out, obs=obs, cameras=tuple(cameras or ("top",)), image_size=(h, w), noise=noise, seed=seed
-    )
-    console.print(f"{kept} of {attempts} scripted episodes succeeded; wrote {out}")
-    if kept < episodes:
-        typer.echo(f"error: only {kept} of the {episodes} episodes asked for succeeded (kept in {out})", err=True)
+    if noise and not bench.takes_noise:
+        raise ValueError(f"`--noise` applies to ALOHA's scripted demonstrations only; {bench.name} takes none")
+    counts = record_demonstrations(bench, tasks, episodes, out, obs=obs, cameras=cameras, image_size=size, seed=seed,
+                                   noise=noise)  # fmt: skip
+    kept = sum(c["kept"] for c in counts.values())
+    attempts = sum(c["attempts"] for c in counts.values())
+    failed = {t: c["attempts"] - c["kept"] for t, c in counts.items() if c["attempts"] > c["kept"]}
+    console.print(f"{kept} of {attempts} expert episodes of {len(counts)} task(s) kept, failures discarded: "
+                  f"{failed or 'none'}; {f'wrote {out}' if kept else 'nothing written'}")  # fmt: skip
+    short = [t for t, c in counts.items() if c["kept"] < episodes]
+    if short:
+        where = f"kept in {out}" if kept else "nothing written"
+        typer.echo(f"error: fewer than the {episodes} episodes asked for succeeded for {short} ({where})", err=True)
         raise typer.Exit(1)
 
 
@@ -345,15 +330,15 @@ def _observations_of(checkpoint: Path) -> dict:
 
 @app.command("eval")
 def eval_policy(
-    policy: Annotated[str, typer.Option(help="Built-in policy: scripted (oracle) or mean-replay.")] = "scripted",
+    policy: Annotated[str, typer.Option(help="Built-in policy: scripted (the experts) or mean-replay.")] = "scripted",
     checkpoint: Annotated[
         Path | None, typer.Option(help="Folder with a policy.json (trained policies); overrides --policy.")
     ] = None,
-    task: Annotated[str, typer.Option(help="transfer_cube, insertion or metaworld/<task>.")] = "transfer_cube",
-    suite: Annotated[
-        str | None, typer.Option(help="Meta-World: metaworld-mt10, metaworld-mt50 or a difficulty group.")
-    ] = None,
-    episodes: Annotated[int, typer.Option(help="Episodes to run (per task on Meta-World).")] = 50,
+    task: Annotated[
+        str, typer.Option(help="A task or suite, BENCHMARK/NAME: aloha/insertion, metaworld/mt10 (aliases too).")
+    ] = "aloha/transfer_cube",
+    suite: Annotated[str | None, typer.Option(help="The same as --task (kept for metaworld-mt10 ...).")] = None,
+    episodes: Annotated[int, typer.Option(help="Episodes to run per task.")] = 50,
     seed: Annotated[int, typer.Option(help="First evaluation seed (demonstrations use 0, 1, ...).")] = 1000,
     steps_per_replan: Annotated[int | None, typer.Option(help="Actions executed per chunk [whole chunk].")] = None,
     temporal_ensemble: Annotated[
@@ -364,22 +349,27 @@ def eval_policy(
     ] = False,
     data: Annotated[Path | None, typer.Option(help="Demonstrations for mean-replay.")] = None,
     instruction: Annotated[
-        str | None, typer.Option(help="Language-conditioned policies: the instruction (obs['task']) [the policy's].")
+        str | None,
+        typer.Option(
+            help="Language-conditioned policies: the instruction (obs['task']) [each task's on Meta-World, "
+            "else the policy's]."
+        ),
     ] = None,
     workers: Annotated[int, typer.Option(help="Parallel worker processes.")] = 1,
-    video: Annotated[int, typer.Option(help="Write mp4 videos of the first N episodes.")] = 0,
-    out: Annotated[Path, typer.Option(help="Folder for eval.json (and videos/).")] = Path("outputs/eval"),
+    video: Annotated[int, typer.Option(help="Write mp4 videos of the first N episodes of each task.")] = 0,
+    out: Annotated[Path, typer.Option(help="Folder for eval.json, eval.png (and videos/).")] = Path("outputs/eval"),
     overwrite: Overwrite = False,
 ) -> None:
-    """Evaluate a policy on an ALOHA task or a Meta-World suite: success with a 95% Wilson interval, latency.
+    """Evaluate a policy on a task or suite of any benchmark: success per task with a 95% Wilson interval.
 
-    ALOHA also reports reward stages and smoothness; Meta-World success per task, per difficulty
-    group and on average (each task's instruction in every observation).
+    Also the mean of each of the benchmark's groups, reward stages, smoothness and latency; on
+    Meta-World every observation carries its task's instruction.
     """
     from functools import partial
 
-    from beast.envs.evaluate import evaluate, load_policy, make_policy
+    from beast.envs.benchmark import builtin_policy, evaluate, load_policy, resolve, same_policy
 
+    bench, tasks, _ = resolve(suite or task)
     sensing = {}
     if checkpoint is None and (temporal_ensemble is not None or match_velocity or instruction is not None):
         raise ValueError("`--temporal-ensemble`, `--match-velocity` and `--instruction` apply to trained policies only "
@@ -390,67 +380,57 @@ def eval_policy(
             "temporal_ensemble_coeff": temporal_ensemble,
             "match_velocity": match_velocity or None,
         }
-        make, policy = partial(load_policy, str(checkpoint), **kwargs), str(checkpoint)
-        steps_per_replan = None
+        make_one = partial(load_policy, str(checkpoint), **kwargs)
+        _check_trained_for(checkpoint, bench)
+        make_one()  # fail early on a bad checkpoint, before any worker starts or any file is written
+        make, label, steps_per_replan = partial(same_policy, make_one), str(checkpoint), None
         sensing = _observations_of(checkpoint)
-    if suite is not None or task.startswith("metaworld/"):
-        if instruction is not None or video or data is not None:
-            raise ValueError("`--instruction`, `--video` and `--data` do not apply to Meta-World "
-                             "(every task gives its own instruction)")  # fmt: skip
-        _eval_metaworld(make if checkpoint is not None else None, policy, task, suite, episodes, seed,
-                        steps_per_replan, workers, out, overwrite, sensing)  # fmt: skip
-        return
-    if checkpoint is None:
-        make = partial(make_policy, policy, task, steps_per_replan, str(data) if data else None)
-    make()  # fail early on bad arguments, before any worker starts or any file is written
+        if sensing.get("obs") == "pixels":
+            sensing = {**sensing, "cameras": tuple(sensing["cameras"]), "image_size": tuple(sensing["image_size"])}
+    else:
+        if policy == "mean-replay" and data is None:
+            raise ValueError("`--data` (demonstrations file) is required for the mean-replay policy")
+        make = partial(builtin_policy, policy, benchmark=bench.name, data=str(data) if data else None,
+                       steps_per_replan=steps_per_replan)  # fmt: skip
+        make(tasks[0])  # fail early on bad arguments
+        label = policy
     with output_folder(out, overwrite=overwrite, name="--out") as folder:
         result = evaluate(
-            make,
-            task,
-            episodes=episodes,
-            seed=seed,
-            steps_per_replan=steps_per_replan,
-            workers=workers,
-            out_dir=folder,
-            videos=video,
-            instruction=instruction,
-            **sensing,
+            make, tasks, benchmark=bench.name, episodes=episodes, seed=seed, steps_per_replan=steps_per_replan,
+            workers=workers, out_dir=folder, videos=video, instruction=instruction, **sensing,
+        )  # fmt: skip
+    if len(tasks) == 1:
+        low, high = result["success_rate_95ci"]
+        console.print(
+            f"{label} on {bench.name}/{tasks[0]}: success {result['success_rate']:.0%} (95% CI {low:.0%}–{high:.0%}) "
+            f"over {result['episodes']} episodes, {result['wall_seconds']:.1f} s; wrote {out / 'eval.json'}"
         )
-    low, high = result["success_rate_95ci"]
-    console.print(
-        f"{policy} on {task}: success {result['success_rate']:.0%} (95% CI {low:.0%}–{high:.0%}) over "
-        f"{result['episodes']} episodes, {result['wall_seconds']:.1f} s; wrote {out / 'eval.json'}"
-    )
-
-
-def _eval_metaworld(
-    make: Any, policy: str, task: str, suite: str | None, episodes: int, seed: int, steps_per_replan: int | None,
-    workers: int, out: Path, overwrite: bool, sensing: dict,
-) -> None:  # fmt: skip
-    """``beast eval`` on Meta-World tasks: a trained policy (``make``) or the scripted experts."""
-    from functools import partial
-
-    from beast.envs.metaworld import ExpertPolicy, evaluate_suite, same_policy, suite_tasks
-
-    tasks = suite_tasks(suite) if suite is not None else (task,)
-    if make is None:
-        if policy != "scripted":
-            raise ValueError(f"`--policy` expected 'scripted' (Meta-World's experts) on Meta-World, got {policy!r}")
-        make_for_task: Any = ExpertPolicy
     else:
-        make()  # fail early on a bad checkpoint
-        make_for_task = partial(same_policy, make)
-    view = {}
-    if sensing.get("obs") == "pixels":
-        view = {"obs": "pixels", "camera": sensing["cameras"][0], "image_size": tuple(sensing["image_size"])}
-    with output_folder(out, overwrite=overwrite, name="--out") as folder:
-        result = evaluate_suite(make_for_task, tasks, episodes=episodes, seed=seed, steps_per_replan=steps_per_replan,
-                                workers=workers, out_dir=folder, **view)  # fmt: skip
-    groups = ", ".join(f"{k} {v:.0%}" for k, v in result["groups"].items())
-    console.print(
-        f"{policy} on {len(tasks)} Meta-World tasks: average success {result['average']:.1%} ({groups}) over "
-        f"{episodes} episodes per task, {result['wall_seconds']:.0f} s; wrote {out / 'eval.json'} and eval.png"
-    )
+        groups = ", ".join(f"{k} {v:.0%}" for k, v in result["groups"].items())
+        console.print(
+            f"{label} on {len(tasks)} {bench.name} tasks: average success {result['average']:.1%}"
+            f"{f' ({groups})' if groups else ''} over {episodes} episodes per task, {result['wall_seconds']:.0f} s; "
+            f"wrote {out / 'eval.json'} and eval.png"
+        )
+
+
+def _check_trained_for(checkpoint: Path, bench: Any) -> None:
+    """Refuse a ``beast train`` checkpoint whose action space or size is not the benchmark's, before any episode."""
+    from beast.policies.pretrained import read_run_config
+
+    if not (checkpoint / "config.json").is_file():
+        return
+    try:
+        cfg = read_run_config(checkpoint)["policy"]
+    except (ValueError, KeyError, TypeError):
+        return  # load_policy reports a damaged run folder
+    space = cfg.get("action_space", {"kind": "absolute"}) if isinstance(cfg, dict) else {}
+    dim = cfg.get("action_dim") if isinstance(cfg, dict) else None
+    if dim != bench.action_dim or space.get("kind", "absolute") != bench.action_space.kind:
+        raise ValueError(
+            f"`--checkpoint` {checkpoint} was trained for {dim}-D {space.get('kind', 'absolute')} actions; "
+            f"{bench.name} has {bench.action_dim}-D {bench.action_space.kind} actions"
+        )
 
 
 @app.command("train", context_settings={"allow_extra_args": True, "ignore_unknown_options": False})

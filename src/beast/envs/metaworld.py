@@ -18,6 +18,7 @@ rendered without shadows, reflections or multisampling (15x faster on a CPU; the
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from beast.action_space import ActionSpace
+from beast.envs.benchmark import Benchmark
 
 __all__ = [
     "ACTION_SPACE",
@@ -33,13 +35,9 @@ __all__ = [
     "INSTRUCTIONS",
     "SUITES",
     "ExpertPolicy",
+    "MetaWorldBenchmark",
     "MetaWorldEnv",
-    "evaluate_suite",
     "make_env",
-    "record_demonstrations",
-    "record_episode",
-    "same_policy",
-    "suite_tasks",
 ]
 
 EPISODE_STEPS = 500  # Meta-World's max_path_length, LeRobot's rollout cap
@@ -55,19 +53,6 @@ _TABLE = json.loads((Path(__file__).with_name("metaworld_tasks.json")).read_text
 INSTRUCTIONS: dict[str, str] = dict(_TABLE["instructions"])
 GROUPS: dict[str, tuple[str, ...]] = {k: tuple(v) for k, v in _TABLE["groups"].items()}
 SUITES: dict[str, tuple[str, ...]] = {"mt10": tuple(_TABLE["mt10"]), "mt50": tuple(sorted(INSTRUCTIONS))}
-
-
-def suite_tasks(suite: str) -> tuple[str, ...]:
-    """The tasks of ``"mt10"``, ``"mt50"`` or a difficulty group.
-
-    Groups: ``"easy"``, ``"medium"``, ``"hard"``, ``"very_hard"``; a ``"metaworld-"`` prefix is accepted.
-    """
-    name = suite.removeprefix("metaworld-")
-    if name in SUITES:
-        return SUITES[name]
-    if name in GROUPS:
-        return GROUPS[name]
-    raise ValueError(f"`suite` expected one of {sorted(SUITES) + sorted(GROUPS)}, got {suite!r}")
 
 
 def _check_task(task: str) -> str:
@@ -235,100 +220,7 @@ def make_env(
     return MetaWorldEnv(task, obs, camera, image_size, seed)
 
 
-# ---------------------------------------------------------------- scripted demonstrations
-def record_episode(
-    task: str, seed: int, *, obs: str = "state", camera: str = "corner2", image_size: tuple[int, int] = (128, 128)
-) -> dict[str, Any] | None:
-    """One episode of the task's scripted expert from the scene of ``seed``, up to its success; ``None`` if it fails.
-
-    Returns ``action`` (T, 4), ``qpos`` (T, 4), ``env_state`` (T, 39) (observations before each
-    action), ``images`` ({camera: (T, H, W, 3)} with ``obs="pixels"``) and ``task`` (the instruction).
-    """
-    env = MetaWorldEnv(task, obs, camera, image_size)
-    try:
-        return _expert_episode(env, seed)
-    finally:
-        env.close()
-
-
-def _expert_episode(env: MetaWorldEnv, seed: int) -> dict[str, Any] | None:
-    """``record_episode`` in an existing environment (``reset(seed=...)`` redraws the whole scene)."""
-    ob, _ = env.reset(seed=seed)
-    rows: dict[str, list] = {"action": [], "qpos": [], "env_state": [], "frames": []}
-    for _ in range(EPISODE_STEPS):
-        action = env.expert_action()
-        rows["action"].append(action)
-        rows["qpos"].append(ob["qpos"])
-        rows["env_state"].append(ob["env_state"])
-        if env.obs_type == "pixels":
-            rows["frames"].append(ob["images"][env.camera])
-        ob, _, success, truncated, _ = env.step(action)
-        if success or truncated:
-            break
-    if not success:
-        return None
-    episode = {k: np.stack(rows[k]) for k in ("action", "qpos", "env_state")}
-    episode["images"] = {env.camera: np.stack(rows["frames"])} if env.obs_type == "pixels" else {}
-    episode["task"] = INSTRUCTIONS[env.task]
-    return episode
-
-
-def record_demonstrations(
-    tasks: tuple[str, ...] | list[str],
-    episodes: int,
-    out: str | Path,
-    *,
-    obs: str = "state",
-    camera: str = "corner2",
-    image_size: tuple[int, int] = (128, 128),
-    seed: int = 0,
-    progress: bool = True,
-) -> dict[str, dict[str, int]]:
-    """``episodes`` successful expert episodes per task into one ACT-layout HDF5 file, each with its instruction.
-
-    Attempt ``k`` of a task uses seed ``seed + k``; failures are discarded and counted, at most
-    ``2 * episodes + 10`` attempts per task. Returns ``{task: {"kept": n, "attempts": m}}``.
-    """
-    import importlib.metadata as md
-
-    from beast._progress import JobProgress
-    from beast.data.hdf5 import ACTION_SPACE_ATTR, write_episodes
-
-    names = [_check_task(t) for t in tasks]
-    if not names or len(set(names)) != len(names):
-        raise ValueError(f"`tasks` expected distinct Meta-World tasks, got {list(tasks)!r}")
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"`episodes` expected an int >= 1, got {episodes!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**31:
-        raise ValueError(f"`seed` expected an int in [0, 2**31), got {seed!r}")
-    MetaWorldEnv(names[0], obs, camera, image_size).close()  # checks obs, camera and image size before any work
-    kept, counts, seeds = [], {}, []
-    with JobProgress(f"recording {len(names)} Meta-World tasks", episodes * len(names), enabled=progress) as bar:
-        for task in names:
-            ok = attempts = 0
-            env = MetaWorldEnv(task, obs, camera, image_size)  # one per task: building it costs ~0.7 s
-            try:
-                while ok < episodes and attempts < 2 * episodes + 10:
-                    episode = _expert_episode(env, seed + attempts)
-                    if episode is not None:
-                        kept.append(episode)
-                        seeds.append(seed + attempts)
-                        ok += 1
-                        bar.update(len(kept), f"{task}: {ok}/{attempts + 1}")
-                    attempts += 1
-            finally:
-                env.close()
-            counts[task] = {"kept": ok, "attempts": attempts}
-    versions = {f"version_{p}": md.version(p) for p in ("metaworld", "mujoco", "beast-tokenizer")}
-    attrs = dict(task=",".join(names), fps=CONTROL_HZ, obs=obs, seeds=np.array(seeds), **versions)
-    attrs[ACTION_SPACE_ATTR] = ACTION_SPACE.to_json()
-    if len(names) == 1:
-        attrs["instruction"] = INSTRUCTIONS[names[0]]
-    write_episodes(out, kept, attrs)
-    return counts
-
-
-# ---------------------------------------------------------------- evaluation
+# ---------------------------------------------------------------- the benchmark
 class ExpertPolicy:
     """The oracle: Meta-World's scripted expert of ``task``, one action per call, from ``obs["env_state"]``."""
 
@@ -344,128 +236,67 @@ class ExpertPolicy:
         return np.clip(np.asarray(self._expert.get_action(obs["env_state"]), dtype=np.float64), -1, 1)[None]
 
 
-def same_policy(make: Any, task: str) -> Any:
-    """``make()``, whatever the task: a policy that reads the task from ``obs["task"]`` (picklable with partial)."""
-    return make()
+class _TaskEnv:
+    """A :class:`MetaWorldEnv` as the episode loop of :mod:`beast.envs.benchmark` drives it (reward 1 at success)."""
+
+    max_reward = 1.0
+
+    def __init__(self, env: MetaWorldEnv) -> None:
+        self.env = env
+
+    def reset(self, *, seed: int) -> dict[str, Any]:
+        return self.env.reset(seed=seed)[0]
+
+    def step(self, action: np.ndarray, *, render: bool = True) -> tuple[dict[str, Any], float, bool]:
+        obs, _, success, truncated, _ = self.env.step(action, render=render)
+        return obs, float(success), success or truncated
+
+    def video_frame(self, size: tuple[int, int]) -> np.ndarray:
+        """The environment's camera at its own image size (``size`` is not used)."""
+        return self.env.render()
+
+    def close(self) -> None:
+        self.env.close()
 
 
-def _run_episode(job: tuple) -> dict[str, Any]:
-    import time
+class MetaWorldBenchmark(Benchmark):
+    """Meta-World v3's 50 tasks with LeRobot's conventions (module docstring); suites mt10, mt50; LeRobot's groups."""
 
-    import torch
+    name = "metaworld"
+    action_space = ACTION_SPACE
+    action_dim = ACTION_DIM
+    control_hz = CONTROL_HZ
+    episode_steps = EPISODE_STEPS
+    tasks = tuple(sorted(INSTRUCTIONS))
+    suites = SUITES
+    groups = GROUPS
+    cameras = ("corner2",)
+    image_size = (128, 128)
+    instructs = True
 
-    make, task, seed, steps_per_replan, obs_type, camera, image_size = job
-    policy = make(task)
-    env = MetaWorldEnv(task, obs_type, camera, image_size)
-    try:
-        obs, _ = env.reset(seed=seed)
-        policy.reset()
-        torch.manual_seed(seed)
-        steps, success, latencies = 0, False, []
-        while steps < EPISODE_STEPS and not success:
-            start = time.perf_counter()
-            chunk = np.asarray(policy.predict_chunk({**obs, "task": env.instruction}), dtype=np.float64)
-            latencies.append(time.perf_counter() - start)
-            if chunk.ndim != 2 or chunk.shape[1] != ACTION_DIM or len(chunk) == 0:
-                raise ValueError(f"`predict_chunk` expected an array of shape (T, {ACTION_DIM}), got {chunk.shape}")
-            executed = chunk[: steps_per_replan or len(chunk)]
-            for i, action in enumerate(executed):  # only the observation the next prediction reads is rendered
-                obs, _, success, truncated, _ = env.step(action, render=i == len(executed) - 1)
-                steps += 1
-                if success or truncated:
-                    break
-    finally:
-        env.close()
-    return {"task": task, "seed": seed, "success": bool(success), "steps": steps,
-            "latency_ms": 1e3 * float(np.mean(latencies))}  # fmt: skip
+    def make_env(
+        self,
+        task: str,
+        *,
+        obs: str = "state",
+        cameras: Sequence[str] | None = None,
+        image_size: tuple[int, int] | None = None,
+    ) -> _TaskEnv:
+        cams = tuple(self.cameras if cameras is None else cameras)
+        if len(cams) != 1:
+            raise ValueError(f"`cameras` expected one Meta-World camera, got {list(cams)}")
+        return _TaskEnv(MetaWorldEnv(self.check_task(task), obs, cams[0], tuple(image_size or self.image_size)))
 
+    def check_task(self, task: str) -> str:
+        return _check_task(task)
 
-def evaluate_suite(
-    make: Any,
-    tasks: tuple[str, ...] | list[str],
-    *,
-    episodes: int = 10,
-    seed: int = 1000,
-    steps_per_replan: int | None = None,
-    obs: str = "state",
-    camera: str = "corner2",
-    image_size: tuple[int, int] = (128, 128),
-    workers: int = 1,
-    out_dir: str | Path | None = None,
-    progress: bool = True,
-) -> dict[str, Any]:
-    """``episodes`` episodes of every task (seeds ``seed, seed + 1, ...``): success per task, group and overall.
+    def expert(self, task: str) -> ExpertPolicy:
+        return ExpertPolicy(task)
 
-    ``make(task)`` builds a fresh policy for a task (picklable with ``workers > 1``); every
-    observation carries the task's instruction as ``obs["task"]``. Returns (and writes
-    ``out_dir/eval.json`` and ``eval.png``): ``per_task`` (success rate, its 95 % Wilson interval,
-    mean steps), ``groups`` (the mean success of the difficulty groups' tasks that ran),
-    ``average`` (the mean over tasks) and every episode. ``progress``: a line per finished
-    episode with the successes so far.
-    """
-    import time
+    def instruction(self, task: str) -> str:
+        return INSTRUCTIONS[_check_task(task)]
 
-    from beast._io import write_json_atomic
-    from beast.envs.evaluate import run_episodes, wilson_interval
+    def versions(self) -> dict[str, str]:
+        import importlib.metadata as md
 
-    names = [_check_task(t) for t in tasks]
-    for name, value in (("episodes", episodes), ("workers", workers)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"`{name}` expected an int >= 1, got {value!r}")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"`seed` expected an int >= 0, got {seed!r}")
-    jobs = [
-        (make, t, seed + i, steps_per_replan, obs, camera, tuple(image_size)) for t in names for i in range(episodes)
-    ]
-    start = time.perf_counter()
-    rows = run_episodes(_run_episode, jobs, workers, f"eval {len(names)} Meta-World tasks", progress)
-    per_task = {}
-    for task in names:
-        mine = [r for r in rows if r["task"] == task]
-        wins = sum(r["success"] for r in mine)
-        per_task[task] = {"success_rate": wins / len(mine), "success_rate_95ci": list(wilson_interval(wins, len(mine))),
-                          "mean_steps": float(np.mean([r["steps"] for r in mine]))}  # fmt: skip
-    groups = {
-        group: float(np.mean([per_task[t]["success_rate"] for t in members if t in per_task]))
-        for group, members in GROUPS.items()
-        if any(t in per_task for t in members)
-    }
-    result = {
-        "tasks": names,
-        "episodes_per_task": episodes,
-        "seeds": [seed, seed + episodes - 1],
-        "average": float(np.mean([v["success_rate"] for v in per_task.values()])),
-        "groups": groups,
-        "per_task": per_task,
-        "wall_seconds": time.perf_counter() - start,
-        "policy_latency_ms": float(np.mean([r["latency_ms"] for r in rows])),
-        "steps_per_replan": steps_per_replan,
-        "per_episode": rows,
-    }
-    if out_dir is not None:
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        write_json_atomic(out / "eval.json", result)
-        _plot_suite(result, out / "eval.png")
-    return result
-
-
-def _plot_suite(result: dict[str, Any], path: Path) -> None:
-    from beast._plotting import pyplot
-
-    plt = pyplot("the Meta-World plot")
-    names = result["tasks"]
-    rates = [100 * result["per_task"][t]["success_rate"] for t in names]
-    low = [100 * result["per_task"][t]["success_rate_95ci"][0] for t in names]
-    high = [100 * result["per_task"][t]["success_rate_95ci"][1] for t in names]
-    fig, ax = plt.subplots(figsize=(max(6, 0.28 * len(names) + 2), 4))
-    ax.bar(range(len(names)), rates, yerr=[np.subtract(rates, low), np.subtract(high, rates)], capsize=2)
-    ax.set_xticks(range(len(names)), [t.removesuffix("-v3") for t in names], rotation=90, fontsize=7)
-    ax.set_ylim(0, 105)
-    ax.set_ylabel("success (%)")
-    ax.set_title(
-        f"Meta-World, {result['episodes_per_task']} episodes per task: average {100 * result['average']:.1f} %"
-    )
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+        return {p: md.version(p) for p in ("metaworld", "mujoco")}

@@ -16,7 +16,6 @@ at (0, 0.5, 0.25); insertion: meet at (0, 0.5, 0.15), 7.15 mm lift of the peg).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -35,17 +34,15 @@ from gym_aloha.tasks.sim_end_effector import (
 )
 from scipy.spatial.transform import Rotation
 
-from beast._progress import JobProgress
 from beast.envs.aloha import (
-    ACTION_SPACE,
     EPISODE_STEPS,
-    INSTRUCTIONS,
     AlohaEnv,
     apply_physics_fixes,
     sample_object_pose,
 )
+from beast.envs.benchmark import _OpenLoop
 
-__all__ = ["Demonstration", "WaypointPolicy", "record_demonstrations", "record_episode", "scripted_joint_trajectory"]
+__all__ = ["Demonstration", "ScriptedPolicy", "WaypointPolicy", "record_episode", "scripted_joint_trajectory"]
 
 
 def _rotate(quat_wxyz: np.ndarray, axis: str, degrees: float) -> np.ndarray:
@@ -281,53 +278,12 @@ def record_episode(
     )
 
 
-def record_demonstrations(
-    task: str,
-    episodes: int,
-    out: str | Path,
-    *,
-    obs: str = "state",
-    cameras: tuple[str, ...] = ("top",),
-    image_size: tuple[int, int] = (120, 160),
-    noise: float = 0.0,
-    seed: int = 0,
-    progress: bool = True,
-) -> tuple[int, int]:
-    """Record ``episodes`` successful scripted episodes into an ACT-layout HDF5 file ``out``.
+class ScriptedPolicy(_OpenLoop):
+    """Oracle: the scripted joint trajectory for the object pose seen at reset (scores like the demos)."""
 
-    Attempt ``k`` uses seed ``seed + k``; failed replays are dropped, and at most
-    ``2 * episodes + 10`` attempts are made. The file's attributes record the task, fps,
-    kept seeds and package versions. Returns (kept, attempts).
-    """
-    import importlib.metadata as md
+    def __init__(self, task: str, chunk_size: int = 100, steps_per_replan: int | None = None) -> None:
+        super().__init__(chunk_size, steps_per_replan)
+        self.task = task
 
-    from beast.data.hdf5 import ACTION_SPACE_ATTR, write_episodes
-
-    if task not in EE_TASKS:
-        raise ValueError(f"`task` expected one of {sorted(EE_TASKS)}, got {task!r}")
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"`episodes` expected an int >= 1, got {episodes!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**32 - 3 * episodes - 10:
-        raise ValueError(f"`seed` expected an int >= 0 (and below 2**32 with every attempt), got {seed!r}")
-    if not (isinstance(noise, (int, float)) and np.isfinite(noise) and noise >= 0):
-        raise ValueError(f"`noise` expected a finite number of metres >= 0, got {noise!r}")
-    AlohaEnv(task, obs, tuple(cameras), image_size).close()  # checks obs, cameras and image_size before any work
-    kept, seeds, attempts = [], [], 0
-    with JobProgress(f"recording {task}", episodes, enabled=progress) as bar:
-        while len(kept) < episodes and attempts < 2 * episodes + 10:
-            demo = record_episode(task, seed + attempts, obs=obs, cameras=cameras, image_size=image_size, noise=noise)
-            attempts += 1
-            if demo.success:
-                kept.append(
-                    dict(
-                        action=demo.action, qpos=demo.qpos, qvel=demo.qvel, env_state=demo.env_state, images=demo.images
-                    )
-                )
-                seeds.append(seed + attempts - 1)
-                bar.update(len(kept), f"{attempts} attempts")
-    versions = {f"version_{p}": md.version(p) for p in ("mujoco", "dm-control", "gym-aloha", "beast-tokenizer")}
-    attrs = dict(task=task, instruction=INSTRUCTIONS[task], fps=50, obs=obs, noise=noise, seeds=np.array(seeds))
-    attrs[ACTION_SPACE_ATTR] = ACTION_SPACE.to_json()
-    attrs.update(attempts=attempts, **versions)
-    write_episodes(out, kept, attrs)
-    return len(kept), attempts
+    def _make_plan(self, obs: dict[str, Any]) -> np.ndarray:
+        return scripted_joint_trajectory(self.task, obs["env_state"])[0]

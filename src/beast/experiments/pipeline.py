@@ -41,8 +41,7 @@ class PipelineSettings(ConfigMixin):
 
 def run_pipeline(out: str | Path, settings: PipelineSettings, console: Console | None = None) -> dict[str, Any]:
     """Run the stages into ``out``; return the evaluation result (also in ``out/eval/eval.json``)."""
-    from beast.envs.evaluate import evaluate, load_policy
-    from beast.envs.scripted import record_demonstrations
+    from beast.envs.benchmark import evaluate, load_policy, record_demonstrations, same_policy
     from beast.policies.pretrained import latest_checkpoint
     from beast.training import make_configs, train
 
@@ -51,7 +50,7 @@ def run_pipeline(out: str | Path, settings: PipelineSettings, console: Console |
     demos = out / f"demos_{settings.task}.h5"
     if not demos.is_file():
         console.rule(f"1/3 recording {settings.demonstrations} scripted demonstrations")
-        record_demonstrations(settings.task, settings.demonstrations, demos)
+        record_demonstrations("aloha", [settings.task], settings.demonstrations, demos)
     else:
         console.rule("1/3 scripted demonstrations")
         console.print(f"reusing the demonstrations in {demos} (delete it, or choose another --out, to record anew)")
@@ -69,8 +68,9 @@ def run_pipeline(out: str | Path, settings: PipelineSettings, console: Console |
               steps=settings.steps)  # fmt: skip
     console.rule(f"3/3 evaluating on {settings.eval_episodes} episodes (seeds from 1000)")
     result = evaluate(
-        partial(load_policy, str(run)),
+        partial(same_policy, partial(load_policy, str(run))),
         settings.task,
+        benchmark="aloha",
         episodes=settings.eval_episodes,
         workers=settings.workers,
         out_dir=out / "eval",

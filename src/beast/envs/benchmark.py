@@ -1,0 +1,759 @@
+"""One interface for simulated benchmarks: tasks, environments, experts, and one episode loop, evaluation and recorder.
+
+A benchmark (ALOHA, Meta-World, or one of yours) is a :class:`Benchmark` subclass in one module,
+made known with one :func:`register_benchmark` line. Everything else here works for every
+registered benchmark alike:
+
+* names: ``"<benchmark>/<task>"`` or ``"<benchmark>/<suite>"`` (``aloha/transfer_cube``,
+  ``metaworld/pick-place-v3``, ``metaworld/mt10``), plus the aliases a registration declares
+  (``transfer_cube``, ``metaworld-mt10``); :func:`resolve` turns a name into the benchmark and
+  its tasks;
+* :func:`run_episode`: one episode of a chunking policy (:class:`Policy`), executing
+  ``steps_per_replan`` actions of each chunk, until success or the episode's step limit;
+* :func:`evaluate`: many episodes of many tasks, here or in worker processes, with success per
+  task and its 95 % Wilson interval, the benchmark's groups, reward stages, smoothness and
+  latency, ``eval.json`` and ``eval.png``, and videos of the first episodes;
+* :func:`record_demonstrations`: successful expert episodes into one ACT-layout HDF5 file
+  that carries the benchmark's :class:`~beast.action_space.ActionSpace`.
+
+docs/architecture.md shows a whole benchmark written in a few lines, recorded, trained and
+evaluated.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.metadata as md
+import inspect
+import json
+import math
+import multiprocessing
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import ExitStack
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+
+from beast._io import POLICY_FILE
+from beast.action_space import ActionSpace
+
+__all__ = [
+    "Benchmark",
+    "BenchmarkEnv",
+    "MeanReplayPolicy",
+    "Policy",
+    "benchmark_names",
+    "builtin_policy",
+    "evaluate",
+    "get_benchmark",
+    "load_policy",
+    "record_demonstrations",
+    "register_benchmark",
+    "resolve",
+    "run_episode",
+    "run_episodes",
+    "same_policy",
+    "smoothness",
+    "wilson_interval",
+]
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """What the episode loop runs: ``reset()`` per episode, ``predict_chunk(obs) -> (n, D)`` raw actions."""
+
+    def reset(self) -> None: ...
+
+    def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray: ...
+
+
+class BenchmarkEnv(Protocol):
+    """One task's environment as the episode loop drives it.
+
+    ``reset(seed=...)`` returns the first observation (a dict with ``qpos`` and ``env_state`` or
+    ``images[camera]``); ``step(action, render=...)`` returns ``(obs, reward, done)``: ``done`` at
+    a termination or time limit of the environment's own; the episode is solved once ``reward``
+    reaches :attr:`max_reward` (ALOHA's reward stages: 4; success-only benchmarks: 1). With
+    ``render=False`` the observation may leave out camera images (nobody reads them).
+    ``video_frame((H, W))`` is an RGB frame for videos.
+    """
+
+    max_reward: float
+
+    def reset(self, *, seed: int) -> dict[str, Any]: ...
+
+    def step(self, action: np.ndarray, *, render: bool = True) -> tuple[dict[str, Any], float, bool]: ...
+
+    def video_frame(self, size: tuple[int, int]) -> np.ndarray: ...
+
+    def close(self) -> None: ...
+
+
+class Benchmark(ABC):
+    """A family of simulated tasks with one action space, its suites, experts and recording.
+
+    Subclasses set the class attributes and implement :meth:`make_env` and :meth:`expert`;
+    :meth:`demonstration` records one expert episode (by default the expert closed loop in
+    :meth:`make_env`'s environment) and :meth:`instruction` gives a task's language.
+
+    Attributes
+    ----------
+    name : str
+        The prefix of its names (``"aloha"``).
+    action_space : ActionSpace
+        What its actions are; stored with every recording.
+    action_dim : int
+    control_hz : float
+        Actions per second.
+    episode_steps : int
+        The step limit of an evaluation episode.
+    tasks : tuple of str
+    suites : dict of str to tuple of str
+        Named sets of tasks (``{"mt10": (...)}``); evaluating a suite reports each task and the mean.
+    groups : dict of str to tuple of str
+        Sets of tasks whose mean success :func:`evaluate` reports (difficulty groups).
+    cameras : tuple of str
+        Default cameras with ``obs="pixels"``.
+    image_size : (int, int)
+        Default (H, W) of recorded camera images.
+    reward_stages : int
+        The environment's reward stages (its ``max_reward``; 1 for success only).
+    takes_noise : bool
+        Whether :meth:`demonstration` takes a ``noise`` amplitude (ALOHA's waypoint noise).
+    instructs : bool
+        Whether evaluation tells every observation its task's instruction (``obs["task"]``): for
+        multi-task benchmarks whose policies are language-conditioned.
+    """
+
+    name: ClassVar[str]
+    action_space: ClassVar[ActionSpace]
+    action_dim: ClassVar[int]
+    control_hz: ClassVar[float]
+    episode_steps: ClassVar[int]
+    tasks: ClassVar[tuple[str, ...]]
+    suites: ClassVar[Mapping[str, tuple[str, ...]]] = {}
+    groups: ClassVar[Mapping[str, tuple[str, ...]]] = {}
+    cameras: ClassVar[tuple[str, ...]] = ()
+    image_size: ClassVar[tuple[int, int]] = (128, 128)
+    instructs: ClassVar[bool] = False
+    reward_stages: ClassVar[int] = 1
+    takes_noise: ClassVar[bool] = False
+
+    @abstractmethod
+    def make_env(
+        self,
+        task: str,
+        *,
+        obs: str = "state",
+        cameras: Sequence[str] | None = None,
+        image_size: tuple[int, int] | None = None,
+    ) -> BenchmarkEnv:
+        """The environment of ``task`` (see :class:`BenchmarkEnv`); ``None``: the benchmark's defaults."""
+
+    @abstractmethod
+    def expert(self, task: str) -> Policy:
+        """The scripted expert of ``task`` (the oracle of ``beast eval --policy scripted``)."""
+
+    def instruction(self, task: str) -> str | None:
+        """The language instruction of ``task`` (``None``: it has none)."""
+        return None
+
+    def demonstration(self, env: BenchmarkEnv, task: str, seed: int, *, noise: float = 0.0) -> dict[str, Any] | None:
+        """One expert episode from the scene of ``seed``, up to its success; ``None`` when the expert fails.
+
+        Returns ``action`` (S, D), ``qpos`` (S, J), ``env_state`` (S, E), ``images`` ({camera:
+        (S, H, W, 3)}) with the observation before each action, and ``task`` (the instruction).
+        The default runs :meth:`expert` closed loop in ``env``; ``noise`` is for benchmarks whose
+        scripts take it.
+        """
+        policy = self.expert(task)
+        policy.reset()
+        obs = env.reset(seed=seed)
+        rows: dict[str, list] = {"action": [], "qpos": [], "env_state": []}
+        frames: dict[str, list] = {}
+        solved = False
+        for _ in range(self.episode_steps):
+            action = np.asarray(policy.predict_chunk(obs), dtype=np.float64)[0]
+            rows["action"].append(action)
+            rows["qpos"].append(obs["qpos"])
+            rows["env_state"].append(obs["env_state"])
+            for camera, frame in obs.get("images", {}).items():
+                frames.setdefault(camera, []).append(frame)
+            obs, reward, done = env.step(action)
+            solved = reward >= env.max_reward
+            if solved or done:
+                break
+        if not solved:
+            return None
+        episode = {k: np.stack(v) for k, v in rows.items()}
+        episode["images"] = {c: np.stack(f) for c, f in frames.items()}
+        episode["task"] = self.instruction(task)
+        return episode
+
+    def versions(self) -> dict[str, str]:
+        """Package versions recorded with demonstrations (``{"mujoco": "3.3.0", ...}``)."""
+        return {}
+
+    def check_task(self, task: str) -> str:
+        """``task`` if it is one of :attr:`tasks`; else a ``ValueError`` listing them."""
+        if task not in self.tasks:
+            shown = sorted(self.tasks)
+            more = f", ... ({len(shown)} tasks)" if len(shown) > 12 else ""
+            raise ValueError(f"`task` expected a {self.name} task ({', '.join(shown[:12])}{more}), got {task!r}")
+        return task
+
+
+# ---------------------------------------------------------------- registry
+_REGISTRY: dict[str, Benchmark | str] = {}
+_ALIASES: dict[str, str] = {}
+
+
+def register_benchmark(name: str, benchmark: Benchmark | str, *, aliases: Mapping[str, str] | None = None) -> None:
+    """Make a benchmark known by ``name``: an instance, or ``"module:attribute"`` imported on first use.
+
+    ``aliases`` maps other names to full names (``{"transfer_cube": "aloha/transfer_cube"}``).
+    Registering a name again replaces it.
+    """
+    if not isinstance(name, str) or not name or "/" in name:
+        raise ValueError(f"`name` expected a non-empty name without '/', got {name!r}")
+    if not isinstance(benchmark, (Benchmark, str)):
+        raise TypeError(f"`benchmark` expected a Benchmark or 'module:attribute', got {type(benchmark).__name__}")
+    _REGISTRY[name] = benchmark
+    for alias, full in (aliases or {}).items():
+        if not full.startswith(f"{name}/"):
+            raise ValueError(f"`aliases` expected full names '{name}/...', got {alias!r}: {full!r}")
+        _ALIASES[alias] = full
+
+
+def benchmark_names() -> list[str]:
+    """The registered benchmarks, sorted."""
+    return sorted(_REGISTRY)
+
+
+def get_benchmark(name: str) -> Benchmark:
+    """The registered benchmark ``name`` (imported on first use)."""
+    if name not in _REGISTRY:
+        raise ValueError(f"`benchmark` expected one of {benchmark_names()}, got {name!r}")
+    entry = _REGISTRY[name]
+    if isinstance(entry, str):
+        module, _, attr = entry.partition(":")
+        entry = getattr(importlib.import_module(module), attr)
+        if inspect.isclass(entry):
+            entry = entry()
+        _REGISTRY[name] = entry
+    return entry
+
+
+def resolve(name: str) -> tuple[Benchmark, tuple[str, ...], bool]:
+    """The benchmark, tasks and whether it is a suite, of ``"<benchmark>/<task or suite>"`` or an alias.
+
+    >>> bench, tasks, suite = resolve("aloha/transfer_cube")  # doctest: +SKIP
+    """
+    if not isinstance(name, str):
+        raise TypeError(f"`task` expected a string such as 'aloha/transfer_cube', got {type(name).__name__}")
+    full = _ALIASES.get(name, name)
+    prefix, _, rest = full.partition("/")
+    if prefix not in _REGISTRY or not rest:
+        known = ", ".join(f"{b}/..." for b in benchmark_names())
+        raise ValueError(f"`task` expected '<benchmark>/<task or suite>' ({known}) or an alias, got {name!r}")
+    bench = get_benchmark(prefix)
+    if rest in bench.suites:
+        return bench, tuple(bench.suites[rest]), True
+    if rest in bench.groups:
+        return bench, tuple(bench.groups[rest]), True
+    if rest in bench.tasks:
+        return bench, (rest,), False
+    suites = sorted({*bench.suites, *bench.groups})
+    raise ValueError(
+        f"`task` expected a {prefix} task or suite ({', '.join(suites) or 'no suites'}; tasks: "
+        f"{', '.join(sorted(bench.tasks)[:8])}{', ...' if len(bench.tasks) > 8 else ''}), got {rest!r}"
+    )
+
+
+# ---------------------------------------------------------------- policies the harness builds
+class _OpenLoop:
+    """Plays a fixed (S, D) plan chunk by chunk, advancing by what the harness executes."""
+
+    def __init__(self, chunk_size: int, steps_per_replan: int | None) -> None:
+        self.chunk_size = chunk_size
+        self.advance = steps_per_replan or chunk_size
+        self._plan: np.ndarray | None = None
+        self._t = 0
+
+    def reset(self) -> None:
+        self._plan, self._t = None, 0
+
+    def _make_plan(self, obs: dict[str, Any]) -> np.ndarray:
+        raise NotImplementedError
+
+    def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
+        if self._plan is None:
+            self._plan = self._make_plan(obs)
+        chunk = self._plan[self._t : self._t + self.chunk_size]
+        if len(chunk) < self.chunk_size:  # past the plan's end: hold its last action
+            chunk = np.concatenate([chunk, np.repeat(self._plan[-1:], self.chunk_size - len(chunk), 0)])
+        self._t += self.advance
+        return chunk
+
+
+class MeanReplayPolicy(_OpenLoop):
+    """Sanity check: the mean action sequence of the demonstrations, ignoring the scene (scores low)."""
+
+    def __init__(self, data: str | Path, chunk_size: int = 100, steps_per_replan: int | None = None) -> None:
+        from beast.data import load_episodes
+
+        super().__init__(chunk_size, steps_per_replan)
+        episodes = load_episodes(data)
+        length = min(len(e) for e in episodes)
+        self.mean = np.mean([e[:length] for e in episodes], axis=0)
+
+    def _make_plan(self, obs: dict[str, Any]) -> np.ndarray:
+        return self.mean
+
+
+def builtin_policy(
+    name: str, task: str, benchmark: str, data: str | None = None, steps_per_replan: int | None = None
+) -> Policy:
+    """A built-in policy for ``task`` of ``benchmark``: ``scripted`` (its expert) or ``mean-replay`` (of ``data``).
+
+    ``steps_per_replan``: what the harness executes of each chunk, so an open-loop plan advances by it.
+    """
+    if name == "scripted":
+        policy = get_benchmark(benchmark).expert(task)
+    elif name == "mean-replay":
+        if data is None:
+            raise ValueError("`data` (demonstrations file) is required for the mean-replay policy")
+        policy = MeanReplayPolicy(data)
+    else:
+        raise ValueError(f"`policy` expected 'scripted' or 'mean-replay', got {name!r}")
+    if isinstance(policy, _OpenLoop) and steps_per_replan is not None:
+        policy.advance = steps_per_replan
+    return policy
+
+
+def same_policy(make: Callable[[], Policy], task: str) -> Policy:
+    """``make()``, whatever the task: a trained policy that reads the task from ``obs["task"]``."""
+    return make()
+
+
+def load_policy(checkpoint: str | Path, **overrides: Any) -> Policy:
+    """Build the policy a checkpoint folder describes in ``policy.json``.
+
+    The file holds ``{"factory": "package.module:callable", "kwargs": {...}}``; the callable is
+    called with ``kwargs`` updated by the ``overrides`` that are not ``None`` (and
+    ``checkpoint_dir=<folder>`` when it takes that argument) and must return an object with
+    ``reset()`` and ``predict_chunk(obs)``.
+    """
+    folder = Path(checkpoint)
+    try:
+        spec = json.loads((folder / POLICY_FILE).read_text())
+        if not (isinstance(spec, dict) and isinstance(spec.get("factory"), str)):
+            raise ValueError(f'expected {{"factory": "module:callable", "kwargs": {{...}}}}, got {spec!r:.80}')
+        if not isinstance(spec.get("kwargs", {}), dict):
+            raise ValueError(f"`kwargs` expected a JSON object, got {spec['kwargs']!r:.80}")
+        module_name, _, attr = spec["factory"].partition(":")
+        factory = getattr(importlib.import_module(module_name), attr)
+    except (OSError, json.JSONDecodeError, KeyError, ValueError, ImportError, AttributeError) as exc:
+        raise ValueError(
+            f"`checkpoint` {folder} expected a readable {POLICY_FILE} naming a policy factory: {exc}"
+        ) from None
+    kwargs = {**spec.get("kwargs", {}), **{k: v for k, v in overrides.items() if v is not None}}
+    if "checkpoint_dir" in inspect.signature(factory).parameters:
+        kwargs["checkpoint_dir"] = str(folder)
+    policy = factory(**kwargs)
+    if not isinstance(policy, Policy):
+        raise TypeError(f"{spec['factory']} returned {type(policy).__name__}, which has no reset()/predict_chunk()")
+    return policy
+
+
+# ---------------------------------------------------------------- the episode loop
+def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a success rate (95% for z = 1.96)."""
+    if trials == 0:
+        return 0.0, 1.0
+    p = successes / trials
+    centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def smoothness(
+    actions: np.ndarray, chunk_starts: Sequence[int], control_hz: float, gripper_dims: Sequence[int] = ()
+) -> dict[str, float]:
+    """Smoothness of an executed action sequence (S, D), gripper DoFs excluded.
+
+    ``mean_squared_jerk``: mean of the squared third finite difference, (units/s^3)^2 at
+    ``control_hz``. ``boundary_jump``: mean absolute change from the last action of a chunk to the
+    first of the next, raw units; ``step_change``: the same between consecutive actions inside
+    chunks, for scale.
+    """
+    nan = {"mean_squared_jerk": math.nan, "boundary_jump": math.nan, "step_change": math.nan}
+    if actions.ndim != 2 or len(actions) < 4:
+        return nan
+    keep = [d for d in range(actions.shape[1]) if d not in gripper_dims]
+    a = actions[:, keep]
+    jerk = np.diff(a, n=3, axis=0) * control_hz**3
+    change = np.abs(np.diff(a, axis=0)).mean(1)  # change[i]: from step i to i + 1
+    boundary = np.zeros(len(change), dtype=bool)
+    boundary[[s - 1 for s in chunk_starts if 0 < s <= len(change)]] = True
+    return {
+        "mean_squared_jerk": float(np.mean(jerk**2)),
+        "boundary_jump": float(change[boundary].mean()) if boundary.any() else math.nan,
+        "step_change": float(change[~boundary].mean()) if (~boundary).any() else math.nan,
+    }
+
+
+@dataclass
+class _Episode:
+    """One episode to run (picklable, for worker processes)."""
+
+    benchmark: str
+    make: Callable[[str], Policy]
+    task: str
+    seed: int
+    steps_per_replan: int | None
+    obs: str
+    cameras: tuple[str, ...] | None
+    image_size: tuple[int, int] | None
+    instruction: str | None
+    video: Path | None = None
+    video_size: tuple[int, int] = (240, 320)
+
+
+def run_episode(job: _Episode) -> dict[str, Any]:
+    """Run one episode; return its seed, task, success, best reward, steps, latency and smoothness."""
+    import torch
+
+    bench = get_benchmark(job.benchmark)
+    policy = job.make(job.task)
+    env = bench.make_env(job.task, obs=job.obs, cameras=job.cameras, image_size=job.image_size)
+    try:
+        obs = env.reset(seed=job.seed)
+        policy.reset()
+        torch.manual_seed(job.seed)  # what a sampling policy (Flow) draws: the episode's seed, with any workers
+        best, t, done, latencies, executed, starts = -math.inf, 0, False, [], [], []
+        frames = [env.video_frame(job.video_size)] if job.video else []
+        while t < bench.episode_steps and best < env.max_reward and not done:
+            seen = obs if job.instruction is None else {**obs, "task": job.instruction}
+            start = time.perf_counter()
+            chunk = np.asarray(policy.predict_chunk(seen), dtype=np.float64)
+            latencies.append(time.perf_counter() - start)
+            if chunk.ndim != 2 or chunk.shape[1] != bench.action_dim or len(chunk) == 0:
+                raise ValueError(
+                    f"`predict_chunk` expected an array of shape (T, {bench.action_dim}), got {chunk.shape}"
+                )
+            starts.append(t)
+            run = chunk[: job.steps_per_replan or len(chunk)]
+            for i, action in enumerate(run):  # only observations that are read are rendered
+                obs, reward, done = env.step(action, render=i == len(run) - 1)
+                executed.append(action)
+                best, t = max(best, reward), t + 1
+                if job.video:
+                    frames.append(env.video_frame(job.video_size))
+                if done or best >= env.max_reward or t >= bench.episode_steps:
+                    break
+        max_reward = env.max_reward
+    finally:
+        env.close()
+    if job.video:
+        from beast.data.video import write_video
+
+        write_video(job.video, np.stack(frames))
+    return {
+        "task": job.task,
+        "seed": job.seed,
+        "max_reward": float(max(best, 0.0)),
+        "success": bool(best >= max_reward),
+        "steps": t,
+        "latency_ms": 1e3 * float(np.mean(latencies)),
+        **smoothness(np.array(executed), starts[1:], bench.control_hz, bench.action_space.gripper_dims),
+    }
+
+
+def run_episodes(
+    run: Callable[[Any], dict[str, Any]], jobs: list[Any], workers: int, description: str, progress: bool = True
+) -> list[dict[str, Any]]:
+    """``run(job)`` for every job, in order, here or in ``workers`` fresh processes, showing progress.
+
+    Every result is a dict with a ``"success"`` entry; the progress line counts them.
+    """
+    from beast._progress import JobProgress
+
+    rows: list[dict[str, Any]] = []
+    with JobProgress(description, len(jobs), enabled=progress) as bar, ExitStack() as stack:
+        if workers > 1:
+            # Fresh interpreters: forking a process whose torch/OpenMP threads have run can deadlock.
+            pool = stack.enter_context(ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")))
+            results = pool.map(run, jobs)
+        else:
+            results = map(run, jobs)
+        wins = 0
+        for row in results:
+            rows.append(row)
+            wins += bool(row["success"])
+            bar.update(len(rows), f"{wins} successes")
+    return rows
+
+
+def _check_int(name: str, value: Any, least: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+        raise ValueError(f"`{name}` expected an int >= {least}, got {value!r}")
+
+
+def evaluate(
+    make: Callable[[str], Policy],
+    task: str | Sequence[str],
+    *,
+    benchmark: str | None = None,
+    episodes: int = 50,
+    seed: int = 1000,
+    steps_per_replan: int | None = None,
+    obs: str = "state",
+    cameras: Sequence[str] | None = None,
+    image_size: tuple[int, int] | None = None,
+    workers: int = 1,
+    out_dir: str | Path | None = None,
+    videos: int = 0,
+    video_size: tuple[int, int] = (240, 320),
+    instruction: str | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run ``episodes`` episodes of every task (seeds ``seed, seed + 1, ...``); return and optionally write the result.
+
+    Parameters
+    ----------
+    make : callable
+        ``make(task)`` builds a fresh policy for a task (in each worker process when ``workers > 1``:
+        it must be picklable, e.g. a ``functools.partial``). Results do not depend on ``workers``.
+    task : str or sequence of str
+        A name :func:`resolve` knows (a task or a suite), or the tasks of ``benchmark``.
+    steps_per_replan : int, optional
+        Actions executed of each chunk (default: all of it).
+    obs, cameras, image_size
+        What the environment observes (``None``: the benchmark's defaults).
+    out_dir : path, optional
+        Writes ``eval.json``, ``eval.png`` and the first ``videos`` episodes as
+        ``videos/<task>_<seed>.mp4`` (``episode_<seed>.mp4`` for one task).
+    instruction : str, optional
+        Given in every observation as ``obs["task"]`` (default: each task's own instruction where
+        the benchmark :attr:`~Benchmark.instructs`, else none).
+    progress : bool
+        A line per finished episode with the successes so far (plain lines every 10 s in a log file).
+
+    Returns
+    -------
+    dict
+        ``per_task`` (success rate, 95 % Wilson interval, mean steps), ``groups`` (the mean success
+        of the benchmark's groups that ran), ``average`` (the mean over tasks), the success rate
+        over all episodes with its interval, ``reward_stages_reached``, smoothness and latency
+        means, and every episode; ``task`` when one task ran.
+    """
+    if isinstance(task, str):
+        if benchmark is not None:
+            bench, tasks = get_benchmark(benchmark), (get_benchmark(benchmark).check_task(task),)
+        else:
+            bench, tasks, _ = resolve(task)
+    else:
+        if benchmark is None:
+            raise ValueError("`benchmark` is required with a list of tasks")
+        bench = get_benchmark(benchmark)
+        tasks = tuple(bench.check_task(t) for t in task)
+        if not tasks or len(set(tasks)) != len(tasks):
+            raise ValueError(f"`task` expected distinct {bench.name} tasks, got {list(task)!r}")
+    for name, value, least in (("episodes", episodes, 1), ("workers", workers, 1), ("videos", videos, 0)):
+        _check_int(name, value, least)
+    _check_int("seed", seed, 0)
+    if steps_per_replan is not None:
+        _check_int("steps_per_replan", steps_per_replan, 1)
+    if videos and out_dir is None:
+        raise ValueError("`videos` needs `out_dir` to write them to")
+    bench.make_env(tasks[0], obs=obs, cameras=cameras, image_size=image_size).close()  # bad options fail here
+    cams = None if cameras is None else tuple(cameras)
+    size = None if image_size is None else tuple(image_size)
+    jobs = []
+    for t in tasks:
+        for i in range(episodes):
+            video = None
+            if i < videos:  # the first `videos` episodes of every task
+                name = f"episode_{seed + i}.mp4" if len(tasks) == 1 else f"{t}_{seed + i}.mp4"
+                video = Path(out_dir) / "videos" / name
+            said = instruction if instruction is not None or not bench.instructs else bench.instruction(t)
+            jobs.append(_Episode(bench.name, make, t, seed + i, steps_per_replan, obs, cams, size, said, video,
+                                 tuple(video_size)))  # fmt: skip
+    start = time.perf_counter()
+    label = tasks[0] if len(tasks) == 1 else f"{len(tasks)} {bench.name} tasks"
+    rows = run_episodes(run_episode, jobs, workers, f"eval {label}", progress)
+    result = summarise(rows, bench, tasks, episodes, seed, steps_per_replan)
+    result.update(wall_seconds=time.perf_counter() - start, instruction=instruction)
+    if out_dir is not None:
+        from beast._io import write_json_atomic
+
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(out / "eval.json", result)
+        _plot(result, out / "eval.png")
+    return result
+
+
+def summarise(
+    rows: list[dict[str, Any]],
+    bench: Benchmark,
+    tasks: Sequence[str],
+    episodes: int,
+    seed: int,
+    steps_per_replan: int | None,
+) -> dict[str, Any]:
+    """The result :func:`evaluate` returns, from its episodes' rows."""
+    per_task = {}
+    for t in tasks:
+        mine = [r for r in rows if r["task"] == t]
+        wins = sum(r["success"] for r in mine)
+        per_task[t] = {"success_rate": wins / len(mine), "success_rate_95ci": list(wilson_interval(wins, len(mine))),
+                       "mean_steps": float(np.mean([r["steps"] for r in mine]))}  # fmt: skip
+    groups = {
+        g: float(np.mean([per_task[t]["success_rate"] for t in members if t in per_task]))
+        for g, members in bench.groups.items()
+        if any(t in per_task for t in members)
+    }
+    wins = sum(r["success"] for r in rows)
+    rewards = np.array([r["max_reward"] for r in rows])
+    result: dict[str, Any] = {"benchmark": bench.name}
+    if len(tasks) == 1:
+        result["task"] = tasks[0]
+    smooth = ("mean_squared_jerk", "boundary_jump", "step_change")
+    result.update(
+        tasks=list(tasks),
+        episodes=len(rows),
+        episodes_per_task=episodes,
+        success_rate=wins / len(rows),
+        success_rate_95ci=list(wilson_interval(wins, len(rows))),
+        average=float(np.mean([v["success_rate"] for v in per_task.values()])),
+        groups=groups,
+        per_task=per_task,
+        reward_stages_reached={str(k): float(np.mean(rewards >= k)) for k in range(1, bench.reward_stages + 1)},
+        mean_max_reward=float(rewards.mean()),
+        policy_latency_ms=float(np.mean([r["latency_ms"] for r in rows])),
+        **{k: _nanmean([r[k] for r in rows]) for k in smooth},
+        seeds=[seed, seed + episodes - 1],
+        steps_per_replan=steps_per_replan,
+        per_episode=rows,
+    )
+    return result
+
+
+def _nanmean(values: list[float]) -> float:
+    finite = [v for v in values if math.isfinite(v)]
+    return float(np.mean(finite)) if finite else math.nan
+
+
+def _plot(result: dict[str, Any], path: Path) -> None:
+    from beast._plotting import pyplot
+
+    plt = pyplot("the evaluation plot")
+    names = result["tasks"]
+    rates = [100 * result["per_task"][t]["success_rate"] for t in names]
+    low = [100 * result["per_task"][t]["success_rate_95ci"][0] for t in names]
+    high = [100 * result["per_task"][t]["success_rate_95ci"][1] for t in names]
+    fig, ax = plt.subplots(figsize=(max(4, 0.28 * len(names) + 2), 4))
+    ax.bar(range(len(names)), rates, yerr=[np.subtract(rates, low), np.subtract(high, rates)], capsize=2)
+    ax.set_xticks(range(len(names)), names, rotation=90 if len(names) > 3 else 0, fontsize=7)
+    ax.set_ylim(0, 105)
+    ax.set_ylabel("success (%), 95 % Wilson interval")
+    title = f"{result['benchmark']}, {result['episodes_per_task']} episodes per task"
+    ax.set_title(f"{title}: average {100 * result['average']:.1f} %")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------- recording
+def record_demonstrations(
+    benchmark: str | Benchmark,
+    tasks: Sequence[str],
+    episodes: int,
+    out: str | Path,
+    *,
+    obs: str = "state",
+    cameras: Sequence[str] | None = None,
+    image_size: tuple[int, int] | None = None,
+    seed: int = 0,
+    noise: float = 0.0,
+    progress: bool = True,
+) -> dict[str, dict[str, int]]:
+    """``episodes`` successful expert episodes per task into one ACT-layout HDF5 file, each with its instruction.
+
+    Attempt ``k`` of a task uses seed ``seed + k``; failures are discarded and counted, at most
+    ``2 * episodes + 10`` attempts per task. One environment per task serves all its attempts.
+    The file's attributes hold the tasks, fps, observation kind, kept seeds, attempts, package
+    versions and the benchmark's action space (``action_space``, read back by
+    :func:`~beast.data.read_action_space`). Written atomically. Returns ``{task: {"kept": n,
+    "attempts": m}}``.
+    """
+    from beast._progress import JobProgress
+    from beast.data.hdf5 import ACTION_SPACE_ATTR, write_episodes
+
+    bench = get_benchmark(benchmark) if isinstance(benchmark, str) else benchmark
+    names = [bench.check_task(t) for t in tasks]
+    if not names or len(set(names)) != len(names):
+        raise ValueError(f"`tasks` expected distinct {bench.name} tasks, got {list(tasks)!r}")
+    _check_int("episodes", episodes, 1)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**31 - 3 * episodes - 10:
+        raise ValueError(f"`seed` expected an int in [0, 2**31) with every attempt, got {seed!r}")
+    if not (isinstance(noise, (int, float)) and not isinstance(noise, bool) and math.isfinite(noise) and noise >= 0):
+        raise ValueError(f"`noise` expected a finite number >= 0, got {noise!r}")
+    if noise and not bench.takes_noise:
+        raise ValueError(f"`noise` applies to benchmarks with noisy scripts (ALOHA); {bench.name} takes none")
+    bench.make_env(names[0], obs=obs, cameras=cameras, image_size=image_size).close()  # bad options fail here
+    kept, counts, seeds = [], {}, []
+    label = names[0] if len(names) == 1 else f"{len(names)} {bench.name} tasks"
+    with JobProgress(f"recording {label}", episodes * len(names), enabled=progress) as bar:
+        for task in names:
+            ok = attempts = 0
+            env = bench.make_env(task, obs=obs, cameras=cameras, image_size=image_size)
+            try:
+                while ok < episodes and attempts < 2 * episodes + 10:
+                    episode = bench.demonstration(env, task, seed + attempts, noise=noise)
+                    if episode is not None:
+                        kept.append(episode)
+                        seeds.append(seed + attempts)
+                        ok += 1
+                        bar.update(len(kept), f"{task}: {ok}/{attempts + 1}")
+                    attempts += 1
+            finally:
+                env.close()
+            counts[task] = {"kept": ok, "attempts": attempts}
+    versions = {f"version_{p}": v for p, v in {**bench.versions(), "beast-tokenizer": _version()}.items()}
+    attrs: dict[str, Any] = dict(task=",".join(names), fps=bench.control_hz, obs=obs, seeds=np.array(seeds))
+    attrs.update(benchmark=bench.name, attempts=sum(c["attempts"] for c in counts.values()), **versions)
+    if noise:
+        attrs["noise"] = noise
+    if len(names) == 1 and bench.instruction(names[0]):
+        attrs["instruction"] = bench.instruction(names[0])
+    attrs[ACTION_SPACE_ATTR] = bench.action_space.to_json()
+    if kept:
+        write_episodes(out, kept, attrs)
+    return counts
+
+
+def _version() -> str:
+    try:
+        return md.version("beast-tokenizer")
+    except md.PackageNotFoundError:
+        return "unknown"
+
+
+register_benchmark(
+    "aloha",
+    "beast.envs.aloha_benchmark:AlohaBenchmark",
+    aliases={t: f"aloha/{t}" for t in ("transfer_cube", "insertion")},
+)
+register_benchmark(
+    "metaworld",
+    "beast.envs.metaworld:MetaWorldBenchmark",
+    aliases={f"metaworld-{s}": f"metaworld/{s}" for s in ("mt10", "mt50", "easy", "medium", "hard", "very_hard")},
+)
