@@ -45,4 +45,7 @@ def demos_h5(tmp_path_factory):
     from beast.data.hdf5 import write_episodes
 
     path = tmp_path_factory.mktemp("demos") / "tiny.h5"
-    return write_episodes(path, _tiny_demonstrations(), {"task": "transfer_cube", "fps": 50})
+    from beast.action_space import ActionSpace
+
+    space = ActionSpace(kind="absolute", gripper_dims=(6, 13)).to_json()  # what beast record-demos stores for ALOHA
+    return write_episodes(path, _tiny_demonstrations(), {"task": "transfer_cube", "fps": 50, "action_space": space})

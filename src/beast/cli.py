@@ -15,6 +15,7 @@ import math
 import os
 import sys
 import traceback
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Any
@@ -98,6 +99,16 @@ def _quiet_hub_logs(args: Sequence[str]) -> None:
         logging.getLogger(name).setLevel(logging.ERROR if quiet else logging.WARNING)  # if it already is
 
 
+def _one_line_warning(message: Warning | str, category: type[Warning], *args: Any, **kwargs: Any) -> None:
+    """Warnings of the package as one ``warning: ...`` line on stderr (others as Python prints them)."""
+    from beast.action_space import MissingActionSpaceWarning
+
+    if issubclass(category, MissingActionSpaceWarning):
+        typer.echo(f"warning: {_one_line(str(message))}", err=True)
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, *args, **kwargs))
+
+
 class _ErrorBoundary(TyperGroup):
     """The ``beast`` group: every user error becomes one ``error: ...`` line on stderr and a non-zero exit."""
 
@@ -106,7 +117,9 @@ class _ErrorBoundary(TyperGroup):
         _state["debug"] = False
         _quiet_hub_logs(sys.argv[1:] if args is None else args)
         try:
-            result = super().main(args, prog_name, standalone_mode=False, **extra)
+            with warnings.catch_warnings():
+                warnings.showwarning = _one_line_warning
+                result = super().main(args, prog_name, standalone_mode=False, **extra)
             code = result if isinstance(result, int) else 0
         except typer.Abort:
             typer.echo("error: aborted", err=True)
@@ -437,13 +450,15 @@ def _check_trained_for(checkpoint: Path, bench: Any) -> None:
 def train_policy(
     ctx: typer.Context,
     policy: Annotated[
-        str, typer.Option(help="act, beast-act, beast-d, beast-f, flow or beast-flow (see beast.policies).")
+        str, typer.Option(help="A registered policy: act, beast-act, beast-d, beast-f, flow, ... (`beast policies`).")
     ],
     data: Annotated[Path, typer.Option(help="Demonstrations: ACT-layout HDF5 or a LeRobot v3 folder.")],
     out: Annotated[Path, typer.Option(help="Run folder (checkpoints, configs, metrics.csv, loss.png).")],
     steps: Annotated[int | None, typer.Option(help="Total optimiser steps (default: the preset's).")] = None,
     resume: Annotated[bool, typer.Option(help="Continue the run in --out from its newest checkpoint.")] = False,
-    preset: Annotated[str, typer.Option(help="default (ACT's published), cpu or paper.")] = "default",
+    preset: Annotated[
+        str, typer.Option(help="A preset of the policy: default, cpu, paper (`beast policies`).")
+    ] = "default",
     config: Annotated[
         Path | None, typer.Option(help='JSON {"train": {...}, "policy": {...}} applied over the preset.')
     ] = None,
@@ -497,13 +512,27 @@ def pipeline(
     run_pipeline(out, settings, console)
 
 
+@app.command("policies")
+def list_policies() -> None:
+    """The registered policies: name, what it predicts, its presets and its `bench-inference` rows."""
+    from rich.markup import escape
+
+    from beast.policies import POLICIES
+
+    for name, spec in sorted(POLICIES.items()):
+        console.print(f"[bold]{name}[/bold]: {escape(spec.summary)}")
+        console.print(
+            f"    presets: {', '.join(sorted(spec.presets))}; bench-inference: {', '.join(spec.bench_variants())}"
+        )
+
+
 @app.command("bench-inference")
 def bench_inference(
     policies: Annotated[
         str,
         typer.Option(
-            help="Comma-separated: act, beast-act, beast-d, beast-d-ar, binning-ar, beast-f, beast-f-ar, "
-            "flow-k1, flow-k5, flow-k10, beast-flow-k1, beast-flow-k5, beast-flow-k10."
+            help="Comma-separated rows the policies declare (`beast policies` lists them): act, beast-act, beast-d, "
+            "beast-d-ar, binning-ar, beast-f, beast-f-ar, flow-k1, ..., beast-flow-k10."
         ),
     ] = "act,beast-act,beast-d,beast-d-ar,binning-ar",
     preset: Annotated[str, typer.Option(help="Policy sizes: cpu, default (the papers') or paper (BEAST-F).")] = "cpu",

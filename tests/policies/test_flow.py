@@ -210,7 +210,7 @@ def test_needs_a_matching_fitted_tokenizer():
         FlowPolicy(cfg, None)
     with pytest.raises(ValueError, match="`tokenizer` expected a fitted BeastTokenizer"):
         FlowPolicy(cfg, BeastTokenizer(14, CHUNK, 7))
-    with pytest.raises(ValueError, match="`tokenizer` expected a fitted BeastTokenizer"):
+    with pytest.raises(ValueError, match="`tokenizer` expected a fitted tokenizer"):
         FlowPolicy(cfg, BeastTokenizer(14, CHUNK, 6))  # not fitted
     FlowPolicy(FlowConfig(chunk_size=CHUNK, env_state_dim=7, d_model=32, n_layer=1, n_head=4))  # Flow needs none
 

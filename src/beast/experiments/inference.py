@@ -24,27 +24,27 @@ from beast._io import write_json_atomic
 from beast.data.chunks import move_batch
 from beast.experiments.timing import median_seconds
 
-__all__ = ["VARIANTS", "InferenceBenchSettings", "run_inference_benchmark"]
+__all__ = ["InferenceBenchSettings", "inference_variants", "run_inference_benchmark"]
 
-# name -> (policy, config overrides, label)
-VARIANTS: dict[str, tuple[str, dict[str, Any], str]] = {
-    "act": ("act", {}, "ACT"),
-    "beast-act": ("beast-act", {}, "BEAST-ACT"),
-    "beast-d": ("beast-d", {}, "BEAST-D (PD)"),
-    "beast-d-ar": ("beast-d", {"decoding": "autoregressive"}, "BEAST-D (AR)"),
-    "binning-ar": ("beast-d", {"action_tokens": "binning", "decoding": "autoregressive"}, "Binning-AR"),
-    "beast-f": ("beast-f", {}, "BEAST-F (PD)"),
-    "beast-f-ar": ("beast-f", {"decoding": "autoregressive"}, "BEAST-F (AR)"),
-    **{f"flow-k{k}": ("flow", {"num_flow_steps": k}, f"Flow (K={k})") for k in (1, 5, 10)},
-    **{f"beast-flow-k{k}": ("beast-flow", {"num_flow_steps": k}, f"BEAST-Flow (K={k})") for k in (1, 5, 10)},
-}
+
+def inference_variants() -> dict[str, tuple[str, dict[str, Any], str]]:
+    """Every row the benchmark can time, ``{row: (policy, config overrides, label)}``, as the policies declare them."""
+    from beast.policies import POLICIES
+
+    return {
+        row: (name, dict(overrides), label)
+        for name, spec in POLICIES.items()
+        for row, (overrides, label) in spec.bench_variants().items()
+    }
+
+
 DEFAULT_POLICIES = ("act", "beast-act", "beast-d", "beast-d-ar", "binning-ar")
 
 
 @dataclass
 class InferenceBenchSettings(ConfigMixin):
     """Args:
-    policies: names of :data:`VARIANTS`.
+    policies: rows of :func:`inference_variants` (what each policy folder declares).
     preset: the policies' size preset (``"cpu"``, ``"default"``: the papers' sizes, or ``"paper"``;
         a policy without it uses its ``"default"``).
     obs: ``"state"`` (joints + 7-D object pose) or ``"pixels"`` (``cameras`` at ``image_size``);
@@ -81,9 +81,10 @@ class InferenceBenchSettings(ConfigMixin):
             torch.device(self.device)
         except RuntimeError:
             raise ValueError(f"`device` expected 'cpu', 'cuda', 'cuda:<index>', ..., got {self.device!r}") from None
-        unknown = sorted(set(self.policies) - set(VARIANTS))
+        known = inference_variants()
+        unknown = sorted(set(self.policies) - set(known))
         if unknown:
-            raise ValueError(f"`policies` expected names of {sorted(VARIANTS)}, got {unknown}")
+            raise ValueError(f"`policies` expected names of {sorted(known)}, got {unknown}")
         if self.amp not in ("none", "bf16"):
             raise ValueError(f"`amp` expected 'none' or 'bf16', got {self.amp!r}")
         if self.batch_size < 1 or self.repeats < 1:
@@ -91,22 +92,25 @@ class InferenceBenchSettings(ConfigMixin):
 
 
 def _build(name: str, s: InferenceBenchSettings) -> tuple[torch.nn.Module, dict[str, torch.Tensor]]:
+    from beast._config import field_types
     from beast.data import smooth_chunks
-    from beast.policies import build_policy, fit_tokenizer
-    from beast.training import PRESETS, make_configs
+    from beast.policies import build_policy, fit_tokenizer, policy_spec
+    from beast.training import make_configs
 
-    policy, overrides, _ = VARIANTS[name]
-    fields = {"obs": "pixels" if policy == "beast-f" else s.obs, "env_state_dim": 7, "cameras": list(s.cameras),
+    policy, overrides, _ = inference_variants()[name]
+    spec = policy_spec(policy)
+    has = field_types(spec.config_class)
+    fields = {"obs": "pixels" if spec.pixels_only else s.obs, "env_state_dim": 7, "cameras": list(s.cameras),
               "image_size": list(s.image_size), "action_dim": s.action_dim, "state_dim": s.action_dim}  # fmt: skip
     if s.chunk_size is not None:
         fields["chunk_size"] = s.chunk_size
-    if s.num_basis is not None and policy not in ("act", "flow"):
+    if s.num_basis is not None and "num_basis" in has:
         fields["num_basis"] = s.num_basis
-    if s.vlm is not None and policy == "beast-f":
+    if s.vlm is not None and "vlm" in has:
         fields["vlm"] = s.vlm
     fields.update(overrides)
     fields.update(s.extra.get(name, {}))
-    preset = s.preset if s.preset in PRESETS[policy] else "default"
+    preset = s.preset if s.preset in spec.presets else "default"
     cfg, _ = make_configs(policy, preset=preset, overrides={f"policy.{k}": v for k, v in fields.items()})
     actions = smooth_chunks(64, cfg.chunk_size, cfg.action_dim, seed=0).reshape(-1, cfg.action_dim)
     model = build_policy(cfg, fit_tokenizer(cfg, actions)).to(s.device).eval()
@@ -122,17 +126,12 @@ def _build(name: str, s: InferenceBenchSettings) -> tuple[torch.nn.Module, dict[
 
 
 def _row(name: str, model: torch.nn.Module, seconds: float, batch_size: int) -> dict[str, Any]:
+    from beast.policies import policy_spec
+
     cfg = model.config
-    policy, _, label = VARIANTS[name]
-    if policy in ("beast-d", "beast-f"):
-        outputs, passes = f"{cfg.num_action_tokens} tokens", 1 if cfg.decoding == "parallel" else cfg.num_action_tokens
-    elif policy == "beast-act":
-        outputs, passes = f"{cfg.num_basis} control points", 1
-    elif policy in ("flow", "beast-flow"):  # the observation once, then K passes over the generated tokens
-        what = "actions" if policy == "flow" else "control points"
-        outputs, passes = f"{cfg.num_generated_tokens} {what} x {cfg.num_flow_steps} steps", 1 + cfg.num_flow_steps
-    else:
-        outputs, passes = f"{cfg.chunk_size} actions", 1
+    policy, _, label = inference_variants()[name]
+    describe = policy_spec(policy).outputs
+    outputs, passes = describe(cfg) if describe is not None else (f"{cfg.chunk_size} actions", 1)
     return dict(
         name=name,
         label=label,
@@ -219,7 +218,10 @@ def _device_name(device: str) -> str:
 def markdown(result: dict[str, Any]) -> str:
     """The rows as a Markdown table."""
     s = result["settings"]
-    is_f = [VARIANTS[p][0] == "beast-f" for p in s["policies"]]
+    from beast.policies import policy_spec
+
+    variants = inference_variants()
+    is_f = [policy_spec(variants[p][0]).pixels_only for p in s["policies"]]
     obs = "pixels" if all(is_f) else s["obs"]
     obs += " (BEAST-F: pixels)" if obs == "state" and any(is_f) else ""
     lines = [

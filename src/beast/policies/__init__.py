@@ -1,8 +1,10 @@
 """Policies built on BEAST, one folder each (LeRobot style: ``configuration_*.py`` + ``modeling_*.py``).
 
-:data:`POLICIES` names every trainable policy; ``beast train --policy NAME`` and
-:func:`from_pretrained` / :func:`load_trained_policy` (a run folder of ``beast train``) go
-through it. Presets and :func:`~beast.training.make_configs` are in :mod:`beast.training`.
+:data:`POLICIES` names every trainable policy; each folder registers its own
+(:func:`register_policy`: config, module, tokenizer, presets, inference-benchmark rows).
+``beast train --policy NAME``, ``beast policies``, :func:`~beast.training.make_configs`,
+``beast bench-inference`` and :func:`from_pretrained` / :func:`load_trained_policy` (a run
+folder of ``beast train``) read it.
 
 * ``act``: ACT (Zhao et al. 2023), predicting T actions.
 * ``beast-act``: the same network predicting N continuous BEAST tokens.
@@ -17,7 +19,15 @@ through it. Presets and :func:`~beast.training.make_configs` are in :mod:`beast.
 
 from beast.policies.executor import ChunkExecutor
 from beast.policies.pretrained import from_pretrained, load_trained_policy
-from beast.policies.registry import POLICIES, PolicySpec, build_policy, fit_tokenizer, load_policy_tokenizer
+from beast.policies.registry import (
+    POLICIES,
+    PolicySpec,
+    build_policy,
+    fit_tokenizer,
+    load_policy_tokenizer,
+    policy_spec,
+    register_policy,
+)
 
 __all__ = [
     "POLICIES",
@@ -28,4 +38,6 @@ __all__ = [
     "from_pretrained",
     "load_policy_tokenizer",
     "load_trained_policy",
+    "policy_spec",
+    "register_policy",
 ]

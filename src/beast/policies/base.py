@@ -15,8 +15,16 @@ from torch import nn
 from beast.action_space import start_action
 from beast.models.standardizer import Standardizer
 from beast.policies.config import PolicyConfig
+from beast.tokenizer import BeastTokenizer
 
-__all__ = ["ChunkPolicy", "decoded_action_l1", "images_to_float"]
+__all__ = ["ChunkPolicy", "continuous_tokenizer", "decoded_action_l1", "images_to_float"]
+
+
+def continuous_tokenizer(config: Any) -> BeastTokenizer:
+    """The BEAST tokenizer of a policy that predicts continuous control points (BEAST-ACT, BEAST-Flow)."""
+    return BeastTokenizer(
+        config.action_dim, config.chunk_size, config.num_basis, degree=config.degree, gripper_dims=config.gripper_dims
+    )
 
 
 def images_to_float(images: torch.Tensor) -> torch.Tensor:
@@ -48,7 +56,42 @@ class ChunkPolicy(nn.Module):
 
     ``action_norm`` standardises actions where a policy needs mean/std units (ACT's regression
     target, the L1 the token policies report).
+
+    The contract every policy module keeps (``beast train``, :class:`~beast.policies.ChunkExecutor`,
+    the evaluation and the LeRobot plugin rely on it):
+
+    * ``__init__(config, tokenizer)``: ``tokenizer`` is what the policy's registry entry makes,
+      fitted (``None`` for policies without one), checked by :meth:`check_tokenizer`;
+    * ``forward(batch) -> (loss, {name: float})`` on a batch of :class:`~beast.data.ChunkDataset`;
+    * :meth:`predict_action_chunk`.
     """
+
+    def predict_action_chunk(
+        self,
+        batch: dict[str, Any],
+        init_action: torch.Tensor | None = None,
+        init_velocity: torch.Tensor | None = None,
+        *,
+        return_valid: bool = False,
+    ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+        """Raw action chunks (B, T, D) for a batch of observations; with ``return_valid`` also (B,) bool.
+
+        ``init_action`` (B, D): the last executed actions, where a BEAST policy fixes the first
+        control point (default :meth:`start_action`: nothing executed yet); ``init_velocity``
+        (B, D), raw units per second, also fixes the second (C1). Policies without a spline ignore
+        both. A chunk marked invalid (a FAST sequence that does not decode) is never executed.
+        """
+        raise NotImplementedError
+
+    def check_tokenizer(self, tokenizer: Any, expected: Any) -> None:
+        """Refuse a ``tokenizer`` other than ``expected``'s type and config, fitted (``expected=None``: none needed)."""
+        if expected is None:
+            return
+        if tokenizer is None or type(tokenizer) is not type(expected) or tokenizer.config != expected.config:
+            got = "None" if tokenizer is None else f"{type(tokenizer).__name__}({getattr(tokenizer, 'config', '?')})"
+            raise ValueError(f"`tokenizer` expected a fitted {type(expected).__name__}({expected.config}), got {got}")
+        if not tokenizer.is_fitted:
+            raise ValueError("`tokenizer` expected a fitted tokenizer (call fit on the training actions)")
 
     def __init__(self, config: PolicyConfig) -> None:
         super().__init__()

@@ -110,5 +110,13 @@ class PolicyConfig(ConfigMixin):
                 f"`num_basis` expected in [degree + 1 = {degree + 1}, chunk_size = {self.chunk_size}], got {num_basis}"
             )
 
+    def language_from_data(self, tasks: tuple[str, ...]) -> dict[str, Any]:
+        """The language fields ``beast train`` sets from the data's instructions (``tasks``, sorted).
+
+        The base has none; language-conditioned configs fill what the user left empty (their
+        ``tasks`` from all of them, their ``instruction`` from a single one).
+        """
+        return {}
+
     def updated(self: C, **changes: Any) -> C:
         return replace(self, **changes)

@@ -1,13 +1,22 @@
-"""Names and builders of the trainable policies: config class, module, action tokenizer.
+"""The registry of trainable policies: each policy folder declares its :class:`PolicySpec` and registers it.
 
-Presets and the configs built from them are in :mod:`beast.training.presets`; trained policies
-are loaded by :mod:`beast.policies.pretrained`.
+A spec holds everything the rest of the package needs to know about a policy: its config class,
+how to build the module, its action tokenizer, its presets (``beast train --preset``), its
+variants for ``beast bench-inference`` and a one-line summary for the command line's help. The
+CLI, :func:`~beast.training.make_configs`, the inference benchmark and
+:func:`~beast.policies.from_pretrained` read it from here; nothing else lists the policies.
+
+Adding a policy: a folder ``beast/policies/<name>/`` with ``configuration_<name>.py``,
+``modeling_<name>.py`` and a ``register_policy(PolicySpec(...))`` call in its ``__init__.py``,
+plus its folder name in :data:`BUILTIN_FOLDERS` (or, outside this package, an import of your
+module before use). docs/architecture.md walks through it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+import importlib
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -17,42 +26,119 @@ from torch import nn
 from beast._base import TokenizerBase
 from beast.baselines import FastTokenizer
 from beast.data.chunks import ChunkDataset
-from beast.policies.act import ACTConfig, ACTPolicy, BeastACTConfig
-from beast.policies.beast_d import BeastDConfig, BeastDPolicy
-from beast.policies.beast_f import BeastFConfig, BeastFPolicy
-from beast.policies.flow import BeastFlowConfig, FlowConfig, FlowPolicy
-from beast.policies.tokens import make_tokenizer
-from beast.tokenizer import BeastTokenizer
 
-__all__ = ["POLICIES", "PolicySpec", "build_policy", "fit_tokenizer", "load_policy_tokenizer", "policy_spec"]
+__all__ = [
+    "BUILTIN_FOLDERS",
+    "POLICIES",
+    "PolicySpec",
+    "build_policy",
+    "fit_tokenizer",
+    "load_policy_tokenizer",
+    "policy_spec",
+    "register_policy",
+]
+
+# The folders of beast/policies/ whose __init__ registers policies (imported on first use of the registry).
+BUILTIN_FOLDERS = ("act", "beast_d", "beast_f", "flow")
+
+Presets = Mapping[str, Mapping[str, Mapping[str, Any]]]  # preset -> {"train": {...}, "policy": {...}}
+
+
+def _no_tokenizer(config: Any) -> None:
+    return None
 
 
 @dataclass(frozen=True)
 class PolicySpec:
-    """A trainable policy: its config class, how to build the module, and its action tokenizer.
+    """A trainable policy.
 
-    ``tokenizer(config)`` returns the unfitted tokenizer the policy needs, or ``None``.
+    Parameters
+    ----------
+    name : str
+        ``beast train --policy NAME``; also the ``type`` its config class writes.
+    config_class : type
+        A :class:`~beast.policies.config.PolicyConfig` subclass.
+    build : callable
+        ``build(config, tokenizer) -> nn.Module``, the module randomly initialised.
+    tokenizer : callable
+        ``tokenizer(config)``: the unfitted action tokenizer the policy needs, or ``None``.
+    presets : mapping
+        ``{preset: {"train": {...}, "policy": {...}}}``; ``"default"`` at least.
+    summary : str
+        One line for help texts.
+    variants : mapping
+        ``beast bench-inference`` rows: ``{row name: (policy config overrides, label)}``
+        (default: one row named after the policy).
+    outputs : callable, optional
+        ``outputs(config) -> (what one chunk's prediction outputs, forward passes per chunk)``.
+    pixels_only : bool
+        The policy reads camera images only (BEAST-F).
     """
 
+    name: str
     config_class: type
     build: Callable[[Any, TokenizerBase | None], nn.Module]
-    tokenizer: Callable[[Any], TokenizerBase | None]
+    tokenizer: Callable[[Any], TokenizerBase | None] = _no_tokenizer
+    presets: Presets = field(default_factory=dict)
+    summary: str = ""
+    variants: Mapping[str, tuple[Mapping[str, Any], str]] = field(default_factory=dict)
+    outputs: Callable[[Any], tuple[str, int]] | None = None
+    pixels_only: bool = False
+
+    def __post_init__(self) -> None:
+        kind = self.config_class.__dataclass_fields__["type"].default
+        if kind != self.name:
+            raise ValueError(f"`config_class` {self.config_class.__name__} writes type {kind!r}, not {self.name!r}")
+        if "default" not in self.presets:
+            raise ValueError(f"`presets` of {self.name!r} expected a 'default' preset, got {sorted(self.presets)}")
+
+    def bench_variants(self) -> dict[str, tuple[Mapping[str, Any], str]]:
+        """The rows ``beast bench-inference`` offers for this policy."""
+        return dict(self.variants) or {self.name: ({}, self.name)}
 
 
-def _continuous_tokenizer(config: BeastACTConfig | BeastFlowConfig) -> BeastTokenizer:
-    return BeastTokenizer(
-        config.action_dim, config.chunk_size, config.num_basis, degree=config.degree, gripper_dims=config.gripper_dims
-    )
+class _Registry(Mapping[str, PolicySpec]):
+    """Policy name -> :class:`PolicySpec`; the built-in folders register themselves on first access."""
+
+    def __init__(self) -> None:
+        self._specs: dict[str, PolicySpec] = {}
+        self._loaded = False
+
+    def _load(self) -> None:
+        if not self._loaded:
+            self._loaded = True
+            for folder in BUILTIN_FOLDERS:
+                importlib.import_module(f"beast.policies.{folder}")
+
+    def add(self, spec: PolicySpec) -> None:
+        self._specs[spec.name] = spec
+
+    def __getitem__(self, name: str) -> PolicySpec:
+        self._load()
+        return self._specs[name]
+
+    def __iter__(self) -> Iterator[str]:
+        self._load()
+        return iter(self._specs)
+
+    def __len__(self) -> int:
+        self._load()
+        return len(self._specs)
+
+    def __repr__(self) -> str:
+        return f"POLICIES({sorted(self)})"
 
 
-POLICIES: dict[str, PolicySpec] = {
-    "act": PolicySpec(ACTConfig, ACTPolicy, tokenizer=lambda config: None),
-    "beast-act": PolicySpec(BeastACTConfig, ACTPolicy, tokenizer=_continuous_tokenizer),
-    "beast-d": PolicySpec(BeastDConfig, BeastDPolicy, tokenizer=make_tokenizer),
-    "beast-f": PolicySpec(BeastFConfig, BeastFPolicy, tokenizer=make_tokenizer),
-    "flow": PolicySpec(FlowConfig, FlowPolicy, tokenizer=lambda config: None),
-    "beast-flow": PolicySpec(BeastFlowConfig, FlowPolicy, tokenizer=_continuous_tokenizer),
-}
+POLICIES: Mapping[str, PolicySpec] = _Registry()
+"""Every registered policy by name (``act``, ``beast-act``, ``beast-d``, ``beast-f``, ``flow``, ``beast-flow``, ...)."""
+
+
+def register_policy(spec: PolicySpec) -> PolicySpec:
+    """Make ``spec`` known by its name (registering a name again replaces it); returns it."""
+    if not isinstance(spec, PolicySpec):
+        raise TypeError(f"`spec` expected a PolicySpec, got {type(spec).__name__}")
+    POLICIES.add(spec)  # type: ignore[attr-defined]
+    return spec
 
 
 def policy_spec(policy: str) -> PolicySpec:
@@ -91,6 +177,6 @@ def load_policy_tokenizer(config: Any, folder: str | Path) -> TokenizerBase | No
     return None if tok is None else type(tok).from_pretrained(folder)
 
 
-def build_policy(config: Any, tokenizer: BeastTokenizer | None = None) -> nn.Module:
+def build_policy(config: Any, tokenizer: TokenizerBase | None = None) -> nn.Module:
     """The module of a policy config (randomly initialised)."""
     return policy_spec(config.type).build(config, tokenizer)

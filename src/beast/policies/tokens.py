@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import torch
 import torch.nn.functional as F
@@ -25,7 +25,7 @@ from beast.policies.base import ChunkPolicy
 from beast.policies.config import PolicyConfig
 from beast.tokenizer import BeastTokenizer
 
-__all__ = ["IGNORE", "ActionTokensConfig", "DiscreteTokenizer", "TokenPolicy", "make_tokenizer"]
+__all__ = ["IGNORE", "ActionTokensConfig", "DiscreteTokenizer", "TokenPolicy", "make_tokenizer", "token_outputs"]
 
 IGNORE = -100  # target of padded FAST positions (cross-entropy's ignore_index)
 DiscreteTokenizer = BeastTokenizer | BinningTokenizer | FastTokenizer  # what a TokenPolicy classifies
@@ -70,6 +70,13 @@ class ActionTokensConfig(PolicyConfig):
             raise ValueError("`decoding` expected 'autoregressive' with action_tokens='fast' (its length varies)")
         if self.action_tokens == "beast":
             self.check_num_basis()
+
+    def language_from_data(self, tasks: tuple[str, ...]) -> dict[str, Any]:
+        """``instruction`` from single-task data (see :meth:`PolicyConfig.language_from_data`)."""
+        changes = dict(super().language_from_data(tasks))
+        if len(tasks) == 1 and not self.instruction:
+            changes["instruction"] = tasks[0]
+        return changes
 
     @property
     def slots(self) -> int:
@@ -119,12 +126,7 @@ class TokenPolicy(ChunkPolicy):
 
     def __init__(self, config: ActionTokensConfig, tokenizer: DiscreteTokenizer | None) -> None:
         super().__init__(config)
-        expected = make_tokenizer(config)
-        if tokenizer is None or type(tokenizer) is not type(expected) or tokenizer.config != expected.config:
-            got = "None" if tokenizer is None else f"{type(tokenizer).__name__}({tokenizer.config})"
-            raise ValueError(f"`tokenizer` expected a fitted {type(expected).__name__}({expected.config}), got {got}")
-        if not tokenizer.is_fitted:
-            raise ValueError("`tokenizer` expected a fitted tokenizer (call fit on the training actions)")
+        self.check_tokenizer(tokenizer, make_tokenizer(config))
         self.tokenizer = tokenizer
         self.eos = tokenizer.vocab_size if config.action_tokens == "fast" else None
         self.num_classes = tokenizer.vocab_size + (self.eos is not None)
@@ -267,3 +269,9 @@ class TokenPolicy(ChunkPolicy):
             init_action = self.start_action(batch)
         chunk, valid = self.decode_tokens(tokens, init_action, init_velocity)
         return (chunk, valid) if return_valid else chunk
+
+
+def token_outputs(config: ActionTokensConfig) -> tuple[str, int]:
+    """What a token policy outputs per chunk, and its forward passes (1 parallel, one per token autoregressive)."""
+    passes = 1 if config.decoding == "parallel" else config.num_action_tokens
+    return f"{config.num_action_tokens} tokens", passes

@@ -7,131 +7,31 @@ mapping, then single-field overrides, and checks every value against its field.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 from beast._config import field_types
-from beast.policies.registry import policy_spec
+from beast.policies.registry import POLICIES, policy_spec
 from beast.training.config import TrainConfig
 
 __all__ = ["PRESETS", "make_configs", "override_field"]
 
-# Named starting points for `beast train --preset`; keys are TrainConfig / policy config fields.
-ACT_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
-    # ACT's published hyperparameters (the config defaults) and its optimiser settings.
-    "default": {"train": {"batch_size": 8, "lr": 1e-5, "lr_backbone": 1e-5, "steps": 100_000}, "policy": {}},
-    # A few minutes to tens of minutes on 2 CPU cores. Dropout off: on CPU, drawing the
-    # attention-dropout masks takes half of each step.
-    "cpu": {
-        "train": {
-            "batch_size": 16,
-            "lr": 1e-4,
-            "lr_backbone": 1e-4,
-            "steps": 3000,
-            "warmup_steps": 100,
-            "log_every": 25,
-            "save_every": 1000,
-        },
-        "policy": {
-            "hidden_dim": 128,
-            "n_heads": 4,
-            "dim_feedforward": 512,
-            "n_encoder_layers": 4,
-            "n_decoder_layers": 4,
-            "n_vae_encoder_layers": 4,
-            "dropout": 0.0,
-        },
-    },
-    # The paper's ALOHA setting: ACT's network and chunk on the top camera (record it at 480x640).
-    "paper": {
-        "train": {"batch_size": 8, "lr": 1e-5, "lr_backbone": 1e-5, "steps": 100_000},
-        "policy": {"obs": "pixels", "cameras": ["top"]},
-    },
-}
 
-_BEAST_D_ADAMW = {"betas": [0.9, 0.999], "weight_decay": 0.05}
-BEAST_D_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
-    # The paper's BEAST-D hyperparameters (appendix, real-robot table): AdamW 3e-4, betas
-    # (0.9, 0.999), weight decay 0.05, no EMA; batch 256 needs a GPU.
-    "default": {
-        "train": {
-            **_BEAST_D_ADAMW,
-            "batch_size": 256,
-            "lr": 3e-4,
-            "lr_backbone": 3e-4,
-            "steps": 60_000,
-            "warmup_steps": 1000,
-        },
-        "policy": {},
-    },
-    # Minutes on 2 CPU cores: a narrower network, no dropout (its masks cost half a step on CPU).
-    "cpu": {
-        "train": {
-            **_BEAST_D_ADAMW,
-            **{"batch_size": 16, "lr": 3e-4, "lr_backbone": 1e-4, "steps": 3000, "warmup_steps": 100},
-            **{"log_every": 25, "save_every": 1000},
-        },
-        "policy": {"d_model": 128, "n_layer": 4, "n_head": 4, "dropout": 0.0},
-    },
-}
+class _Presets(Mapping[str, Mapping[str, Mapping[str, Mapping[str, Any]]]]):
+    """Policy name -> its presets, read from the policy registry (each policy folder declares its own)."""
 
-_BEAST_F_ADAMW = {"lr": 2e-5, "lr_backbone": 2e-5, "betas": [0.9, 0.95], "weight_decay": 0.0}
-BEAST_F_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
-    # Florence-2-base with the paper's optimiser (appendix: AdamW 2e-5, betas (0.9, 0.95)) and the
-    # official warm-up / hold / cosine schedule (5 % / 10 % / 85 %, down to half the rate), EMA
-    # weights for evaluation, bf16 where the GPU has it.
-    "default": {
-        "train": {
-            **_BEAST_F_ADAMW,
-            "batch_size": 32,
-            "steps": 30_000,
-            "warmup_steps": 1500,
-            "hold_steps": 3000,
-            "final_lr_fraction": 0.5,
-            "ema_decay": 0.999,
-        },
-        "policy": {},
-    },
-    # The paper's LIBERO-Long setting: T = 20, N = 10, batch 128, 70k steps.
-    "paper": {
-        "train": {
-            **_BEAST_F_ADAMW,
-            "batch_size": 128,
-            "steps": 70_000,
-            "warmup_steps": 3500,
-            "hold_steps": 7000,
-            "final_lr_fraction": 0.5,
-            "ema_decay": 0.999,
-        },
-        "policy": {"chunk_size": 20, "num_basis": 10},
-    },
-    # The tiny random Florence-2 from scratch on 2 CPU cores, small images. The learning rate 1e-3 was
-    # chosen by benchmarks/token_heads.py (docs/results/beast-f.md).
-    "cpu": {
-        "train": {
-            "lr": 1e-3,
-            "lr_backbone": 1e-3,
-            "betas": [0.9, 0.95],
-            "weight_decay": 0.0,
-            "batch_size": 16,
-            "steps": 3000,
-            "warmup_steps": 100,
-            "log_every": 25,
-            "save_every": 500,
-        },
-        "policy": {"vlm": "tiny", "vlm_image_size": [96, 128], "max_prompt_tokens": 192},
-    },
-}
+    def __getitem__(self, policy: str) -> Mapping[str, Mapping[str, Mapping[str, Any]]]:
+        return POLICIES[policy].presets
 
-PRESETS: dict[str, dict[str, dict[str, dict[str, Any]]]] = {
-    "act": ACT_PRESETS,
-    "beast-act": ACT_PRESETS,
-    "beast-d": BEAST_D_PRESETS,
-    "beast-f": BEAST_F_PRESETS,
-    # BEAST-D's network and optimiser: the flow heads differ from it only in their output.
-    "flow": BEAST_D_PRESETS,
-    "beast-flow": BEAST_D_PRESETS,
-}
+    def __iter__(self) -> Iterator[str]:
+        return iter(POLICIES)
+
+    def __len__(self) -> int:
+        return len(POLICIES)
+
+
+PRESETS: Mapping[str, Mapping[str, Mapping[str, Mapping[str, Any]]]] = _Presets()
+"""``PRESETS[policy][preset]`` is ``{"train": {...}, "policy": {...}}``: what each policy folder declares."""
 
 
 def override_field(policy: str, key: str) -> tuple[str, str, Any]:
@@ -176,7 +76,7 @@ def make_configs(
     Every value is checked against its field's type and range; errors name the section and field.
     """
     spec = policy_spec(policy)
-    presets = PRESETS[policy]
+    presets = spec.presets
     if preset not in presets:
         raise ValueError(f"`preset` expected one of {sorted(presets)}, got {preset!r}")
     parts = {k: dict(v) for k, v in presets[preset].items()}

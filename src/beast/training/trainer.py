@@ -246,11 +246,7 @@ def train(
         )
         if cameras:
             changes["image_size"] = train_set.image_size
-        tasks = train_set.tasks
-        if "tasks" in policy_config.__dataclass_fields__ and tasks and not policy_config.tasks:
-            changes["tasks"] = tasks
-        if "instruction" in policy_config.__dataclass_fields__ and len(tasks) == 1 and not policy_config.instruction:
-            changes["instruction"] = tasks[0]
+        changes.update(policy_config.language_from_data(train_set.tasks))
         policy_config = policy_config.updated(**changes)
 
     torch.manual_seed(cfg.seed)

@@ -23,7 +23,7 @@ from torch import nn
 
 from beast.models.resnet import ResNet18, load_resnet_weights
 from beast.policies.act.configuration_act import ACTConfig, BeastACTConfig
-from beast.policies.base import ChunkPolicy, decoded_action_l1, images_to_float
+from beast.policies.base import ChunkPolicy, continuous_tokenizer, decoded_action_l1, images_to_float
 from beast.tokenizer import BeastTokenizer
 
 __all__ = ["ACTPolicy"]
@@ -65,17 +65,7 @@ class ACTPolicy(ChunkPolicy):
         super().__init__(config)
         cfg = config
         self.is_beast = isinstance(config, BeastACTConfig)
-        if self.is_beast:
-            if tokenizer is None:
-                raise ValueError("BEAST-ACT expected a fitted `tokenizer` (BeastTokenizer), got None")
-            tc = tokenizer.config
-            expected = (cfg.action_dim, cfg.chunk_size, cfg.num_basis, cfg.degree, cfg.gripper_dims)
-            got = (tc.action_dim, tc.seq_len, tc.num_basis, tc.degree, tuple(tc.gripper_dims))
-            if expected != got:
-                raise ValueError(
-                    "`tokenizer` expected (action_dim, seq_len, num_basis, degree, gripper_dims) = "
-                    f"{expected}, got {got}"
-                )
+        self.check_tokenizer(tokenizer, continuous_tokenizer(cfg) if self.is_beast else None)
         self.tokenizer = tokenizer
         H, D = cfg.hidden_dim, cfg.action_dim  # action_norm: ACT's target units; BEAST-ACT uses the tokenizer's
         # Observation tokens: [latent, qpos, env_state | image cells...]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from beast._config import bounded
 from beast.policies.observation import check_language_fields
@@ -47,6 +48,13 @@ class BeastDConfig(ActionTokensConfig):
     dropout: float = bounded(0.1, ge=0, lt=1)
 
     type: str = field(default="beast-d", init=False)
+
+    def language_from_data(self, tasks: tuple[str, ...]) -> dict[str, Any]:
+        """``tasks`` (and, for single-task data, ``instruction``) where left empty."""
+        changes = super().language_from_data(tasks)
+        if tasks and not self.tasks:
+            changes["tasks"] = tasks
+        return changes
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 from beast._config import bounded
 from beast.models.flow_matching import FLOW_TIME_SAMPLINGS
@@ -48,6 +48,15 @@ class FlowConfig(PolicyConfig):
     flow_time_sampling: Literal["beta", "uniform", "logit_normal"] = "beta"
 
     type: str = field(default="flow", init=False)
+
+    def language_from_data(self, tasks: tuple[str, ...]) -> dict[str, Any]:
+        """``tasks`` (and, for single-task data, ``instruction``) where left empty."""
+        changes = dict(super().language_from_data(tasks))
+        if tasks and not self.tasks:
+            changes["tasks"] = tasks
+        if len(tasks) == 1 and not self.instruction:
+            changes["instruction"] = tasks[0]
+        return changes
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -23,7 +23,7 @@ from torch import nn
 
 from beast.models.flow_matching import euler_sample, flow_path, sample_flow_times, time_embedding
 from beast.models.transformer import KVCache, Transformer, TransformerConfig, init_weights
-from beast.policies.base import ChunkPolicy, decoded_action_l1
+from beast.policies.base import ChunkPolicy, continuous_tokenizer, decoded_action_l1
 from beast.policies.flow.configuration_flow import BeastFlowConfig, FlowConfig
 from beast.policies.observation import ObservationTokens
 from beast.tokenizer import BeastTokenizer
@@ -44,15 +44,7 @@ class FlowPolicy(ChunkPolicy, ObservationTokens):
         super().__init__(config)
         cfg = config
         self.is_beast = isinstance(config, BeastFlowConfig)
-        if self.is_beast:
-            expected = (cfg.action_dim, cfg.chunk_size, cfg.num_basis, cfg.degree, tuple(cfg.gripper_dims))
-            tc = getattr(tokenizer, "config", None)
-            got = None if tc is None else (tc.action_dim, tc.seq_len, tc.num_basis, tc.degree, tuple(tc.gripper_dims))
-            if not isinstance(tokenizer, BeastTokenizer) or got != expected or not tokenizer.is_fitted:
-                raise ValueError(
-                    "`tokenizer` expected a fitted BeastTokenizer with (action_dim, seq_len, num_basis, degree, "
-                    f"gripper_dims) = {expected}, got {type(tokenizer).__name__} {got}"
-                )
+        self.check_tokenizer(tokenizer, continuous_tokenizer(cfg) if self.is_beast else None)
         self.tokenizer = tokenizer
         d, D = cfg.d_model, cfg.action_dim
         n_obs = self.init_observation_tokens(cfg, d)
