@@ -127,7 +127,29 @@ def test_an_invalid_delta_chunk_holds_still_with_the_gripper_as_commanded():
     model = _Recorder(state_dim=2, action_dim=2, action_space=space)
     model.valid = False
     ex = ChunkExecutor(model, replan_every=2)
-    ex._last_action = np.array([0.5, 0.7])
+    ex.last_action = torch.tensor([[0.5, 0.7]], dtype=torch.float64)
     chunk = ex.predict_chunk({"qpos": np.zeros(2), "env_state": np.zeros(2)})
     np.testing.assert_allclose(chunk, [[0.0, 0.7], [0.0, 0.7]])
     assert ex.invalid_chunks == 1
+
+
+def test_the_batch_path_runs_the_same_code_for_several_robots():
+    """next_actions / select_action_batch on tensors (the LeRobot plugin's path) equal the NumPy path per robot."""
+    one, many = ChunkExecutor(_Recorder(), replan_every=2), ChunkExecutor(_Recorder(), replan_every=2)
+    batch = {"qpos": torch.tensor([[1.0] * 3, [2.0] * 3]), "env_state": torch.zeros(2, 2)}
+    first = many.next_actions(batch)
+    assert first.shape == (2, 2, 3) and first.dtype == torch.float64
+    np.testing.assert_array_equal(first[0].numpy(), one.predict_chunk(_obs(1.0)))
+    actions = [many.select_action_batch(batch) for _ in range(3)]
+    assert all(a.shape == (2, 3) for a in actions)
+    torch.testing.assert_close(actions[0], first[:, 1] + 101)  # the next chunk continues from the last executed
+    assert many.last_action.shape == (2, 3)
+    many.next_actions({"qpos": torch.zeros(1, 3), "env_state": torch.zeros(1, 2)})  # one robot now: a new episode
+    assert many.last_action.shape == (1, 3)
+
+
+def test_a_start_action_hook_gives_the_first_chunk_its_start():
+    model = _Recorder()
+    ex = ChunkExecutor(model, start_action=lambda batch: batch["qpos"] * 0 - 5.0)
+    ex.predict_chunk(_obs(1.0))
+    torch.testing.assert_close(model.inits[0], torch.full((1, 3), -5.0))

@@ -26,6 +26,7 @@ class BeastDConfig(BeastLeRobotConfig):
     vocab_size: int = 256
     language: str = "task"
     tasks: tuple[str, ...] = ()
+    instruction: str = ""
     d_model: int = 256
     n_layer: int = 6
     n_head: int = 8
@@ -33,4 +34,4 @@ class BeastDConfig(BeastLeRobotConfig):
     dropout: float = 0.1
 
     MODEL_FIELDS = (*BeastLeRobotConfig.MODEL_FIELDS, "decoding", "fix_first_point", "vocab_size", "language",
-                    "tasks", "d_model", "n_layer", "n_head", "mlp_ratio", "dropout")  # fmt: skip
+                    "tasks", "instruction", "d_model", "n_layer", "n_head", "mlp_ratio", "dropout")  # fmt: skip

@@ -27,6 +27,7 @@ class BeastFlowConfig(BeastLeRobotConfig):
     action_loss_weight: float = 0.0
     language: str = "task"
     tasks: tuple[str, ...] = ()
+    instruction: str = ""
     d_model: int = 256
     n_layer: int = 6
     n_head: int = 8
@@ -37,4 +38,5 @@ class BeastFlowConfig(BeastLeRobotConfig):
     optimizer_weight_decay: float = 0.05
 
     MODEL_FIELDS = (*BeastLeRobotConfig.MODEL_FIELDS, "num_flow_steps", "flow_time_sampling", "action_loss_weight",
-                    "language", "tasks", "d_model", "n_layer", "n_head", "mlp_ratio", "dropout")  # fmt: skip
+                    "language", "tasks", "instruction", "d_model", "n_layer", "n_head", "mlp_ratio",
+                    "dropout")  # fmt: skip

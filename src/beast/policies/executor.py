@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -17,20 +18,26 @@ __all__ = ["ChunkExecutor"]
 
 
 class ChunkExecutor:
-    """Turns a model that predicts action chunks into a controller.
+    """Turns a model that predicts action chunks into a controller, for one robot or a batch of them.
 
     Every ``replan_every`` steps it predicts a chunk of T actions from the current observation
     and executes its first ``replan_every`` actions. The last executed action is passed to the
     model as ``init_action`` (before the first, the action space's start action: the pose for
     absolute actions, zero motion for deltas): BEAST fixes its first control point there, so
-    consecutive chunks join without a jump. With ``temporal_ensemble_coeff`` it predicts at every step
-    and executes the average of all predictions for the current step, weighted by
+    consecutive chunks join without a jump. With ``temporal_ensemble_coeff`` it predicts at every
+    step and executes the average of all predictions for the current step, weighted by
     ``exp(-coeff * i)`` with ``i = 0`` for the oldest (ACT's temporal ensembling).
+
+    Two ways in: :meth:`predict_chunk` / :meth:`select_action` take one observation dict of
+    NumPy arrays (the evaluation harness, a robot's control loop); :meth:`next_actions` /
+    :meth:`select_action_batch` take a batch of tensors in the model's input format
+    (``qpos`` (B, J), ``env_state`` or ``images``, ``task``), as the LeRobot plugin does. Both run
+    the same code.
 
     Parameters
     ----------
     model : nn.Module
-        Has ``config`` (``chunk_size``, ``obs``, ``cameras``, ``image_size``) and
+        Has ``config`` (``chunk_size``, ``obs``, ``cameras``, ``image_size``, ``action_space``) and
         ``predict_action_chunk(batch, init_action, return_valid=True) -> ((B, T, D), (B,))``: raw
         actions and whether each chunk is valid. An invalid chunk (a FAST sequence that does not
         decode) is never executed: the executor holds still for that chunk instead
@@ -44,6 +51,10 @@ class ChunkExecutor:
         Also pass the velocity of the last two executed actions as ``init_velocity``
         (``model.config.control_hz``): BEAST then fixes its second control point too, so the
         velocity is continuous across chunks (C1) as well as the position.
+    start_action : callable, optional
+        ``start_action(batch) -> (B, D)``: the action before the first of an episode, in the
+        model's action units (default: :func:`~beast.action_space.start_action` of the config's
+        action space on ``batch["qpos"]``; the LeRobot plugin passes its standardised one).
 
     It follows the evaluation harness's ``Policy`` protocol (``reset``, ``predict_chunk``) and
     LeRobot's ``select_action`` (one action per call, for a robot's control loop). An
@@ -58,6 +69,7 @@ class ChunkExecutor:
         replan_every: int | None = None,
         temporal_ensemble_coeff: float | None = None,
         match_velocity: bool = False,
+        start_action: Callable[[dict[str, Any]], torch.Tensor] | None = None,
     ) -> None:
         cfg = model.config
         if replan_every is not None and not 1 <= replan_every <= cfg.chunk_size:
@@ -68,17 +80,22 @@ class ChunkExecutor:
         self.replan_every = 1 if temporal_ensemble_coeff is not None else (replan_every or cfg.chunk_size)
         self.temporal_ensemble_coeff = temporal_ensemble_coeff
         self.match_velocity = match_velocity
+        self.start_action = start_action or self._start_action
         self.device = next(model.parameters()).device
         self.invalid_chunks = 0  # over the executor's life, across episodes
         self.reset()
 
     def reset(self) -> None:
         """Forget the previous episode (call at every reset of the environment)."""
-        self._last_action: np.ndarray | None = None
-        self._velocity: np.ndarray | None = None  # of the last two executed actions, units per second
-        self._queue: deque[np.ndarray] = deque()
-        self._history: deque[tuple[int, np.ndarray]] = deque()  # (start step, chunk) for ensembling
+        self.last_action: torch.Tensor | None = None  # (B, D) float64, the last executed actions
+        self._velocity: torch.Tensor | None = None  # (B, D) of the last two executed actions, units per second
+        self._queue: deque[torch.Tensor] = deque()  # (B, D) actions still to execute
+        self._history: deque[tuple[int, torch.Tensor]] = deque()  # (start step, chunk) for ensembling
         self._t = 0
+
+    def _start_action(self, batch: dict[str, Any]) -> torch.Tensor:
+        cfg = self.model.config
+        return start_action(cfg.action_space, batch["qpos"], cfg.action_dim)
 
     def _batch(self, obs: dict[str, Any]) -> dict[str, torch.Tensor]:
         cfg = self.model.config
@@ -107,45 +124,62 @@ class ChunkExecutor:
             batch["task"] = [str(obs["task"])]
         return move_batch(batch, self.device)
 
-    def _predict(self, obs: dict[str, Any]) -> np.ndarray:
+    def _predict(self, batch: dict[str, Any]) -> torch.Tensor:
+        """(B, T, D) float64: the model's chunks from the last executed actions, invalid ones held still."""
         cfg = self.model.config
-        batch = self._batch(obs)
-        init = self._last_action
+        B = len(batch["qpos"])
+        if self.last_action is not None and len(self.last_action) != B:
+            self.reset()  # another number of robots: a new episode for all of them
+        init = self.last_action
         if init is None:  # nothing executed yet: the action space decides (the pose, or zero motion)
-            init = start_action(cfg.action_space, np.asarray(obs["qpos"], dtype=np.float64), cfg.action_dim)
-        kwargs = {"init_action": torch.as_tensor(np.asarray(init, dtype=np.float32), device=self.device)[None]}
+            init = self.start_action(batch).to(self.device, torch.float64)
+        kwargs = {"init_action": init.float()}
         if self.match_velocity and self._velocity is not None:
-            kwargs["init_velocity"] = torch.as_tensor(self._velocity.astype(np.float32), device=self.device)[None]
+            kwargs["init_velocity"] = self._velocity.float()
         chunks, valid = self.model.predict_action_chunk(batch, **kwargs, return_valid=True)
-        chunk = chunks[0].float().cpu().numpy().astype(np.float64)  # (T, D)
-        if not bool(valid[0]):
-            self.invalid_chunks += 1
-            hold = hold_action(cfg.action_space, np.asarray(init, dtype=np.float64))
-            chunk = np.repeat(hold[None], len(chunk), axis=0)
-        return chunk
+        chunks = chunks.to(torch.float64)
+        if not bool(valid.all()):
+            self.invalid_chunks += int((~valid).sum())
+            hold = hold_action(cfg.action_space, init.clone())  # (B, D)
+            chunks[~valid] = hold[~valid, None, :]
+        return chunks
 
-    def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
-        """The next actions to execute, (replan_every, D) raw joint positions (one row when ensembling)."""
-        chunk = self._predict(obs)
+    def next_actions(self, batch: dict[str, Any]) -> torch.Tensor:
+        """The actions to execute now for a batch of observations, (B, replan_every, D) (one step when ensembling).
+
+        ``batch`` is in the model's input format (tensors on any device). Returns float64 on the
+        executor's device, in the model's action units.
+        """
+        chunk = self._predict(batch)  # (B, T, D)
         if self.temporal_ensemble_coeff is None:
-            out = chunk[: self.replan_every]
+            out = chunk[:, : self.replan_every]
         else:
-            T = len(chunk)
+            T = chunk.shape[1]
             self._history.append((self._t, chunk))
             while self._history and self._history[0][0] + T <= self._t:
                 self._history.popleft()
-            preds = np.stack([c[self._t - start] for start, c in self._history])  # oldest first
-            weights = np.exp(-self.temporal_ensemble_coeff * np.arange(len(preds)))
-            out = (weights[:, None] * preds).sum(0, keepdims=True) / weights.sum()
-        self._t += len(out)
-        previous = out[-2] if len(out) > 1 else self._last_action
+            preds = torch.stack([c[:, self._t - start] for start, c in self._history])  # (K, B, D), oldest first
+            weights = torch.exp(
+                -self.temporal_ensemble_coeff * torch.arange(len(preds), dtype=torch.float64, device=preds.device)
+            )
+            out = ((weights[:, None, None] * preds).sum(0) / weights.sum())[:, None]
+        self._t += out.shape[1]
+        previous = out[:, -2] if out.shape[1] > 1 else self.last_action
         if self.match_velocity and previous is not None:
-            self._velocity = (out[-1] - previous) * self.model.config.control_hz
-        self._last_action = out[-1]
+            self._velocity = (out[:, -1] - previous) * self.model.config.control_hz
+        self.last_action = out[:, -1]
         return out
+
+    def select_action_batch(self, batch: dict[str, Any]) -> torch.Tensor:
+        """One action per robot (B, D) for this control step, replanning when the current chunk is used up."""
+        if not self._queue:
+            self._queue.extend(self.next_actions(batch).unbind(1))
+        return self._queue.popleft()
+
+    def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
+        """The next actions to execute, (replan_every, D) raw actions (one row when ensembling)."""
+        return self.next_actions(self._batch(obs))[0].cpu().numpy()
 
     def select_action(self, obs: dict[str, Any]) -> np.ndarray:
         """One action (D,) for this control step, replanning when the current chunk is used up."""
-        if not self._queue:
-            self._queue.extend(self.predict_chunk(obs))
-        return self._queue.popleft()
+        return self.select_action_batch(self._batch(obs))[0].cpu().numpy()
