@@ -17,9 +17,11 @@ A chunk therefore spans ``duration = T / control_hz`` seconds of ``u``.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 import torch
@@ -33,6 +35,8 @@ from beast.bspline import check_schoenberg_whitney, clamped_uniform_knots, desig
 from beast.errors import NotFittedError
 from beast.gripper import decode_sorted, decode_switches, encode_switches
 from beast.normalization import RangeNormalizer
+
+F = TypeVar("F", bound=Callable[..., Any])
 
 __all__ = ["BeastConfig", "BeastTokenizer"]
 
@@ -171,6 +175,35 @@ class _Constants:
         values["grip_off"] = values["grip_center"] - values["grip_half"]
         values["grip_on"] = values["grip_center"] + values["grip_half"]
         return _Constants(**values)
+
+
+def _numpy_views(*, integer: bool = False, dtype: bool = False) -> Callable[[F], F]:
+    """Run a method's small CPU-tensor calls on NumPy views of its arrays and return a tensor.
+
+    A call whose first array is a CPU tensor of at most :data:`~beast._arrays.SMALL_CALL`
+    elements outside autograd (``integer``: of an integer dtype) does the same operations on
+    NumPy views, a fraction of torch's per-call cost, and wraps the result with
+    ``torch.from_numpy``. ``dtype``: the method takes a ``dtype`` keyword (decode), which becomes
+    its NumPy counterpart (torch's default dtype when ``None``); one without it stays in torch.
+    """
+
+    def wrap(method: F) -> F:
+        @functools.wraps(method)
+        def run(self: Any, x: Any, init_action: Any = None, *, init_velocity: Any = None, **kwargs: Any) -> Any:
+            small = xp.small_cpu_views(x, init_action, init_velocity, integer=integer)
+            if small is not None and dtype:
+                np_dtype = xp.numpy_float_dtype(kwargs.get("dtype"))
+                if np_dtype is None:  # a dtype NumPy lacks (bfloat16): torch does it
+                    small = None
+                else:
+                    kwargs = {**kwargs, "dtype": np_dtype}
+            if small is not None:
+                return torch.from_numpy(method(self, small[0], small[1], init_velocity=small[2], **kwargs))
+            return method(self, x, init_action, init_velocity=init_velocity, **kwargs)
+
+        return run  # type: ignore[return-value]
+
+    return wrap
 
 
 class BeastTokenizer(VLMIdsMixin, TokenizerBase):
@@ -383,6 +416,7 @@ bounds_margin, gripper_encoding
         return self
 
     # ------------------------------------------------------------------ encoding
+    @_numpy_views()
     def encode_continuous(
         self,
         actions: ArrayLike | Array,
@@ -412,13 +446,10 @@ bounds_margin, gripper_encoding
         control_points : same type as ``actions``, shape (..., N, D)
             Normalised units; gripper DoFs hold their ``gripper_encoding`` values in [-1, 1].
         """
-        small = xp.small_cpu_views(actions, init_action, init_velocity)
-        if small is not None:  # the same operations on NumPy views: a fraction of torch's per-call cost
-            x, a, v = small
-            return torch.from_numpy(self.encode_continuous(x, a, init_velocity=v, duration=duration))
         ctrl, batch = self._encode(actions, init_action, init_velocity, duration, to_bins=False)
         return ctrl.reshape(*batch, self.num_basis, self.action_dim)
 
+    @_numpy_views()
     def encode(
         self,
         actions: ArrayLike | Array,
@@ -440,10 +471,6 @@ bounds_margin, gripper_encoding
             Token ``k * D + d`` is control point ``k`` of DoF ``d``. Control points outside
             the fitted bounds are clamped to the first or last bin.
         """
-        small = xp.small_cpu_views(actions, init_action, init_velocity)
-        if small is not None:  # the same operations on NumPy views: a fraction of torch's per-call cost
-            x, a, v = small
-            return torch.from_numpy(self.encode(x, a, init_velocity=v, duration=duration))
         bins, batch = self._encode(actions, init_action, init_velocity, duration, to_bins=True)
         return xp.quantize_(bins, 0, self.vocab_size - 1).reshape(*batch, self.num_tokens)
 
@@ -589,6 +616,7 @@ bounds_margin, gripper_encoding
         ctrl[..., at] = xp.affine_(values, K.grip_q_scale, K.grip_q_offset) if bins else values
 
     # ------------------------------------------------------------------ decoding
+    @_numpy_views(integer=True, dtype=True)
     def decode(
         self,
         tokens: ArrayLike | Array,
@@ -630,14 +658,6 @@ bounds_margin, gripper_encoding
         -------
         actions : ndarray or Tensor (like ``tokens``), shape (..., U, D)
         """
-        small = xp.small_cpu_views(tokens, init_action, init_velocity, integer=True)
-        if small is not None and xp.numpy_float_dtype(dtype) is not None:  # on NumPy views, as in encoding
-            t, a, v = small
-            out = self.decode(
-                t, a, init_velocity=v, times=times, derivative=derivative, duration=duration,
-                dtype=xp.numpy_float_dtype(dtype),
-            )  # fmt: skip
-            return torch.from_numpy(out)
         c = self.config
         tokens = xp.check_int_tokens(tokens, "tokens", self.num_tokens, c.vocab_size)
         batch = tuple(tokens.shape[:-1])
@@ -659,6 +679,7 @@ bounds_margin, gripper_encoding
             grip = xp.affine_(product, 1.0, Kg.grip_low)
         return self._decode(ctrl, grip, batch, init_action, init_velocity, times, derivative, duration)
 
+    @_numpy_views()
     def decode_continuous(
         self,
         control_points: ArrayLike | Array,
@@ -674,13 +695,6 @@ bounds_margin, gripper_encoding
         The arguments after ``control_points`` are those of :meth:`decode`; the result has
         the type, device and dtype of ``control_points`` and shape (..., U, D).
         """
-        small = xp.small_cpu_views(control_points, init_action, init_velocity)
-        if small is not None:  # on NumPy views, as in encoding
-            p, a, v = small
-            out = self.decode_continuous(
-                p, a, init_velocity=v, times=times, derivative=derivative, duration=duration
-            )  # fmt: skip
-            return torch.from_numpy(out)
         c = self.config
         ctrl = xp.as_float_array(control_points, "control_points")
         batch = xp.check_trailing_shape(

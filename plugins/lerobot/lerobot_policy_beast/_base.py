@@ -7,13 +7,16 @@ of the dataset, read once from its parquet files when the policy is first built,
 ``config.tokenizer_json``. A batch's ``action`` holds ``chunk_size + 1`` steps (delta indices
 -1 .. T-1): the one before the chunk is the last executed action, which fixes the first control
 point, as in ``beast train``; at an episode's first frame (where LeRobot pads that index) it is
-the robot's pose, the joint positions in action units, as at the first chunk of an episode.
+the action space's start action (:func:`beast.action_space.start_action`: the pose for absolute
+actions, zero motion for deltas), standardised, as at the first chunk of an episode. The action
+space comes from the dataset's ``meta/info.json`` (``beast_action_space``; absolute with a
+warning when it has none) and is kept in ``config.action_space_json``. Inference runs through
+the core :class:`~beast.policies.ChunkExecutor`.
 """
 
 from __future__ import annotations
 
 import json
-from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,7 +40,9 @@ from lerobot.utils.constants import POLICY_POSTPROCESSOR_DEFAULT_NAME, POLICY_PR
 from torch import Tensor
 
 from beast import BeastTokenizer
-from beast.data.lerobot import read_lerobot_v3
+from beast.action_space import ActionSpace, default_action_space, start_action
+from beast.data.lerobot import ACTION_SPACE_KEY, read_lerobot_v3
+from beast.policies import ChunkExecutor
 from beast.policies.registry import build_policy, policy_spec
 
 STATE, ENV_STATE, ACTION = "observation.state", "observation.environment_state", "action"
@@ -66,6 +71,7 @@ class BeastLeRobotConfig(PreTrainedConfig):
     optimizer_lr_backbone: float = 1e-4
     optimizer_weight_decay: float = 1e-4
     tokenizer_json: str | None = None  # the fitted tokenizer; set when the policy is first built
+    action_space_json: str | None = None  # the dataset's ActionSpace; set when the policy is first built
 
     MODEL_FIELDS = ("chunk_size", "num_basis", "degree", "gripper_dims", "backbone_norm", "control_hz")
 
@@ -148,6 +154,16 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
             fields.update(obs="pixels", cameras=cameras, image_size=(int(shape[1]), int(shape[2])))
         else:
             fields.update(obs="state", env_state_dim=int(config.env_state_feature.shape[0]))
+        if config.action_space_json is None:
+            info = getattr(dataset_meta, "info", None) or {}
+            stored = info.get(ACTION_SPACE_KEY) if isinstance(info, dict) else None
+            if stored is not None:
+                space = ActionSpace.from_dict(stored, source=f"meta/info.json `{ACTION_SPACE_KEY}`")
+            else:
+                space = default_action_space("the LeRobot dataset" if dataset_meta is None else str(dataset_meta.root))
+            config.action_space_json = space.to_json()
+        self.action_space = ActionSpace.from_json(config.action_space_json, source="config `action_space_json`")
+        fields["action_space"] = self.action_space
         spec = policy_spec(self.MODEL_TYPE)
         model_config = spec.config_class(**fields)
         if config.tokenizer_json is None:
@@ -164,13 +180,25 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
             config.tokenizer_json = json.dumps(tokenizer.fit(actions).to_dict())
         tokenizer = BeastTokenizer.from_dict(json.loads(config.tokenizer_json))
         self.model = build_policy(model_config, tokenizer)  # its standardisers stay at identity (see above)
-        # state -> action units, for the first chunk of an episode (nothing executed yet)
-        self.register_buffer("state_to_action", torch.zeros(2, state_dim))  # (scale, offset)
-        if dataset_stats is not None and STATE in dataset_stats and state_dim == model_config.action_dim:
+        # The start action in standardised action units, (scale, offset) per action DoF: absolute actions
+        # read qpos[state_index] (standardised state -> raw -> standardised action); deltas are constant.
+        D = model_config.action_dim
+        self._pose_index = (
+            list(self.action_space.state_index or range(D)) if self.action_space.kind == "absolute" else None
+        )
+        self.register_buffer("state_to_action", torch.zeros(2, D))
+        if dataset_stats is not None and STATE in dataset_stats and ACTION in dataset_stats:
             s, a = dataset_stats[STATE], dataset_stats[ACTION]
-            s_mean, s_std = (torch.as_tensor(np.asarray(s[k], dtype=np.float32)).reshape(-1) for k in ("mean", "std"))
-            a_mean, a_std = (torch.as_tensor(np.asarray(a[k], dtype=np.float32)).reshape(-1) for k in ("mean", "std"))
-            self.state_to_action.copy_(torch.stack([s_std / a_std.clamp_min(1e-8), (s_mean - a_mean) / a_std]))
+            s_mean, s_std = (np.asarray(s[k], dtype=np.float64).reshape(-1) for k in ("mean", "std"))
+            a_mean, a_std = (np.asarray(a[k], dtype=np.float64).reshape(-1) for k in ("mean", "std"))
+            a_std = np.maximum(a_std, 1e-8)
+            if self._pose_index is not None:
+                i = self._pose_index
+                scale, offset = s_std[i] / a_std, (s_mean[i] - a_mean) / a_std
+            else:
+                raw = start_action(self.action_space, np.zeros(state_dim), D)
+                scale, offset = np.zeros(D), (raw - a_mean) / a_std
+            self.state_to_action.copy_(torch.as_tensor(np.stack([scale, offset]), dtype=torch.float32))
         self.reset()
 
     def _save_pretrained(self, save_directory: Any) -> None:
@@ -197,10 +225,11 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
 
     def reset(self) -> None:
         """Call at the start of every episode."""
-        self._queue: deque[Tensor] = deque(maxlen=self.config.n_action_steps)
-        self._last_action: Tensor | None = None
+        self.executor = ChunkExecutor(
+            self.model, replan_every=self.config.n_action_steps, start_action=self.start_action
+        )
 
-    def _batch(self, batch: dict[str, Any]) -> dict[str, Any]:
+    def module_batch(self, batch: dict[str, Any]) -> dict[str, Any]:
         """LeRobot's keys as the module's: ``qpos``, ``images`` (B, C, 3, H, W) or ``env_state``, ``task``."""
         ours: dict[str, Any] = {"qpos": batch[STATE]}
         if self.image_keys:
@@ -214,45 +243,33 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         """Training loss on a batch whose ``action`` (B, T + 1, D) starts with the action before the chunk."""
-        ours = self._batch(batch)
-        prev = batch[ACTION][:, 0]
-        if self.model.config.state_dim == self.model.config.action_dim:
-            # at an episode's first frame LeRobot pads index -1 with the first action; nothing has been
-            # executed yet, so the chunk starts at the robot's pose, as at inference and in beast train
-            start = batch["action_is_pad"][:, 0]
-            prev = torch.where(start[:, None], self._state_as_action(ours["qpos"]), prev)
+        ours = self.module_batch(batch)
+        # at an episode's first frame LeRobot pads index -1 with the first action; nothing has been
+        # executed yet, so the chunk starts at the action space's start action, as at inference and in beast train
+        first = batch["action_is_pad"][:, 0]
+        prev = torch.where(first[:, None], self.start_action(ours), batch[ACTION][:, 0])
         ours.update(prev_action=prev, action=batch[ACTION][:, 1:], action_is_pad=batch["action_is_pad"][:, 1:])
         return self.model(ours)
 
-    def _state_as_action(self, qpos: Tensor) -> Tensor:
-        """Standardised joint positions (B, D) as standardised actions: the pose the robot holds."""
-        return qpos * self.state_to_action[0] + self.state_to_action[1]
+    def start_action(self, batch: dict[str, Tensor]) -> Tensor:
+        """(B, D) the standardised action before an episode's first, from the standardised ``qpos`` of ``batch``."""
+        qpos = batch["qpos"]
+        scale, offset = self.state_to_action.to(qpos.dtype)
+        if self._pose_index is None:  # delta actions: zero motion, whatever the state
+            return offset.expand(len(qpos), -1).clone()
+        return qpos[:, self._pose_index] * scale + offset
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor]) -> Tensor:
-        """Standardised action chunks (B, T, D), continuing from the last executed action."""
+        """Standardised action chunks (B, T, D), continuing from the last executed action (nothing executed)."""
         self.eval()
-        ours = self._batch(batch)
-        init = self._last_action
-        if init is not None and init.shape[0] != ours["qpos"].shape[0]:
-            init = None
-        if init is None and self.model.config.state_dim == self.model.config.action_dim:
-            init = self._state_as_action(ours["qpos"])
-        chunk, valid = self.model.predict_action_chunk(ours, init_action=init, return_valid=True)
-        if not bool(valid.all()) and init is not None:  # an undecodable chunk (FAST) holds the last action
-            chunk[~valid] = init[~valid, None, :]
-        return chunk
+        return self.executor.predict_chunks(self.module_batch(batch)).to(torch.float32)
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor]) -> Tensor:
-        """One action (B, D) per call; a new chunk every ``n_action_steps`` calls."""
+        """One action (B, D) per call; a new chunk every ``n_action_steps`` calls (the core ChunkExecutor)."""
         self.eval()
-        if not self._queue:
-            chunk = self.predict_action_chunk(batch)[:, : self.config.n_action_steps]
-            self._queue.extend(chunk.transpose(0, 1))
-        action = self._queue.popleft()
-        self._last_action = action
-        return action
+        return self.executor.select_action_batch(self.module_batch(batch)).to(torch.float32)
 
 
 Pre = PolicyProcessorPipeline[dict[str, Any], dict[str, Any]]

@@ -23,6 +23,7 @@ class LeRobotController:
         from lerobot.policies.factory import get_policy_class, make_pre_post_processors
         from lerobot.utils.import_utils import register_third_party_plugins
 
+        from beast.policies import ChunkExecutor
         from beast.policies.pretrained import read_json_file
 
         register_third_party_plugins()
@@ -31,14 +32,13 @@ class LeRobotController:
         self.policy.config.device = device
         self.policy.to(device)
         self.pre, self.post = make_pre_post_processors(self.policy.config, pretrained_path=str(checkpoint_dir))
-        self.replan_every = replan_every or self.policy.config.n_action_steps
-        if not 1 <= self.replan_every <= self.policy.config.chunk_size:
-            raise ValueError(
-                f"`replan_every` expected in [1, chunk_size={self.policy.config.chunk_size}], got {self.replan_every}"
-            )
+        self.executor = ChunkExecutor(
+            self.policy.model, replan_every=replan_every or self.policy.config.n_action_steps,
+            start_action=self.policy.start_action,
+        )  # fmt: skip
 
     def reset(self) -> None:
-        self.policy.reset()
+        self.executor.reset()
 
     def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
         """The next ``replan_every`` actions (raw units) for an observation of the ALOHA harness."""
@@ -50,9 +50,10 @@ class LeRobotController:
             batch["observation.environment_state"] = torch.as_tensor(np.asarray(obs["env_state"], dtype=np.float32))
         if obs.get("task") is not None:
             batch["task"] = str(obs["task"])
-        chunk = self.policy.predict_action_chunk(self.pre(batch))[:, : self.replan_every]  # standardised
-        self.policy._last_action = chunk[:, -1]  # the next chunk continues from the last executed action
-        return self.post(chunk)[0].double().cpu().numpy()
+        self.policy.eval()
+        with torch.no_grad():  # standardised; the executor continues each chunk from the last executed action
+            chunk = self.executor.next_actions(self.policy.module_batch(self.pre(batch)))
+        return self.post(chunk.float())[0].double().cpu().numpy()
 
 
 def load(

@@ -22,17 +22,20 @@ lerobot = pytest.importorskip("lerobot")
 
 from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: E402
 
+from beast.action_space import ActionSpace  # noqa: E402
 from beast.data import load_demonstrations, smooth_chunks  # noqa: E402
 from beast.data.lerobot import read_lerobot_v3, write_lerobot_v3  # noqa: E402
 
 BIN = Path(sys.executable).parent
+ALOHA_LIKE = ActionSpace(kind="absolute", gripper_dims=(6, 13))
 ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
 TINY_D = ["--policy.d_model=32", "--policy.n_layer=1", "--policy.n_head=2", "--policy.num_basis=5"]
 TINY = ["--policy.hidden_dim=32", "--policy.n_heads=4", "--policy.dim_feedforward=64", "--policy.n_encoder_layers=1",
         "--policy.n_decoder_layers=1", "--policy.n_vae_encoder_layers=1", "--policy.num_basis=5"]  # fmt: skip
 
 
-def _export(root: Path, *, size=(64, 64), episodes=4, steps=60, tasks=("pick up the cube", "open the drawer")) -> Path:
+def _export(root: Path, *, size=(64, 64), episodes=4, steps=60, tasks=("pick up the cube", "open the drawer"),
+            action_space=ALOHA_LIKE) -> Path:  # fmt: skip
     rng = np.random.default_rng(0)
     eps = []
     for e in range(episodes):
@@ -41,7 +44,7 @@ def _export(root: Path, *, size=(64, 64), episodes=4, steps=60, tasks=("pick up 
         frames = np.clip(base + np.arange(steps)[:, None, None, None], 0, 255).astype(np.uint8)
         qpos = np.concatenate([action[:1] - 0.05, action[:-1]])  # the robot starts a little off its first action
         eps.append({"action": action, "qpos": qpos, "images": {"top": frames}, "task": tasks[e % len(tasks)]})
-    return write_lerobot_v3(root, eps, fps=50, task=tasks[0])
+    return write_lerobot_v3(root, eps, fps=50, task=tasks[0], action_space=action_space)
 
 
 @pytest.fixture(scope="module")
@@ -211,3 +214,33 @@ def test_training_batches_start_an_episode_at_the_robot_pose(export):
     np.testing.assert_allclose(seen["prev_action"][0].numpy(), pose, atol=1e-4)
     executed = (ours["action"][4] - np.asarray(a["mean"])) / np.asarray(a["std"])
     np.testing.assert_allclose(seen["prev_action"][1].numpy(), executed, atol=1e-4)
+
+
+def test_delta_actions_start_an_episode_from_zero_motion(tmp_path):
+    """A dataset declaring delta actions: frame 0's previous action and the first chunk's start are zero motion."""
+    from lerobot.policies.factory import make_policy, make_pre_post_processors
+    from lerobot.utils.import_utils import register_third_party_plugins
+
+    register_third_party_plugins()
+    from lerobot_policy_beast import BeastACTConfig
+
+    space = ActionSpace(kind="delta", gripper_dims=(6,), gripper_start=(0.5,))
+    root = _export(tmp_path / "ds", episodes=2, action_space=space)
+    ds = LeRobotDataset("local/test", root=root, delta_timestamps={"action": [i / 50 for i in range(-1, 10)]})
+    config = BeastACTConfig(chunk_size=10, n_action_steps=10, device="cpu", hidden_dim=32, n_heads=4,
+                            dim_feedforward=64, n_encoder_layers=1, n_decoder_layers=1, n_vae_encoder_layers=1,
+                            num_basis=5)  # fmt: skip
+    policy = make_policy(config, ds_meta=ds.meta)
+    assert ActionSpace.from_json(policy.config.action_space_json) == space
+    pre, _ = make_pre_post_processors(config, dataset_stats=ds.meta.stats)
+    seen = {}
+    policy.model.forward = lambda batch: seen.update(batch) or (torch.zeros(()), {})
+    batch = pre({k: torch.stack([ds[0][k]]) for k in ds[0] if k != "task"} | {"task": ["x"]})
+    policy.forward(batch)
+    a = ds.meta.stats["action"]
+    raw = np.zeros(14)
+    raw[6] = 0.5
+    zero = (raw - np.asarray(a["mean"])) / np.asarray(a["std"])  # zero motion in standardised action units
+    np.testing.assert_allclose(seen["prev_action"][0].numpy(), zero, atol=1e-4)
+    torch.testing.assert_close(policy.start_action(policy.module_batch(batch))[0].double(), torch.as_tensor(zero),
+                               atol=1e-4, rtol=0)  # fmt: skip

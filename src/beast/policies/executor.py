@@ -81,9 +81,13 @@ class ChunkExecutor:
         self.temporal_ensemble_coeff = temporal_ensemble_coeff
         self.match_velocity = match_velocity
         self.start_action = start_action or self._start_action
-        self.device = next(model.parameters()).device
         self.invalid_chunks = 0  # over the executor's life, across episodes
         self.reset()
+
+    @property
+    def device(self) -> torch.device:
+        """Where the model is (observations of the NumPy path go there)."""
+        return next(self.model.parameters()).device
 
     def reset(self) -> None:
         """Forget the previous episode (call at every reset of the environment)."""
@@ -124,15 +128,18 @@ class ChunkExecutor:
             batch["task"] = [str(obs["task"])]
         return move_batch(batch, self.device)
 
-    def _predict(self, batch: dict[str, Any]) -> torch.Tensor:
-        """(B, T, D) float64: the model's chunks from the last executed actions, invalid ones held still."""
+    def predict_chunks(self, batch: dict[str, Any]) -> torch.Tensor:
+        """(B, T, D) float64: the model's whole chunks from the last executed actions (or the start), nothing executed.
+
+        Invalid chunks are replaced by holding still (see the class docstring).
+        """
         cfg = self.model.config
         B = len(batch["qpos"])
         if self.last_action is not None and len(self.last_action) != B:
             self.reset()  # another number of robots: a new episode for all of them
         init = self.last_action
         if init is None:  # nothing executed yet: the action space decides (the pose, or zero motion)
-            init = self.start_action(batch).to(self.device, torch.float64)
+            init = self.start_action(batch).to(batch["qpos"].device, torch.float64)
         kwargs = {"init_action": init.float()}
         if self.match_velocity and self._velocity is not None:
             kwargs["init_velocity"] = self._velocity.float()
@@ -150,7 +157,7 @@ class ChunkExecutor:
         ``batch`` is in the model's input format (tensors on any device). Returns float64 on the
         executor's device, in the model's action units.
         """
-        chunk = self._predict(batch)  # (B, T, D)
+        chunk = self.predict_chunks(batch)  # (B, T, D)
         if self.temporal_ensemble_coeff is None:
             out = chunk[:, : self.replan_every]
         else:
