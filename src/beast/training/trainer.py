@@ -15,7 +15,6 @@ continues exactly like an uninterrupted one on the same device, with any number 
 
 from __future__ import annotations
 
-import csv
 import json
 import logging
 import math
@@ -34,24 +33,29 @@ import torch.distributed as dist
 from torch import nn
 
 from beast import _arrays as xp
-from beast._io import POLICY_FILE, check_output_target, write_json_atomic, write_text_atomic
+from beast._io import check_output_target
 from beast._progress import JobProgress
 from beast.data import ChunkDataset, cache_images, load_demonstrations, read_action_space
 from beast.data.chunks import move_batch
 from beast.data.episodes import camera_names
 from beast.data.loader import StepBatchSampler, default_workers, make_loader
 from beast.errors import MissingDependencyError
-from beast.policies.pretrained import (
+from beast.policies.registry import POLICIES, build_policy, fit_tokenizer, load_policy_tokenizer
+from beast.policies.run_folder import (
     CONFIG_FILE,
-    FORMAT_VERSION,
+    LOSS_PLOT,
     TOKENIZER_DIR,
     latest_checkpoint,
+    load_training_state,
     load_weights,
     read_json_file,
+    read_metrics,
     read_run_config,
+    save_checkpoint,
+    update_train_config,
+    write_metrics,
+    write_new_run,
 )
-from beast.policies.registry import POLICIES, build_policy, fit_tokenizer, load_policy_tokenizer
-from beast.training.checkpoint import load_training_state, save_checkpoint
 from beast.training.config import TrainConfig
 
 __all__ = ["TrainResult", "lr_factor", "train"]
@@ -101,20 +105,6 @@ def _param_groups(model: nn.Module, cfg: TrainConfig) -> list[dict[str, Any]]:
     return groups
 
 
-def _write_metrics(path: Path, rows: list[dict[str, float]]) -> None:
-    columns = sorted({k for r in rows for k in r}, key=lambda k: (k != "step", k))
-    lines = [",".join(columns)] + [",".join(f"{r.get(c, ''):.6g}" if c in r else "" for c in columns) for r in rows]
-    write_text_atomic(path, "\n".join(lines) + "\n")
-
-
-def _read_metrics(path: Path, up_to: int) -> list[dict[str, float]]:
-    if not path.is_file():
-        return []
-    with path.open() as fh:
-        rows = [{k: float(v) for k, v in r.items() if v != ""} for r in csv.DictReader(fh)]
-    return [r for r in rows if r["step"] <= up_to]
-
-
 def plot_losses(rows: list[dict[str, float]], path: Path) -> bool:
     """Loss curve PNG from the metrics rows; ``False`` when matplotlib is not installed."""
     try:
@@ -160,10 +150,11 @@ def train(
     data : path
         ACT-layout HDF5 (file or folder) or a LeRobot v3 folder.
     out_dir : path
-        Run folder (see :mod:`beast.training.checkpoint`); must not hold a run unless ``resume``.
+        Run folder (layout: :mod:`beast.policies.run_folder`); must not hold a run unless ``resume``.
     policy_config, train_config
         From :func:`beast.training.make_configs`. The data's dimensions (joint, object-pose,
-        action, image sizes) replace those fields of ``policy_config``.
+        action, image sizes), its action space and its instructions replace those fields of
+        ``policy_config``.
     resume : bool
         Continue the run in ``out_dir`` from its newest checkpoint with its saved configs.
     steps : int, optional
@@ -175,10 +166,41 @@ def train(
     A new run that fails before its first checkpoint removes what it wrote; after that the
     newest checkpoint stays, and ``resume=True`` continues from it.
     """
-
     out = Path(out_dir)
     rank, world = int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1))
     local_rank = int(os.environ.get("LOCAL_RANK", 0))
+    policy_config, cfg = _resolve_configs(policy, out, policy_config, train_config, resume, steps, overwrite)
+    if cfg.num_threads:
+        torch.set_num_threads(cfg.num_threads)
+    device = xp.available_device(cfg.device, local_rank, argument="train.device")
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
+    if device.type == "cuda":
+        torch.cuda.set_device(device)
+    run = _prepare_data(data, policy_config, cfg, resume)
+    state = _build_state(run, cfg, out, resume, device)
+    if state.start == 0 and not resume and rank == 0:  # a new run: its files, before the first step
+        if overwrite and out.is_dir():
+            shutil.rmtree(out)
+        write_new_run(
+            out, policy_config=run.policy_config, train_config=cfg, data=data, tokenizer=state.tokenizer,
+            episodes={"train": len(run.train_set.episodes), "val": cfg.val_episodes}, stats=state.stats,
+        )  # fmt: skip
+    if resume and steps is not None and rank == 0:
+        update_train_config(out, cfg)
+    return _loop(policy, run, state, cfg, out, device, rank, world, fresh=not resume, progress=progress)
+
+
+def _resolve_configs(
+    policy: str,
+    out: Path,
+    policy_config: Any,
+    train_config: TrainConfig | None,
+    resume: bool,
+    steps: int | None,
+    overwrite: bool,
+) -> tuple[Any, TrainConfig]:
+    """The policy and training configs of a new run (checked) or of the run being resumed (read back)."""
     if resume:
         saved = read_run_config(out)
         if saved["policy"]["type"] != policy:
@@ -200,14 +222,20 @@ def train(
     if not isinstance(policy_config, spec.config_class):
         raise TypeError(f"`policy_config` expected a {spec.config_class.__name__}, got {type(policy_config).__name__}")
     cfg = train_config if steps is None else TrainConfig.from_dict({**train_config.to_dict(), "steps": steps})
-    if cfg.num_threads:
-        torch.set_num_threads(cfg.num_threads)
-    device = xp.available_device(cfg.device, local_rank, argument="train.device")
-    if world > 1 and not dist.is_initialized():
-        dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
-    if device.type == "cuda":
-        torch.cuda.set_device(device)
+    return policy_config, cfg
 
+
+@dataclass
+class _Data:
+    """What a run trains on: the policy config completed from the data, the train and validation samples."""
+
+    policy_config: Any
+    train_set: ChunkDataset
+    val_set: ChunkDataset | None
+
+
+def _prepare_data(data: str | Path, policy_config: Any, cfg: TrainConfig, resume: bool) -> _Data:
+    """Load the episodes, split off the validation ones, and fill the data's fields into a new run's config."""
     cameras = policy_config.cameras if policy_config.obs == "pixels" else ()
     _check_cameras(data, cameras)
     episodes = load_demonstrations(data, cameras=cameras, images="lazy")
@@ -248,14 +276,32 @@ def train(
             changes["image_size"] = train_set.image_size
         changes.update(policy_config.language_from_data(train_set.tasks))
         policy_config = policy_config.updated(**changes)
+    return _Data(policy_config, train_set, val_set)
 
+
+@dataclass
+class _State:
+    """What the loop updates, built new or restored from the newest checkpoint."""
+
+    model: nn.Module
+    tokenizer: Any
+    stats: dict[str, dict[str, Any]]
+    optimizer: torch.optim.Optimizer
+    scaler: torch.amp.GradScaler
+    autocast: Any
+    scale_loss: bool
+    ema: Any = None
+    start: int = 0
+    seconds_before: float = 0.0
+
+
+def _build_state(run: _Data, cfg: TrainConfig, out: Path, resume: bool, device: torch.device) -> _State:
+    """Tokenizer (fitted, or the run's), model, EMA, optimiser and loss scaler; restored when resuming."""
     torch.manual_seed(cfg.seed)
-    if resume:
-        tokenizer = load_policy_tokenizer(policy_config, out / TOKENIZER_DIR)
-    else:
-        tokenizer = fit_tokenizer(policy_config, train_set)
-    model = build_policy(policy_config, tokenizer)
-    stats = train_set.stats()
+    config = run.policy_config
+    tokenizer = load_policy_tokenizer(config, out / TOKENIZER_DIR) if resume else fit_tokenizer(config, run.train_set)
+    model = build_policy(config, tokenizer)
+    stats = run.train_set.stats()
     model.set_normalization(stats)
     model.to(device)
     ema = None
@@ -266,8 +312,7 @@ def train(
     optimizer = torch.optim.AdamW(_param_groups(model, cfg), betas=cfg.betas, weight_decay=cfg.weight_decay)
     autocast, scale_loss = _autocast(cfg.amp, device)
     scaler = torch.amp.GradScaler(device.type, enabled=scale_loss)
-
-    start, seconds_before = 0, 0.0
+    state = _State(model, tokenizer, stats, optimizer, scaler, autocast, scale_loss, ema)
     ckpt = latest_checkpoint(out) if resume else None
     if ckpt is not None:  # a run killed before its first checkpoint starts again from step 0
         load_weights(model, ckpt / "model.safetensors")
@@ -275,40 +320,34 @@ def train(
         optimizer.load_state_dict(opt_state["optimizer"])
         if opt_state.get("scaler"):
             scaler.load_state_dict(opt_state["scaler"])
+        resumed = read_json_file(ckpt / "trainer_state.json")
         if ema is not None:
             load_weights(ema.module, ckpt / "ema.safetensors")
-            ema.n_averaged.fill_(read_json_file(ckpt / "trainer_state.json").get("ema_n_averaged", 0))
-        resumed = read_json_file(ckpt / "trainer_state.json")
-        start, seconds_before = resumed["step"], resumed.get("train_seconds", 0.0)
-    elif not resume and rank == 0:
-        if overwrite and out.is_dir():
-            shutil.rmtree(out)
-        out.mkdir(parents=True, exist_ok=True)
-        if tokenizer is not None:
-            tokenizer.save_pretrained(out / TOKENIZER_DIR)
-        readable = {k: {s: v.tolist() for s, v in d.items()} for k, d in stats.items()}
-        write_json_atomic(out / "normalization.json", readable)
-        write_json_atomic(out / POLICY_FILE, {"factory": "beast.policies:load_trained_policy", "kwargs": {}})
-        write_json_atomic(
-            out / CONFIG_FILE,
-            {
-                "format_version": FORMAT_VERSION,
-                "policy": policy_config.to_dict(),
-                "train": cfg.to_dict(),
-                "data": str(data),
-                "episodes": {"train": split, "val": cfg.val_episodes},
-            },
-        )
-    if resume and steps is not None and rank == 0:
-        saved = read_run_config(out)
-        write_json_atomic(out / CONFIG_FILE, {**saved, "train": cfg.to_dict()})
+            ema.n_averaged.fill_(resumed.get("ema_n_averaged", 0))
+        state.start, state.seconds_before = resumed["step"], resumed.get("train_seconds", 0.0)
+    return state
 
+
+def _loop(
+    policy: str,
+    run: _Data,
+    state: _State,
+    cfg: TrainConfig,
+    out: Path,
+    device: torch.device,
+    rank: int,
+    world: int,
+    *,
+    fresh: bool,
+    progress: bool,
+) -> TrainResult:
+    """Steps ``state.start .. cfg.steps``: batches, optimiser updates, logging, validation, checkpoints."""
+    model, optimizer, scaler, ema, start = state.model, state.optimizer, state.scaler, state.ema, state.start
+    train_set, val_set = run.train_set, run.val_set
     net: nn.Module = model
     if world > 1:
         net = nn.parallel.DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
-
-    metrics_path = out / "metrics.csv"
-    history = _read_metrics(metrics_path, start) if rank == 0 else []
+    history = read_metrics(out, start) if rank == 0 else []
     n_params = sum(p.numel() for p in model.parameters())
     logger.info("%s: %.2fM parameters, %d train samples, world size %d", policy, n_params / 1e6, len(train_set), world)
 
@@ -318,11 +357,11 @@ def train(
         extra = {
             "ema_n_averaged": int(ema.n_averaged) if ema is not None else 0,
             "world_size": world,
-            "train_seconds": seconds_before + time.perf_counter() - t0,  # over every resume
+            "train_seconds": state.seconds_before + time.perf_counter() - t0,  # over every resume
         }
         save_checkpoint(
             out, step, model, optimizer, extra, ema=ema.module if ema is not None else None,
-            scaler_state=scaler.state_dict() if scale_loss else None, keep=cfg.keep_checkpoints,
+            scaler_state=scaler.state_dict() if state.scale_loss else None, keep=cfg.keep_checkpoints,
         )  # fmt: skip
 
     sampler = StepBatchSampler(
@@ -337,7 +376,7 @@ def train(
     window: dict[str, list[float]] = {}
     t0, last_log_time, last_log_step = time.perf_counter(), time.perf_counter(), start
     loss_value = float("nan")
-    with _discard_unless_checkpointed(out, enabled=not resume and rank == 0):
+    with _discard_unless_checkpointed(out, enabled=fresh and rank == 0):
         for step, batch in zip(range(start, cfg.steps), loader, strict=True):
             net.train()
             torch.manual_seed(int(np.random.default_rng([cfg.seed, step, rank]).integers(2**62)))
@@ -345,7 +384,7 @@ def train(
             factor = lr_factor(step, cfg)
             for group in optimizer.param_groups:
                 group["lr"] = group["base_lr"] * factor
-            with autocast:
+            with state.autocast:
                 loss, info = net(batch)
             optimizer.zero_grad(set_to_none=True)
             scaler.scale(loss).backward()
@@ -373,10 +412,10 @@ def train(
                 row.update(step=done, lr=cfg.lr * factor, steps_per_s=(done - last_log_step) / (now - last_log_time))
                 last_log_time, last_log_step, window = now, done, {}
                 if val_set is not None and (done % cfg.val_every == 0 or done == cfg.steps):
-                    row["val_l1"] = _validate(model, val_set, device, autocast, cfg.seed)
+                    row["val_l1"] = _validate(model, val_set, device, state.autocast, cfg.seed)
                 history.append(row)
                 if rank == 0:
-                    _write_metrics(metrics_path, history)
+                    write_metrics(out, history)
                 info = f"loss {row['loss']:.4f}  {row['steps_per_s']:.1f} steps/s"
                 bar.update(done, info + (f"  val_l1 {row['val_l1']:.4f}" if "val_l1" in row else ""))
             if done % cfg.save_every == 0 or done == cfg.steps:
@@ -384,7 +423,7 @@ def train(
     bar.close()
     wall = time.perf_counter() - t0
     if rank == 0 and history:
-        plot_losses(history, out / "loss.png")
+        plot_losses(history, out / LOSS_PLOT)
     if world > 1:
         dist.barrier()
     return TrainResult(out, cfg.steps, loss_value, wall, history)
