@@ -126,3 +126,27 @@ def test_both_benchmarks_declare_their_action_space():
 
     assert aloha.ACTION_SPACE.kind == "absolute" and aloha.ACTION_SPACE.gripper_dims == (6, 13)
     assert metaworld.ACTION_SPACE.kind == "delta" and metaworld.ACTION_SPACE.gripper_start == (-1.0,)
+
+
+def test_the_command_line_warns_on_one_line_and_refuses_a_checkpoint_of_another_action_space(tmp_path, capsys):
+    """Data without an action space: one `warning:` line; a 4-D delta checkpoint on ALOHA: refused at once."""
+    pytest.importorskip("gym_aloha")
+    from beast.cli import main
+
+    plain = write_episodes(tmp_path / "plain.h5", _episodes(n=3, steps=15), {"fps": 80})
+    tiny = ["--policy", "beast-act", "--steps", "1", "train.batch_size=4", "policy.chunk_size=6", "policy.num_basis=5",
+            "policy.hidden_dim=16", "policy.n_heads=2", "policy.dim_feedforward=32", "policy.n_encoder_layers=1",
+            "policy.n_decoder_layers=1", "policy.n_vae_encoder_layers=1"]  # fmt: skip
+    assert main(["train", "--data", str(plain), "--out", str(tmp_path / "plain_run"), *tiny]) == 0
+    warned = [line for line in capsys.readouterr().err.splitlines() if "declares no action space" in line]
+    assert len(warned) == 1 and warned[0].startswith("warning: ")
+    attrs = {ACTION_SPACE_ATTR: METAWORLD_LIKE.to_json()}
+    delta = write_episodes(tmp_path / "delta.h5", _episodes(n=3, steps=15), attrs)
+    assert main(["train", "--data", str(delta), "--out", str(tmp_path / "run"), *tiny]) == 0
+    assert json.loads((tmp_path / "run" / "config.json").read_text())["policy"]["action_space"]["kind"] == "delta"
+    capsys.readouterr()
+    code = main(["eval", "--checkpoint", str(tmp_path / "run"), "--task", "aloha/transfer_cube", "--episodes", "1",
+                 "--out", str(tmp_path / "ev")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and "trained for 4-D delta actions; aloha has 14-D absolute actions" in err
+    assert not (tmp_path / "ev").exists()

@@ -99,14 +99,16 @@ def _quiet_hub_logs(args: Sequence[str]) -> None:
         logging.getLogger(name).setLevel(logging.ERROR if quiet else logging.WARNING)  # if it already is
 
 
-def _one_line_warning(message: Warning | str, category: type[Warning], *args: Any, **kwargs: Any) -> None:
+def _one_line_warning(
+    message: Warning | str, category: type[Warning], filename: str, lineno: int, file: Any = None, line: Any = None
+) -> None:
     """Warnings of the package as one ``warning: ...`` line on stderr (others as Python prints them)."""
     from beast.action_space import MissingActionSpaceWarning
 
     if issubclass(category, MissingActionSpaceWarning):
         typer.echo(f"warning: {_one_line(str(message))}", err=True)
     else:
-        sys.stderr.write(warnings.formatwarning(message, category, *args, **kwargs))
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
 
 
 class _ErrorBoundary(TyperGroup):

@@ -38,6 +38,7 @@ from gym_aloha.tasks.sim import BimanualViperXTask, InsertionTask, TransferCubeT
 from gym_aloha.utils import sample_box_pose, sample_insertion_pose
 from gymnasium import spaces
 
+from beast._config import check_arg
 from beast.action_space import ActionSpace
 
 __all__ = [
@@ -178,8 +179,7 @@ class AlohaEnv(gym.Env):
         self.task_name, self.obs_type = task, obs
         self._seed = seed  # used by the first reset without a seed only
 
-        if isinstance(seed, bool) or not (seed is None or isinstance(seed, (int, np.integer))) or (seed or 0) < 0:
-            raise ValueError(f"`seed` expected an int >= 0 or None, got {seed!r}")
+        check_arg("seed", seed, int | None, ge=0)
         physics = dm_mujoco.Physics.from_xml_path(str(ASSETS_DIR / xml))
         known = [physics.model.id2name(i, "camera") for i in range(physics.model.ncam)]
         unknown = [c for c in (cameras if obs == "pixels" else ()) if c not in known]

@@ -39,6 +39,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
+from beast._config import check_arg
 from beast._io import POLICY_FILE
 from beast.action_space import ActionSpace
 
@@ -500,11 +501,6 @@ def run_episodes(
     return rows
 
 
-def _check_int(name: str, value: Any, least: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
-        raise ValueError(f"`{name}` expected an int >= {least}, got {value!r}")
-
-
 def evaluate(
     make: Callable[[str], Policy],
     task: str | Sequence[str],
@@ -566,10 +562,10 @@ def evaluate(
         if not tasks or len(set(tasks)) != len(tasks):
             raise ValueError(f"`task` expected distinct {bench.name} tasks, got {list(task)!r}")
     for name, value, least in (("episodes", episodes, 1), ("workers", workers, 1), ("videos", videos, 0)):
-        _check_int(name, value, least)
-    _check_int("seed", seed, 0)
+        check_arg(name, value, int, ge=least)
+    check_arg("seed", seed, int, ge=0)
     if steps_per_replan is not None:
-        _check_int("steps_per_replan", steps_per_replan, 1)
+        check_arg("steps_per_replan", steps_per_replan, int, ge=1)
     if videos and out_dir is None:
         raise ValueError("`videos` needs `out_dir` to write them to")
     bench.make_env(tasks[0], obs=obs, cameras=cameras, image_size=image_size).close()  # bad options fail here
@@ -701,11 +697,9 @@ def record_demonstrations(
     names = [bench.check_task(t) for t in tasks]
     if not names or len(set(names)) != len(names):
         raise ValueError(f"`tasks` expected distinct {bench.name} tasks, got {list(tasks)!r}")
-    _check_int("episodes", episodes, 1)
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**31 - 3 * episodes - 10:
-        raise ValueError(f"`seed` expected an int in [0, 2**31) with every attempt, got {seed!r}")
-    if not (isinstance(noise, (int, float)) and not isinstance(noise, bool) and math.isfinite(noise) and noise >= 0):
-        raise ValueError(f"`noise` expected a finite number >= 0, got {noise!r}")
+    check_arg("episodes", episodes, int, ge=1)
+    check_arg("seed", seed, int, ge=0, lt=2**31 - 3 * episodes - 10)  # every attempt's seed below 2**31
+    check_arg("noise", noise, float, ge=0)
     if noise and not bench.takes_noise:
         raise ValueError(f"`noise` applies to benchmarks with noisy scripts (ALOHA); {bench.name} takes none")
     bench.make_env(names[0], obs=obs, cameras=cameras, image_size=image_size).close()  # bad options fail here

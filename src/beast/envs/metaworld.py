@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from beast._config import check_arg
 from beast.action_space import ActionSpace
 from beast.envs.benchmark import Benchmark
 
@@ -101,8 +102,7 @@ class MetaWorldEnv:
             or min(image_size) < 1
         ):
             raise ValueError(f"`image_size` expected (H, W) with positive sides, got {image_size}")
-        if isinstance(seed, bool) or not (seed is None or isinstance(seed, (int, np.integer))) or (seed or 0) < 0:
-            raise ValueError(f"`seed` expected an int >= 0 or None, got {seed!r}")
+        check_arg("seed", seed, int | None, ge=0)
         import metaworld.policies
 
         bench = _benchmark(self.task)
