@@ -533,7 +533,7 @@ def evaluate(
     obs, cameras, image_size
         What the environment observes (``None``: the benchmark's defaults).
     out_dir : path, optional
-        Writes ``eval.json``, ``eval.png`` and the first ``videos`` episodes as
+        Writes ``eval.json``, ``eval.png`` (with matplotlib, extra ``[plot]``) and the first ``videos`` episodes as
         ``videos/<task>_<seed>.mp4`` (``episode_<seed>.mp4`` for one task).
     instruction : str, optional
         Given in every observation as ``obs["task"]`` (default: each task's own instruction where
@@ -647,10 +647,15 @@ def _nanmean(values: list[float]) -> float:
     return float(np.mean(finite)) if finite else math.nan
 
 
-def _plot(result: dict[str, Any], path: Path) -> None:
+def _plot(result: dict[str, Any], path: Path) -> bool:
+    """``eval.png``: success per task with its interval; ``False`` (nothing written) without matplotlib."""
     from beast._plotting import pyplot
+    from beast.errors import MissingDependencyError
 
-    plt = pyplot("the evaluation plot")
+    try:
+        plt = pyplot("the evaluation plot")
+    except MissingDependencyError:
+        return False
     names = result["tasks"]
     rates = [100 * result["per_task"][t]["success_rate"] for t in names]
     low = [100 * result["per_task"][t]["success_rate_95ci"][0] for t in names]
@@ -665,6 +670,7 @@ def _plot(result: dict[str, Any], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return True
 
 
 # ---------------------------------------------------------------- recording
