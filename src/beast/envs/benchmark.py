@@ -253,7 +253,8 @@ def get_benchmark(name: str) -> Benchmark:
 def resolve(name: str) -> tuple[Benchmark, tuple[str, ...], bool]:
     """The benchmark, tasks and whether it is a suite, of ``"<benchmark>/<task or suite>"`` or an alias.
 
-    >>> bench, tasks, suite = resolve("aloha/transfer_cube")  # doctest: +SKIP
+    ``resolve("aloha/transfer_cube")`` is ``(ALOHA, ("transfer_cube",), False)``;
+    ``resolve("metaworld-mt10")`` is ``(Meta-World, the ten MT10 tasks, True)``.
     """
     if not isinstance(name, str):
         raise TypeError(f"`task` expected a string such as 'aloha/transfer_cube', got {type(name).__name__}")
