@@ -9,6 +9,8 @@ owner-only modes of :mod:`tempfile`.
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import json
 import math
 import os
@@ -120,6 +122,11 @@ def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
     write_text_atomic(path, json.dumps(strict_json(data), indent=2, sort_keys=True, allow_nan=False) + "\n")
 
 
+def overwrite_hint(name: str) -> str:
+    """``--overwrite`` for command-line names (``--out``, ``OUT``), else the Python argument ``overwrite=True``."""
+    return "--overwrite" if name.startswith("-") or name.isupper() else "overwrite=True"
+
+
 def check_output_target(path: str | os.PathLike, *, overwrite: bool, name: str = "out") -> Path:
     """Refuse an output folder that is a file, or that holds files unless ``overwrite``."""
     path = Path(path)
@@ -127,9 +134,84 @@ def check_output_target(path: str | os.PathLike, *, overwrite: bool, name: str =
         raise ValueError(f"`{name}` expected a folder, got the existing file {path}")
     if path.is_dir() and any(path.iterdir()) and not overwrite:
         raise ValueError(
-            f"`{name}` {path} is not empty; choose another folder or pass --overwrite (overwrite=True) to replace it"
+            f"`{name}` {path} is not empty; choose another folder or pass {overwrite_hint(name)} to replace it"
         )
     return path
+
+
+def check_output_apart(
+    out: str | os.PathLike,
+    inputs: dict[str, str | os.PathLike | None],
+    *,
+    name: str = "out",
+    may_be_inside: tuple[str, ...] = (),
+) -> None:
+    """Refuse an output that is, contains, or lies inside one of the ``inputs`` (``{argument: path}``).
+
+    Replacing such an output would delete or mix with its own input. ``may_be_inside`` names inputs
+    an output may sit inside (``beast eval --checkpoint RUN --out RUN/eval``). Checked before
+    anything is written.
+    """
+    target = Path(out).resolve()
+    for arg, given in inputs.items():
+        if given is None:
+            continue
+        source = Path(given).resolve()
+        if target == source or source.is_relative_to(target):
+            how = "is" if target == source else "contains"
+            raise ValueError(
+                f"`{name}` {out} {how} the input `{arg}` {given}: writing it would replace the input; "
+                "choose an output outside it"
+            )
+        if arg not in may_be_inside and source.is_dir() and target.is_relative_to(source):
+            raise ValueError(f"`{name}` {out} lies inside the input `{arg}` {given}; choose an output outside it")
+
+
+def _lock_holder(fd: int) -> str:
+    text = os.pread(fd, 64, 0).decode(errors="replace").strip()
+    return text if text.isdigit() else "unknown"
+
+
+@contextmanager
+def exclusive_output(path: str | os.PathLike, *, name: str = "out") -> Iterator[Path]:
+    """Hold the lock on writing ``path`` (a file or a folder) for the duration of the block.
+
+    The lock is an OS-level ``flock`` on ``.<name>.lock`` beside ``path``: it is released when its
+    process ends, however it ends, so a killed writer never leaves a stale lock. A second writer
+    gets one ``ValueError`` naming the holder's pid before it touches anything. Within one
+    process the lock is not re-entrant.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = path.parent / f".{path.name}.lock"
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666 & ~_umask())
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                os.close(fd)
+                raise
+            holder = _lock_holder(fd)
+            os.close(fd)
+            raise ValueError(
+                f"`{name}` {path} is being written by another process (pid {holder}); wait for it to finish, "
+                "stop it, or choose another output"
+            ) from None
+        try:  # a holder that just finished removed the file this descriptor opened: take the new one
+            current = os.stat(lock).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            current = False
+        if current:
+            break
+        os.close(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield path
+    finally:
+        lock.unlink(missing_ok=True)  # while still held, so no one waits on a removed file
+        os.close(fd)
 
 
 @contextmanager
@@ -138,8 +220,15 @@ def output_folder(path: str | os.PathLike, *, overwrite: bool = False, name: str
 
     Refuses a non-empty folder unless ``overwrite``. With ``overwrite``, the old contents are moved
     aside and deleted only once the new results are complete; a failure removes what was written
-    and puts them back.
+    and puts them back. The folder is locked (:func:`exclusive_output`) while it is written.
     """
+    with exclusive_output(path, name=name):
+        with _output_folder(path, overwrite=overwrite, name=name) as folder:
+            yield folder
+
+
+@contextmanager
+def _output_folder(path: str | os.PathLike, *, overwrite: bool, name: str) -> Iterator[Path]:
     path = check_output_target(path, overwrite=overwrite, name=name)
     path.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries(path)

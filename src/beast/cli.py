@@ -26,7 +26,7 @@ from rich.table import Table
 from typer.core import TyperGroup
 
 import beast
-from beast._io import output_folder
+from beast._io import check_output_apart, output_folder
 from beast.errors import OPTIONAL_DEPENDENCIES, MissingDependencyError
 
 console = Console()
@@ -223,6 +223,7 @@ def compare(
         eps, name = default_episodes(episodes, steps), f"built-in synthetic episodes ({episodes} x {steps} x 7)"
     else:
         eps, name = load_episodes(data, key), str(data)
+    check_output_apart(out, {"--data": data}, name="--out")
     with output_folder(out, overwrite=overwrite, name="--out") as folder:
         run_compare(eps, folder, settings, data_name=name, console=console)
 
@@ -307,7 +308,7 @@ def record_demos(
     if noise and not bench.takes_noise:
         raise ValueError(f"`--noise` applies to ALOHA's scripted demonstrations only; {bench.name} takes none")
     counts = record_demonstrations(bench, tasks, episodes, out, obs=obs, cameras=cameras, image_size=size, seed=seed,
-                                   noise=noise)  # fmt: skip
+                                   noise=noise, overwrite=overwrite, name="--out")  # fmt: skip
     kept = sum(c["kept"] for c in counts.values())
     attempts = sum(c["attempts"] for c in counts.values())
     failed = {t: c["attempts"] - c["kept"] for t, c in counts.items() if c["attempts"] > c["kept"]}
@@ -385,6 +386,7 @@ def eval_policy(
     from beast.envs.benchmark import builtin_policy, evaluate, load_policy, resolve, same_policy
 
     bench, tasks, _ = resolve(suite or task)
+    check_output_apart(out, {"--checkpoint": checkpoint, "--data": data}, name="--out", may_be_inside=("--checkpoint",))
     sensing = {}
     if checkpoint is None and (temporal_ensemble is not None or match_velocity or instruction is not None):
         raise ValueError("`--temporal-ensemble`, `--match-velocity` and `--instruction` apply to trained policies only "
@@ -480,6 +482,7 @@ def train_policy(
         policy_cfg, train_cfg = make_configs(policy, preset=preset, config=extra, overrides=overrides)
     elif ctx.args or config or overwrite:
         raise ValueError("--resume continues with the saved configs; only --steps may change")
+    check_output_apart(out, {"--data": data}, name="--out")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     result = train(
         policy, data, out, policy_config=policy_cfg, train_config=train_cfg, resume=resume, steps=steps,
@@ -578,8 +581,12 @@ def to_lerobot(
     """Convert recorded demonstrations to a LeRobot v3 folder (parquet + mp4 per camera)."""
     from beast.data.lerobot import hdf5_to_lerobot_v3
 
+    if data.is_dir():
+        what = "a LeRobot dataset already" if (data / "meta").is_dir() else "a folder"
+        raise ValueError(f"`DATA` expected an HDF5 file written by beast record-demos, got {data}, which is {what}")
     if not data.is_file():
         raise ValueError(f"`DATA` expected an HDF5 file written by beast record-demos, got {data} (not found)")
+    check_output_apart(out, {"DATA": data}, name="OUT")
     with output_folder(out, overwrite=overwrite, name="OUT") as folder:
         hdf5_to_lerobot_v3(data, folder)
     console.print(f"wrote {out}")

@@ -40,7 +40,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 
 from beast._config import check_arg
-from beast._io import POLICY_FILE
+from beast._io import POLICY_FILE, exclusive_output, overwrite_hint
 from beast.action_space import ActionSpace
 
 __all__ = [
@@ -687,6 +687,8 @@ def record_demonstrations(
     seed: int = 0,
     noise: float = 0.0,
     progress: bool = True,
+    overwrite: bool = True,
+    name: str = "out",
 ) -> dict[str, dict[str, int]]:
     """``episodes`` successful expert episodes per task into one ACT-layout HDF5 file, each with its instruction.
 
@@ -694,11 +696,11 @@ def record_demonstrations(
     ``2 * episodes + 10`` attempts per task. One environment per task serves all its attempts.
     The file's attributes hold the tasks, fps, observation kind, kept seeds, attempts, package
     versions and the benchmark's action space (``action_space``, read back by
-    :func:`~beast.data.read_action_space`). Written atomically. Returns ``{task: {"kept": n,
+    :func:`~beast.data.read_action_space`). Written atomically, and locked while it is recorded
+    (:func:`~beast._io.exclusive_output`: a second recorder of the same file is refused, naming
+    the first's pid); ``overwrite=False`` refuses an existing file. Returns ``{task: {"kept": n,
     "attempts": m}}``.
     """
-    from beast._progress import JobProgress
-    from beast.data.hdf5 import ACTION_SPACE_ATTR, write_episodes
 
     bench = get_benchmark(benchmark) if isinstance(benchmark, str) else benchmark
     names = [bench.check_task(t) for t in tasks]
@@ -710,6 +712,27 @@ def record_demonstrations(
     if noise and not bench.takes_noise:
         raise ValueError(f"`noise` applies to benchmarks with noisy scripts (ALOHA); {bench.name} takes none")
     bench.make_env(names[0], obs=obs, cameras=cameras, image_size=image_size).close()  # bad options fail here
+    with exclusive_output(out, name=name):
+        if not overwrite and Path(out).exists():
+            raise ValueError(f"`{name}` {out} already exists; choose another file or pass {overwrite_hint(name)}")
+        return _record(bench, names, episodes, out, obs, cameras, image_size, seed, noise, progress)
+
+
+def _record(
+    bench: Benchmark,
+    names: list[str],
+    episodes: int,
+    out: str | Path,
+    obs: str,
+    cameras: Sequence[str] | None,
+    image_size: tuple[int, int] | None,
+    seed: int,
+    noise: float,
+    progress: bool,
+) -> dict[str, dict[str, int]]:
+    from beast._progress import JobProgress
+    from beast.data.hdf5 import ACTION_SPACE_ATTR, write_episodes
+
     kept, counts, seeds = [], {}, []
     label = names[0] if len(names) == 1 else f"{len(names)} {bench.name} tasks"
     with JobProgress(f"recording {label}", episodes * len(names), enabled=progress) as bar:

@@ -33,7 +33,7 @@ import torch.distributed as dist
 from torch import nn
 
 from beast import _arrays as xp
-from beast._io import check_output_target
+from beast._io import check_output_target, exclusive_output
 from beast._progress import JobProgress
 from beast.data import ChunkDataset, cache_images, load_demonstrations, read_action_space
 from beast.data.chunks import move_batch
@@ -164,9 +164,27 @@ def train(
 
     Everything (configs, data, tokenizer, model) is checked before the first file is written.
     A new run that fails before its first checkpoint removes what it wrote; after that the
-    newest checkpoint stays, and ``resume=True`` continues from it.
+    newest checkpoint stays, and ``resume=True`` continues from it. The run folder is locked
+    while it is written (:func:`~beast._io.exclusive_output`): a second ``train`` into it is
+    refused, naming the first one's pid.
     """
     out = Path(out_dir)
+    rank = int(os.environ.get("RANK", 0))
+    with exclusive_output(out, name="out_dir") if rank == 0 else nullcontext():
+        return _train(policy, data, out, policy_config, train_config, resume, steps, progress, overwrite)
+
+
+def _train(
+    policy: str,
+    data: str | Path,
+    out: Path,
+    policy_config: Any,
+    train_config: TrainConfig | None,
+    resume: bool,
+    steps: int | None,
+    progress: bool,
+    overwrite: bool,
+) -> TrainResult:
     rank, world = int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1))
     local_rank = int(os.environ.get("LOCAL_RANK", 0))
     policy_config, cfg = _resolve_configs(policy, out, policy_config, train_config, resume, steps, overwrite)
