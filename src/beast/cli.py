@@ -467,27 +467,50 @@ def train_policy(
         Path | None, typer.Option(help='JSON {"train": {...}, "policy": {...}} applied over the preset.')
     ] = None,
     overwrite: Annotated[bool, typer.Option(help="Start a new run in a non-empty --out, replacing it.")] = False,
+    allow_data_change: Annotated[
+        bool, typer.Option(help="With --resume: continue although the data differs from what the run recorded.")
+    ] = False,
 ) -> None:
-    """Train a policy; extra KEY=VALUE arguments override config fields (train.lr=1e-4 policy.num_basis=10)."""
+    """Train a policy; extra KEY=VALUE arguments override config fields (train.lr=1e-4 policy.num_basis=10).
+
+    With --resume the run's saved configuration holds; KEY=VALUE may change only fields that do not
+    change what it computes (train.steps, train.log_every, train.save_every, train.num_workers, ...).
+    """
     import logging
 
     from beast.training import make_configs, train
+    from beast.training.presets import override_field
 
     if steps is not None and steps < 1:
         raise ValueError(f"`--steps` expected an int >= 1, got {steps}")
     policy_cfg = train_cfg = None
+    changes: dict[str, Any] = {}
     if not resume:
+        if allow_data_change:
+            raise ValueError("`--allow-data-change` applies to --resume only")
         overrides = parse_overrides(policy, ctx.args)
         extra = _read_json_option(config, "--config") if config else None
         policy_cfg, train_cfg = make_configs(policy, preset=preset, config=extra, overrides=overrides)
-    elif ctx.args or config or overwrite:
-        raise ValueError("--resume continues with the saved configs; only --steps may change")
+    else:
+        given = [f"--{n}" for n in ("preset", "config", "overwrite")  # typer's Click names its sources alike
+                 if getattr(ctx.get_parameter_source(n), "name", None) == "COMMANDLINE"]  # fmt: skip
+        if given:
+            raise ValueError(f"--resume continues with the run's saved configuration; {', '.join(given)} would "
+                             "change it (KEY=VALUE may change train.steps, train.log_every and the like)")  # fmt: skip
+        for key, value in parse_overrides(policy, ctx.args).items():
+            section, name, _ = override_field(policy, key)
+            if section != "train":
+                raise ValueError(f"--resume continues with the run's saved configuration; {key} would change the "
+                                 "policy")  # fmt: skip
+            changes[name] = value
     check_output_apart(out, {"--data": data}, name="--out")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     result = train(
         policy, data, out, policy_config=policy_cfg, train_config=train_cfg, resume=resume, steps=steps,
-        overwrite=overwrite,
+        overwrite=overwrite, resume_changes=changes, allow_data_change=allow_data_change,
     )  # fmt: skip
+    if changes:
+        console.print(f"changed on resume: {', '.join(f'train.{k}={v}' for k, v in changes.items())}")
     if math.isnan(result.final_loss):  # resumed at its last step: no step ran
         console.print(f"{out} is already at step {result.step}: nothing to train")
         return

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from safetensors import safe_open
 from safetensors.torch import load_model as _load_safetensors
 from safetensors.torch import save_model as _save_safetensors
 from torch import nn
@@ -111,15 +112,32 @@ def latest_checkpoint(out_dir: str | Path) -> Path | None:
 
 
 def load_weights(module: nn.Module, path: Path) -> None:
-    """Load :func:`save_weights` output into ``module`` (every key must match; tied copies may be absent)."""
+    """Load :func:`save_weights` output into ``module`` (every key must match; tied copies may be absent).
+
+    A file that does not fit raises one ``ValueError`` naming it and its missing, unexpected and
+    mis-shaped tensors (at most five of each).
+    """
     if not Path(path).is_file():
         raise ValueError(f"{path}: weights file not found (the checkpoint is incomplete)")
     try:
-        missing, unexpected = _load_safetensors(module, str(path), strict=False)  # copied onto the module's device
-    except Exception as exc:  # SafetensorError (truncated or corrupt), OSError, a shape mismatch
-        raise ValueError(f"{path}: not a readable safetensors file for this model ({one_line(exc)})") from None
-    if missing or unexpected:
-        raise ValueError(f"{path}: weights do not fit the model: missing {missing[:5]}, unexpected {unexpected[:5]}")
+        with safe_open(str(path), framework="pt") as fh:
+            shapes = {k: tuple(fh.get_slice(k).get_shape()) for k in fh.keys()}
+    except Exception as exc:  # SafetensorError (truncated or corrupt), OSError
+        raise ValueError(f"{path}: not a readable safetensors file ({one_line(exc)})") from None
+    own = module.state_dict()
+    misshaped = sorted(f"{k} {shapes[k]} (model {tuple(v.shape)})" for k, v in own.items()
+                       if k in shapes and tuple(v.shape) != shapes[k])  # fmt: skip
+    missing, unexpected = [], sorted(set(shapes) - set(own))
+    if not misshaped and not unexpected:
+        try:
+            missing, unexpected = _load_safetensors(module, str(path), strict=False)  # onto the module's device
+        except Exception as exc:
+            raise ValueError(f"{path}: not a readable safetensors file for this model ({one_line(exc)})") from None
+        missing, unexpected = sorted(missing), sorted(unexpected)
+    if missing or unexpected or misshaped:
+        parts = [f"{what} {names[:5]}" for what, names in
+                 (("missing", missing), ("unexpected", unexpected), ("mis-shaped", misshaped)) if names]  # fmt: skip
+        raise ValueError(f"{path}: the weights do not fit the model: {'; '.join(parts)}")
 
 
 def load_training_state(path: Path, device: torch.device | str) -> dict[str, Any]:
@@ -161,8 +179,12 @@ def write_new_run(
     episodes: dict[str, int],
     tokenizer: Any,
     stats: dict[str, dict[str, Any]],
+    data_fingerprint: dict[str, Any] | None = None,
 ) -> None:
-    """The files a new run writes before its first step: tokenizer, normalisation, ``policy.json``, ``config.json``."""
+    """The files a new run writes before its first step: tokenizer, normalisation, ``policy.json``, ``config.json``.
+
+    ``data_fingerprint`` (:func:`beast.data.fingerprint.data_fingerprint`) lets a resume tell changed data.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     if tokenizer is not None:
         tokenizer.save_pretrained(out_dir / TOKENIZER_DIR)
@@ -177,14 +199,18 @@ def write_new_run(
             "train": train_config.to_dict(),
             "data": str(data),
             "episodes": episodes,
+            "data_fingerprint": data_fingerprint,
         },
     )
 
 
-def update_train_config(out_dir: Path, train_config: Any) -> None:
-    """Replace the ``train`` section of a run's ``config.json`` (a resume that changes its steps)."""
+def update_train_config(out_dir: Path, train_config: Any, *, data_fingerprint: dict[str, Any] | None = None) -> None:
+    """Replace the ``train`` section (and the data fingerprint, when given) of a run's ``config.json`` on resume."""
     saved = read_run_config(out_dir)
-    write_json_atomic(out_dir / CONFIG_FILE, {**saved, "train": train_config.to_dict()})
+    update = {"train": train_config.to_dict()}
+    if data_fingerprint is not None:
+        update["data_fingerprint"] = data_fingerprint
+    write_json_atomic(out_dir / CONFIG_FILE, {**saved, **update})
 
 
 def save_checkpoint(

@@ -21,7 +21,7 @@ import math
 import os
 import shutil
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -38,6 +38,7 @@ from beast._progress import JobProgress
 from beast.data import ChunkDataset, cache_images, load_demonstrations, read_action_space
 from beast.data.chunks import move_batch
 from beast.data.episodes import camera_names
+from beast.data.fingerprint import data_fingerprint, fingerprint_changes
 from beast.data.loader import StepBatchSampler, default_workers, make_loader
 from beast.errors import MissingDependencyError
 from beast.policies.registry import POLICIES, build_policy, fit_tokenizer, load_policy_tokenizer
@@ -58,7 +59,7 @@ from beast.policies.run_folder import (
 )
 from beast.training.config import TrainConfig
 
-__all__ = ["TrainResult", "lr_factor", "train"]
+__all__ = ["RESUMABLE_FIELDS", "TrainResult", "lr_factor", "train"]
 
 logger = logging.getLogger(__name__)
 
@@ -140,6 +141,8 @@ def train(
     steps: int | None = None,
     progress: bool = True,
     overwrite: bool = False,
+    resume_changes: Mapping[str, Any] | None = None,
+    allow_data_change: bool = False,
 ) -> TrainResult:
     """Train ``policy`` on the demonstrations ``data`` into ``out_dir``.
 
@@ -161,6 +164,14 @@ def train(
         Total steps (with ``resume``: extend or shorten the saved schedule's end).
     overwrite : bool
         A new run into a non-empty ``out_dir`` replaces its contents (refused otherwise).
+    resume_changes : mapping, optional
+        With ``resume``: training-config fields to change that do not change what the run
+        computes (:data:`RESUMABLE_FIELDS`: logging, checkpointing, workers, threads); any other
+        field raises ``ValueError`` naming it.
+    allow_data_change : bool
+        With ``resume``: continue although the data's fingerprint
+        (:func:`~beast.data.fingerprint.data_fingerprint`, recorded by the new run) differs.
+        Data of other dimensions (joints, object pose, actions, images) is refused either way.
 
     Everything (configs, data, tokenizer, model) is checked before the first file is written.
     A new run that fails before its first checkpoint removes what it wrote; after that the
@@ -170,8 +181,20 @@ def train(
     """
     out = Path(out_dir)
     rank = int(os.environ.get("RANK", 0))
+    if resume_changes and not resume:
+        raise ValueError("`resume_changes` applies to resume=True only; a new run takes them in train_config")
     with exclusive_output(out, name="out_dir") if rank == 0 else nullcontext():
-        return _train(policy, data, out, policy_config, train_config, resume, steps, progress, overwrite)
+        return _train(
+            policy, data, out, policy_config, train_config, resume, steps, progress, overwrite,
+            dict(resume_changes or {}), allow_data_change,
+        )  # fmt: skip
+
+
+# Training-config fields a resumed run may change: none of them changes what the run computes.
+RESUMABLE_FIELDS = frozenset(
+    {"steps", "log_every", "save_every", "val_every", "keep_checkpoints", "num_workers", "prefetch_factor",
+     "num_threads", "image_cache", "image_cache_gb"}
+)  # fmt: skip
 
 
 def _train(
@@ -184,10 +207,30 @@ def _train(
     steps: int | None,
     progress: bool,
     overwrite: bool,
+    resume_changes: dict[str, Any],
+    allow_data_change: bool,
 ) -> TrainResult:
     rank, world = int(os.environ.get("RANK", 0)), int(os.environ.get("WORLD_SIZE", 1))
     local_rank = int(os.environ.get("LOCAL_RANK", 0))
     policy_config, cfg = _resolve_configs(policy, out, policy_config, train_config, resume, steps, overwrite)
+    if resume_changes:
+        refused = sorted(set(resume_changes) - RESUMABLE_FIELDS)
+        if refused:
+            raise ValueError(
+                f"--resume continues with the run's saved configuration; {', '.join(f'train.{k}' for k in refused)} "
+                f"would change what it computes. Fields that may change on resume: "
+                f"{', '.join(f'train.{k}' for k in sorted(RESUMABLE_FIELDS))}"
+            )
+        cfg = TrainConfig.from_dict({**cfg.to_dict(), **resume_changes}, source="resume_changes")
+    fingerprint = data_fingerprint(data) if rank == 0 else None
+    if resume and rank == 0:
+        saved = read_run_config(out).get("data_fingerprint")
+        changes = fingerprint_changes(saved, fingerprint) if isinstance(saved, dict) else []
+        if changes and not allow_data_change:
+            raise ValueError(
+                f"`data` {data} is not the data {out} was trained on so far ({'; '.join(changes)}): resume with "
+                "that data, or pass allow_data_change=True (--allow-data-change) to continue on this"
+            )
     if cfg.num_threads:
         torch.set_num_threads(cfg.num_threads)
     device = xp.available_device(cfg.device, local_rank, argument="train.device")
@@ -203,9 +246,10 @@ def _train(
         write_new_run(
             out, policy_config=run.policy_config, train_config=cfg, data=data, tokenizer=state.tokenizer,
             episodes={"train": len(run.train_set.episodes), "val": cfg.val_episodes}, stats=state.stats,
+            data_fingerprint=fingerprint,
         )  # fmt: skip
-    if resume and steps is not None and rank == 0:
-        update_train_config(out, cfg)
+    if resume and rank == 0 and (steps is not None or resume_changes or allow_data_change):
+        update_train_config(out, cfg, data_fingerprint=fingerprint)
     return _loop(policy, run, state, cfg, out, device, rank, world, fresh=not resume, progress=progress)
 
 
@@ -265,6 +309,18 @@ def _prepare_data(data: str | Path, policy_config: Any, cfg: TrainConfig, resume
             limit = cfg.image_cache_gb if cfg.image_cache == "auto" else None
             cached = cache_images(episodes, limit)
             logger.info("camera frames %s", "decoded into memory" if cached else "read lazily per batch")
+    if resume:  # the run's data, or data of its sizes: nothing else fits its model
+        first = episodes[0]
+        sizes = {"state_dim": first.qpos.shape[1], "env_state_dim": 0 if first.env_state is None else
+                 first.env_state.shape[1], "action_dim": first.action.shape[1]}  # fmt: skip
+        if cameras:
+            sizes["image_size"] = tuple(first.images[cameras[0]].shape[1:3])
+        trained = {k: getattr(policy_config, k) for k in sizes}
+        if trained != sizes:
+            show = lambda d: ", ".join(f"{k} {v}" for k, v in d.items())  # noqa: E731
+            raise ValueError(
+                f"`data` {data} has {show(sizes)}; the run was trained on {show(trained)}: resume it with its own data"
+            )
     if cfg.val_episodes >= len(episodes):
         raise ValueError(f"`val_episodes` expected < {len(episodes)} episodes in {data}, got {cfg.val_episodes}")
     split = len(episodes) - cfg.val_episodes
@@ -272,6 +328,13 @@ def _prepare_data(data: str | Path, policy_config: Any, cfg: TrainConfig, resume
     val_set = None
     if cfg.val_episodes:
         val_set = ChunkDataset(episodes[split:], policy_config.chunk_size, cameras=cameras, action_space=action_space)
+    if cameras and cfg.random_shift:
+        h, w = train_set.image_size
+        if cfg.random_shift > min(h, w) // 4:
+            raise ValueError(
+                f"`train.random_shift` expected at most {min(h, w) // 4} pixels (a quarter of the {h}x{w} images of "
+                f"{data}), got {cfg.random_shift}"
+            )
     if policy_config.obs == "state" and train_set.env_state_dim == 0:
         have = camera_names(data)
         hint = (

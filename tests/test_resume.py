@@ -1,0 +1,135 @@
+"""A resume checks what it resumes: the data's dimensions and fingerprint, which options may change, the weights."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from beast.cli import main
+from beast.data.fingerprint import data_fingerprint, fingerprint_changes
+from beast.data.hdf5 import write_episodes
+
+TINY = ["--policy", "act", "train.batch_size=2", "policy.chunk_size=10", "policy.hidden_dim=16", "policy.n_heads=2",
+        "policy.dim_feedforward=32", "policy.n_encoder_layers=1", "policy.n_decoder_layers=1",
+        "policy.n_vae_encoder_layers=1"]  # fmt: skip
+
+
+def _copy(src: Path, dst: Path) -> Path:
+    dst.write_bytes(Path(src).read_bytes())
+    return dst
+
+
+@pytest.fixture
+def run(demos_h5, tmp_path):
+    data = _copy(demos_h5, tmp_path / "demos.h5")
+    out = tmp_path / "run"
+    assert main(["train", "--data", str(data), "--out", str(out), "--steps", "2", *TINY]) == 0
+    return data, out
+
+
+def test_resume_refuses_data_of_other_dimensions_naming_both(run, tmp_path, capsys):
+    _, out = run
+    rng = np.random.default_rng(0)
+    other = write_episodes(tmp_path / "mw.h5", [dict(action=rng.normal(size=(30, 4)), qpos=rng.normal(size=(30, 4)),
+                                                      env_state=rng.normal(size=(30, 39)))] * 2,
+                           {"action_space": '{"kind": "delta"}'})  # fmt: skip
+    capsys.readouterr()
+    assert main(["train", "--policy", "act", "--data", str(other), "--out", str(out), "--resume", "--steps", "4",
+                 "--allow-data-change"]) == 2  # fmt: skip
+    err = capsys.readouterr().err
+    assert "has state_dim 4, env_state_dim 39, action_dim 4; the run was trained on state_dim 14, env_state_dim 7, " \
+           "action_dim 14" in " ".join(err.split())  # fmt: skip
+    assert "Traceback" not in err
+
+
+def test_resume_refuses_data_changed_in_place_unless_told(run, capsys):
+    data, out = run
+    before = json.loads((out / "config.json").read_text())["data_fingerprint"]
+    assert before["bytes"] == data.stat().st_size and before["files"] == 1
+    raw = bytearray(data.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF  # one byte in the middle of the file, same size
+    data.write_bytes(bytes(raw))
+    os.utime(data, ns=(time.time_ns(), time.time_ns() + 10**9))
+    capsys.readouterr()
+    assert main(["train", "--policy", "act", "--data", str(data), "--out", str(out), "--resume", "--steps", "4"]) == 2
+    err = capsys.readouterr().err
+    assert "is not the data" in err and "--allow-data-change" in err
+    assert main(
+        [
+            "train",
+            "--policy",
+            "act",
+            "--data",
+            str(data),
+            "--out",
+            str(out),
+            "--resume",
+            "--steps",
+            "4",
+            "--allow-data-change",
+        ]
+    ) in (0, 2)  # fmt: skip (an unreadable flipped byte may fail to load)
+
+
+def test_resume_refuses_options_that_would_change_the_run_and_applies_the_rest(run, capsys):
+    data, out = run
+    base = ["train", "--policy", "act", "--data", str(data), "--out", str(out), "--resume"]
+    for extra, words in ((["--preset", "paper"], "--preset would change it"),
+                         (["policy.hidden_dim=32"], "policy.hidden_dim would change the policy"),
+                         (["train.lr=1e-3"], "train.lr would change what it computes")):  # fmt: skip
+        capsys.readouterr()
+        assert main([*base, *extra]) == 2, extra
+        assert words in " ".join(capsys.readouterr().err.split())
+    capsys.readouterr()
+    assert main([*base, "--steps", "3", "train.log_every=1", "train.save_every=1"]) == 0
+    assert "changed on resume: train.log_every=1, train.save_every=1" in " ".join(capsys.readouterr().out.split())
+    saved = json.loads((out / "config.json").read_text())["train"]
+    assert saved["log_every"] == 1 and saved["steps"] == 3 and saved["lr"] != 1e-3
+
+
+def test_a_weights_file_missing_a_tensor_names_it(run):
+    from safetensors.torch import load_file, save_file
+
+    from beast.policies import load_trained_policy
+    from beast.policies.pretrained import latest_checkpoint
+
+    _, out = run
+    path = latest_checkpoint(out) / "model.safetensors"
+    original = load_file(path)
+    tensors = dict(original)
+    dropped = sorted(tensors)[0]
+    del tensors[dropped]
+    save_file(tensors, path)
+    with pytest.raises(ValueError, match=r"model.safetensors: the weights do not fit the model: missing \[") as info:
+        load_trained_policy(out, use_ema=False)
+    assert dropped in str(info.value)
+    tensors = dict(original)
+    key = sorted(tensors)[-1]
+    tensors[key] = torch.zeros(3, 3)
+    save_file(tensors, path)
+    with pytest.raises(ValueError, match=rf"mis-shaped \['{key} \(3, 3\) \(model "):
+        load_trained_policy(out, use_ema=False)
+
+
+def test_the_fingerprint_reads_a_bounded_amount_and_sees_changes(tmp_path):
+    folder = tmp_path / "ds"
+    (folder / "meta").mkdir(parents=True)
+    (folder / "meta" / "info.json").write_text('{"fps": 50}')
+    for i in range(40):
+        (folder / f"part_{i:03d}.bin").write_bytes(os.urandom(300_000))
+    first = data_fingerprint(folder)
+    assert first == data_fingerprint(folder) and first["files"] == 41
+    raw = bytearray((folder / "part_000.bin").read_bytes())
+    raw[0] ^= 1  # a sampled block of a sampled file, same size and time
+    stat = (folder / "part_000.bin").stat()
+    (folder / "part_000.bin").write_bytes(bytes(raw))
+    os.utime(folder / "part_000.bin", ns=(stat.st_atime_ns, stat.st_mtime_ns))
+    assert fingerprint_changes(first, data_fingerprint(folder)) == ["the sampled contents"]
+    (folder / "part_999.bin").write_bytes(b"x")
+    assert "41 -> 42 files" in fingerprint_changes(first, data_fingerprint(folder))
