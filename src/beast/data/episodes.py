@@ -128,7 +128,7 @@ def load_array(path: str | Path, key: str | None = None) -> np.ndarray:
 
 def _episode_dicts(path: Path, cameras: Sequence[str], require_state: bool, lazy: bool = False) -> list[dict[str, Any]]:
     """The one dispatcher from a path to episodes: a LeRobot v3 folder, an HDF5 file or a folder of them."""
-    if path.is_dir() and (path / "meta" / "info.json").is_file():
+    if path.is_dir() and (path / "meta").is_dir():
         from beast.data.lerobot import read_lerobot_v3
 
         episodes = read_lerobot_v3(path, videos=bool(cameras), lazy=True)
@@ -165,16 +165,13 @@ def read_action_space(path: str | Path) -> ActionSpace:
     files, other LeRobot datasets) gets :data:`~beast.action_space.DEFAULT_ACTION_SPACE` with a
     :class:`~beast.action_space.MissingActionSpaceWarning`.
     """
-    import json
 
     path = Path(path)
-    if path.is_dir() and (path / "meta" / "info.json").is_file():
+    if path.is_dir() and (path / "meta").is_dir():
+        from beast.data.lerobot import read_info
+
         info_path = path / "meta" / "info.json"
-        try:
-            info = json.loads(info_path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ValueError(f"{info_path}: not readable JSON ({exc})") from None
-        stored = info.get("beast_action_space") if isinstance(info, dict) else None
+        stored = read_info(path).get("beast_action_space")
         if stored is None:
             return default_action_space(str(path))
         return ActionSpace.from_dict(stored, source=f"{info_path} `beast_action_space`")
@@ -200,13 +197,10 @@ def camera_names(path: str | Path) -> list[str]:
     Read from the metadata (LeRobot ``meta/info.json``) or the first episode (HDF5); nothing decoded.
     """
     path = Path(path)
-    if path.is_dir() and (path / "meta" / "info.json").is_file():
-        import json
+    if path.is_dir() and (path / "meta").is_dir():
+        from beast.data.lerobot import read_info
 
-        try:
-            features = json.loads((path / "meta" / "info.json").read_text()).get("features", {})
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ValueError(f"{path}: meta/info.json is not readable JSON ({exc})") from None
+        features = read_info(path)["features"]
         return sorted(
             k.removeprefix("observation.images.") for k, v in features.items() if v.get("dtype") in ("video", "image")
         )

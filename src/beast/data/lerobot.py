@@ -19,6 +19,7 @@ Our episodes map as: ``qpos`` -> ``observation.state``, ``env_state`` ->
 from __future__ import annotations
 
 import json
+import math
 import shutil
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -32,7 +33,14 @@ from beast.data.hdf5 import ACTION_SPACE_ATTR, read_episodes, read_hdf5
 from beast.data.moments import RunningMoments
 from beast.errors import require
 
-__all__ = ["ACTION_SPACE_KEY", "LeRobotV3Writer", "hdf5_to_lerobot_v3", "read_lerobot_v3", "write_lerobot_v3"]
+__all__ = [
+    "ACTION_SPACE_KEY",
+    "LeRobotV3Writer",
+    "hdf5_to_lerobot_v3",
+    "read_info",
+    "read_lerobot_v3",
+    "write_lerobot_v3",
+]
 
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
@@ -335,6 +343,53 @@ def _image_shape(spec: Mapping[str, Any], key: str, root: Path) -> tuple[int, in
     return int(shape[0]), int(shape[1])
 
 
+def _fail(path: Path, field: str, expected: str, got: Any) -> ValueError:
+    return ValueError(f"{path}: `{field}` expected {expected}, got {got!r:.80}")
+
+
+def read_info(root: str | Path) -> dict[str, Any]:
+    """``meta/info.json`` of a LeRobot v3 folder, checked field by field against what this package reads.
+
+    ``codebase_version`` (v3.x), ``fps`` (a number > 0), ``features`` (an object of objects, each
+    with a ``dtype`` string and a ``shape`` list of positive ints; 3 of them for images and
+    videos), ``data_path`` and, with video features, ``video_path`` (templates). Anything else
+    raises ``ValueError`` naming the file and the field.
+    """
+    path = Path(root) / "meta" / "info.json"
+    if not path.is_file():
+        raise ValueError(f"{root}: meta/ exists but meta/info.json does not (every LeRobot v3 dataset has one)")
+    try:
+        info = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not readable JSON ({' '.join(str(exc).split())})") from None
+    if not isinstance(info, dict):
+        raise ValueError(f"{path}: expected a JSON object, got a JSON {type(info).__name__}")
+    version = info.get("codebase_version")
+    if not (isinstance(version, str) and version.startswith("v3")):
+        raise _fail(path, "codebase_version", "'v3.x'", version)
+    fps = info.get("fps")
+    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0:
+        raise _fail(path, "fps", "a number of frames per second > 0", fps)
+    features = info.get("features")
+    if not isinstance(features, dict):
+        raise _fail(path, "features", "an object of features", features)
+    for key, spec in features.items():
+        if not isinstance(spec, dict) or not isinstance(spec.get("dtype"), str):
+            raise _fail(path, f"features.{key}", "an object with a `dtype` string", spec)
+        shape = spec.get("shape")
+        visual = spec["dtype"] in ("image", "video")
+        if not isinstance(shape, list) or not all(isinstance(s, int) and not isinstance(s, bool) and s > 0
+                                                  for s in shape) or (visual and len(shape) != 3):  # fmt: skip
+            raise _fail(
+                path, f"features.{key}.shape", "3 positive ints" if visual else "a list of positive ints", shape
+            )
+    templates = ["data_path", *(["video_path"] if any(s["dtype"] == "video" for s in features.values()) else [])]
+    for field in templates:
+        if not isinstance(info.get(field), str) or "{file_index" not in info[field]:
+            raise _fail(path, field, "a path template with {chunk_index} and {file_index}", info.get(field))
+    return info
+
+
 def read_lerobot_v3(root: str | Path, *, videos: bool = True, lazy: bool = False) -> list[dict[str, Any]]:
     """Episodes of a LeRobot v3 folder: ``action``, ``qpos`` / ``env_state`` when present, ``images``, ``task``.
 
@@ -350,14 +405,9 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True, lazy: bool = False
 
     pa, pq = _modules()
     root = Path(root)
-    try:
-        info = json.loads((root / "meta" / "info.json").read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{root}: expected a LeRobot dataset with meta/info.json ({exc})") from None
-    if not str(info.get("codebase_version", "")).startswith("v3"):
-        raise ValueError(f"{root}: expected codebase_version v3.x, got {info.get('codebase_version')!r}")
+    info = read_info(root)
     fps = info["fps"]
-    features = info.get("features", {})
+    features = info["features"]
     episode_files = sorted((root / "meta" / "episodes").rglob("*.parquet"))
     if not episode_files:
         raise ValueError(f"{root}: expected meta/episodes/*/*.parquet, found none")
@@ -407,6 +457,16 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True, lazy: bool = False
             tables[where] = columns
         return tables[where]
 
+    if videos and video_keys:  # every video the metadata names exists and opens, before any work on it
+        from beast.data.video import check_video
+
+        paths = {
+            root / info["video_path"].format(video_key=key, chunk_index=ci, file_index=fi): key
+            for key in video_keys
+            for ci, fi in zip(meta[f"videos/{key}/chunk_index"], meta[f"videos/{key}/file_index"], strict=True)
+        }
+        for path, key in sorted(paths.items()):
+            check_video(path, f"video of {key}")
     out = []
     for i in range(len(meta["episode_index"])):
         columns = data_file((meta["data/chunk_index"][i], meta["data/file_index"][i]))

@@ -26,7 +26,15 @@ from torch.utils.data import DataLoader, Dataset, Sampler, get_worker_info
 
 from beast.data.chunks import ChunkDataset
 
-__all__ = ["BatchLoader", "ChunkBatches", "StepBatchSampler", "default_workers", "make_loader", "random_shift"]
+__all__ = [
+    "BatchLoader",
+    "ChunkBatches",
+    "StepBatchSampler",
+    "default_workers",
+    "make_loader",
+    "random_shift",
+    "unwrap_worker_error",
+]
 
 
 class StepBatchSampler(Sampler):
@@ -181,3 +189,21 @@ def make_loader(
         **workers,
     )
     return BatchLoader(loader)
+
+
+def unwrap_worker_error(exc: BaseException) -> BaseException:
+    """The error a DataLoader worker raised, without PyTorch's "Caught X in DataLoader worker process N" wrapper.
+
+    PyTorch re-raises a worker's exception in the main process with the worker's whole traceback
+    in its message; the last line holds the original message (the file and the frame that failed).
+    Other exceptions come back as they are.
+    """
+    text = str(exc)
+    if "in DataLoader worker process" not in text or "Original Traceback" not in text:
+        return exc
+    last = [line for line in text.strip().splitlines() if line.strip()][-1].strip()
+    name, sep, message = last.partition(": ")
+    try:
+        return type(exc)(message if sep and name.isidentifier() else last)
+    except Exception:  # an exception type that takes other arguments
+        return RuntimeError(message or last)

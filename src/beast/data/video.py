@@ -27,6 +27,7 @@ __all__ = [
     "DATASET_KEYFRAME_INTERVAL",
     "MAX_OPEN_VIDEOS",
     "VideoWriter",
+    "check_video",
     "close_videos",
     "read_frame",
     "read_video",
@@ -54,6 +55,23 @@ def _rgb(frame: Any) -> np.ndarray:
             raise
         _ONE_THREAD.clear()
         return frame.to_ndarray(format="rgb24")
+
+
+def check_video(path: str | Path, what: str = "video") -> None:
+    """Refuse a video file that is missing, does not open, or has no decodable first frame, naming it."""
+    av = require("av", "reading videos")
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: {what} file not found")
+    try:
+        with av.open(str(path)) as container:
+            if not container.streams.video:
+                raise ValueError("it has no video stream")
+            next(iter(container.decode(video=0)))
+    except StopIteration:
+        raise ValueError(f"{path}: the {what} holds no frames") from None
+    except (av.error.FFmpegError, OSError, ValueError) as exc:
+        raise _error(path, exc) from None
 
 
 def read_video(path: str | Path) -> np.ndarray:

@@ -39,7 +39,7 @@ from beast.data import ChunkDataset, cache_images, load_demonstrations, read_act
 from beast.data.chunks import move_batch
 from beast.data.episodes import camera_names
 from beast.data.fingerprint import data_fingerprint, fingerprint_changes
-from beast.data.loader import StepBatchSampler, default_workers, make_loader
+from beast.data.loader import StepBatchSampler, default_workers, make_loader, unwrap_worker_error
 from beast.errors import MissingDependencyError
 from beast.policies.registry import POLICIES, build_policy, fit_tokenizer, load_policy_tokenizer
 from beast.policies.run_folder import (
@@ -457,7 +457,7 @@ def _loop(
     window: dict[str, list[float]] = {}
     t0, last_log_time, last_log_step = time.perf_counter(), time.perf_counter(), start
     loss_value = float("nan")
-    with _discard_unless_checkpointed(out, enabled=fresh and rank == 0):
+    with _discard_unless_checkpointed(out, enabled=fresh and rank == 0), _worker_errors_unwrapped():
         for step, batch in zip(range(start, cfg.steps), loader, strict=True):
             net.train()
             torch.manual_seed(int(np.random.default_rng([cfg.seed, step, rank]).integers(2**62)))
@@ -543,6 +543,18 @@ def _validate(model: nn.Module, val_set: ChunkDataset, device: torch.device, aut
         values.append(info.get("l1_actions", info["l1"]) * len(part))
     torch.random.set_rng_state(state)
     return float(sum(values) / len(rows))
+
+
+@contextmanager
+def _worker_errors_unwrapped() -> Iterator[None]:
+    """A DataLoader worker's error as the worker raised it (its file and frame), not PyTorch's wrapper."""
+    try:
+        yield
+    except Exception as exc:
+        original = unwrap_worker_error(exc)
+        if original is exc:
+            raise
+        raise original from None
 
 
 @contextmanager
