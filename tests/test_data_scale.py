@@ -263,6 +263,7 @@ def test_tasks_are_stored_as_lerobot_stores_them(lerobot_root):
     assert table.column_names == ["task_index", "__index_level_0__"]
     assert json.loads(table.schema.metadata[b"pandas"])["index_columns"] == ["__index_level_0__"]
     assert table.column("__index_level_0__").to_pylist() == ["task 0", "task 1"]
-    pandas = pytest.importorskip("pandas")
+    import pandas
+
     frame = pandas.read_parquet(lerobot_root / "meta/tasks.parquet")
     assert list(frame.index) == ["task 0", "task 1"] and list(frame["task_index"]) == [0, 1]

@@ -580,3 +580,29 @@ def test_written_files_and_folders_are_readable_by_others(bad, demos_h5):
         assert path.stat().st_mode & 0o777 == 0o644, path
     for path in (bad["run"], step, bad["run"] / "tokenizer"):
         assert path.stat().st_mode & 0o777 == 0o755, path
+
+
+@pytest.mark.parametrize("call", ["fit", "encode", "decode", "decode_continuous", "init_action", "binning", "fast"])
+def test_tensors_on_the_meta_device_are_refused_naming_the_argument(call):
+    import torch
+
+    from beast import BeastTokenizer, BinningTokenizer, FastTokenizer
+    from beast.data import smooth_chunks
+
+    tok = BeastTokenizer(3, 10, 5).fit(smooth_chunks(20, 10, 3))
+    meta = torch.empty(2, 10, 3, device="meta")
+    calls = {
+        "fit": (lambda: BeastTokenizer(3, 10, 5).fit(meta), "actions"),
+        "encode": (lambda: tok.encode(meta), "actions"),
+        "decode": (lambda: tok.decode(torch.zeros(2, 15, dtype=torch.long, device="meta")), "tokens"),
+        "decode_continuous": (lambda: tok.decode_continuous(torch.zeros(2, 5, 3, device="meta")), "control_points"),
+        "init_action": (
+            lambda: tok.encode(torch.zeros(2, 10, 3), init_action=torch.zeros(2, 3, device="meta")),
+            "init_action",
+        ),
+        "binning": (lambda: BinningTokenizer(3, 10).fit(meta), "actions"),
+        "fast": (lambda: FastTokenizer(3, 10).fit(meta), "actions"),
+    }
+    fn, name = calls[call]
+    with pytest.raises(ValueError, match=rf"`{name}` expected a tensor with data .* 'meta' device"):
+        fn()

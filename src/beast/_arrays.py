@@ -69,9 +69,19 @@ def numpy_float_dtype(dtype: Any) -> Any:
     return _NUMPY_FLOATS.get(torch.get_default_dtype() if dtype is None else dtype)
 
 
+def check_has_data(x: Any, name: str) -> None:
+    """Refuse a tensor without data (on PyTorch's ``meta`` device), naming the argument and the device."""
+    if is_tensor(x) and x.device.type == "meta":
+        raise ValueError(
+            f"`{name}` expected a tensor with data (on cpu, cuda, ...), got one on the 'meta' device, which has "
+            "shapes only: load or initialise its values first"
+        )
+
+
 def as_float_array(x: Any, name: str) -> Array:
     """Return ``x`` as a floating NumPy array or tensor; lists and integer arrays become float64."""
     if is_tensor(x):
+        check_has_data(x, name)
         if not (x.is_floating_point()):
             raise TypeError(f"`{name}` expected a floating-point tensor, got dtype {x.dtype}")
         if x.dtype in (torch.float16, torch.bfloat16):
@@ -118,6 +128,7 @@ def check_trailing_shape(x: Array, name: str, trailing: tuple[int, ...], symbols
 def check_int_tokens(tokens: Any, name: str, length: int, vocab_size: int) -> Array:
     """Return integer tokens of shape (..., length) with every value in [0, vocab_size)."""
     if is_tensor(tokens):
+        check_has_data(tokens, name)
         if tokens.dtype.is_floating_point or tokens.dtype.is_complex or tokens.dtype == torch.bool:
             raise TypeError(f"`{name}` expected an integer tensor, got dtype {tokens.dtype}")
     else:

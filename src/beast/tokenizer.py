@@ -190,6 +190,8 @@ def _numpy_views(*, integer: bool = False, dtype: bool = False) -> Callable[[F],
     def wrap(method: F) -> F:
         @functools.wraps(method)
         def run(self: Any, x: Any, init_action: Any = None, *, init_velocity: Any = None, **kwargs: Any) -> Any:
+            for value, name in ((init_action, "init_action"), (init_velocity, "init_velocity")):
+                xp.check_has_data(value, name)
             small = xp.small_cpu_views(x, init_action, init_velocity, integer=integer)
             if small is not None and dtype:
                 np_dtype = xp.numpy_float_dtype(kwargs.get("dtype"))
