@@ -11,13 +11,17 @@ from pathlib import Path
 
 import pytest
 
+import beast._io
 from beast._io import check_output_apart, exclusive_output
 from beast.cli import main
 
-HOLD = """
-import sys, time
-from beast._io import exclusive_output
-with exclusive_output(sys.argv[1]):
+# The holder loads beast/_io.py alone (standard library only): no torch import, so it starts at once.
+HOLD = f"""
+import importlib.util, sys, time
+spec = importlib.util.spec_from_file_location("beast_io", {beast._io.__file__!r})
+io = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(io)
+with io.exclusive_output(sys.argv[1]):
     print("locked", flush=True)
     time.sleep(60)
 """
@@ -69,6 +73,7 @@ def test_every_command_refuses_an_output_another_process_writes(argv, demos_h5, 
     assert not target.exists()
 
 
+@pytest.mark.slow
 def test_two_beast_train_processes_on_one_run_folder(demos_h5, tmp_path):
     """The real case: the second `beast train` into a folder being trained is refused; the first finishes."""
     run = tmp_path / "run"
