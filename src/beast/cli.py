@@ -26,7 +26,7 @@ from rich.table import Table
 from typer.core import TyperGroup
 
 import beast
-from beast._io import check_output_apart, output_folder
+from beast._io import check_output_apart, exclusive_output, output_folder
 from beast.errors import OPTIONAL_DEPENDENCIES, MissingDependencyError
 
 console = Console()
@@ -537,7 +537,8 @@ def pipeline(
     settings = PipelineSettings(
         task=task, demonstrations=demonstrations, steps=steps, eval_episodes=eval_episodes, workers=workers
     )
-    run_pipeline(out, settings, console)
+    with exclusive_output(out, name="--out"):  # a second pipeline into the same folder is refused
+        run_pipeline(out, settings, console)
 
 
 @app.command("policies")
