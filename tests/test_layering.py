@@ -16,6 +16,7 @@ import beast
 ROOT = Path(beast.__file__).parent
 CORE = (
     "action_space",
+    "processing",
     "bspline",
     "normalization",
     "tokenizer",

@@ -1,0 +1,287 @@
+"""BEAST behind FAST's processor interface, loadable with ``transformers.AutoProcessor`` (``trust_remote_code``).
+
+VLA code that loads FAST does::
+
+    tok = AutoProcessor.from_pretrained(path, trust_remote_code=True)
+    tokens = tok(action_chunk)                                  # a list of token lists
+    actions = tok.decode(tokens, time_horizon=H, action_dim=D)  # (B, H, D)
+    tok = tok.fit(action_data)                                  # a new processor, fitted
+
+:class:`BeastProcessor` answers the same calls with BEAST tokens: every chunk gives exactly
+``N·D`` tokens; ``decode`` never raises on model output (wrong lengths are padded or cut, ids
+outside the vocabulary clipped, and ``return_valid=True`` says which rows needed that); fitting
+returns a new processor whose statistics are frozen, so data-loader workers encode alike. What
+only BEAST has stays available: continuation from the last executed action (``init_action``),
+decoding at any rate and duration (``time_horizon``, ``times``, ``duration``, ``derivative``),
+and continuous tokens.
+
+``save_pretrained(dir)`` writes the tokenizer's ``tokenizer_config.json``, a
+``processor_config.json`` whose ``auto_map`` points ``AutoProcessor`` at ``processing_beast.py``,
+and that module: a few lines that import this class from the installed package (and say
+``pip install beast-tokenizer`` when it is missing), so the math has one implementation.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from beast._io import write_json_atomic, write_text_atomic
+from beast.tokenizer import BeastTokenizer
+
+__all__ = ["PROCESSOR_CONFIG", "REMOTE_MODULE", "BeastProcessor"]
+
+PROCESSOR_CONFIG = "processor_config.json"
+REMOTE_MODULE = "processing_beast.py"
+REMOTE_SOURCE = '''"""BEAST action tokenizer for transformers.AutoProcessor (trust_remote_code=True).
+
+The implementation is the `beast-tokenizer` package; this file only points at it.
+"""
+
+try:
+    from beast.processing import BeastProcessor
+except ImportError as exc:  # transformers skips imports inside try blocks when it checks requirements
+    raise ImportError(
+        "this BEAST processor needs the beast-tokenizer package: pip install beast-tokenizer"
+    ) from exc
+
+__all__ = ["BeastProcessor"]
+'''
+
+
+class _class_or_instance:
+    """A method that receives the class when called on it and the instance when called on one."""
+
+    def __init__(self, fn: Callable[..., Any]) -> None:
+        self.fn = fn
+        functools.update_wrapper(self, fn)
+
+    def __get__(self, obj: Any, cls: type) -> Callable[..., Any]:
+        return functools.partial(self.fn, cls if obj is None else obj)
+
+
+class BeastProcessor:
+    """A fitted :class:`~beast.BeastTokenizer` with FAST's processor interface.
+
+    Parameters
+    ----------
+    tokenizer : BeastTokenizer
+        Fitted; its statistics are never updated by calls.
+
+    Attributes
+    ----------
+    vocab_size : int
+        Token values ``0 .. vocab_size - 1``.
+    time_horizon : int
+        T, the chunk's steps.
+    action_dim : int
+        D.
+    num_tokens : int
+        ``N·D``, the tokens of every chunk.
+    """
+
+    def __init__(self, tokenizer: BeastTokenizer) -> None:
+        if not isinstance(tokenizer, BeastTokenizer):
+            raise TypeError(f"`tokenizer` expected a BeastTokenizer, got {type(tokenizer).__name__}")
+        if not tokenizer.is_fitted:
+            raise ValueError("`tokenizer` expected a fitted BeastTokenizer (BeastProcessor.fit fits one)")
+        self.tokenizer = tokenizer
+
+    @property
+    def vocab_size(self) -> int:
+        return self.tokenizer.vocab_size
+
+    @property
+    def time_horizon(self) -> int:
+        return self.tokenizer.config.seq_len
+
+    @property
+    def action_dim(self) -> int:
+        return self.tokenizer.config.action_dim
+
+    @property
+    def num_tokens(self) -> int:
+        return self.tokenizer.num_tokens
+
+    def __repr__(self) -> str:
+        c = self.tokenizer.config
+        return (
+            f"BeastProcessor(time_horizon={c.seq_len}, action_dim={c.action_dim}, num_basis={c.num_basis}, "
+            f"vocab_size={c.vocab_size}, gripper_dims={tuple(c.gripper_dims)})"
+        )
+
+    # ------------------------------------------------------------------ FAST's calls
+    def __call__(self, action_chunk: Any, *, init_action: Any = None) -> list[list[int]]:
+        """Tokens of one chunk (H, D) or a batch (B, H, D), NumPy, torch or nested lists: a list of B token lists.
+
+        Each list has :attr:`num_tokens` ints in ``[0, vocab_size)``. ``init_action`` (D,) or
+        (B, D): the last executed action, where the first control point is fixed (BEAST only).
+        """
+        x = _to_numpy(action_chunk, "action_chunk")
+        if x.ndim == 2:
+            x = x[None]
+        if x.ndim != 3:
+            raise ValueError(f"`action_chunk` expected shape (H, D) or (B, H, D), got {x.shape}")
+        init = None if init_action is None else _to_numpy(init_action, "init_action")
+        return self.tokenizer.encode(x, init_action=init).tolist()
+
+    def decode(
+        self,
+        tokens: Any,
+        *,
+        time_horizon: int | None = None,
+        action_dim: int | None = None,
+        init_action: Any = None,
+        times: Any = None,
+        duration: float | None = None,
+        derivative: int = 0,
+        return_valid: bool = False,
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Actions (B, H, D) float64 from token lists (B of them, or one list), whatever a model produced.
+
+        A row with fewer than :attr:`num_tokens` ids is padded with the middle bin, a longer one
+        cut; ids outside ``[0, vocab_size)`` are clipped and non-integers rounded. Such rows still
+        decode (never an exception on model output) and are marked ``False`` in the validity mask
+        (``return_valid=True``: ``(actions, valid)``).
+
+        Parameters
+        ----------
+        tokens : list of int lists, array or tensor (B, L) or (L,)
+        time_horizon : int, optional
+            Steps to decode over the chunk's span (default T): another number resamples the same
+            spline, ``H`` points at ``u = t / H``.
+        action_dim : int, optional
+            Checked against D (FAST's signature).
+        init_action : (D,) or (B, D), optional
+            The last executed action: overrides the first control point (BEAST only).
+        times, duration, derivative
+            As :meth:`BeastTokenizer.decode`; ``times`` overrides ``time_horizon``.
+        """
+        if action_dim is not None and action_dim != self.action_dim:
+            raise ValueError(f"`action_dim` expected {self.action_dim} (this processor's D), got {action_dim}")
+        if time_horizon is not None and (isinstance(time_horizon, bool) or not isinstance(time_horizon, int)
+                                         or time_horizon < 1):  # fmt: skip
+            raise ValueError(f"`time_horizon` expected an int >= 1, got {time_horizon!r}")
+        rows, valid = self._repair(tokens)
+        if times is None and time_horizon is not None and time_horizon != self.time_horizon:
+            times = np.arange(1, time_horizon + 1) / time_horizon
+        init = None if init_action is None else _to_numpy(init_action, "init_action")
+        actions = self.tokenizer.decode(rows, init, times=times, duration=duration, derivative=derivative)
+        return (actions, valid) if return_valid else actions
+
+    def _repair(self, tokens: Any) -> tuple[np.ndarray, np.ndarray]:
+        """(B, N·D) int64 tokens that decode, and which rows came so (True) or were repaired (False)."""
+        if hasattr(tokens, "detach"):  # a tensor
+            tokens = tokens.detach().cpu().numpy()
+        if isinstance(tokens, np.ndarray):
+            tokens = tokens[None] if tokens.ndim == 1 else tokens
+            if tokens.ndim != 2:
+                raise ValueError(f"`tokens` expected token lists (B, L) or one list (L,), got shape {tokens.shape}")
+            tokens = list(tokens)
+        elif isinstance(tokens, Sequence) and (len(tokens) == 0 or not isinstance(tokens[0], (Sequence, np.ndarray))):
+            tokens = [tokens]  # one list of ids
+        L, middle = self.num_tokens, self.vocab_size // 2
+        out = np.full((len(tokens), L), middle, dtype=np.int64)
+        valid = np.ones(len(tokens), dtype=bool)
+        for i, row in enumerate(tokens):
+            try:
+                values = np.asarray(row, dtype=np.float64).reshape(-1)
+            except (TypeError, ValueError):
+                valid[i] = False
+                continue
+            finite = np.isfinite(values)
+            ints = np.rint(np.where(finite, values, middle))
+            clipped = np.clip(ints, 0, self.vocab_size - 1).astype(np.int64)
+            n = min(len(clipped), L)
+            out[i, :n] = clipped[:n]
+            valid[i] = len(values) == L and bool(finite.all()) and np.array_equal(clipped, values)
+        return out, valid
+
+    @_class_or_instance
+    def fit(
+        self_or_cls: Any,
+        action_data: Any,
+        *,
+        time_horizon: int | None = None,
+        action_dim: int | None = None,
+        num_basis: int | None = None,
+        degree: int | None = None,
+        gripper_dims: Sequence[int] | None = None,
+        vocab_size: int | None = None,
+    ) -> BeastProcessor:
+        """A new processor fitted on chunks (B, T, D), or on consecutive actions (S, D) with ``time_horizon``.
+
+        Called on the class, the defaults are BEAST's (N = 10, degree 4, 256 bins); called on a
+        processor, its settings, with the given ones replaced. The processor it is called on is
+        left as it was.
+        """
+        base = self_or_cls.tokenizer.config if isinstance(self_or_cls, BeastProcessor) else None
+        x = _to_numpy(action_data, "action_data")
+        T = time_horizon or (x.shape[1] if x.ndim == 3 else None) or (base.seq_len if base else None)
+        if T is None:
+            raise ValueError("`time_horizon` is required to fit on consecutive actions (S, D)")
+        D = action_dim or x.shape[-1]
+        if D != x.shape[-1]:
+            raise ValueError(f"`action_dim` expected {x.shape[-1]} (the data's last axis), got {D}")
+        defaults = {"num_basis": 10, "degree": 4, "gripper_dims": (), "vocab_size": 256}
+        if base is not None:
+            defaults = {k: getattr(base, k) for k in defaults}
+        given = {"num_basis": num_basis, "degree": degree, "gripper_dims": gripper_dims, "vocab_size": vocab_size}
+        settings = {**defaults, **{k: v for k, v in given.items() if v is not None}}
+        settings["num_basis"] = min(settings["num_basis"], T)
+        return BeastProcessor(BeastTokenizer(D, T, **settings).fit(x))
+
+    # ------------------------------------------------------------------ what only BEAST has
+    def encode_continuous(self, action_chunk: Any, *, init_action: Any = None) -> np.ndarray:
+        """Continuous tokens (B, N, D), normalised units (see :meth:`BeastTokenizer.encode_continuous`)."""
+        x = _to_numpy(action_chunk, "action_chunk")
+        init = None if init_action is None else _to_numpy(init_action, "init_action")
+        return self.tokenizer.encode_continuous(x[None] if x.ndim == 2 else x, init_action=init)
+
+    def decode_continuous(self, control_points: Any, **kwargs: Any) -> np.ndarray:
+        """Actions from continuous tokens (see :meth:`BeastTokenizer.decode_continuous`)."""
+        return self.tokenizer.decode_continuous(_to_numpy(control_points, "control_points"), **kwargs)
+
+    # ------------------------------------------------------------------ persistence
+    def save_pretrained(self, save_directory: str | os.PathLike, **kwargs: Any) -> list[str]:
+        """Write what ``AutoProcessor.from_pretrained(dir, trust_remote_code=True)`` needs; return the files."""
+        directory = Path(save_directory)
+        self.tokenizer.save_pretrained(directory)
+        write_text_atomic(directory / REMOTE_MODULE, REMOTE_SOURCE)
+        write_json_atomic(
+            directory / PROCESSOR_CONFIG,
+            {"processor_class": "BeastProcessor", "auto_map": {"AutoProcessor": "processing_beast.BeastProcessor"}},
+        )
+        return [str(directory / n) for n in ("tokenizer_config.json", PROCESSOR_CONFIG, REMOTE_MODULE)]
+
+    @classmethod
+    def from_pretrained(cls, pretrained_model_name_or_path: str | os.PathLike, **kwargs: Any) -> BeastProcessor:
+        """The processor :meth:`save_pretrained` wrote into a folder (transformers' keyword arguments are accepted)."""
+        folder = Path(pretrained_model_name_or_path)
+        if not folder.is_dir():
+            raise ValueError(
+                f"`pretrained_model_name_or_path` expected a folder written by save_pretrained, got {folder}"
+            )
+        return cls(BeastTokenizer.from_pretrained(folder))
+
+    @classmethod
+    def register_for_auto_class(cls, auto_class: str = "AutoProcessor") -> None:
+        """What ``AutoProcessor`` calls on a remote-code class; the auto map is in ``processor_config.json``."""
+
+
+def _to_numpy(x: Any, name: str) -> np.ndarray:
+    """``x`` (array, tensor on any device, nested lists) as a float64 NumPy array."""
+    if hasattr(x, "detach"):
+        from beast import _arrays as xp
+
+        xp.check_has_data(x, name)
+        x = x.detach().cpu().numpy()
+    try:
+        return np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"`{name}` expected an array of numbers, got {type(x).__name__}") from None

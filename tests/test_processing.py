@@ -1,0 +1,131 @@
+"""BeastProcessor: FAST's processor interface on BEAST tokens, loadable by AutoProcessor, robust to model output."""
+
+from __future__ import annotations
+
+import importlib.util
+import multiprocessing
+
+import numpy as np
+import pytest
+import torch
+
+from beast import BeastTokenizer
+from beast.data import smooth_chunks
+from beast.processing import REMOTE_MODULE, BeastProcessor
+
+T, D = 20, 4
+
+
+@pytest.fixture(scope="module")
+def processor() -> BeastProcessor:
+    return BeastProcessor.fit(smooth_chunks(300, T, D, seed=0, gripper_dims=(3,)), gripper_dims=(3,))
+
+
+def test_fast_calls_one_chunk_a_batch_numpy_and_torch(processor):
+    chunk = smooth_chunks(1, T, D, seed=5, gripper_dims=(3,))[0]
+    one = processor(chunk)
+    assert isinstance(one, list) and len(one) == 1 and len(one[0]) == processor.num_tokens == 10 * D
+    assert all(isinstance(t, int) and 0 <= t < processor.vocab_size for t in one[0])
+    batch = smooth_chunks(3, T, D, seed=6, gripper_dims=(3,))
+    assert processor(torch.as_tensor(batch, dtype=torch.float32)) == processor(batch.astype(np.float32))
+    actions = processor.decode(processor(batch), time_horizon=T, action_dim=D)
+    assert actions.shape == (3, T, D) and np.abs(actions - batch).max() < 0.05
+    assert (processor.time_horizon, processor.action_dim, processor.vocab_size) == (T, D, 256)
+
+
+def test_decoding_resamples_continues_and_checks_the_dimension(processor):
+    batch = smooth_chunks(2, T, D, seed=7, gripper_dims=(3,))
+    tokens = processor(batch, init_action=batch[:, 0])
+    dense = processor.decode(tokens, time_horizon=4 * T, init_action=batch[:, 0])
+    np.testing.assert_allclose(dense[:, 3::4], processor.decode(tokens, init_action=batch[:, 0]), atol=1e-12)
+    start = processor.decode(tokens, init_action=batch[:, 0], times=[0.0])[:, 0]
+    np.testing.assert_array_equal(start[:, :3], batch[:, 0, :3])  # the joints continue exactly
+    with pytest.raises(ValueError, match="`action_dim` expected 4"):
+        processor.decode(tokens, action_dim=7)
+    with pytest.raises(ValueError, match="`time_horizon` expected an int >= 1"):
+        processor.decode(tokens, time_horizon=0)
+
+
+def test_any_model_output_decodes_and_says_which_rows_were_repaired(processor):
+    good = processor(smooth_chunks(1, T, D, seed=8, gripper_dims=(3,)))[0]
+    garbage = [good, good[:7], [*good, 3, 3], [999, -5, *good[2:]], [1.5] * len(good), [], ["a"] * 3,
+               [float("nan")] * len(good)]  # fmt: skip
+    actions, valid = processor.decode(garbage, return_valid=True)
+    assert actions.shape == (len(garbage), T, D) and np.isfinite(actions).all()
+    assert valid.tolist() == [True] + [False] * (len(garbage) - 1)
+    np.testing.assert_array_equal(processor.decode([good]), actions[:1])
+    np.testing.assert_array_equal(processor.decode(good), actions[:1])  # one list, as FAST takes
+    assert processor.decode(torch.tensor([good])).shape == (1, T, D)
+
+
+def test_fit_returns_a_new_processor_with_frozen_statistics(processor):
+    data = smooth_chunks(50, T, D, seed=9, gripper_dims=(3,)) * 3.0
+    refit = processor.fit(data)  # on an instance: its settings (N, gripper) on new data
+    assert refit is not processor and refit.tokenizer.config.gripper_dims == (3,)
+    assert refit.tokenizer.config.num_basis == processor.tokenizer.config.num_basis
+    chunk = data[:1]
+    before = processor(chunk)
+    for _ in range(3):
+        processor(data)  # calls never move the statistics (the official code's do)
+    assert processor(chunk) == before
+    fresh = BeastProcessor.fit(data.reshape(-1, D), time_horizon=T, num_basis=8)  # on the class: defaults
+    assert fresh.tokenizer.config.num_basis == 8 and fresh.tokenizer.config.gripper_dims == ()
+    with pytest.raises(ValueError, match="`time_horizon` is required"):
+        BeastProcessor.fit(data.reshape(-1, D))
+
+
+def test_the_shipped_module_is_the_package_class(processor, tmp_path):
+    files = processor.save_pretrained(tmp_path / "p")
+    assert sorted(p.rsplit("/", 1)[1] for p in files) == ["processing_beast.py", "processor_config.json",
+                                                          "tokenizer_config.json"]  # fmt: skip
+    spec = importlib.util.spec_from_file_location("processing_beast", tmp_path / "p" / REMOTE_MODULE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.BeastProcessor is BeastProcessor
+    again = BeastProcessor.from_pretrained(tmp_path / "p")
+    assert again.tokenizer.to_dict() == processor.tokenizer.to_dict()
+
+
+def test_auto_processor_loads_it_and_matches_the_tokenizer_on_1000_chunks(processor, tmp_path):
+    transformers = pytest.importorskip("transformers")
+    processor.save_pretrained(tmp_path / "p")
+    loaded = transformers.AutoProcessor.from_pretrained(str(tmp_path / "p"), trust_remote_code=True)
+    assert type(loaded).__name__ == "BeastProcessor"
+    chunks = smooth_chunks(1000, T, D, seed=11, gripper_dims=(3,))
+    tok = BeastTokenizer.from_pretrained(tmp_path / "p")
+    tokens = loaded(chunks)
+    np.testing.assert_array_equal(np.array(tokens), tok.encode(chunks))
+    np.testing.assert_array_equal(loaded.decode(tokens, time_horizon=T, action_dim=D), tok.decode(np.array(tokens)))
+
+
+PALIGEMMA_VOCAB = 257_152
+
+
+def _openpi_worker(args):
+    """What openpi's FASTTokenizer does in a data-loader worker: one chunk per call, ids onto PaliGemma's."""
+    folder, chunks = args
+    from transformers import AutoProcessor
+
+    tok = AutoProcessor.from_pretrained(folder, trust_remote_code=True)
+    out = []
+    for chunk in chunks:
+        tokens = tok(chunk[None])[0]
+        ids = [PALIGEMMA_VOCAB - 1 - 128 - t for t in tokens]
+        back = [PALIGEMMA_VOCAB - 1 - 128 - i for i in ids]
+        out.append((tokens, tok.decode([back], time_horizon=T, action_dim=D)[0]))
+    return out
+
+
+def test_openpis_call_sequence_in_two_forked_workers(processor, tmp_path):
+    pytest.importorskip("transformers")
+    processor.save_pretrained(tmp_path / "p")
+    chunks = smooth_chunks(8, T, D, seed=12, gripper_dims=(3,))
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        a, b = pool.map(_openpi_worker, [(str(tmp_path / "p"), chunks)] * 2)
+    assert [t for t, _ in a] == [t for t, _ in b] == processor(chunks)  # identical tokens in every worker
+    for (_, actions), chunk in zip(a, chunks, strict=True):
+        assert actions.shape == (T, D) and np.abs(actions - chunk).max() < 0.05
+    # a model's garbage, mapped back from PaliGemma ids as openpi does: every output decodes
+    ids = [5, PALIGEMMA_VOCAB - 1, 0, 123_456]
+    actions = processor.decode([[PALIGEMMA_VOCAB - 1 - 128 - i for i in ids]], time_horizon=T, action_dim=D)
+    assert actions.shape == (1, T, D) and np.isfinite(actions).all()
