@@ -17,6 +17,7 @@ ROOT = Path(beast.__file__).parent
 CORE = (
     "action_space",
     "processing",
+    "hub",
     "bspline",
     "normalization",
     "tokenizer",

@@ -70,6 +70,31 @@ class TokenizerBase:
         write_json_atomic(directory / CONFIG_NAME, self.to_dict())
         return directory / CONFIG_NAME
 
+    def push_to_hub(
+        self,
+        repo_id: str,
+        *,
+        private: bool | None = None,
+        commit_message: str | None = None,
+        token: str | None = None,
+        fit_report: dict[str, Any] | None = None,
+    ) -> str:
+        """Upload what :meth:`save_pretrained` writes (and a model card) to the Hub repo ``repo_id``; return its URL.
+
+        ``fit_report``: what the card says the tokenizer was fitted on (``data``, ``chunks``,
+        ``mse``; ``beast tokenizer fit`` writes it as ``fit_report.json``).
+        """
+        import tempfile
+
+        from beast.hub import push_folder
+
+        with tempfile.TemporaryDirectory() as tmp:
+            self._save_for_hub(Path(tmp), fit_report)
+            return push_folder(tmp, repo_id, private=private, commit_message=commit_message, token=token)
+
+    def _save_for_hub(self, folder: Path, fit_report: dict[str, Any] | None) -> None:
+        self.save_pretrained(folder)
+
     @classmethod
     def _config_from_description(cls, data: dict[str, Any], overrides: dict[str, Any]) -> Any:
         check_header(data, cls.__name__, cls.format_version)
@@ -85,8 +110,23 @@ class TokenizerBase:
         raise NotImplementedError
 
     @classmethod
-    def from_pretrained(cls, pretrained_path: str | os.PathLike, **overrides: Any) -> Any:
-        """Load what :meth:`save_pretrained` wrote (a folder or its JSON); ``overrides`` replace config fields."""
+    def from_pretrained(
+        cls,
+        pretrained_path: str | os.PathLike,
+        *,
+        revision: str | None = None,
+        cache_dir: str | os.PathLike | None = None,
+        token: str | bool | None = None,
+        **overrides: Any,
+    ) -> Any:
+        """Load what :meth:`save_pretrained` wrote: a folder, its JSON, or a Hub repo id (``org/name``, ``revision``).
+
+        ``overrides`` replace config fields. A repo id goes through the Hugging Face cache
+        (:func:`beast.hub.resolve_folder`; ``HF_HUB_OFFLINE=1`` reads the cache only).
+        """
+        from beast.hub import resolve_folder
+
+        pretrained_path = resolve_folder(pretrained_path, revision=revision, cache_dir=cache_dir, token=token)
         data, folder = read_config(pretrained_path, CONFIG_NAME)
         try:
             return cls._from_description(data, folder, **overrides)

@@ -26,6 +26,7 @@ OPTIONAL_DEPENDENCIES = {
     "pyarrow": "sim",
     "transformers": "vlm",
     "PIL": "vlm",
+    "huggingface_hub": "hub",
 }
 
 

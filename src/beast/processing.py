@@ -261,13 +261,20 @@ class BeastProcessor:
 
     @classmethod
     def from_pretrained(cls, pretrained_model_name_or_path: str | os.PathLike, **kwargs: Any) -> BeastProcessor:
-        """The processor :meth:`save_pretrained` wrote into a folder (transformers' keyword arguments are accepted)."""
-        folder = Path(pretrained_model_name_or_path)
+        """What :meth:`save_pretrained` wrote: a folder or a Hub repo id (transformers' keyword arguments too)."""
+        from beast.hub import resolve_folder
+
+        hub = {k: kwargs[k] for k in ("revision", "cache_dir", "token") if k in kwargs}
+        folder = resolve_folder(pretrained_model_name_or_path, **hub)
         if not folder.is_dir():
             raise ValueError(
                 f"`pretrained_model_name_or_path` expected a folder written by save_pretrained, got {folder}"
             )
         return cls(BeastTokenizer.from_pretrained(folder))
+
+    def push_to_hub(self, repo_id: str, **kwargs: Any) -> str:
+        """Upload the processor (and a model card) to the Hub; see :meth:`BeastTokenizer.push_to_hub`."""
+        return self.tokenizer.push_to_hub(repo_id, **kwargs)
 
     @classmethod
     def register_for_auto_class(cls, auto_class: str = "AutoProcessor") -> None:

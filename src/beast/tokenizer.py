@@ -770,6 +770,14 @@ bounds_margin, gripper_encoding
     def _fitted_dict(self) -> dict[str, Any]:
         return self._fitted.to_dict()
 
+    def _save_for_hub(self, folder: Path, fit_report: dict[str, Any] | None) -> None:
+        """The processor files (so ``AutoProcessor`` loads the repo) and a model card."""
+        from beast.hub import tokenizer_card
+        from beast.processing import BeastProcessor
+
+        BeastProcessor(self).save_pretrained(folder)
+        (folder / "README.md").write_text(tokenizer_card(self, fit_report))
+
     @classmethod
     def from_dict(cls, data: dict[str, Any], **overrides: Any) -> BeastTokenizer:
         """Rebuild a tokenizer from :meth:`to_dict`; ``overrides`` replace config fields."""

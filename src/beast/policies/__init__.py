@@ -18,7 +18,7 @@ folder of ``beast train``) read it.
 """
 
 from beast.policies.executor import ChunkExecutor
-from beast.policies.pretrained import from_pretrained, load_trained_policy
+from beast.policies.pretrained import from_pretrained, load_trained_policy, push_to_hub
 from beast.policies.registry import (
     POLICIES,
     PolicySpec,
@@ -39,5 +39,6 @@ __all__ = [
     "load_policy_tokenizer",
     "load_trained_policy",
     "policy_spec",
+    "push_to_hub",
     "register_policy",
 ]

@@ -29,16 +29,24 @@ __all__ = [
     "latest_checkpoint",
     "load_trained_policy",
     "load_weights",
+    "push_to_hub",
     "read_json_file",
     "read_run_config",
 ]
 
 
-def from_pretrained(out_dir: str | Path, *, device: str = "cpu", use_ema: bool = True) -> nn.Module:
-    """The trained module of a run folder's newest checkpoint, in eval mode on ``device``."""
+def from_pretrained(
+    out_dir: str | Path, *, device: str = "cpu", use_ema: bool = True, revision: str | None = None
+) -> nn.Module:
+    """The trained module of a run folder's newest checkpoint, in eval mode on ``device``.
+
+    ``out_dir``: a ``beast train`` run folder, or a Hub repo id (``org/name``, at ``revision``)
+    that :func:`push_to_hub` uploaded one to.
+    """
+    from beast.hub import resolve_folder
     from beast.policies.registry import POLICIES, build_policy, load_policy_tokenizer
 
-    out_dir = Path(out_dir)
+    out_dir = resolve_folder(out_dir, revision=revision)
     data = read_run_config(out_dir)
     kind = data["policy"].get("type")
     spec = POLICIES.get(kind) if isinstance(kind, str) else None
@@ -84,3 +92,30 @@ def load_trained_policy(
         ),
         match_velocity=match_velocity,
     )
+
+
+def push_to_hub(
+    out_dir: str | Path,
+    repo_id: str,
+    *,
+    private: bool | None = None,
+    commit_message: str | None = None,
+    token: str | None = None,
+) -> str:
+    """Upload a ``beast train`` run folder to the Hub: configs, tokenizer, normalisation, metrics, newest checkpoint.
+
+    Older checkpoints and optimiser states stay local. Returns the commit's URL; load it back
+    with ``from_pretrained(repo_id)``.
+    """
+    from beast.hub import push_folder
+
+    out_dir = Path(out_dir)
+    read_run_config(out_dir)  # a run folder, or one clear error
+    newest = latest_checkpoint(out_dir)
+    if newest is None:
+        raise ValueError(f"`out_dir` {out_dir} has no complete checkpoint to upload yet")
+    older = [f"checkpoints/{p.name}/*" for p in (out_dir / "checkpoints").glob("step_*") if p != newest]
+    return push_folder(
+        out_dir, repo_id, private=private, commit_message=commit_message, token=token,
+        ignore_patterns=[*older, "**/optimizer.pt", ".*"],
+    )  # fmt: skip
