@@ -129,3 +129,32 @@ def test_openpis_call_sequence_in_two_forked_workers(processor, tmp_path):
     ids = [5, PALIGEMMA_VOCAB - 1, 0, 123_456]
     actions = processor.decode([[PALIGEMMA_VOCAB - 1 - 128 - i for i in ids]], time_horizon=T, action_dim=D)
     assert actions.shape == (1, T, D) and np.isfinite(actions).all()
+
+
+def test_beast_tokenizer_fit_and_info_on_hdf5_and_lerobot_exports(demos_h5, tmp_path, capsys):
+    import json
+
+    from beast.cli import main
+    from beast.data.lerobot import hdf5_to_lerobot_v3
+
+    lerobot = hdf5_to_lerobot_v3(demos_h5, tmp_path / "lerobot")
+    for data, name in ((demos_h5, "from_h5"), (lerobot, "from_lerobot")):
+        out = tmp_path / name
+        assert main(["tokenizer", "fit", str(data), "--out", str(out), "--seq-len", "20", "--num-basis", "8"]) == 0
+        said = " ".join(capsys.readouterr().out.split())
+        assert "fitted BEAST (T 20, D 14, N 8, 112 tokens per chunk)" in said and "reconstruction MSE" in said
+        report = json.loads((out / "fit_report.json").read_text())
+        assert report["chunks"] > 0 and 0 <= report["mse"] < 1e-2 and report["data"] == str(data)
+        assert "| control points per DoF N | 8 |" in (out / "README.md").read_text()
+        assert BeastProcessor.from_pretrained(out).num_tokens == 112
+        assert main(["tokenizer", "info", str(out)]) == 0
+        info = " ".join(capsys.readouterr().out.split())
+        assert "N 8 (112 tokens per chunk)" in info and "AutoProcessor.from_pretrained" in info
+    tokens = [BeastProcessor.from_pretrained(tmp_path / n)(smooth_chunks(1, 20, 14, seed=1)) for n in ("from_h5",
+              "from_lerobot")]  # fmt: skip
+    assert tokens[0] == tokens[1]  # the same demonstrations, exported: the same tokenizer
+    assert main(["tokenizer", "fit", str(demos_h5), "--out", str(tmp_path / "x"), "--num-basis", "ten",
+                 "--seq-len", "20"]) == 2  # fmt: skip
+    assert "`--num-basis` expected an int or 'auto'" in capsys.readouterr().err
+    assert main(["tokenizer", "fit", str(demos_h5), "--out", str(tmp_path / "y")]) == 2
+    assert "`--seq-len` expected the chunk length" in capsys.readouterr().err

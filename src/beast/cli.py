@@ -26,7 +26,7 @@ from rich.table import Table
 from typer.core import TyperGroup
 
 import beast
-from beast._io import check_output_apart, exclusive_output, output_folder
+from beast._io import check_output_apart, exclusive_output, output_folder, write_json_atomic
 from beast.errors import OPTIONAL_DEPENDENCIES, MissingDependencyError
 
 console = Console()
@@ -650,6 +650,98 @@ def suggest_n(
         table.add_row(str(k), f"{v:.3g}", style="bold green" if k == n else None)
     console.print(table)
     console.print(f"suggested num_basis: [bold]{n}[/bold]")
+
+
+tokenizer_app = typer.Typer(
+    help="BEAST tokenizers as Hugging Face processors (AutoProcessor): fit one on demonstrations, inspect one.",
+    no_args_is_help=True,
+)
+app.add_typer(tokenizer_app, name="tokenizer")
+
+
+@tokenizer_app.command("fit")
+def tokenizer_fit(
+    data: Annotated[
+        Path,
+        typer.Argument(help="Demonstrations (HDF5, a LeRobot v3 folder) or .npy/.npz actions (B, T, D) or (S, D)."),
+    ],
+    out: Annotated[Path, typer.Option(help="Folder for the processor (AutoProcessor-loadable).")],
+    seq_len: Annotated[int | None, typer.Option(help="Steps per chunk T (required but for (B, T, D) arrays).")] = None,
+    num_basis: Annotated[str, typer.Option(help="Control points per DoF N, or auto (beast suggest-n's pick).")] = "10",
+    degree: Annotated[int, typer.Option(help="B-spline degree.")] = 4,
+    gripper_dims: Annotated[
+        list[int] | None, typer.Option("--gripper-dim", help="A binary gripper DoF (repeatable).")
+    ] = None,
+    push_to_hub: Annotated[str | None, typer.Option(help="Also upload it to this Hub repo (org/name).")] = None,
+    private: Annotated[bool, typer.Option(help="With --push-to-hub: a private repo.")] = False,
+    key: Annotated[str | None, typer.Option(help="Array name inside an .npz file.")] = None,
+    overwrite: Overwrite = False,
+) -> None:
+    """Fit a BEAST tokenizer on data; print its reconstruction error; write it as an AutoProcessor folder."""
+    import numpy as np
+
+    from beast.data.episodes import load_array, sliding_chunks
+    from beast.processing import BeastProcessor
+
+    check_output_apart(out, {"DATA": data}, name="--out")
+    if data.is_dir() or data.suffix.lower() in (".h5", ".hdf5"):
+        chunks = _episode_windows(data, seq_len)
+    else:
+        chunks = np.asarray(load_array(data, key), dtype=np.float64)
+        if chunks.ndim == 2:
+            if seq_len is None:
+                raise ValueError("`--seq-len` expected the chunk length for consecutive actions (S, D)")
+            chunks = sliding_chunks([chunks], seq_len, stride=max(1, seq_len // 10))
+    grip = tuple(gripper_dims or ())
+    T, D = chunks.shape[1], chunks.shape[2]
+    if num_basis == "auto":
+        n, table = beast.suggest_num_basis(chunks, degree=degree, gripper_dims=grip)
+        console.print("reconstruction MSE per N: " + ", ".join(f"{k}: {v:.3g}" for k, v in table.items()))
+    elif num_basis.isdigit():
+        n = int(num_basis)
+    else:
+        raise ValueError(f"`--num-basis` expected an int or 'auto', got {num_basis!r}")
+    tok = beast.BeastTokenizer(D, T, n, degree=degree, gripper_dims=grip).fit(chunks)
+    decoded = tok.decode(tok.encode(chunks))
+    mse = float(np.mean((tok.normalizer.normalize(decoded) - tok.normalizer.normalize(chunks)) ** 2))
+    report = {"data": str(data), "chunks": len(chunks), "mse": mse, "seq_len": T, "action_dim": D, "num_basis": n}
+    with output_folder(out, overwrite=overwrite, name="--out") as folder:
+        BeastProcessor(tok).save_pretrained(folder)
+        write_json_atomic(folder / "fit_report.json", report)
+        from beast.hub import tokenizer_card
+
+        (folder / "README.md").write_text(tokenizer_card(tok, report))
+    console.print(f"fitted BEAST (T {T}, D {D}, N {n}, {tok.num_tokens} tokens per chunk) on {len(chunks)} chunks of "
+                  f"{data}: reconstruction MSE {mse:.3g} (normalised units); wrote {out}")  # fmt: skip
+    if push_to_hub:
+        url = tok.push_to_hub(push_to_hub, private=private, fit_report=report)
+        console.print(f"pushed to {url}")
+
+
+@tokenizer_app.command("info")
+def tokenizer_info(
+    source: Annotated[str, typer.Argument(help="A folder written by `beast tokenizer fit`, or a Hub repo id.")],
+    revision: Annotated[str | None, typer.Option(help="Hub revision (branch, tag or commit).")] = None,
+) -> None:
+    """What a tokenizer folder or Hub repo holds: settings, what it was fitted on, whether AutoProcessor loads it."""
+    import json as _json
+
+    from beast.hub import resolve_folder
+    from beast.processing import PROCESSOR_CONFIG
+
+    folder = resolve_folder(source, revision=revision)
+    tok = beast.BeastTokenizer.from_pretrained(folder)
+    c = tok.config
+    console.print(f"{source}: BEAST tokenizer, T {c.seq_len}, D {c.action_dim}, N {c.num_basis} "
+                  f"({tok.num_tokens} tokens per chunk), degree {c.degree}, {c.vocab_size} bins, grippers "
+                  f"{list(c.gripper_dims) or 'none'}, bounds {c.bounds}, fitted {tok.is_fitted}")  # fmt: skip
+    report = folder / "fit_report.json"
+    if report.is_file():
+        r = _json.loads(report.read_text())
+        console.print(f"fitted on {r.get('data')}: {r.get('chunks')} chunks, reconstruction MSE {r.get('mse'):.3g}")
+    loadable = (folder / PROCESSOR_CONFIG).is_file()
+    console.print("AutoProcessor.from_pretrained(..., trust_remote_code=True) loads it" if loadable else
+                  "no processor_config.json: load it with BeastTokenizer.from_pretrained")  # fmt: skip
 
 
 def _episode_windows(data: Path, seq_len: int | None) -> Any:
