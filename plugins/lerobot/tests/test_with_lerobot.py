@@ -244,3 +244,47 @@ def test_delta_actions_start_an_episode_from_zero_motion(tmp_path):
     np.testing.assert_allclose(seen["prev_action"][0].numpy(), zero, atol=1e-4)
     torch.testing.assert_close(policy.start_action(policy.module_batch(batch))[0].double(), torch.as_tensor(zero),
                                atol=1e-4, rtol=0)  # fmt: skip
+
+
+def _tiny_paligemma_tokenizer(folder: Path, size: int = 400) -> Path:
+    """A stand-in for PaliGemma's tokenizer (which cannot be downloaded here): a word-level vocabulary of ``size``."""
+    from tokenizers import Tokenizer, models, pre_tokenizers
+    from transformers import PreTrainedTokenizerFast
+
+    vocab = {t: i for i, t in enumerate(["<pad>", "<eos>", "<bos>", "<unk>", "Action", ":", "|"])}
+    vocab.update({f"w{i}": i for i in range(len(vocab), size)})
+    backend = Tokenizer(models.WordLevel(vocab, unk_token="<unk>"))
+    backend.pre_tokenizer = pre_tokenizers.Split(r"(\w+|[^\w\s])", behavior="isolated")
+    fast = PreTrainedTokenizerFast(tokenizer_object=backend, bos_token="<bos>", eos_token="<eos>", pad_token="<pad>",
+                                   unk_token="<unk>")  # fmt: skip
+    fast.save_pretrained(folder)
+    return folder
+
+
+def test_beast_processor_in_lerobots_action_tokenizer_step(tmp_path):
+    """pi0-FAST's ActionTokenizerProcessorStep loads our processor by path with AutoProcessor and encodes with it."""
+    from lerobot.processor.tokenizer_processor import ActionTokenizerProcessorStep
+
+    from beast.processing import BeastProcessor
+
+    chunks = smooth_chunks(100, 10, 14, seed=0)
+    processor = BeastProcessor.fit(chunks, num_basis=8)
+    processor.save_pretrained(tmp_path / "beast")
+    step = ActionTokenizerProcessorStep(
+        action_tokenizer_name=str(tmp_path / "beast"),
+        paligemma_tokenizer_name=str(_tiny_paligemma_tokenizer(tmp_path / "paligemma")),
+    )
+    assert type(step.action_tokenizer).__name__ == "BeastProcessor"
+    batch = torch.as_tensor(chunks[:3], dtype=torch.float32)
+    tokens, mask = step._tokenize_action(batch)
+    assert tokens.shape == (3, 256) and mask.shape == (3, 256)
+    pali = step._paligemma_tokenizer
+    vocab, head = pali.vocab_size, 1 + len(pali.encode("Action: ", add_special_tokens=False))  # bos, "Action: "
+    tail = len(pali.encode("|"))
+    for row, m, chunk in zip(tokens, mask, chunks[:3], strict=True):
+        ids = row[m][head : int(m.sum()) - tail]  # the action ids between the prefix and "|"
+        assert len(ids) == processor.num_tokens
+        back = (vocab - 1 - 128 - ids).tolist()
+        assert back == processor(chunk)[0]
+        decoded = processor.decode([back], time_horizon=10, action_dim=14)[0]
+        assert np.abs(decoded - chunk).max() < 0.05
