@@ -17,7 +17,49 @@ from typing import Any
 
 from beast.errors import require
 
-__all__ = ["is_repo_id", "push_folder", "resolve_folder", "tokenizer_card"]
+__all__ = [
+    "PROCESSOR_CONFIG",
+    "REMOTE_MODULE",
+    "is_repo_id",
+    "push_folder",
+    "resolve_folder",
+    "tokenizer_card",
+    "write_processor_files",
+]
+
+PROCESSOR_CONFIG = "processor_config.json"
+REMOTE_MODULE = "processing_beast.py"
+REMOTE_SOURCE = '''"""BEAST action tokenizer for transformers.AutoProcessor (trust_remote_code=True).
+
+The implementation is the `beast-tokenizer` package; this file only points at it.
+"""
+
+try:
+    from beast.processing import BeastProcessor
+except ImportError as exc:  # transformers skips imports inside try blocks when it checks requirements
+    raise ImportError(
+        "this BEAST processor needs the beast-tokenizer package: pip install beast-tokenizer"
+    ) from exc
+
+__all__ = ["BeastProcessor"]
+'''
+
+
+def write_processor_files(folder: str | os.PathLike) -> None:
+    """``processor_config.json`` (its ``auto_map`` names ``processing_beast.BeastProcessor``) and that module.
+
+    Beside a BEAST ``tokenizer_config.json`` they make the folder loadable by
+    ``AutoProcessor.from_pretrained(folder, trust_remote_code=True)`` (:mod:`beast.processing`).
+    """
+    from beast._io import write_json_atomic, write_text_atomic
+
+    folder = Path(folder)
+    write_text_atomic(folder / REMOTE_MODULE, REMOTE_SOURCE)
+    write_json_atomic(
+        folder / PROCESSOR_CONFIG,
+        {"processor_class": "BeastProcessor", "auto_map": {"AutoProcessor": "processing_beast.BeastProcessor"}},
+    )
+
 
 _REPO_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*/[A-Za-z0-9][A-Za-z0-9._-]*$")
 

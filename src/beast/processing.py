@@ -31,27 +31,10 @@ from typing import Any
 
 import numpy as np
 
-from beast._io import write_json_atomic, write_text_atomic
+from beast.hub import PROCESSOR_CONFIG, REMOTE_MODULE, write_processor_files
 from beast.tokenizer import BeastTokenizer
 
 __all__ = ["PROCESSOR_CONFIG", "REMOTE_MODULE", "BeastProcessor"]
-
-PROCESSOR_CONFIG = "processor_config.json"
-REMOTE_MODULE = "processing_beast.py"
-REMOTE_SOURCE = '''"""BEAST action tokenizer for transformers.AutoProcessor (trust_remote_code=True).
-
-The implementation is the `beast-tokenizer` package; this file only points at it.
-"""
-
-try:
-    from beast.processing import BeastProcessor
-except ImportError as exc:  # transformers skips imports inside try blocks when it checks requirements
-    raise ImportError(
-        "this BEAST processor needs the beast-tokenizer package: pip install beast-tokenizer"
-    ) from exc
-
-__all__ = ["BeastProcessor"]
-'''
 
 
 class _class_or_instance:
@@ -252,11 +235,7 @@ class BeastProcessor:
         """Write what ``AutoProcessor.from_pretrained(dir, trust_remote_code=True)`` needs; return the files."""
         directory = Path(save_directory)
         self.tokenizer.save_pretrained(directory)
-        write_text_atomic(directory / REMOTE_MODULE, REMOTE_SOURCE)
-        write_json_atomic(
-            directory / PROCESSOR_CONFIG,
-            {"processor_class": "BeastProcessor", "auto_map": {"AutoProcessor": "processing_beast.BeastProcessor"}},
-        )
+        write_processor_files(directory)
         return [str(directory / n) for n in ("tokenizer_config.json", PROCESSOR_CONFIG, REMOTE_MODULE)]
 
     @classmethod

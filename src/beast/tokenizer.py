@@ -772,10 +772,10 @@ bounds_margin, gripper_encoding
 
     def _save_for_hub(self, folder: Path, fit_report: dict[str, Any] | None) -> None:
         """The processor files (so ``AutoProcessor`` loads the repo) and a model card."""
-        from beast.hub import tokenizer_card
-        from beast.processing import BeastProcessor
+        from beast.hub import tokenizer_card, write_processor_files
 
-        BeastProcessor(self).save_pretrained(folder)
+        self.save_pretrained(folder)
+        write_processor_files(folder)
         (folder / "README.md").write_text(tokenizer_card(self, fit_report))
 
     @classmethod

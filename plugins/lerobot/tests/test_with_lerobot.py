@@ -272,11 +272,12 @@ def test_beast_processor_in_lerobots_action_tokenizer_step(tmp_path):
     processor.save_pretrained(tmp_path / "beast")
     step = ActionTokenizerProcessorStep(
         action_tokenizer_name=str(tmp_path / "beast"),
+        trust_remote_code=True,  # LeRobot 0.7's default is False (0.4.4's True)
         paligemma_tokenizer_name=str(_tiny_paligemma_tokenizer(tmp_path / "paligemma")),
     )
     assert type(step.action_tokenizer).__name__ == "BeastProcessor"
     batch = torch.as_tensor(chunks[:3], dtype=torch.float32)
-    tokens, mask = step._tokenize_action(batch)
+    tokens, mask = step._tokenize_action(batch)[:2]  # LeRobot 0.7 adds a third: the mask of the action ids
     assert tokens.shape == (3, 256) and mask.shape == (3, 256)
     pali = step._paligemma_tokenizer
     vocab, head = pali.vocab_size, 1 + len(pali.encode("Action: ", add_special_tokens=False))  # bos, "Action: "
