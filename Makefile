@@ -6,7 +6,20 @@ VENV := .venv
 PY := $(VENV)/bin/python
 TORCH_SPEC ?= torch==2.13.0
 
+# `make test-lerobot` runs the plugin's tests against the real LeRobot in an environment of its own:
+# 0.7.1 (the current release; Python >= 3.12, taken from PYTHON312) by default, 0.4.4 with LEROBOT=0.4.4.
+LEROBOT ?= 0.7.1
+PYTHON312 ?= $(firstword $(wildcard $(shell pyenv root 2>/dev/null)/versions/3.12*/bin/python3.12) python3.12)
+ifeq ($(LEROBOT),0.4.4)
 LEROBOT_VENV := .venv-lerobot
+LEROBOT_PYTHON := $(PYTHON)
+# BEAST-F's Florence-2; transformers < 4.58 keeps LeRobot's huggingface-hub < 0.36
+LEROBOT_PINS := "lerobot==0.4.4" "gym-aloha>=0.1.2,<0.2" "transformers>=4.50,<4.58" pillow "huggingface-hub>=0.34.2,<0.36"
+else
+LEROBOT_VENV := .venv-lerobot-$(LEROBOT)
+LEROBOT_PYTHON := $(PYTHON312)
+LEROBOT_PINS := "lerobot[training,transformers-dep]==$(LEROBOT)" pillow
+endif
 
 .PHONY: demo test test-lerobot lint bench clean
 
@@ -29,16 +42,18 @@ test: $(VENV)/.dev
 	$(PY) -m ruff check src tests benchmarks plugins
 	$(PY) -m pytest
 
-# Against the real LeRobot 0.4.4 in an environment of its own (it pins torch < 2.11: pip takes a CUDA
-# torch 2.10 build, about 4 minutes and 8.6 GB); its video decoding needs FFmpeg's shared libraries.
-# Not part of `make test` (CI): run it before every change to the LeRobot code (docs/lerobot.md).
+# Against the real LeRobot in an environment of its own (0.4.4 pins torch < 2.11: a CUDA torch 2.10
+# build, about 4 minutes and 8.6 GB; 0.7.1: torch 2.14.1, about 6 minutes and 6.2 GB); video decoding
+# needs FFmpeg's shared libraries. Not part of `make test` (CI): run it before every change to the
+# LeRobot code (docs/lerobot.md).
 $(LEROBOT_VENV)/.ok: pyproject.toml plugins/lerobot/pyproject.toml
 	@ldconfig -p | grep -q libavcodec || { echo "test-lerobot needs FFmpeg's shared libraries: apt-get install ffmpeg"; exit 1; }
-	test -x $(LEROBOT_VENV)/bin/python || $(PYTHON) -m venv $(LEROBOT_VENV)
-	$(LEROBOT_VENV)/bin/pip install --quiet "lerobot==0.4.4" "gym-aloha>=0.1.2,<0.2" pytest pytest-timeout
-	# BEAST-F's Florence-2; transformers < 4.58 keeps LeRobot's huggingface-hub < 0.36
-	$(LEROBOT_VENV)/bin/pip install --quiet "transformers>=4.50,<4.58" pillow "huggingface-hub>=0.34.2,<0.36"
+	@"$(LEROBOT_PYTHON)" -c "import sys; sys.exit(sys.version_info < ((3, 10) if '$(LEROBOT)' < '0.6' else (3, 12)))" 2>/dev/null || \
+	  { echo "LeRobot $(LEROBOT) needs Python >= 3.12 (0.4.4: >= 3.10): set PYTHON312=/path/to/python3.12 ($(LEROBOT_PYTHON) will not do)"; exit 1; }
+	test -x $(LEROBOT_VENV)/bin/python || "$(LEROBOT_PYTHON)" -m venv $(LEROBOT_VENV)
+	$(LEROBOT_VENV)/bin/pip install --quiet $(LEROBOT_PINS) pytest pytest-timeout
 	$(LEROBOT_VENV)/bin/pip install --quiet -e . -e plugins/lerobot
+	$(LEROBOT_VENV)/bin/pip show lerobot | grep -q "^Version: $(LEROBOT)$$" || { echo "the plugin changed LeRobot's version"; exit 1; }
 	touch $@
 
 test-lerobot: $(LEROBOT_VENV)/.ok

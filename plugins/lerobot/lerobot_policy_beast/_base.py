@@ -41,7 +41,8 @@ from torch import Tensor
 
 from beast import BeastTokenizer
 from beast.action_space import ActionSpace, default_action_space, start_action
-from beast.data.lerobot import ACTION_SPACE_KEY, read_lerobot_v3
+from beast.data import read_action_space
+from beast.data.lerobot import read_lerobot_v3
 from beast.policies import ChunkExecutor
 from beast.policies.registry import build_policy, policy_spec
 
@@ -154,13 +155,9 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
             fields.update(obs="pixels", cameras=cameras, image_size=(int(shape[1]), int(shape[2])))
         else:
             fields.update(obs="state", env_state_dim=int(config.env_state_feature.shape[0]))
-        if config.action_space_json is None:
-            info = getattr(dataset_meta, "info", None) or {}
-            stored = info.get(ACTION_SPACE_KEY) if isinstance(info, dict) else None
-            if stored is not None:
-                space = ActionSpace.from_dict(stored, source=f"meta/info.json `{ACTION_SPACE_KEY}`")
-            else:
-                space = default_action_space("the LeRobot dataset" if dataset_meta is None else str(dataset_meta.root))
+        if config.action_space_json is None:  # read from the dataset's own meta/info.json, whatever LeRobot's version
+            root = getattr(dataset_meta, "root", None)
+            space = read_action_space(root) if root is not None else default_action_space("the LeRobot dataset")
             config.action_space_json = space.to_json()
         self.action_space = ActionSpace.from_json(config.action_space_json, source="config `action_space_json`")
         fields["action_space"] = self.action_space
@@ -229,6 +226,27 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
             self.model, replan_every=self.config.n_action_steps, start_action=self.start_action
         )
 
+    @property
+    def _action_queue(self) -> Any:
+        """The actions computed and not yet served, where LeRobot 0.7's ``drop_queued_actions`` and
+        ``count_queued_actions`` look (``_action_queue_attrs``). Dropping them keeps the chunk chain: the next chunk
+        still starts at the last executed action."""
+        return self.executor._queue
+
+    def supports_rtc(self) -> bool:
+        """Real-time chunking's arguments (``inference_delay``, ``prev_chunk_left_over``) are not accepted yet."""
+        return False
+
+    def _check_kwargs(self, kwargs: dict[str, Any]) -> None:
+        """LeRobot 0.7 passes keyword arguments: ``noise`` (unused here) and real-time chunking's (refused)."""
+        rtc = sorted(k for k in ("inference_delay", "prev_chunk_left_over", "execution_horizon") if k in kwargs)
+        if any(kwargs.get(k) is not None for k in rtc):
+            raise ValueError(f"{self.config.type} does not support real-time chunking yet (got {rtc}); "
+                             "use --inference.type=sync")  # fmt: skip
+        unknown = sorted(set(kwargs) - {"noise", *rtc})
+        if unknown:
+            raise TypeError(f"{self.config.type} got unexpected keyword arguments {unknown}")
+
     def module_batch(self, batch: dict[str, Any]) -> dict[str, Any]:
         """LeRobot's keys as the module's: ``qpos``, ``images`` (B, C, 3, H, W) or ``env_state``, ``task``."""
         ours: dict[str, Any] = {"qpos": batch[STATE]}
@@ -260,14 +278,19 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
         return qpos[:, self._pose_index] * scale + offset
 
     @torch.no_grad()
-    def predict_action_chunk(self, batch: dict[str, Tensor]) -> Tensor:
-        """Standardised action chunks (B, T, D), continuing from the last executed action (nothing executed)."""
+    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
+        """Standardised action chunks (B, T, D), continuing from the last executed action (nothing executed).
+
+        ``kwargs``: LeRobot 0.7's (see :meth:`_check_kwargs`).
+        """
+        self._check_kwargs(kwargs)
         self.eval()
         return self.executor.predict_chunks(self.module_batch(batch)).to(torch.float32)
 
     @torch.no_grad()
-    def select_action(self, batch: dict[str, Tensor]) -> Tensor:
+    def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
         """One action (B, D) per call; a new chunk every ``n_action_steps`` calls (the core ChunkExecutor)."""
+        self._check_kwargs(kwargs)
         self.eval()
         return self.executor.select_action_batch(self.module_batch(batch)).to(torch.float32)
 

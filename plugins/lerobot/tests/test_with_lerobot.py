@@ -27,6 +27,8 @@ from beast.data import load_demonstrations, smooth_chunks  # noqa: E402
 from beast.data.lerobot import read_lerobot_v3, write_lerobot_v3  # noqa: E402
 
 BIN = Path(sys.executable).parent
+# lerobot-train's experiment tracker section: `wandb` up to 0.6, `trackio` from 0.7
+TRACKER = "trackio" if tuple(int(p) for p in lerobot.__version__.split(".")[:2]) >= (0, 7) else "wandb"
 ALOHA_LIKE = ActionSpace(kind="absolute", gripper_dims=(6, 13))
 ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
 TINY_D = ["--policy.d_model=32", "--policy.n_layer=1", "--policy.n_head=2", "--policy.num_basis=5"]
@@ -57,7 +59,7 @@ def _train(tmp: Path, data: Path, policy: str, *extra: str) -> Path:
     cmd = [str(BIN / "lerobot-train"), "--dataset.repo_id=local/test", f"--dataset.root={data}",
            f"--policy.type={policy}", "--policy.device=cpu", "--policy.push_to_hub=false", "--policy.chunk_size=10",
            "--policy.n_action_steps=10", "--steps=2", "--batch_size=2", "--num_workers=0", "--save_freq=2",
-           "--log_freq=1", "--wandb.enable=false", f"--output_dir={out}", *extra]  # fmt: skip
+           "--log_freq=1", f"--{TRACKER}.enable=false", f"--output_dir={out}", *extra]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "End of training" in proc.stdout + proc.stderr
