@@ -67,4 +67,4 @@ bench: $(VENV)/.base
 	$(PY) benchmarks/tokenizer_speed.py
 
 clean:
-	rm -rf $(VENV) $(LEROBOT_VENV) outputs .pytest_cache .hypothesis
+	rm -rf $(VENV) .venv-lerobot .venv-lerobot-* outputs .pytest_cache .hypothesis
