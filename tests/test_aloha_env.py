@@ -73,3 +73,25 @@ def test_bad_arguments():
     with pytest.raises(ValueError, match="NaN"):
         env.step(np.full(14, np.nan))
     env.close()
+
+
+@pytest.mark.parametrize("backend", ["egl", "osmesa"])
+def test_triton_is_imported_before_mujocos_egl_setup(backend, tmp_path):
+    """Triton imported after dm_control's EGL setup crashes the process; where it is installed, it comes first."""
+    import os
+    import subprocess
+    import sys
+
+    (tmp_path / "triton.py").write_text(
+        "import sys, pathlib\n"
+        f"pathlib.Path({str(tmp_path / 'seen')!r}).write_text(str('dm_control' in sys.modules))\n"
+    )
+    path = f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"
+    env = {**os.environ, "MUJOCO_GL": backend, "PYTHONPATH": path}
+    module = "beast.envs.aloha" if backend == "egl" else "beast.envs"  # (no OSMesa library here to render with)
+    subprocess.run([sys.executable, "-c", f"import {module}"], env=env, check=True, timeout=120)
+    seen = tmp_path / "seen"
+    if backend == "egl":
+        assert seen.read_text() == "False"  # imported, and before dm_control
+    else:
+        assert not seen.exists()
