@@ -83,8 +83,7 @@ def test_triton_is_imported_before_mujocos_egl_setup(backend, tmp_path):
     import sys
 
     (tmp_path / "triton.py").write_text(
-        "import sys, pathlib\n"
-        f"pathlib.Path({str(tmp_path / 'seen')!r}).write_text(str('dm_control' in sys.modules))\n"
+        f"import sys, pathlib\npathlib.Path({str(tmp_path / 'seen')!r}).write_text(str('dm_control' in sys.modules))\n"
     )
     path = f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"
     env = {**os.environ, "MUJOCO_GL": backend, "PYTHONPATH": path}

@@ -52,29 +52,19 @@ def test_resume_refuses_data_changed_in_place_unless_told(run, capsys):
     data, out = run
     before = json.loads((out / "config.json").read_text())["data_fingerprint"]
     assert before["bytes"] == data.stat().st_size and before["files"] == 1
-    raw = bytearray(data.read_bytes())
-    raw[len(raw) // 2] ^= 0xFF  # one byte in the middle of the file, same size
-    data.write_bytes(bytes(raw))
+    data.write_bytes(data.read_bytes())  # rewritten in place (as a re-recording would): a new modification time
     os.utime(data, ns=(time.time_ns(), time.time_ns() + 10**9))
     capsys.readouterr()
-    assert main(["train", "--policy", "act", "--data", str(data), "--out", str(out), "--resume", "--steps", "4"]) == 2
+    base = ["train", "--policy", "act", "--data", str(data), "--out", str(out), "--resume", "--steps", "4"]
+    assert main(base) == 2
     err = capsys.readouterr().err
-    assert "is not the data" in err and "--allow-data-change" in err
-    assert main(
-        [
-            "train",
-            "--policy",
-            "act",
-            "--data",
-            str(data),
-            "--out",
-            str(out),
-            "--resume",
-            "--steps",
-            "4",
-            "--allow-data-change",
-        ]
-    ) in (0, 2)  # fmt: skip (an unreadable flipped byte may fail to load)
+    assert (
+        "is not the data" in err and "file names, sizes or modification times" in err and "--allow-data-change" in err
+    )
+    assert main([*base, "--allow-data-change"]) == 0
+    after = json.loads((out / "config.json").read_text())["data_fingerprint"]
+    assert after["listing_sha256"] != before["listing_sha256"] and after["sample_sha256"] == before["sample_sha256"]
+    assert main([*base, "--steps", "5"]) == 0  # the new fingerprint is the run's now
 
 
 def test_resume_refuses_options_that_would_change_the_run_and_applies_the_rest(run, capsys):
