@@ -18,7 +18,7 @@ LEROBOT_PINS := "lerobot==0.4.4" "gym-aloha>=0.1.2,<0.2" "transformers>=4.50,<4.
 else
 LEROBOT_VENV := .venv-lerobot-$(LEROBOT)
 LEROBOT_PYTHON := $(PYTHON312)
-LEROBOT_PINS := "lerobot[training,transformers-dep]==$(LEROBOT)" gym-aloha pillow
+LEROBOT_PINS := "lerobot[training,transformers-dep,remote]==$(LEROBOT)" gym-aloha pillow
 endif
 
 .PHONY: demo test test-lerobot lint bench clean

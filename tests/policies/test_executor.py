@@ -153,3 +153,29 @@ def test_a_start_action_hook_gives_the_first_chunk_its_start():
     ex = ChunkExecutor(model, start_action=lambda batch: batch["qpos"] * 0 - 5.0)
     ex.predict_chunk(_obs(1.0))
     torch.testing.assert_close(model.inits[0], torch.full((1, 3), -5.0))
+
+
+def test_commit_lets_a_caller_that_runs_whole_chunks_keep_the_chain():
+    """What LeRobot's chunk runners do: predict whole chunks, execute a part, commit it; the same chain as replanning."""
+    runner, stepper = _Recorder(), _Recorder()
+    ex_runner, ex_step = ChunkExecutor(runner), ChunkExecutor(stepper, replan_every=2)
+    batch = ex_runner._batch(_obs(1.0))
+    for _ in range(3):
+        chunk = ex_runner.predict_chunks(batch)  # (1, T, D), nothing executed
+        ex_runner.commit(chunk[:, :2])
+        ex_step.next_actions(batch)
+    for a, b in zip(runner.inits, stepper.inits, strict=True):
+        torch.testing.assert_close(a, b)
+    torch.testing.assert_close(ex_runner.last_action, ex_step.last_action)
+    with pytest.raises(ValueError, match=r"`actions` expected shape \(B, k >= 1, D\)"):
+        ex_runner.commit(torch.zeros(1, 0, 3))
+
+
+def test_a_queue_cleared_mid_chunk_continues_from_the_last_served_action():
+    """LeRobot 0.7's drop_queued_actions clears the queue: the next chunk starts where the robot is, not at the plan's end."""
+    model = _Recorder(chunk_size=5)
+    ex = ChunkExecutor(model)
+    served = [ex.select_action(_obs()) for _ in range(2)]
+    ex._queue.clear()
+    ex.select_action(_obs())
+    torch.testing.assert_close(model.inits[-1][0], torch.as_tensor(served[-1], dtype=torch.float32))

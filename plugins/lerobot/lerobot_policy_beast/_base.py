@@ -279,13 +279,19 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
-        """Standardised action chunks (B, T, D), continuing from the last executed action (nothing executed).
+        """Standardised action chunks (B, T, D) for LeRobot's chunk runners, each continuing the previous one.
 
-        ``kwargs``: LeRobot 0.7's (see :meth:`_check_kwargs`).
+        A chunk runner (``lerobot-rollout --inference.type=rtc`` with RTC off, ``lerobot-policy-server``)
+        calls this directly and executes the first ``n_action_steps`` actions of what it returns;
+        so the next chunk starts from the last of those (the first control point), and the first
+        chunk after :meth:`reset` from the action space's start action. ``kwargs``: LeRobot 0.7's
+        (see :meth:`_check_kwargs`).
         """
         self._check_kwargs(kwargs)
         self.eval()
-        return self.executor.predict_chunks(self.module_batch(batch)).to(torch.float32)
+        chunks = self.executor.predict_chunks(self.module_batch(batch))
+        self.executor.commit(chunks[:, : self.config.n_action_steps])
+        return chunks.to(torch.float32)
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:

@@ -291,3 +291,130 @@ def test_beast_processor_in_lerobots_action_tokenizer_step(tmp_path):
         assert back == processor(chunk)[0]
         decoded = processor.decode([back], time_horizon=10, action_dim=14)[0]
         assert np.abs(decoded - chunk).max() < 0.05
+
+
+LEROBOT_07 = tuple(int(p) for p in lerobot.__version__.split(".")[:2]) >= (0, 7)
+needs_07_sim = pytest.mark.skipif(
+    not LEROBOT_07 or __import__("importlib").util.find_spec("gym_aloha") is None,
+    reason="lerobot-rollout drives a simulated robot from LeRobot 0.7 on, with gym-aloha",
+)
+
+
+def test_predict_action_chunk_continues_the_chunk_it_returned_as_select_action_does(export):
+    """LeRobot 0.7's chunk runners call predict_action_chunk directly and execute n_action_steps of each chunk."""
+    from lerobot.policies.factory import make_policy, make_pre_post_processors
+    from lerobot.utils.import_utils import register_third_party_plugins
+
+    register_third_party_plugins()
+    from lerobot_policy_beast import BeastACTConfig
+
+    ds = LeRobotDataset("local/test", root=export)
+    config = BeastACTConfig(chunk_size=10, n_action_steps=4, device="cpu", hidden_dim=32, n_heads=4,
+                            dim_feedforward=64, n_encoder_layers=1, n_decoder_layers=1, n_vae_encoder_layers=1,
+                            num_basis=5)  # fmt: skip
+    policy = make_policy(config, ds_meta=ds.meta)
+    pre, _ = make_pre_post_processors(config, dataset_stats=ds.meta.stats)
+    item = ds[70]
+    batch = pre({k: v for k, v in item.items() if k.startswith("observation.")} | {"task": item["task"]})
+    policy.reset()
+    stepped = torch.stack([policy.select_action(batch) for _ in range(12)], dim=1)  # (1, 12, D): three chunks
+    policy.reset()
+    chunks = [policy.predict_action_chunk(batch) for _ in range(3)]
+    assert all(c.shape == (1, 10, 14) for c in chunks)
+    torch.testing.assert_close(torch.cat([c[:, :4] for c in chunks], dim=1), stepped)
+    # after a reset the first chunk starts from the robot's pose again
+    policy.reset()
+    torch.testing.assert_close(policy.predict_action_chunk(batch), chunks[0])
+    if LEROBOT_07:  # the default chunk contract, and the queue LeRobot's drop/count look at
+        spec = policy.chunk_inference_spec()
+        assert (spec.prediction_steps, spec.execution_steps) == (10, 4)
+        policy.reset()
+        policy.select_action(batch)
+        assert policy.count_queued_actions() == 3
+        policy.drop_queued_actions()
+        assert policy.count_queued_actions() == 0
+
+
+@pytest.fixture(scope="module")
+def sim_checkpoints(tmp_path_factory):
+    """beast_act and beast_flow trained two steps on a 480x640 'top' camera export, as gym-aloha renders it."""
+    if not LEROBOT_07 or __import__("importlib").util.find_spec("gym_aloha") is None:
+        pytest.skip("lerobot-rollout drives a simulated robot from LeRobot 0.7 on, with gym-aloha")
+    tmp = tmp_path_factory.mktemp("sim")
+    data = _export(tmp / "aloha", size=(480, 640), episodes=2, steps=60, tasks=("transfer the cube",))
+    chunk = ["--policy.chunk_size=50", "--policy.n_action_steps=50"]  # longer than a remote round trip here
+    return {
+        "beast_act": _train(tmp, data, "beast_act", *TINY, *chunk),
+        "beast_flow": _train(tmp, data, "beast_flow", *TINY_D, "--policy.num_flow_steps=2", *chunk),
+    }
+
+
+ROLLOUT_SIM = ["--strategy.type=base", "--robot.type=sim", "--robot.env.type=aloha",
+               "--robot.env.task=AlohaTransferCube-v0", "--fps=50", "--duration=3",
+               "--return_to_initial_position=false", "--task=transfer the cube"]  # fmt: skip
+
+
+def _rollout(*args: str) -> str:
+    proc = subprocess.run([str(BIN / "lerobot-rollout"), *ROLLOUT_SIM, *args], capture_output=True, text=True,
+                          env=ENV, timeout=600)  # fmt: skip
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0 and "Rollout finished" in out and "terminal fault" not in out, out[-3000:]
+    import re
+
+    calls = re.search(r"infer .* (\d+) calls", out)
+    assert calls and int(calls.group(1)) >= 2, out[-2000:]  # the control loop asked the policy for actions
+    return out
+
+
+@needs_07_sim
+@pytest.mark.parametrize("policy_type", ["beast_act", "beast_flow"])
+def test_lerobot_rollout_runs_a_beast_checkpoint_in_simulation(sim_checkpoints, policy_type):
+    """lerobot-rollout --inference.type=sync (select_action), and the chunk runner (rtc engine, RTC off)."""
+    path = f"--policy.path={sim_checkpoints[policy_type]}"
+    _rollout(path, "--policy.device=cpu", "--inference.type=sync")
+    _rollout(path, "--policy.device=cpu", "--inference.type=rtc", "--inference.rtc.enabled=false")
+
+
+@needs_07_sim
+@pytest.mark.skipif(__import__("importlib").util.find_spec("zenoh") is None, reason="needs lerobot[remote]")
+def test_lerobot_policy_server_serves_a_beast_policy_on_loopback(sim_checkpoints, tmp_path):
+    """lerobot-policy-server loads the plugin's checkpoint; lerobot-rollout --inference.type=remote drives the sim."""
+    import socket
+
+    with socket.socket() as s:  # a free port on loopback
+        s.bind(("127.0.0.1", 0))
+        endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+    names = [f"joint_{i}.pos" for i in range(14)]
+    semantics = "aloha-position-v1"  # what LeRobot's simulated ALOHA declares
+    config = {
+        "deployment": "beast-act",
+        "model": {"repo_or_path": str(sim_checkpoints["beast_act"]), "device": "cpu"},
+        "execution": {"action_fps": 50, "warmup_calls": 1},
+        "zenoh": {"listen_endpoints": [endpoint]},
+        "semantics": semantics,
+        "robot_type": "aloha",
+        "features": [
+            {"name": "observation.images.top", "shape": [480, 640, 3], "dtype": "uint8", "kind": "rgb",
+             "semantics": semantics},
+            {"name": "observation.state", "shape": [14], "dtype": "float32", "names": names, "semantics": semantics},
+        ],  # fmt: skip
+        "action_feature": {"name": "action", "shape": [14], "dtype": "float32", "names": names, "semantics": semantics},
+    }
+    (tmp_path / "server.json").write_text(json.dumps(config))
+    log = (tmp_path / "server.log").open("w")
+    server = subprocess.Popen([str(BIN / "lerobot-policy-server"), f"--config_path={tmp_path / 'server.json'}"],
+                              stdout=log, stderr=subprocess.STDOUT, env=ENV)  # fmt: skip
+    try:
+        import time
+
+        deadline = time.monotonic() + 300
+        while "Policy server ready" not in (tmp_path / "server.log").read_text():
+            assert server.poll() is None and time.monotonic() < deadline, (tmp_path / "server.log").read_text()[-3000:]
+            time.sleep(0.5)
+        _rollout("--inference.type=remote", f"--inference.endpoint={endpoint}", "--inference.deployment=beast-act",
+                 f"--inference.semantics={semantics}")  # fmt: skip
+        assert "Session released" in (tmp_path / "server.log").read_text()
+    finally:
+        server.terminate()
+        server.wait(timeout=60)
+        log.close()

@@ -94,6 +94,7 @@ class ChunkExecutor:
         self.last_action: torch.Tensor | None = None  # (B, D) float64, the last executed actions
         self._velocity: torch.Tensor | None = None  # (B, D) of the last two executed actions, units per second
         self._queue: deque[torch.Tensor] = deque()  # (B, D) actions still to execute
+        self._served: deque[torch.Tensor] = deque(maxlen=2)  # (B, D) the last two select_action returned
         self._history: deque[tuple[int, torch.Tensor]] = deque()  # (start step, chunk) for ensembling
         self._t = 0
 
@@ -170,18 +171,42 @@ class ChunkExecutor:
                 -self.temporal_ensemble_coeff * torch.arange(len(preds), dtype=torch.float64, device=preds.device)
             )
             out = ((weights[:, None, None] * preds).sum(0) / weights.sum())[:, None]
-        self._t += out.shape[1]
-        previous = out[:, -2] if out.shape[1] > 1 else self.last_action
-        if self.match_velocity and previous is not None:
-            self._velocity = (out[:, -1] - previous) * self.model.config.control_hz
-        self.last_action = out[:, -1]
+        self.commit(out)
         return out
+
+    def commit(self, actions: torch.Tensor) -> None:
+        """Record that ``actions`` (B, k, D), in the model's action units, were executed (k >= 1), in order.
+
+        The next chunk then continues from the last of them (and, with ``match_velocity``, from the
+        velocity of the last two). :meth:`next_actions` calls it on what it returns; a caller that runs
+        whole chunks itself (LeRobot's chunk runners, which call ``predict_action_chunk`` and execute
+        its first ``n_action_steps`` actions) calls it with the part it executes. Actions still queued
+        for :meth:`select_action` are dropped.
+        """
+        if actions.ndim != 3 or actions.shape[1] < 1:
+            raise ValueError(f"`actions` expected shape (B, k >= 1, D), got {tuple(actions.shape)}")
+        actions = actions.to(torch.float64)
+        if self.last_action is not None and len(self.last_action) != len(actions):
+            self.reset()
+        self._queue.clear()  # whatever was planned before these is superseded
+        self._served.clear()
+        self._t += actions.shape[1]
+        previous = actions[:, -2] if actions.shape[1] > 1 else self.last_action
+        if self.match_velocity and previous is not None:
+            self._velocity = (actions[:, -1] - previous) * self.model.config.control_hz
+        self.last_action = actions[:, -1]
 
     def select_action_batch(self, batch: dict[str, Any]) -> torch.Tensor:
         """One action per robot (B, D) for this control step, replanning when the current chunk is used up."""
         if not self._queue:
+            if self._served:  # what was executed, also when the queue was cleared before its end (LeRobot's drop)
+                self.last_action = self._served[-1]
+                if self.match_velocity and len(self._served) == 2:
+                    self._velocity = (self._served[1] - self._served[0]) * self.model.config.control_hz
             self._queue.extend(self.next_actions(batch).unbind(1))
-        return self._queue.popleft()
+        action = self._queue.popleft()
+        self._served.append(action)
+        return action
 
     def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
         """The next actions to execute, (replan_every, D) raw actions (one row when ensembling)."""
