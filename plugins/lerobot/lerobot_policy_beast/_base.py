@@ -126,6 +126,54 @@ def _standardize(x: np.ndarray, stats: dict[str, Any]) -> np.ndarray:
     return (x - mean) / np.maximum(std, 1e-8)  # as LeRobot's MEAN_STD normaliser, which adds a tiny eps
 
 
+def fit_on_dataset(tokenizer: Any, policy_type: str, dataset_meta: Any, dataset_stats: dict[str, Any] | None) -> str:
+    """``tokenizer`` fitted on every standardised action of the training dataset, as JSON (``tokenizer_json``)."""
+    if dataset_meta is None or dataset_stats is None or ACTION not in dataset_stats:
+        raise ValueError(
+            f"{policy_type} fits its tokenizer on the training dataset: build it from a dataset "
+            "(lerobot-train) or load a trained one (--policy.path)"
+        )
+    episodes = read_lerobot_v3(dataset_meta.root, videos=False)
+    actions = np.concatenate([_standardize(ep["action"], dataset_stats[ACTION]) for ep in episodes])
+    return json.dumps(tokenizer.fit(actions).to_dict())
+
+
+def dataset_action_space(config: Any, dataset_meta: Any) -> ActionSpace:
+    """``config.action_space_json``; when unset, read from the dataset's ``meta/info.json`` and kept there."""
+    if config.action_space_json is None:  # read from the dataset's own meta/info.json, whatever LeRobot's version
+        root = getattr(dataset_meta, "root", None)
+        space = read_action_space(root) if root is not None else default_action_space("the LeRobot dataset")
+        config.action_space_json = space.to_json()
+    return ActionSpace.from_json(config.action_space_json, source="config `action_space_json`")
+
+
+def start_action_map(space: ActionSpace, dataset_stats: dict[str, Any], state_dim: int, action_dim: int) -> Tensor:
+    """(2, D) (scale, offset): the start action in standardised action units from the standardised state.
+
+    Absolute actions read ``qpos[state_index]`` (standardised state -> raw -> standardised action);
+    for deltas the scale is zero and the offset is zero motion (grippers at ``gripper_start``).
+    """
+    s, a = dataset_stats[STATE], dataset_stats[ACTION]
+    s_mean, s_std = (np.asarray(s[k], dtype=np.float64).reshape(-1) for k in ("mean", "std"))
+    a_mean, a_std = (np.asarray(a[k], dtype=np.float64).reshape(-1) for k in ("mean", "std"))
+    a_std = np.maximum(a_std, 1e-8)
+    if space.kind == "absolute":
+        i = list(space.state_index or range(action_dim))
+        scale, offset = s_std[i] / a_std, (s_mean[i] - a_mean) / a_std
+    else:
+        raw = start_action(space, np.zeros(state_dim), action_dim)
+        scale, offset = np.zeros(action_dim), (raw - a_mean) / a_std
+    return torch.as_tensor(np.stack([scale, offset]), dtype=torch.float32)
+
+
+def start_from_state(state_to_action: Tensor, pose_index: list[int] | None, qpos: Tensor) -> Tensor:
+    """(B, D) the standardised start action from the standardised ``qpos`` (B, J) (:func:`start_action_map`)."""
+    scale, offset = state_to_action.to(qpos.device, qpos.dtype)
+    if pose_index is None:  # delta actions: zero motion, whatever the state
+        return offset.expand(len(qpos), -1).clone()
+    return qpos[:, pose_index] * scale + offset
+
+
 class BeastLeRobotPolicy(PreTrainedPolicy):
     """LeRobot's policy interface around one of this repository's policy modules (``MODEL_TYPE``)."""
 
@@ -155,47 +203,24 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
             fields.update(obs="pixels", cameras=cameras, image_size=(int(shape[1]), int(shape[2])))
         else:
             fields.update(obs="state", env_state_dim=int(config.env_state_feature.shape[0]))
-        if config.action_space_json is None:  # read from the dataset's own meta/info.json, whatever LeRobot's version
-            root = getattr(dataset_meta, "root", None)
-            space = read_action_space(root) if root is not None else default_action_space("the LeRobot dataset")
-            config.action_space_json = space.to_json()
-        self.action_space = ActionSpace.from_json(config.action_space_json, source="config `action_space_json`")
+        self.action_space = dataset_action_space(config, dataset_meta)
         fields["action_space"] = self.action_space
         spec = policy_spec(self.MODEL_TYPE)
         model_config = spec.config_class(**fields)
         if config.tokenizer_json is None:
-            if dataset_meta is None or dataset_stats is None or ACTION not in dataset_stats:
-                raise ValueError(
-                    f"{config.type} fits its tokenizer on the training dataset: build it from a dataset "
-                    "(lerobot-train) or load a trained one (--policy.path)"
-                )
-            episodes = read_lerobot_v3(dataset_meta.root, videos=False)
-            actions = np.concatenate([_standardize(ep["action"], dataset_stats[ACTION]) for ep in episodes])
             tokenizer = spec.tokenizer(model_config)
             if not isinstance(tokenizer, BeastTokenizer):
                 raise ValueError(f"{config.type} in LeRobot supports BEAST tokens, got {type(tokenizer).__name__}")
-            config.tokenizer_json = json.dumps(tokenizer.fit(actions).to_dict())
+            config.tokenizer_json = fit_on_dataset(tokenizer, config.type, dataset_meta, dataset_stats)
         tokenizer = BeastTokenizer.from_dict(json.loads(config.tokenizer_json))
         self.model = build_policy(model_config, tokenizer)  # its standardisers stay at identity (see above)
-        # The start action in standardised action units, (scale, offset) per action DoF: absolute actions
-        # read qpos[state_index] (standardised state -> raw -> standardised action); deltas are constant.
         D = model_config.action_dim
         self._pose_index = (
             list(self.action_space.state_index or range(D)) if self.action_space.kind == "absolute" else None
         )
         self.register_buffer("state_to_action", torch.zeros(2, D))
         if dataset_stats is not None and STATE in dataset_stats and ACTION in dataset_stats:
-            s, a = dataset_stats[STATE], dataset_stats[ACTION]
-            s_mean, s_std = (np.asarray(s[k], dtype=np.float64).reshape(-1) for k in ("mean", "std"))
-            a_mean, a_std = (np.asarray(a[k], dtype=np.float64).reshape(-1) for k in ("mean", "std"))
-            a_std = np.maximum(a_std, 1e-8)
-            if self._pose_index is not None:
-                i = self._pose_index
-                scale, offset = s_std[i] / a_std, (s_mean[i] - a_mean) / a_std
-            else:
-                raw = start_action(self.action_space, np.zeros(state_dim), D)
-                scale, offset = np.zeros(D), (raw - a_mean) / a_std
-            self.state_to_action.copy_(torch.as_tensor(np.stack([scale, offset]), dtype=torch.float32))
+            self.state_to_action.copy_(start_action_map(self.action_space, dataset_stats, state_dim, D))
         self.reset()
 
     def _save_pretrained(self, save_directory: Any) -> None:
@@ -271,11 +296,7 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
 
     def start_action(self, batch: dict[str, Tensor]) -> Tensor:
         """(B, D) the standardised action before an episode's first, from the standardised ``qpos`` of ``batch``."""
-        qpos = batch["qpos"]
-        scale, offset = self.state_to_action.to(qpos.dtype)
-        if self._pose_index is None:  # delta actions: zero motion, whatever the state
-            return offset.expand(len(qpos), -1).clone()
-        return qpos[:, self._pose_index] * scale + offset
+        return start_from_state(self.state_to_action, self._pose_index, batch["qpos"])
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:

@@ -394,10 +394,15 @@ def test_lerobot_policy_server_serves_a_beast_policy_on_loopback(sim_checkpoints
         "semantics": semantics,
         "robot_type": "aloha",
         "features": [
-            {"name": "observation.images.top", "shape": [480, 640, 3], "dtype": "uint8", "kind": "rgb",
-             "semantics": semantics},
+            {
+                "name": "observation.images.top",
+                "shape": [480, 640, 3],
+                "dtype": "uint8",
+                "kind": "rgb",
+                "semantics": semantics,
+            },
             {"name": "observation.state", "shape": [14], "dtype": "float32", "names": names, "semantics": semantics},
-        ],  # fmt: skip
+        ],
         "action_feature": {"name": "action", "shape": [14], "dtype": "float32", "names": names, "semantics": semantics},
     }
     (tmp_path / "server.json").write_text(json.dumps(config))
@@ -418,3 +423,89 @@ def test_lerobot_policy_server_serves_a_beast_policy_on_loopback(sim_checkpoints
         server.terminate()
         server.wait(timeout=60)
         log.close()
+
+
+# ---------------------------------------------------------------------------------------- pi0_beast (LeRobot 0.7)
+needs_07 = pytest.mark.skipif(not LEROBOT_07, reason="pi0_beast builds on LeRobot 0.7's pi0-FAST")
+TINY_PI0 = Path(__file__).with_name("tiny_paligemma.py")
+
+
+@pytest.fixture(scope="module")
+def text_tokenizer(tmp_path_factory) -> Path:
+    """The stand-in PaliGemma tokenizer, 2048 ids: room above the 128 skipped ids for FAST's and BEAST's."""
+    return _tiny_paligemma_tokenizer(tmp_path_factory.mktemp("paligemma"), size=2048)
+
+
+def _pi0_policy(export, text_tokenizer, **fields):
+    sys.path.insert(0, str(TINY_PI0.parent))
+    import tiny_paligemma
+
+    tiny_paligemma.apply()
+    from lerobot.policies.factory import make_policy, make_pre_post_processors
+    from lerobot.utils.import_utils import register_third_party_plugins
+
+    register_third_party_plugins()
+    from lerobot_policy_beast import PI0BeastConfig
+
+    ds = LeRobotDataset("local/test", root=export, delta_timestamps={"action": [i / 50 for i in range(10)]})
+    config = PI0BeastConfig(chunk_size=10, n_action_steps=4, device="cpu", num_basis=5,
+                            text_tokenizer_name=str(text_tokenizer), **fields)  # fmt: skip
+    policy = make_policy(config, ds_meta=ds.meta)
+    pre, post = make_pre_post_processors(config, dataset_stats=ds.meta.stats)
+    return ds, policy, pre, post
+
+
+@needs_07
+@pytest.mark.parametrize("decoding", ["autoregressive", "parallel"])
+def test_pi0_beast_trains_on_beast_tokens_and_chunks_continue_from_the_last_executed_action(
+    export, text_tokenizer, decoding
+):
+    ds, policy, pre, post = _pi0_policy(export, text_tokenizer, decoding=decoding)
+    processor = policy.action_tokenizer
+    assert type(processor).__name__ == "BeastProcessor" and processor.num_tokens == 5 * 14
+    items = [ds[0], ds[65]]
+    batch = pre({k: torch.stack([it[k] for it in items]) for k in items[0] if k != "task"}
+                | {"task": [it["task"] for it in items]})  # fmt: skip
+    # the action ids in the batch are the BEAST tokens of the standardised chunk, mapped as pi0-FAST maps FAST's
+    codes = batch["action.tokens"][batch["action.code_token_mask"]].reshape(2, -1)
+    np.testing.assert_array_equal((policy._id_top - codes).numpy(), processor(batch["action"]))
+    loss, info = policy.forward(batch)
+    assert torch.isfinite(loss) and abs(info["loss"] - np.log(2048)) < 1.5  # untrained: about uniform
+    loss.backward()
+    assert policy.model.paligemma_with_expert.paligemma.lm_head.weight.grad.abs().sum() > 0
+
+    item = ds[65]
+    obs = pre({k: v for k, v in item.items() if k.startswith("observation.")} | {"task": item["task"]})
+    rng = np.random.default_rng(0)
+    fixed = torch.as_tensor(policy._id_top - rng.integers(0, processor.vocab_size, (1, processor.num_tokens)))
+    policy._action_ids = lambda batch, temperature: (fixed, torch.ones(1, dtype=torch.bool))
+    policy.reset()
+    first, second = policy.predict_action_chunk(obs), policy.predict_action_chunk(obs)
+    assert first.shape == (1, 10, 14)
+    a = ds.meta.stats["action"]
+    pose = (read_lerobot_v3(export)[1]["qpos"][5] - np.asarray(a["mean"])) / np.asarray(a["std"])
+    tokens = (policy._id_top - fixed).numpy()
+    np.testing.assert_allclose(first[0].numpy(), processor.decode(tokens, init_action=pose)[0], atol=1e-4)
+    np.testing.assert_allclose(second[0].numpy(), processor.decode(tokens, init_action=first[0, 3].numpy())[0],
+                               atol=1e-4)  # fmt: skip
+    policy.reset()
+    served = torch.stack([policy.select_action(obs) for _ in range(8)], dim=1)
+    torch.testing.assert_close(served, torch.cat([first[:, :4], second[:, :4]], dim=1))
+    # a sequence that is not a BEAST chunk is never executed: the robot holds the last action
+    policy._action_ids = lambda batch, temperature: (fixed, torch.zeros(1, dtype=torch.bool))
+    held = policy.predict_action_chunk(obs)
+    torch.testing.assert_close(held[0], second[0, 3].expand(10, -1))
+    # the real decoding path runs: parallel decoding gives action ids only, so a chunk every time
+    del policy._action_ids
+    ids, ok = policy._action_ids(obs, 0.0)
+    assert ids.shape == (1, 70)
+    if decoding == "parallel":
+        assert bool(ok.all()) and bool(((ids >= policy._id_low) & (ids <= policy._id_top)).all())
+
+
+@needs_07
+def test_pi0_beast_refuses_a_token_budget_its_chunks_do_not_fit(export, text_tokenizer):
+    with pytest.raises(ValueError, match=r"`max_action_tokens` expected >= 74 .* got 50"):
+        _pi0_policy(export, text_tokenizer, max_action_tokens=50)
+    with pytest.raises(ValueError, match="`decoding` expected one of"):
+        _pi0_policy(export, text_tokenizer, decoding="beam")
