@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from beast import BeastTokenizer
+from beast.baselines import FastTokenizer
 from beast.data import smooth_chunks
 from beast.processing import REMOTE_MODULE, BeastProcessor
 
@@ -158,3 +159,35 @@ def test_beast_tokenizer_fit_and_info_on_hdf5_and_lerobot_exports(demos_h5, tmp_
     assert "`--num-basis` expected an int or 'auto'" in capsys.readouterr().err
     assert main(["tokenizer", "fit", str(demos_h5), "--out", str(tmp_path / "y")]) == 2
     assert "`--seq-len` expected the chunk length" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------------- the FAST baseline behind FAST's interface
+def test_fast_processor_decodes_the_way_code_reading_fasts_internals_does(tmp_path):
+    """LeRobot's pi0-FAST decodes with bpe_tokenizer.decode, ord + min_token, / scale and an orthonormal inverse DCT."""
+    from scipy.fft import idct
+
+    from beast.processing import FastProcessor
+
+    chunks = smooth_chunks(300, 10, 4, seed=3)
+    proc = FastProcessor.fit(chunks, vocab_size=512)
+    tokens = proc(chunks[:5])
+    assert all(isinstance(t, list) and all(isinstance(i, int) for i in t) for t in tokens)
+    ours = proc.decode(tokens, time_horizon=10, action_dim=4)
+    assert np.abs(ours - chunks[:5]).max() < 0.1
+    for row, chunk in zip(tokens, ours, strict=True):
+        text = proc.bpe_tokenizer.decode(torch.tensor(row))
+        coeffs = np.array([ord(ch) for ch in text]) + proc.min_token
+        np.testing.assert_allclose(idct(coeffs.reshape(-1, 4) / proc.scale, axis=0, norm="ortho"), chunk, atol=1e-12)
+    # damaged output: NaN rows and the mask, never silent zeros; the interface's own checks
+    actions, valid = proc.decode([tokens[0][:-1], tokens[1]], return_valid=True)
+    assert valid.tolist() == [False, True] and np.isnan(actions[0]).all()
+    with pytest.raises(ValueError, match="`time_horizon` expected 10"):
+        proc.decode(tokens, time_horizon=20)
+    with pytest.raises(ValueError, match="normalize=False"):
+        FastProcessor(FastTokenizer(4, 10, 512).fit(chunks))
+    proc.save_pretrained(tmp_path / "fast")
+    from transformers import AutoProcessor
+
+    loaded = AutoProcessor.from_pretrained(tmp_path / "fast", trust_remote_code=True)
+    assert type(loaded).__name__ == "FastProcessor" and loaded(chunks[:5]) == tokens
+    assert proc.fit(chunks[:100]).vocab_size <= 512  # fit on a processor keeps its settings

@@ -35,20 +35,20 @@ The implementation is the `beast-tokenizer` package; this file only points at it
 """
 
 try:
-    from beast.processing import BeastProcessor
+    from beast.processing import BeastProcessor, FastProcessor
 except ImportError as exc:  # transformers skips imports inside try blocks when it checks requirements
     raise ImportError(
         "this BEAST processor needs the beast-tokenizer package: pip install beast-tokenizer"
     ) from exc
 
-__all__ = ["BeastProcessor"]
+__all__ = ["BeastProcessor", "FastProcessor"]
 '''
 
 
-def write_processor_files(folder: str | os.PathLike) -> None:
-    """``processor_config.json`` (its ``auto_map`` names ``processing_beast.BeastProcessor``) and that module.
+def write_processor_files(folder: str | os.PathLike, processor_class: str = "BeastProcessor") -> None:
+    """``processor_config.json`` (its ``auto_map`` names ``processing_beast.<processor_class>``) and that module.
 
-    Beside a BEAST ``tokenizer_config.json`` they make the folder loadable by
+    Beside a tokenizer's ``tokenizer_config.json`` they make the folder loadable by
     ``AutoProcessor.from_pretrained(folder, trust_remote_code=True)`` (:mod:`beast.processing`).
     """
     from beast._io import write_json_atomic, write_text_atomic
@@ -57,7 +57,7 @@ def write_processor_files(folder: str | os.PathLike) -> None:
     write_text_atomic(folder / REMOTE_MODULE, REMOTE_SOURCE)
     write_json_atomic(
         folder / PROCESSOR_CONFIG,
-        {"processor_class": "BeastProcessor", "auto_map": {"AutoProcessor": "processing_beast.BeastProcessor"}},
+        {"processor_class": processor_class, "auto_map": {"AutoProcessor": f"processing_beast.{processor_class}"}},
     )
 
 

@@ -31,10 +31,11 @@ from typing import Any
 
 import numpy as np
 
+from beast.baselines.fast import SYMBOL_BASE, FastTokenizer
 from beast.hub import PROCESSOR_CONFIG, REMOTE_MODULE, write_processor_files
 from beast.tokenizer import BeastTokenizer
 
-__all__ = ["PROCESSOR_CONFIG", "REMOTE_MODULE", "BeastProcessor"]
+__all__ = ["PROCESSOR_CONFIG", "REMOTE_MODULE", "BeastProcessor", "FastProcessor"]
 
 
 class _class_or_instance:
@@ -271,3 +272,154 @@ def _to_numpy(x: Any, name: str) -> np.ndarray:
         return np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError):
         raise TypeError(f"`{name}` expected an array of numbers, got {type(x).__name__}") from None
+
+
+class FastProcessor:
+    """The FAST baseline (a fitted :class:`~beast.baselines.FastTokenizer`, no normalisation) as FAST's processor.
+
+    For the same-backbone comparison in code written for the published FAST processor: besides
+    the calls (``__call__``, ``decode(tokens, time_horizon=, action_dim=)``, ``fit``,
+    ``save_pretrained``, ``AutoProcessor``), it has the attributes code that reads FAST's
+    internals uses (LeRobot's pi0-FAST decodes with them): ``bpe_tokenizer`` (a
+    ``PreTrainedTokenizerFast`` whose ``decode`` gives one character per DCT coefficient),
+    ``min_token`` (``ord(character) + min_token`` is the rounded coefficient) and ``scale``.
+    Like FAST it takes actions already normalised (LeRobot standardises them before), so the
+    tokenizer must have ``normalize=False``.
+    """
+
+    def __init__(self, tokenizer: FastTokenizer) -> None:
+        if not isinstance(tokenizer, FastTokenizer):
+            raise TypeError(f"`tokenizer` expected a FastTokenizer, got {type(tokenizer).__name__}")
+        if not tokenizer.is_fitted:
+            raise ValueError("`tokenizer` expected a fitted FastTokenizer (FastProcessor.fit fits one)")
+        if tokenizer.config.normalize:
+            raise ValueError(
+                "`tokenizer` expected normalize=False: FAST's processor takes normalised actions "
+                "(FastProcessor.fit builds one that way)"
+            )
+        self.tokenizer = tokenizer
+        self._bpe_fast: Any = None
+
+    @property
+    def vocab_size(self) -> int:
+        return self.tokenizer.vocab_size
+
+    @property
+    def time_horizon(self) -> int:
+        return self.tokenizer.config.seq_len
+
+    @property
+    def action_dim(self) -> int:
+        return self.tokenizer.config.action_dim
+
+    @property
+    def scale(self) -> float:
+        return self.tokenizer.config.scale
+
+    @property
+    def min_token(self) -> int:
+        """``ord(c) + min_token`` of a character ``c`` of :attr:`bpe_tokenizer` is its rounded coefficient."""
+        return self.tokenizer.coefficient_range[0] - SYMBOL_BASE
+
+    @property
+    def bpe_tokenizer(self) -> Any:
+        """The BPE as a ``transformers.PreTrainedTokenizerFast``: ``decode(ids)`` joins the ids' characters."""
+        if self._bpe_fast is None:
+            from tokenizers import Tokenizer, decoders
+            from transformers import PreTrainedTokenizerFast
+
+            bpe = Tokenizer.from_str(self.tokenizer._bpe.to_str())
+            bpe.decoder = decoders.Fuse()
+            self._bpe_fast = PreTrainedTokenizerFast(tokenizer_object=bpe, clean_up_tokenization_spaces=False)
+        return self._bpe_fast
+
+    def __repr__(self) -> str:
+        c = self.tokenizer.config
+        return (f"FastProcessor(time_horizon={c.seq_len}, action_dim={c.action_dim}, vocab_size={self.vocab_size}, "
+                f"scale={c.scale})")  # fmt: skip
+
+    def __call__(self, action_chunk: Any) -> list[list[int]]:
+        """Tokens of one chunk (H, D) or a batch (B, H, D): a list of B token lists (their lengths vary)."""
+        x = _to_numpy(action_chunk, "action_chunk")
+        if x.ndim == 2:
+            x = x[None]
+        if x.ndim != 3:
+            raise ValueError(f"`action_chunk` expected shape (H, D) or (B, H, D), got {x.shape}")
+        return [t.tolist() for t in self.tokenizer.encode(x)]
+
+    def decode(
+        self,
+        tokens: Any,
+        *,
+        time_horizon: int | None = None,
+        action_dim: int | None = None,
+        return_valid: bool = False,
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Actions (B, H, D) float64 from token lists; a row that does not decode to ``H·D`` coefficients is NaN.
+
+        ``return_valid=True``: ``(actions, valid)``, which rows decoded. ``time_horizon`` and
+        ``action_dim`` are checked against the tokenizer's (FAST's signature).
+        """
+        for name, value, want in (("time_horizon", time_horizon, self.time_horizon),
+                                  ("action_dim", action_dim, self.action_dim)):  # fmt: skip
+            if value is not None and value != want:
+                raise ValueError(f"`{name}` expected {want} (this processor's), got {value}")
+        if hasattr(tokens, "detach"):
+            tokens = tokens.detach().cpu().numpy()
+        if (isinstance(tokens, np.ndarray) and tokens.ndim == 1) or (
+            isinstance(tokens, Sequence) and tokens and not isinstance(tokens[0], (Sequence, np.ndarray))
+        ):
+            tokens = [tokens]
+        rows = [np.asarray(t, dtype=np.int64).reshape(-1) for t in tokens]
+        actions, valid = self.tokenizer.decode(rows, on_error="mask")
+        return (actions, valid) if return_valid else actions
+
+    @_class_or_instance
+    def fit(
+        self_or_cls: Any,
+        action_data: Any,
+        *,
+        time_horizon: int | None = None,
+        action_dim: int | None = None,
+        vocab_size: int | None = None,
+        scale: float | None = None,
+    ) -> FastProcessor:
+        """A new processor fitted on normalised chunks (B, T, D), or consecutive actions (S, D) with ``time_horizon``.
+
+        Defaults: FAST's (vocabulary 1024, scale 10), or those of the processor it is called on.
+        """
+        base = self_or_cls.tokenizer.config if isinstance(self_or_cls, FastProcessor) else None
+        x = _to_numpy(action_data, "action_data")
+        T = time_horizon or (x.shape[1] if x.ndim == 3 else None) or (base.seq_len if base else None)
+        if T is None:
+            raise ValueError("`time_horizon` is required to fit on consecutive actions (S, D)")
+        D = action_dim or x.shape[-1]
+        if D != x.shape[-1]:
+            raise ValueError(f"`action_dim` expected {x.shape[-1]} (the data's last axis), got {D}")
+        vocab = vocab_size or (base.vocab_size if base else 1024)
+        scale = scale or (base.scale if base else 10.0)
+        return FastProcessor(FastTokenizer(D, T, vocab, scale=scale, normalize=False).fit(x))
+
+    def save_pretrained(self, save_directory: str | os.PathLike, **kwargs: Any) -> list[str]:
+        """Write what ``AutoProcessor.from_pretrained(dir, trust_remote_code=True)`` needs; return the files."""
+        directory = Path(save_directory)
+        self.tokenizer.save_pretrained(directory)
+        write_processor_files(directory, "FastProcessor")
+        return [str(p) for p in sorted(directory.iterdir()) if p.is_file()]
+
+    @classmethod
+    def from_pretrained(cls, pretrained_model_name_or_path: str | os.PathLike, **kwargs: Any) -> FastProcessor:
+        """What :meth:`save_pretrained` wrote: a folder or a Hub repo id."""
+        from beast.hub import resolve_folder
+
+        hub = {k: kwargs[k] for k in ("revision", "cache_dir", "token") if k in kwargs}
+        folder = resolve_folder(pretrained_model_name_or_path, **hub)
+        if not folder.is_dir():
+            raise ValueError(
+                f"`pretrained_model_name_or_path` expected a folder written by save_pretrained, got {folder}"
+            )
+        return cls(FastTokenizer.from_pretrained(folder))
+
+    @classmethod
+    def register_for_auto_class(cls, auto_class: str = "AutoProcessor") -> None:
+        """What ``AutoProcessor`` calls on a remote-code class; the auto map is in ``processor_config.json``."""

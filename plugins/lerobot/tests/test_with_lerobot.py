@@ -460,7 +460,7 @@ def _pi0_policy(export, text_tokenizer, **fields):
 def test_pi0_beast_trains_on_beast_tokens_and_chunks_continue_from_the_last_executed_action(
     export, text_tokenizer, decoding
 ):
-    ds, policy, pre, post = _pi0_policy(export, text_tokenizer, decoding=decoding)
+    ds, policy, pre, _ = _pi0_policy(export, text_tokenizer, decoding=decoding)
     processor = policy.action_tokenizer
     assert type(processor).__name__ == "BeastProcessor" and processor.num_tokens == 5 * 14
     items = [ds[0], ds[65]]
@@ -509,3 +509,51 @@ def test_pi0_beast_refuses_a_token_budget_its_chunks_do_not_fit(export, text_tok
         _pi0_policy(export, text_tokenizer, max_action_tokens=50)
     with pytest.raises(ValueError, match="`decoding` expected one of"):
         _pi0_policy(export, text_tokenizer, decoding="beam")
+
+
+def _standardised_chunks(export: Path, chunk_size: int) -> np.ndarray:
+    """Every window of ``chunk_size`` actions of the export, standardised with LeRobot's statistics."""
+    stats = LeRobotDataset("local/test", root=export).meta.stats["action"]
+    mean, std = np.asarray(stats["mean"]), np.maximum(np.asarray(stats["std"]), 1e-8)
+    windows = [np.lib.stride_tricks.sliding_window_view(ep["action"], chunk_size, axis=0).transpose(0, 2, 1)
+               for ep in read_lerobot_v3(export, videos=False)]  # fmt: skip
+    return (np.concatenate(windows) - mean) / std
+
+
+def _tiny(cmd: str, *args: str) -> None:
+    proc = subprocess.run([sys.executable, str(TINY_PI0), cmd, *args], capture_output=True, text=True, env=ENV,
+                          timeout=900)  # fmt: skip
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
+
+
+@needs_07_sim
+@pytest.mark.parametrize("policy_type", ["pi0_beast", "pi0_fast"])
+def test_lerobot_train_and_eval_pi0_with_beast_or_fast_tokens(tmp_path, text_tokenizer, policy_type):
+    """The paper's same-backbone comparison with LeRobot's commands: pi0-FAST's model and code, BEAST or FAST tokens.
+
+    The tiny random PaliGemma (``tiny_paligemma.py``) stands in for the real weights; pi0_fast's FAST
+    is this repository's FastProcessor (FAST's interface and internals) fitted on the export, since
+    neither LeRobot's FAST files nor the base tokenizer lerobot-train-tokenizer starts from can be
+    downloaded here.
+    """
+    data = _export(tmp_path / "aloha", size=(480, 640), episodes=2, steps=40, tasks=("transfer the cube",))
+    out = tmp_path / "train"
+    extra, eval_extra = ["--policy.num_basis=5", "--policy.decoding=parallel"], []
+    if policy_type == "pi0_fast":
+        from beast.processing import FastProcessor
+
+        FastProcessor.fit(_standardised_chunks(data, 10), vocab_size=1024).save_pretrained(tmp_path / "fast")
+        # run-time flags lerobot-eval needs as well; untrained, pi0_fast asserts on its own output without the second
+        eval_extra = ["--policy.trust_remote_code=true", "--policy.validate_action_token_prefix=false"]
+        extra = [f"--policy.action_tokenizer_name={tmp_path / 'fast'}", "--policy.max_decoding_steps=64", *eval_extra]
+    _tiny("lerobot-train", "--dataset.repo_id=local/test", f"--dataset.root={data}", f"--policy.type={policy_type}",
+          "--policy.device=cpu", "--policy.push_to_hub=false", "--policy.chunk_size=10", "--policy.n_action_steps=10",
+          f"--policy.text_tokenizer_name={text_tokenizer}", "--steps=2", "--batch_size=2", "--num_workers=0",
+          "--save_freq=2", f"--{TRACKER}.enable=false", f"--output_dir={out}", *extra)  # fmt: skip
+    ckpt = out / "checkpoints" / "last" / "pretrained_model"
+    assert (ckpt / "action_tokenizer" / "processor_config.json").is_file()  # the tokenizer travels with the checkpoint
+    _tiny("lerobot-eval", f"--policy.path={ckpt}", "--env.type=aloha", "--env.task=AlohaTransferCube-v0",
+          "--env.episode_length=12", "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu",
+          f"--output_dir={tmp_path / 'eval'}", *eval_extra)  # fmt: skip
+    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
+    assert info["overall"]["n_episodes"] == 1
