@@ -52,7 +52,7 @@ $(LEROBOT_VENV)/.ok: pyproject.toml plugins/lerobot/pyproject.toml
 	  { echo "LeRobot $(LEROBOT) needs Python >= 3.12 (0.4.4: >= 3.10): set PYTHON312=/path/to/python3.12 ($(LEROBOT_PYTHON) will not do)"; exit 1; }
 	test -x $(LEROBOT_VENV)/bin/python || "$(LEROBOT_PYTHON)" -m venv $(LEROBOT_VENV)
 	$(LEROBOT_VENV)/bin/pip install --quiet $(LEROBOT_PINS) pytest pytest-timeout
-	$(LEROBOT_VENV)/bin/pip install --quiet -e . -e plugins/lerobot
+	$(LEROBOT_VENV)/bin/pip install --quiet -e ".[data]" -e plugins/lerobot
 	$(LEROBOT_VENV)/bin/pip show lerobot | grep -q "^Version: $(LEROBOT)$$" || { echo "the plugin changed LeRobot's version"; exit 1; }
 	touch $@
 
