@@ -53,7 +53,8 @@ $(LEROBOT_VENV)/.ok: pyproject.toml plugins/lerobot/pyproject.toml
 	test -x $(LEROBOT_VENV)/bin/python || "$(LEROBOT_PYTHON)" -m venv $(LEROBOT_VENV)
 	$(LEROBOT_VENV)/bin/pip install --quiet $(LEROBOT_PINS) pytest pytest-timeout
 	$(LEROBOT_VENV)/bin/pip install --quiet -e ".[data]" -e plugins/lerobot
-	$(LEROBOT_VENV)/bin/pip show lerobot | grep -q "^Version: $(LEROBOT)$$" || { echo "the plugin changed LeRobot's version"; exit 1; }
+	$(LEROBOT_VENV)/bin/python -c "import importlib.metadata as m, sys; sys.exit(m.version('lerobot') != '$(LEROBOT)')" || \
+	  { echo "the plugin changed LeRobot's version"; exit 1; }
 	touch $@
 
 test-lerobot: $(LEROBOT_VENV)/.ok

@@ -236,6 +236,65 @@ def test_init_velocity_gives_c1_continuity(tokenizer, chunks):
     np.testing.assert_allclose(v0[:, 0, :3], vel[:, :3], rtol=1e-10)
 
 
+# ---------------------------------------------------------------- continuing committed actions (real-time chunking)
+@given(seed=st.integers(0, 2**16), step=st.integers(1, 19), velocity=st.booleans())
+def test_a_chunk_continues_committed_actions_at_any_step_to_float_precision(tokenizer, chunks, seed, step, velocity):
+    """C0 (and C1) at u = step / T for any model output, tokens or control points, NumPy and torch."""
+    rng = np.random.default_rng(seed)
+    tokens = rng.integers(0, 256, (3, tokenizer.num_tokens))
+    pos = chunks[rng.integers(0, len(chunks), 3), step] + rng.normal(0, 0.1, (3, 4))
+    vel = rng.normal(0, 2.0, (3, 4)) if velocity else None
+    kw = {"init_velocity": vel, "init_step": step, "duration": 0.4}
+    u = [step / 20]
+    np.testing.assert_allclose(tokenizer.decode(tokens, pos, times=u, **kw)[:, 0, :3], pos[:, :3], rtol=0, atol=1e-12)
+    if velocity:
+        v = tokenizer.decode(tokens, pos, times=u, derivative=1, **kw)[:, 0, :3]
+        np.testing.assert_allclose(v, vel[:, :3], rtol=0, atol=1e-10)
+    # on an already decoded chunk: the same result; one chunk (T, D) as well as a batch; torch on its dtype
+    decoded = tokenizer.decode(tokens)
+    np.testing.assert_allclose(tokenizer.continue_actions(decoded, pos, **kw), tokenizer.decode(tokens, pos, **kw),
+                               rtol=0, atol=1e-9)  # fmt: skip
+    single = tokenizer.continue_actions(decoded[0], pos[0], **{**kw, "init_velocity": None if vel is None else vel[0]})
+    np.testing.assert_allclose(single, tokenizer.continue_actions(decoded, pos, **kw)[0], rtol=0, atol=1e-12)
+    t = tokenizer.continue_actions(torch.tensor(decoded, dtype=torch.float32), torch.tensor(pos, dtype=torch.float32),
+                                   **{**kw, "init_velocity": None if vel is None else torch.tensor(vel)})  # fmt: skip
+    assert t.dtype == torch.float32
+    torch.testing.assert_close(t[:, step - 1, :3], torch.tensor(pos[:, :3], dtype=torch.float32), rtol=0, atol=1e-4)
+    # the gripper is not a spline: untouched
+    np.testing.assert_array_equal(tokenizer.decode(tokens, pos, **kw)[..., 3], decoded[..., 3])
+
+
+def test_the_correction_is_the_least_change_to_the_control_points(tokenizer, chunks):
+    """The change lies in the constraints' row space (orthogonal to scipy's null space): no smaller change exists."""
+    from scipy.linalg import null_space
+
+    x, step, duration = chunks[:6], 7, 0.4
+    ctrl = tokenizer.encode_continuous(x)
+    pos, vel = x[:, step - 1] + 0.2, np.full((6, 4), -1.5)
+    before = tokenizer.normalizer.unnormalize(ctrl)
+    corrected = tokenizer.continue_actions(tokenizer.decode_continuous(ctrl), pos, init_velocity=vel, init_step=step,
+                                           duration=duration)  # fmt: skip
+    after = np.linalg.pinv(design_matrix(tokenizer.times, 8, 4)) @ corrected
+    u = np.array([step / 20])
+    A = np.stack([design_matrix(u, 8, 4)[0], design_matrix(u, 8, 4, derivative=1)[0]])
+    change = (after - before)[..., :3]  # (B, N, J)
+    assert np.abs(np.einsum("nk,bnj->bkj", null_space(A), change)).max() < 1e-9
+    np.testing.assert_allclose(np.einsum("kn,bnj->bkj", A, after[..., :3]),
+                               np.stack([pos[:, :3], vel[:, :3] * duration], 1), atol=1e-10)  # fmt: skip
+
+
+def test_continuing_checks_its_arguments(tokenizer, chunks):
+    decoded = tokenizer.decode(tokenizer.encode(chunks[:2]))
+    with pytest.raises(ValueError, match=r"`init_step` expected an int in \[0, seq_len = 20\), got 20"):
+        tokenizer.continue_actions(decoded, chunks[:2, 0], init_step=20)
+    with pytest.raises(ValueError, match="`init_step` needs `init_action`"):
+        tokenizer.decode(tokenizer.encode(chunks[:2]), init_step=3)
+    with pytest.raises(ValueError, match="`duration`"):
+        tokenizer.continue_actions(decoded, chunks[:2, 0], init_velocity=np.zeros(4), init_step=3)
+    with pytest.raises(ValueError, match=r"`actions` expected shape"):
+        tokenizer.continue_actions(decoded[:, :10], chunks[:2, 0], init_step=3)
+
+
 # ---------------------------------------------------------------- gripper encodings
 def test_switch_encoding_is_exact_for_binary_signals():
     T, N = 40, 4

@@ -629,6 +629,7 @@ bounds_margin, gripper_encoding
         derivative: int = 0,
         duration: float | None = None,
         dtype: Any = None,
+        init_step: int = 0,
     ) -> Array:
         """Actions (or their time derivatives) from tokens.
 
@@ -655,6 +656,14 @@ bounds_margin, gripper_encoding
         dtype : optional
             Float dtype of the result; default float64 for NumPy and torch's default dtype
             for tensors.
+        init_step : int, optional
+            The chunk step ``d`` (``0 <= d < seq_len``) at which ``init_action`` (and
+            ``init_velocity``) hold: 0 is ``u = 0``, the last action executed before the chunk;
+            ``d > 0`` is the chunk's ``d``-th action (``u = d / T``), the last one committed when
+            the chunk takes over after ``d`` steps of inference delay. The non-gripper control
+            points then move by the least change (in the least-squares sense, closed form) that
+            makes the curve pass through ``init_action`` with velocity ``init_velocity`` at
+            ``u = d / T`` (see :meth:`continue_actions`).
 
         Returns
         -------
@@ -679,7 +688,7 @@ bounds_margin, gripper_encoding
             step = Kg.grip_step
             product = view[..., g] * step if xp.is_tensor(view) else np.multiply(view[..., g], step, dtype=step.dtype)
             grip = xp.affine_(product, 1.0, Kg.grip_low)
-        return self._decode(ctrl, grip, batch, init_action, init_velocity, times, derivative, duration)
+        return self._decode(ctrl, grip, batch, init_action, init_velocity, times, derivative, duration, init_step)
 
     @_numpy_views()
     def decode_continuous(
@@ -691,6 +700,7 @@ bounds_margin, gripper_encoding
         times: ArrayLike | None = None,
         derivative: int = 0,
         duration: float | None = None,
+        init_step: int = 0,
     ) -> Array:
         """Actions (or derivatives) from continuous tokens of shape (..., N, D), normalised units.
 
@@ -707,8 +717,89 @@ bounds_margin, gripper_encoding
         normalizer = self._state().normalizer
         grip = ctrl[..., self._grip_at] if self._grip else None
         return self._decode(
-            normalizer.unnormalize(ctrl), grip, batch, init_action, init_velocity, times, derivative, duration
-        )
+            normalizer.unnormalize(ctrl), grip, batch, init_action, init_velocity, times, derivative, duration,
+            init_step,
+        )  # fmt: skip
+
+    @_numpy_views()
+    def continue_actions(
+        self,
+        actions: ArrayLike | Array,
+        init_action: ArrayLike | Array | None = None,
+        *,
+        init_velocity: ArrayLike | Array | None = None,
+        init_step: int = 0,
+        duration: float | None = None,
+    ) -> Array:
+        """A decoded chunk (..., T, D) made to continue committed actions exactly, with the least change to its splines.
+
+        For real-time chunking: a chunk that takes over ``d = init_step`` steps after it was
+        requested must agree with the last committed action (C0) and its velocity (C1) at its
+        ``d``-th step (``u = d / T``). With ``P`` the chunk's control points (recovered exactly
+        from ``actions``, which lie in the spline's span) and ``A`` the rows of the basis and
+        of its derivative at ``u``, the new control points are
+        ``P + A.T (A A.T)^-1 (c - A P)`` per DoF: the closest to ``P`` that meet the
+        constraints ``c``. Gripper DoFs are left as they are. The arguments are those of
+        :meth:`decode` (``init_action`` at ``init_step``; ``init_velocity`` in raw units per
+        second, with ``duration``). Batched; NumPy in, NumPy out; a tensor in, a tensor out
+        on its device and dtype.
+
+        Returns
+        -------
+        actions : shape (..., T, D), the corrected chunk at :attr:`times`.
+        """
+        c = self.config
+        x = xp.as_float_array(actions, "actions")
+        batch = xp.check_trailing_shape(x, "actions", (c.seq_len, c.action_dim), "(batch..., seq_len, action_dim)")
+        xp.check_finite(x, "actions")
+        if init_action is None:
+            raise ValueError("`init_action` (the last committed action) is required")
+        flat = x.reshape(-1, c.seq_len, c.action_dim)
+        fit = self._cache.get(("fit", c.seq_len), flat, lambda: np.linalg.pinv(self._basis_np(self._times)))  # (N, T)
+        ctrl = fit @ flat  # (B, N, D) raw: the chunk lies in the span, so this recovers its control points
+        step = _check_init_step(init_step, c.seq_len)
+        if step == 0:
+            fixed = self._fixed_raw(ctrl, batch, init_action, init_velocity, duration)
+            for k, value in enumerate(fixed):
+                ctrl[:, k, self._joint_at] = value[:, self._joint_at]
+        else:
+            self._continue_at_(ctrl, batch, init_action, init_velocity, step, duration)
+        out = self._basis(self._times, 0, ctrl) @ ctrl
+        if self._grip:  # grippers are not splines: as they came
+            out[..., self._grip_at] = flat[..., self._grip_at]
+        return out.reshape(*batch, c.seq_len, c.action_dim)
+
+    def _basis_np(self, u: NDArray[np.float64], derivative: int = 0) -> NDArray[np.float64]:
+        return design_matrix(u, self.config.num_basis, self.config.degree, derivative=derivative)
+
+    def _continue_at_(
+        self, ctrl: Array, batch: tuple[int, ...], init_action: Any, init_velocity: Any, step: int, duration: Any
+    ) -> None:
+        """Move the joint control points of raw ``ctrl`` (B, N, D) in place so the curve meets C0 (/C1) at ``step``."""
+        c = self.config
+        step = _check_init_step(step, c.seq_len)
+        if init_action is None:
+            raise ValueError("`init_step` needs `init_action` (the last committed action) as well")
+        u = np.array([step / c.seq_len])
+        rows, targets = [self._basis_np(u)[0]], [self._check_vector(init_action, "init_action", batch, ctrl)]
+        if init_velocity is not None:
+            if c.degree < 1:
+                raise ValueError(f"`init_velocity` needs degree >= 1, got degree {c.degree}")
+            rows.append(self._basis_np(u, 1)[0])  # d/du: seconds per u is the duration
+            targets.append(self._check_vector(init_velocity, "init_velocity", batch, ctrl) * _check_duration(duration))
+        A = np.stack(rows)  # (k, N)
+        M = A.T @ np.linalg.inv(A @ A.T)  # (N, k): the least-norm step onto {P : A P = c}
+        A_, M_ = (self._cache.get(("continue", step, len(rows), name), ctrl, lambda m=m: m) for name, m in
+                  (("A", A), ("M", M)))  # fmt: skip
+        j = self._joint_at
+        if xp.is_tensor(ctrl):
+            import torch
+
+            target = torch.stack(targets, 1)[:, :, j]  # (B, k, J)
+        else:
+            target = np.stack(targets, 1)[:, :, j]
+        joints = ctrl[:, :, j]
+        ctrl[:, :, j] = joints + M_ @ (target - A_ @ joints)
 
     def _decode(
         self,
@@ -720,6 +811,7 @@ bounds_margin, gripper_encoding
         times: ArrayLike | None,
         derivative: int,
         duration: float | None,
+        init_step: int = 0,
     ) -> Array:
         """Evaluate raw control points ``ctrl`` (B, N, D), a fresh array this may modify.
 
@@ -733,7 +825,11 @@ bounds_margin, gripper_encoding
         if derivative > 0:
             duration = _check_duration(duration)
         u = self._times if times is None else _check_times(times)
-        fixed = self._fixed_raw(ctrl, batch, init_action, init_velocity, duration)
+        if init_step:  # the committed action (and velocity) hold at chunk step init_step: least change to ctrl
+            self._continue_at_(ctrl, batch, init_action, init_velocity, init_step, duration)
+            fixed = []
+        else:
+            fixed = self._fixed_raw(ctrl, batch, init_action, init_velocity, duration)
         for k, value in enumerate(fixed):
             ctrl[:, k, self._joint_at] = value[:, self._joint_at]
         basis = self._basis(u, derivative, ctrl)  # (U, N)
@@ -812,6 +908,12 @@ def _index(dims: list[int]) -> slice | list[int]:
     if dims and dims == list(range(dims[0], dims[-1] + 1)):
         return slice(dims[0], dims[-1] + 1)
     return dims
+
+
+def _check_init_step(step: Any, seq_len: int) -> int:
+    if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or not 0 <= step < seq_len:
+        raise ValueError(f"`init_step` expected an int in [0, seq_len = {seq_len}), got {step!r}")
+    return int(step)
 
 
 def _check_duration(duration: float | None) -> float:

@@ -520,40 +520,72 @@ def _standardised_chunks(export: Path, chunk_size: int) -> np.ndarray:
     return (np.concatenate(windows) - mean) / std
 
 
-def _tiny(cmd: str, *args: str) -> None:
+def _tiny(cmd: str, *args: str) -> str:
     proc = subprocess.run([sys.executable, str(TINY_PI0), cmd, *args], capture_output=True, text=True, env=ENV,
                           timeout=900)  # fmt: skip
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
+    return proc.stdout + proc.stderr
+
+
+# run-time flags of pi0_fast with this FAST: remote code (lerobot-eval needs it again), and no assertion on
+# the output's "Action: " prefix, which an untrained pi0_fast does not produce
+FAST_FLAGS = ["--policy.trust_remote_code=true", "--policy.validate_action_token_prefix=false"]
+
+
+def _tiny_train(data: Path, out: Path, policy_type: str, text_tokenizer: Path, *extra: str) -> tuple[Path, str]:
+    log = _tiny("lerobot-train", "--dataset.repo_id=local/test", f"--dataset.root={data}",
+                f"--policy.type={policy_type}", "--policy.device=cpu", "--policy.push_to_hub=false",
+                "--policy.chunk_size=10", "--policy.n_action_steps=10",
+                f"--policy.text_tokenizer_name={text_tokenizer}", "--steps=2", "--batch_size=2", "--num_workers=0",
+                "--save_freq=2", f"--{TRACKER}.enable=false", f"--output_dir={out}", *extra)  # fmt: skip
+    ckpt = out / "checkpoints" / "last" / "pretrained_model"
+    assert (ckpt / "action_tokenizer" / "processor_config.json").is_file()  # the tokenizer travels with the checkpoint
+    return ckpt, log
+
+
+def _tiny_eval(ckpt: Path, out: Path, *extra: str) -> None:
+    _tiny("lerobot-eval", f"--policy.path={ckpt}", "--env.type=aloha", "--env.task=AlohaTransferCube-v0",
+          "--env.episode_length=12", "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu",
+          f"--output_dir={out}", *extra)  # fmt: skip
+    assert json.loads((out / "eval_info.json").read_text())["overall"]["n_episodes"] == 1
+
+
+@pytest.fixture(scope="module")
+def pi0_fast_run(tmp_path_factory, text_tokenizer):
+    """pi0_fast trained two steps on an export (480x640 'top', as gym-aloha renders), with a FAST fitted on it.
+
+    The tiny random PaliGemma (``tiny_paligemma.py``) stands in for the real weights; the FAST is this
+    repository's FastProcessor (FAST's interface and internals) fitted on the export's standardised
+    actions, since neither LeRobot's FAST files nor the base tokenizer lerobot-train-tokenizer starts
+    from can be downloaded here.
+    """
+    if not LEROBOT_07 or __import__("importlib").util.find_spec("gym_aloha") is None:
+        pytest.skip("pi0_beast builds on LeRobot 0.7's pi0-FAST; lerobot-eval needs gym-aloha")
+    from beast.processing import FastProcessor
+
+    tmp = tmp_path_factory.mktemp("pi0")
+    data = _export(tmp / "aloha", size=(480, 640), episodes=2, steps=40, tasks=("transfer the cube",))
+    FastProcessor.fit(_standardised_chunks(data, 10), vocab_size=1024).save_pretrained(tmp / "fast")
+    fast = f"--policy.action_tokenizer_name={tmp / 'fast'}"
+    ckpt, _ = _tiny_train(data, tmp / "fast_run", "pi0_fast", text_tokenizer, fast, "--policy.max_decoding_steps=64",
+                          *FAST_FLAGS)  # fmt: skip
+    return data, ckpt, tmp
 
 
 @needs_07_sim
-@pytest.mark.parametrize("policy_type", ["pi0_beast", "pi0_fast"])
-def test_lerobot_train_and_eval_pi0_with_beast_or_fast_tokens(tmp_path, text_tokenizer, policy_type):
-    """The paper's same-backbone comparison with LeRobot's commands: pi0-FAST's model and code, BEAST or FAST tokens.
+def test_lerobot_train_and_eval_pi0_fast_with_a_fast_processor(pi0_fast_run):
+    _, ckpt, tmp = pi0_fast_run
+    _tiny_eval(ckpt, tmp / "fast_eval", *FAST_FLAGS)
 
-    The tiny random PaliGemma (``tiny_paligemma.py``) stands in for the real weights; pi0_fast's FAST
-    is this repository's FastProcessor (FAST's interface and internals) fitted on the export, since
-    neither LeRobot's FAST files nor the base tokenizer lerobot-train-tokenizer starts from can be
-    downloaded here.
-    """
-    data = _export(tmp_path / "aloha", size=(480, 640), episodes=2, steps=40, tasks=("transfer the cube",))
-    out = tmp_path / "train"
-    extra, eval_extra = ["--policy.num_basis=5", "--policy.decoding=parallel"], []
-    if policy_type == "pi0_fast":
-        from beast.processing import FastProcessor
 
-        FastProcessor.fit(_standardised_chunks(data, 10), vocab_size=1024).save_pretrained(tmp_path / "fast")
-        # run-time flags lerobot-eval needs as well; untrained, pi0_fast asserts on its own output without the second
-        eval_extra = ["--policy.trust_remote_code=true", "--policy.validate_action_token_prefix=false"]
-        extra = [f"--policy.action_tokenizer_name={tmp_path / 'fast'}", "--policy.max_decoding_steps=64", *eval_extra]
-    _tiny("lerobot-train", "--dataset.repo_id=local/test", f"--dataset.root={data}", f"--policy.type={policy_type}",
-          "--policy.device=cpu", "--policy.push_to_hub=false", "--policy.chunk_size=10", "--policy.n_action_steps=10",
-          f"--policy.text_tokenizer_name={text_tokenizer}", "--steps=2", "--batch_size=2", "--num_workers=0",
-          "--save_freq=2", f"--{TRACKER}.enable=false", f"--output_dir={out}", *extra)  # fmt: skip
-    ckpt = out / "checkpoints" / "last" / "pretrained_model"
-    assert (ckpt / "action_tokenizer" / "processor_config.json").is_file()  # the tokenizer travels with the checkpoint
-    _tiny("lerobot-eval", f"--policy.path={ckpt}", "--env.type=aloha", "--env.task=AlohaTransferCube-v0",
-          "--env.episode_length=12", "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu",
-          f"--output_dir={tmp_path / 'eval'}", *eval_extra)  # fmt: skip
-    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
-    assert info["overall"]["n_episodes"] == 1
+@needs_07_sim
+@pytest.mark.parametrize("decoding", ["autoregressive", "parallel"])
+def test_lerobot_train_pi0_beast_from_pi0_fast_weights_and_eval(pi0_fast_run, text_tokenizer, decoding):
+    """The paper's same-backbone comparison: pi0_beast starts from pi0-FAST's weights (--policy.pretrained_path)."""
+    data, fast_ckpt, tmp = pi0_fast_run
+    ckpt, log = _tiny_train(data, tmp / f"beast_{decoding}", "pi0_beast", text_tokenizer, "--policy.num_basis=5",
+                            f"--policy.decoding={decoding}", f"--policy.pretrained_path={fast_ckpt}")  # fmt: skip
+    assert "All keys loaded successfully" in log  # every backbone weight came from the pi0_fast checkpoint
+    config = json.loads((ckpt / "config.json").read_text())
+    assert config["type"] == "pi0_beast" and json.loads(config["tokenizer_json"])["fitted"] is not None
+    _tiny_eval(ckpt, tmp / f"beast_{decoding}_eval")
