@@ -156,7 +156,7 @@ def test_a_start_action_hook_gives_the_first_chunk_its_start():
 
 
 def test_commit_lets_a_caller_that_runs_whole_chunks_keep_the_chain():
-    """What LeRobot's chunk runners do: predict whole chunks, execute a part, commit it; the same chain as replanning."""
+    """What LeRobot's chunk runners do: predict whole chunks, execute a part, commit it: the chain of replanning."""
     runner, stepper = _Recorder(), _Recorder()
     ex_runner, ex_step = ChunkExecutor(runner), ChunkExecutor(stepper, replan_every=2)
     batch = ex_runner._batch(_obs(1.0))
@@ -172,7 +172,7 @@ def test_commit_lets_a_caller_that_runs_whole_chunks_keep_the_chain():
 
 
 def test_a_queue_cleared_mid_chunk_continues_from_the_last_served_action():
-    """LeRobot 0.7's drop_queued_actions clears the queue: the next chunk starts where the robot is, not at the plan's end."""
+    """LeRobot 0.7's drop_queued_actions clears the queue: the next chunk starts where the robot is."""
     model = _Recorder(chunk_size=5)
     ex = ChunkExecutor(model)
     served = [ex.select_action(_obs()) for _ in range(2)]
