@@ -193,6 +193,21 @@ def test_trained_checkpoint_through_beast_train_and_eval(policy, demos_h5, tmp_p
     episode = ev["per_episode"][0]
     assert ev["episodes"] == 1 and (episode["steps"] == 400) != episode["success"]  # early only at success
     assert np.isfinite(ev["mean_squared_jerk"]) and np.isfinite(ev["boundary_jump"])
+    # inference that takes time: 70 ms at 50 Hz is 4 control steps, with each policy's own strategies
+    for strategy in ("naive", "ensemble", *(("beast",) if policy.startswith("beast") else ()),
+                     *(("rtc",) if policy.endswith("flow") else ())):  # fmt: skip
+        out = tmp_path / f"eval_{strategy}"
+        args = ["eval", "--checkpoint", str(run), "--episodes", "1", "--steps-per-replan", "10", "--latency-ms", "70",
+                "--strategy", strategy, "--out", str(out)]  # fmt: skip
+        result = CliRunner().invoke(app, args)
+        assert result.exit_code == 0, result.output
+        ev = json.loads((out / "eval.json").read_text())
+        assert ev["protocol"] == {"inference_delay": 4, "strategy": strategy, "steps_per_replan": 10}
+        assert ev["per_episode"][0]["steps"] > 10 and np.isfinite(ev["boundary_jump"])
+    if not policy.startswith("beast"):
+        bad = CliRunner().invoke(app, ["eval", "--checkpoint", str(run), "--episodes", "1", "--steps-per-replan",
+                                       "10", "--strategy", "beast", "--out", str(tmp_path / "bad")])  # fmt: skip
+        assert bad.exit_code == 2 and "needs a policy that decodes BEAST splines" in " ".join(bad.output.split())
 
 
 @pytest.mark.slow

@@ -363,6 +363,19 @@ def eval_policy(
     match_velocity: Annotated[
         bool, typer.Option(help="Trained BEAST policies: continuous velocity at replanning too (C1).")
     ] = False,
+    inference_delay: Annotated[
+        int,
+        typer.Option(
+            help="Trained policies: control steps an inference takes; the next chunk is requested that many steps "
+            "early and the current one runs meanwhile [0: instant]."
+        ),
+    ] = 0,
+    latency_ms: Annotated[
+        float | None, typer.Option(help="The delay as a measured latency, converted with the control rate.")
+    ] = None,
+    strategy: Annotated[
+        str, typer.Option(help="At the switch to a new chunk: naive, ensemble, beast (BEAST policies) or rtc (flow).")
+    ] = "naive",
     data: Annotated[Path | None, typer.Option(help="Demonstrations for mean-replay.")] = None,
     instruction: Annotated[
         str | None,
@@ -388,14 +401,26 @@ def eval_policy(
     bench, tasks, _ = resolve(suite or task)
     check_output_apart(out, {"--checkpoint": checkpoint, "--data": data}, name="--out", may_be_inside=("--checkpoint",))
     sensing = {}
-    if checkpoint is None and (temporal_ensemble is not None or match_velocity or instruction is not None):
-        raise ValueError("`--temporal-ensemble`, `--match-velocity` and `--instruction` apply to trained policies only "
-                         "(--checkpoint); the built-in policies take none of them")  # fmt: skip
+    asynchronous = bool(inference_delay) or latency_ms is not None or strategy != "naive"
+    if checkpoint is None and (temporal_ensemble is not None or match_velocity or instruction is not None
+                               or asynchronous):  # fmt: skip
+        raise ValueError("`--temporal-ensemble`, `--match-velocity`, `--instruction`, `--inference-delay`, "
+                         "`--latency-ms` and `--strategy` apply to trained policies only (--checkpoint); the built-in "
+                         "policies take none of them")  # fmt: skip
+    if latency_ms is not None:
+        if inference_delay:
+            raise ValueError("`--latency-ms` and `--inference-delay` say the same: give one")
+        if not math.isfinite(latency_ms) or latency_ms < 0:
+            raise ValueError(f"`--latency-ms` expected a latency >= 0 in milliseconds, got {latency_ms}")
+        inference_delay = math.ceil(latency_ms * bench.control_hz / 1000 - 1e-9)
+    protocol = {"inference_delay": inference_delay, "strategy": strategy, "steps_per_replan": steps_per_replan}
     if checkpoint is not None:  # the policy replans itself; the harness executes what it returns
         kwargs = {
             "replan_every": steps_per_replan,
             "temporal_ensemble_coeff": temporal_ensemble,
             "match_velocity": match_velocity or None,
+            "inference_delay": inference_delay or None,
+            "strategy": None if strategy == "naive" else strategy,
         }
         make_one = partial(load_policy, str(checkpoint), **kwargs)
         _check_trained_for(checkpoint, bench)
@@ -414,7 +439,9 @@ def eval_policy(
     with output_folder(out, overwrite=overwrite, name="--out") as folder:
         result = evaluate(
             make, tasks, benchmark=bench.name, episodes=episodes, seed=seed, steps_per_replan=steps_per_replan,
-            workers=workers, out_dir=folder, videos=video, instruction=instruction, **sensing,
+            workers=workers, out_dir=folder, videos=video, instruction=instruction,
+            protocol=protocol,
+            **sensing,
         )  # fmt: skip
     if len(tasks) == 1:
         low, high = result["success_rate_95ci"]

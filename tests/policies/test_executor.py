@@ -179,3 +179,102 @@ def test_a_queue_cleared_mid_chunk_continues_from_the_last_served_action():
     ex._queue.clear()
     ex.select_action(_obs())
     torch.testing.assert_close(model.inits[-1][0], torch.as_tensor(served[-1], dtype=torch.float32))
+
+
+# ---------------------------------------------------------------------------------------- inference delay
+def _run(ex, steps, q=None, dim=3):
+    """``steps`` actions; the observation's qpos is the step number (or ``q``)."""
+    obs = lambda t: {"qpos": np.full(dim, float(t if q is None else q)), "env_state": np.zeros(2)}  # noqa: E731
+    return np.stack([ex.select_action(obs(t)) for t in range(steps)])
+
+
+def test_a_delayed_chunk_is_requested_early_and_the_committed_actions_come_from_the_current_one():
+    """chunk k = init + k * 100 + (1..T): every executed action says which chunk and step it came from."""
+    model = _Recorder(chunk_size=10)
+    ex = ChunkExecutor(model, replan_every=4, inference_delay=2)
+    actions = _run(ex, 12)[:, 0]
+    # chunk 0 (from the pose 0) runs steps 0-3; chunk 1 is requested at step 2 (observation qpos = 2), from the
+    # action executed at step 1, and takes over at step 4 from its step 2; and so on every 4 steps
+    assert [b["qpos"][0, 0].item() for b in model.batches] == [0.0, 2.0, 6.0, 10.0]
+    np.testing.assert_array_equal(actions[:4], [1, 2, 3, 4])
+    np.testing.assert_array_equal(actions[4:8], 2 + 100 + np.arange(3, 7))  # init = action of step 1 (2)
+    np.testing.assert_array_equal(actions[8:12], actions[5] + 200 + np.arange(3, 7))
+    assert ex.switch_steps == [4, 8] and len(ex.request_seconds) == 4
+    assert [ex.wants_observation() for _ in range(1)] == [False]  # step 12: the next request is at 14
+    # no delay: replanning every 4 steps, as predict_chunk does
+    plain = _Recorder(chunk_size=10)
+    ex0 = ChunkExecutor(plain, replan_every=4, strategy="ensemble", ensemble_coeff=0.0)
+    assert len(_run(ex0, 8)) == 8
+
+
+def test_whole_chunks_with_a_delay_run_the_rest_of_each_chunk():
+    model = _Recorder(chunk_size=10)
+    ex = ChunkExecutor(model, inference_delay=3)
+    actions = _run(ex, 18)[:, 0]
+    assert ex.switch_steps == [10, 17]  # chunk 0: 10 actions; the next ones from their step 3: 7 actions
+    np.testing.assert_array_equal(actions[10:17], actions[6] + 100 + np.arange(4, 11))
+
+
+def test_ensembling_averages_the_arrived_chunks_with_acts_weights():
+    model = _Recorder(chunk_size=10)
+    ex = ChunkExecutor(model, replan_every=4, inference_delay=2, strategy="ensemble", ensemble_coeff=0.5)
+    actions = _run(ex, 6)[:, 0]
+    first = 1 + np.arange(10.0)  # chunk 0: 1..10
+    second = actions[1] + 100 + np.arange(1, 11.0)  # chunk 1 from step 2, init = the action of step 1
+    w = np.exp(-0.5 * np.arange(2))
+    np.testing.assert_allclose(actions[4], (w[0] * first[4] + w[1] * second[2]) / w.sum())
+
+
+class _Spline(nn.Module):
+    """A BEAST policy stand-in: its chunks are BEAST splines through fixed control points, from init_action."""
+
+    def __init__(self, tokenizer, ctrl):
+        super().__init__()
+        self.config = SimpleNamespace(chunk_size=20, obs="state", state_dim=4, env_state_dim=2, action_dim=4,
+                                      action_space=DEFAULT_ACTION_SPACE, control_hz=50.0)  # fmt: skip
+        self.w, self.tokenizer, self.ctrl, self.calls = nn.Parameter(torch.zeros(1)), tokenizer, ctrl, 0
+
+    def predict_action_chunk(self, batch, init_action=None, *, return_valid=False):
+        ctrl = torch.as_tensor(self.ctrl[self.calls % len(self.ctrl)][None], dtype=torch.float32)
+        self.calls += 1
+        chunk = self.tokenizer.decode_continuous(ctrl, init_action=init_action)
+        return chunk, torch.ones(1, dtype=torch.bool)
+
+
+def test_the_beast_strategy_continues_the_committed_actions_in_position_and_velocity(tokenizer, chunks):
+    ctrl = tokenizer.encode_continuous(chunks[:6])
+    D, K = 5, 10
+    naive = ChunkExecutor(_Spline(tokenizer, ctrl), replan_every=K, inference_delay=D)
+    beast = ChunkExecutor(_Spline(tokenizer, ctrl), replan_every=K, inference_delay=D, strategy="beast")
+    a_naive = _run(naive, 30, q=0.0, dim=4)[:, :3]
+    a_beast = _run(beast, 30, q=0.0, dim=4)[:, :3]
+    np.testing.assert_array_equal(a_naive[:10], a_beast[:10])  # the first chunk is the same
+    hz, T = 50.0, 20
+    for switch in beast.switch_steps:  # the corrected chunk passes the last committed action with its velocity
+        origin = switch - D
+        new = beast._arrived[[o for o, _ in beast._arrived].index(origin)][1][0].numpy()[:, :3]
+        np.testing.assert_allclose(new[D - 1], a_beast[switch - 1], atol=1e-9)
+        u = np.array([D / T])
+        v = (a_beast[switch - 1] - a_beast[switch - 2]) * hz
+        fit = np.linalg.pinv(tokenizer._basis_np(tokenizer.times)) @ new
+        np.testing.assert_allclose(tokenizer._basis_np(u, 1)[0] @ fit / (T / hz), v, atol=1e-6)
+    jump = lambda a, s: np.abs(a[s] - a[s - 1]).mean()  # noqa: E731
+    assert sum(jump(a_beast, s) for s in beast.switch_steps) < sum(jump(a_naive, s) for s in naive.switch_steps)
+
+
+def test_asynchronous_execution_checks_its_settings(tokenizer):
+    model = _Recorder(chunk_size=10)
+    with pytest.raises(ValueError, match=r"`inference_delay` expected < replan_every = 4"):
+        ChunkExecutor(model, replan_every=4, inference_delay=4)
+    with pytest.raises(ValueError, match=r"< chunk_size / 2 = 5"):
+        ChunkExecutor(model, inference_delay=5)
+    with pytest.raises(ValueError, match="`strategy` expected one of"):
+        ChunkExecutor(model, strategy="blend")
+    with pytest.raises(ValueError, match="strategy 'beast' needs a policy that decodes BEAST splines"):
+        ChunkExecutor(model, replan_every=4, strategy="beast")
+    with pytest.raises(ValueError, match="strategy 'rtc' needs a flow policy"):
+        ChunkExecutor(model, replan_every=4, strategy="rtc")
+    with pytest.raises(ValueError, match="do not combine"):
+        ChunkExecutor(model, temporal_ensemble_coeff=0.01, strategy="ensemble")
+    with pytest.raises(ValueError, match="call select_action"):
+        ChunkExecutor(model, replan_every=4, inference_delay=2).predict_chunk(_obs())

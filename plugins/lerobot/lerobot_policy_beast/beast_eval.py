@@ -62,8 +62,11 @@ def load(
     replan_every: int | None = None,
     temporal_ensemble_coeff: float | None = None,
     match_velocity: bool | None = None,
+    inference_delay: int | None = None,
+    strategy: str | None = None,
 ) -> LeRobotController:
     """The factory ``policy.json`` names; ``beast eval`` passes its options."""
-    if temporal_ensemble_coeff is not None or match_velocity:
-        raise ValueError("`--temporal-ensemble` and `--match-velocity` are not supported for LeRobot checkpoints")
+    if temporal_ensemble_coeff is not None or match_velocity or inference_delay or strategy not in (None, "naive"):
+        raise ValueError("`--temporal-ensemble`, `--match-velocity`, `--inference-delay` and `--strategy` are not "
+                         "supported for LeRobot checkpoints")  # fmt: skip
     return LeRobotController(checkpoint_dir, device=device, replan_every=replan_every)

@@ -440,6 +440,16 @@ def run_episode(job: _Episode) -> dict[str, Any]:
         torch.manual_seed(job.seed)  # what a sampling policy (Flow) draws: the episode's seed, with any workers
         best, t, done, latencies, executed, starts = -math.inf, 0, False, [], [], []
         frames = [env.video_frame(job.video_size)] if job.video else []
+        if getattr(policy, "asynchronous", False):  # inference takes time: one action per step (ChunkExecutor)
+            while t < bench.episode_steps and best < env.max_reward and not done:
+                seen = obs if job.instruction is None else {**obs, "task": job.instruction}
+                action = np.asarray(policy.select_action(seen), dtype=np.float64)
+                obs, reward, done = env.step(action, render=policy.wants_observation())
+                executed.append(action)
+                best, t = max(best, reward), t + 1
+                if job.video:
+                    frames.append(env.video_frame(job.video_size))
+            latencies, starts = list(policy.request_seconds), [0, *policy.switch_steps]
         while t < bench.episode_steps and best < env.max_reward and not done:
             seen = obs if job.instruction is None else {**obs, "task": job.instruction}
             start = time.perf_counter()
@@ -472,7 +482,7 @@ def run_episode(job: _Episode) -> dict[str, Any]:
         "max_reward": float(max(best, 0.0)),
         "success": bool(best >= max_reward),
         "steps": t,
-        "latency_ms": 1e3 * float(np.mean(latencies)),
+        "latency_ms": 1e3 * float(np.mean(latencies)) if latencies else math.nan,
         **smoothness(np.array(executed), starts[1:], bench.control_hz, bench.action_space.gripper_dims),
     }
 
@@ -519,6 +529,7 @@ def evaluate(
     video_size: tuple[int, int] = (240, 320),
     instruction: str | None = None,
     progress: bool = True,
+    protocol: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run ``episodes`` episodes of every task (seeds ``seed, seed + 1, ...``); return and optionally write the result.
 
@@ -541,6 +552,8 @@ def evaluate(
         the benchmark :attr:`~Benchmark.instructs`, else none).
     progress : bool
         A line per finished episode with the successes so far (plain lines every 10 s in a log file).
+    protocol : dict, optional
+        How the policy was run (``inference_delay``, ``strategy``, ...), recorded in the result as given.
 
     Returns
     -------
@@ -587,6 +600,8 @@ def evaluate(
     rows = run_episodes(run_episode, jobs, workers, f"eval {label}", progress)
     result = summarise(rows, bench, tasks, episodes, seed, steps_per_replan)
     result.update(wall_seconds=time.perf_counter() - start, instruction=instruction)
+    if protocol is not None:
+        result["protocol"] = dict(protocol)
     if out_dir is not None:
         from beast._io import write_json_atomic
 

@@ -18,7 +18,10 @@ from collections.abc import Callable
 
 import torch
 
-__all__ = ["FLOW_TIME_SAMPLINGS", "euler_sample", "flow_path", "sample_flow_times", "time_embedding"]
+__all__ = [
+    "FLOW_TIME_SAMPLINGS", "euler_sample", "flow_path", "guided_euler_sample", "prefix_weights", "sample_flow_times",
+    "time_embedding",
+]  # fmt: skip
 
 FLOW_TIME_SAMPLINGS = ("beta", "uniform", "logit_normal")
 
@@ -68,6 +71,51 @@ def euler_sample(
     for k in range(num_steps):
         t = torch.full((x.shape[0],), k * dt, device=x.device, dtype=x.dtype)
         x = x + dt * velocity(x, t)
+    return x
+
+
+def prefix_weights(length: int, hard: int, horizon: int, *, device: torch.device | str | None = None) -> torch.Tensor:
+    """(length,) real-time chunking's guidance weights: 1 on ``hard`` committed steps, decaying to 0 at ``horizon``.
+
+    Steps ``hard <= i < horizon`` (where the previous chunk still has actions) get
+    ``c (e^c - 1) / (e - 1)`` with ``c = (horizon - i) / (horizon - hard + 1)``; later ones 0 (Black et al. 2025).
+    """
+    i = torch.arange(length, dtype=torch.float32, device=device)
+    c = (horizon - i) / max(horizon - hard + 1, 1)
+    soft = c * torch.expm1(c) / math.expm1(1.0)
+    return torch.where(i < hard, torch.ones_like(i), torch.where(i < horizon, soft, torch.zeros_like(i)))
+
+
+def guided_euler_sample(
+    velocity: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+    x0: torch.Tensor,
+    num_steps: int,
+    *,
+    residual: Callable[[torch.Tensor], torch.Tensor],
+    max_guidance: float = 5.0,
+) -> torch.Tensor:
+    """:func:`euler_sample` with real-time chunking's inpainting guidance (Black et al. 2025).
+
+    At each step the clean sample is estimated as ``x1 = x + (1 - t) v(x, t)``; ``residual(x1)``
+    (shaped like ``x``) is the weighted change of ``x1`` that would make it agree with the
+    committed actions (for generated actions: ``weights * (target - x1)``). The velocity is pushed
+    along its vector-Jacobian product through ``x1``, with weight ``min(max_guidance, (1 - t) / (t r2))``,
+    ``r2 = (1 - t)^2 / (t^2 + (1 - t)^2)``. It costs a backward pass through the network per step.
+    """
+    if not isinstance(num_steps, int) or isinstance(num_steps, bool) or num_steps < 1:
+        raise ValueError(f"`num_steps` expected an integer >= 1, got {num_steps!r}")
+    x, dt = x0, 1.0 / num_steps
+    for k in range(num_steps):
+        tau = k * dt
+        t = torch.full((x.shape[0],), tau, device=x.device, dtype=x.dtype)
+        with torch.enable_grad():
+            xg = x.detach().requires_grad_(True)
+            v = velocity(xg, t)
+            x1 = xg + (1 - tau) * v
+            (push,) = torch.autograd.grad(x1, xg, grad_outputs=residual(x1.detach()))
+        r2 = (1 - tau) ** 2 / (tau**2 + (1 - tau) ** 2)
+        beta = max_guidance if tau == 0 else min(max_guidance, (1 - tau) / (tau * r2))
+        x = x + dt * (v.detach() + beta * push)
     return x
 
 

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import inspect
 import math
+import time
 from collections import deque
 from collections.abc import Callable
 from typing import Any
@@ -13,8 +15,11 @@ from torch import nn
 
 from beast.action_space import hold_action, start_action
 from beast.data.chunks import move_batch
+from beast.tokenizer import BeastTokenizer
 
-__all__ = ["ChunkExecutor"]
+__all__ = ["STRATEGIES", "ChunkExecutor"]
+
+STRATEGIES = ("naive", "ensemble", "beast", "rtc")
 
 
 class ChunkExecutor:
@@ -55,6 +60,26 @@ class ChunkExecutor:
         ``start_action(batch) -> (B, D)``: the action before the first of an episode, in the
         model's action units (default: :func:`~beast.action_space.start_action` of the config's
         action space on ``batch["qpos"]``; the LeRobot plugin passes its standardised one).
+    inference_delay : int
+        Control steps an inference takes (0: instant). As on a robot that computes the next
+        chunk while the current one runs: the request is made ``inference_delay`` steps before
+        the current chunk's ``replan_every`` actions run out, from the observation of that step,
+        and the new chunk takes over when they have run out; the ``inference_delay`` actions in
+        between are the current chunk's (committed). The episode's first chunk is waited for.
+        A new chunk runs from its step ``inference_delay`` for ``replan_every`` actions, or to its end
+        (whole chunks: ``chunk_size - inference_delay``). Needs :meth:`select_action` (one action
+        per step) and ``inference_delay`` below both that and ``replan_every``.
+    strategy : {"naive", "ensemble", "beast", "rtc"}
+        What happens at the switch (docs/results/realtime.md): ``naive`` executes the new chunk
+        from its step ``inference_delay`` on; ``ensemble`` executes the average of every arrived
+        chunk's prediction for the step, weights ``exp(-ensemble_coeff * i)``, ``i = 0`` the
+        oldest (ACT's temporal ensembling, any policy); ``beast`` corrects a BEAST chunk so that
+        it continues the committed actions exactly, position and velocity at the switch, by the
+        least change to its control points (:meth:`~beast.BeastTokenizer.continue_actions`);
+        ``rtc`` (Flow, BEAST-Flow) inpaints the committed actions while sampling (guided flow,
+        as real-time chunking).
+    ensemble_coeff : float
+        The ``ensemble`` strategy's coefficient (ACT's 0.01).
 
     It follows the evaluation harness's ``Policy`` protocol (``reset``, ``predict_chunk``) and
     LeRobot's ``select_action`` (one action per call, for a robot's control loop). An
@@ -70,6 +95,9 @@ class ChunkExecutor:
         temporal_ensemble_coeff: float | None = None,
         match_velocity: bool = False,
         start_action: Callable[[dict[str, Any]], torch.Tensor] | None = None,
+        inference_delay: int = 0,
+        strategy: str = "naive",
+        ensemble_coeff: float = 0.01,
     ) -> None:
         cfg = model.config
         if replan_every is not None and not 1 <= replan_every <= cfg.chunk_size:
@@ -82,7 +110,34 @@ class ChunkExecutor:
         self.match_velocity = match_velocity
         self.start_action = start_action or self._start_action
         self.invalid_chunks = 0  # over the executor's life, across episodes
+        self._setup_asynchronous(inference_delay, strategy, ensemble_coeff)
         self.reset()
+
+    def _setup_asynchronous(self, delay: int, strategy: str, coeff: float) -> None:
+        cfg = self.model.config
+        if strategy not in STRATEGIES:
+            raise ValueError(f"`strategy` expected one of {STRATEGIES}, got {strategy!r}")
+        if isinstance(delay, bool) or not isinstance(delay, int) or delay < 0:
+            raise ValueError(f"`inference_delay` expected an int >= 0 (control steps), got {delay!r}")
+        self.inference_delay, self.strategy, self.ensemble_coeff = delay, strategy, float(coeff)
+        self.asynchronous = delay > 0 or strategy != "naive"
+        if not self.asynchronous:
+            return
+        K, T = self.replan_every, cfg.chunk_size
+        if self.temporal_ensemble_coeff is not None:
+            raise ValueError("`temporal_ensemble_coeff` and `inference_delay`/`strategy` do not combine: "
+                             "use strategy='ensemble' (with replan_every) instead")  # fmt: skip
+        if not delay < min(K, T - delay):
+            raise ValueError(
+                f"`inference_delay` expected < replan_every = {K} and < chunk_size / 2 = {T / 2:g} (a chunk must "
+                f"have actions left after the delay), got {delay}"
+            )
+        if strategy == "beast" and not isinstance(getattr(self.model, "tokenizer", None), BeastTokenizer):
+            name = type(self.model).__name__
+            raise ValueError("strategy 'beast' needs a policy that decodes BEAST splines (BEAST-ACT, BEAST-D, "
+                             f"BEAST-Flow, BEAST-F), got {name} without a BEAST tokenizer")  # fmt: skip
+        if strategy == "rtc" and "guide" not in inspect.signature(self.model.predict_action_chunk).parameters:
+            raise ValueError(f"strategy 'rtc' needs a flow policy (Flow, BEAST-Flow), got {type(self.model).__name__}")
 
     @property
     def device(self) -> torch.device:
@@ -97,6 +152,14 @@ class ChunkExecutor:
         self._served: deque[torch.Tensor] = deque(maxlen=2)  # (B, D) the last two select_action returned
         self._history: deque[tuple[int, torch.Tensor]] = deque()  # (start step, chunk) for ensembling
         self._t = 0
+        # asynchronous execution: (origin step, chunk (B, T, D)); chunk[:, i] is the action of step origin + i
+        self._active: tuple[int, torch.Tensor] | None = None
+        self._pending: tuple[int, torch.Tensor] | None = None
+        self._arrived: deque[tuple[int, torch.Tensor]] = deque()
+        self._next_request = 0
+        self._previous: torch.Tensor | None = None  # the executed action before last_action
+        self.switch_steps: list[int] = []  # steps at which a new chunk took over
+        self.request_seconds: list[float] = []  # wall time of every inference
 
     def _start_action(self, batch: dict[str, Any]) -> torch.Tensor:
         cfg = self.model.config
@@ -198,6 +261,8 @@ class ChunkExecutor:
 
     def select_action_batch(self, batch: dict[str, Any]) -> torch.Tensor:
         """One action per robot (B, D) for this control step, replanning when the current chunk is used up."""
+        if self.asynchronous:
+            return self._step_asynchronous(batch)
         if not self._queue:
             if self._served:  # what was executed, also when the queue was cleared before its end (LeRobot's drop)
                 self.last_action = self._served[-1]
@@ -208,8 +273,75 @@ class ChunkExecutor:
         self._served.append(action)
         return action
 
+    # ------------------------------------------------------------------ asynchronous execution
+    def wants_observation(self) -> bool:
+        """Whether the next :meth:`select_action` call reads its observation (asynchronous execution; else always)."""
+        return not self.asynchronous or self._active is None or self._t == self._next_request
+
+    def _step_asynchronous(self, batch: dict[str, Any]) -> torch.Tensor:
+        t, K, D, T = self._t, self.replan_every, self.inference_delay, self.model.config.chunk_size
+        if self._active is None or (self.last_action is not None and len(self.last_action) != len(batch["qpos"])):
+            self.reset()
+            t = self._t
+            self._active = (t, self._request(batch, None))  # the first chunk is waited for
+            self._arrived.append(self._active)
+            self._next_request = t + min(K, T) - D  # D steps before its executed part runs out
+        elif t == self._next_request:
+            origin, active = self._active
+            committed = active[:, t - origin : t - origin + D]  # what runs while this inference takes
+            self._pending = (t, self._request(batch, committed))
+        if self._pending is not None and t == self._pending[0] + D:
+            self._active, self._pending = self._pending, None
+            self._arrived.append(self._active)
+            self.switch_steps.append(t)
+            self._next_request = t + min(K, T - D) - D  # it runs from its step D: at most T - D actions
+        origin, chunk = self._active
+        action = chunk[:, t - origin]
+        if self.strategy == "ensemble":
+            T = chunk.shape[1]
+            while self._arrived and t - self._arrived[0][0] >= T:
+                self._arrived.popleft()
+            preds = torch.stack([c[:, t - o] for o, c in self._arrived])  # (K, B, D), oldest first
+            weights = torch.exp(-self.ensemble_coeff * torch.arange(len(preds), dtype=preds.dtype, device=preds.device))
+            action = (weights[:, None, None] * preds).sum(0) / weights.sum()
+        self._t += 1
+        self._previous, self.last_action = self.last_action, action
+        return action
+
+    def _request(self, batch: dict[str, Any], committed: torch.Tensor | None) -> torch.Tensor:
+        """(B, T, D) float64: a chunk from this observation, continuing what ran (per strategy: what is committed)."""
+        cfg = self.model.config
+        start = time.perf_counter()
+        init = self.last_action
+        if init is None:
+            init = self.start_action(batch).to(batch["qpos"].device, torch.float64)
+        kwargs: dict[str, Any] = {"init_action": init.float()}
+        if self.match_velocity and self._previous is not None:
+            kwargs["init_velocity"] = ((init - self._previous) * cfg.control_hz).float()
+        if self.strategy == "rtc" and committed is not None and committed.shape[1]:
+            origin, active = self._active
+            kwargs["guide"] = (active[:, self._t - origin :].float(), committed.shape[1])  # the leftover, d committed
+        chunks, valid = self.model.predict_action_chunk(batch, **kwargs, return_valid=True)
+        chunks = chunks.to(torch.float64)
+        if not bool(valid.all()):
+            self.invalid_chunks += int((~valid).sum())
+            chunks[~valid] = hold_action(cfg.action_space, init.clone())[~valid, None, :]
+        steps = 0 if committed is None else committed.shape[1]
+        before = self._previous if not steps else (init if steps == 1 else committed[:, -2])
+        if self.strategy == "beast" and before is not None:  # C0 and C1 at the switch: the last committed action
+            last = init if not steps else committed[:, -1]
+            chunks = self.model.tokenizer.continue_actions(
+                chunks, last, init_velocity=None if before is None else (last - before) * cfg.control_hz,
+                init_step=steps, duration=cfg.chunk_size / cfg.control_hz,
+            )  # fmt: skip
+        self.request_seconds.append(time.perf_counter() - start)
+        return chunks
+
     def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
         """The next actions to execute, (replan_every, D) raw actions (one row when ensembling)."""
+        if self.asynchronous:
+            raise ValueError("with `inference_delay` or a `strategy` the executor runs one step at a time: "
+                             "call select_action")  # fmt: skip
         return self.next_actions(self._batch(obs))[0].cpu().numpy()
 
     def select_action(self, obs: dict[str, Any]) -> np.ndarray:

@@ -73,12 +73,15 @@ def load_trained_policy(
     match_velocity: bool = False,
     device: str = "cpu",
     use_ema: bool = True,
+    inference_delay: int = 0,
+    strategy: str = "naive",
 ) -> Any:
     """A trained policy as a :class:`~beast.policies.ChunkExecutor` (``reset``, ``predict_chunk``, ``select_action``).
 
     Loads the latest checkpoint of a ``beast train`` output folder (the EMA weights when
     there are some and ``use_ema``). ``replan_every`` / ``temporal_ensemble_coeff`` override
-    the policy config's inference settings; ``match_velocity`` see :class:`ChunkExecutor`.
+    the policy config's inference settings; ``match_velocity``, ``inference_delay`` and
+    ``strategy``: see :class:`ChunkExecutor`.
     """
     from beast.policies.executor import ChunkExecutor
 
@@ -91,6 +94,8 @@ def load_trained_policy(
             temporal_ensemble_coeff if temporal_ensemble_coeff is not None else cfg.temporal_ensemble_coeff
         ),
         match_velocity=match_velocity,
+        inference_delay=inference_delay,
+        strategy=strategy,
     )
 
 

@@ -17,11 +17,20 @@ Batches are the dicts of :class:`beast.data.ChunkDataset` (see :mod:`beast.polic
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from beast.models.flow_matching import euler_sample, flow_path, sample_flow_times, time_embedding
+from beast.models.flow_matching import (
+    euler_sample,
+    flow_path,
+    guided_euler_sample,
+    prefix_weights,
+    sample_flow_times,
+    time_embedding,
+)  # fmt: skip
 from beast.models.transformer import KVCache, Transformer, TransformerConfig, init_weights
 from beast.policies.base import ChunkPolicy, continuous_tokenizer, decoded_action_l1
 from beast.policies.flow.configuration_flow import BeastFlowConfig, FlowConfig
@@ -136,6 +145,7 @@ class FlowPolicy(ChunkPolicy, ObservationTokens):
         return_valid: bool = False,
         noise: torch.Tensor | None = None,
         num_steps: int | None = None,
+        guide: tuple[torch.Tensor, int] | None = None,
     ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         """Raw action chunks (B, T, D) float32, integrated from noise in ``num_steps`` Euler steps.
 
@@ -144,7 +154,10 @@ class FlowPolicy(ChunkPolicy, ObservationTokens):
         ``init_velocity`` (B, D), raw units per second, also fixes the second (C1). Flow
         ignores both. ``noise`` (B, L, D): the starting point (default: standard normal draws
         from torch's generator); ``num_steps``: default ``config.num_flow_steps``.
-        ``return_valid``: also the validity mask (B,), always true here.
+        ``return_valid``: also the validity mask (B,), always true here. ``guide`` = ``(leftover, d)``:
+        real-time chunking, the previous chunk's actions from this step on (B, H, D) raw, of which
+        the first ``d`` are committed; sampling is guided to agree with them (weights 1 on the ``d``,
+        then decaying over the rest of ``leftover``: :func:`~beast.models.flow_matching.prefix_weights`).
         """
         cfg = self.config
         qpos = batch["qpos"]
@@ -156,12 +169,16 @@ class FlowPolicy(ChunkPolicy, ObservationTokens):
             raise ValueError(f"`noise` expected shape {shape}, got {tuple(noise.shape)}")
         prefix = self.encode_observation(batch)
         steps = cfg.num_flow_steps if num_steps is None else num_steps
-        x = euler_sample(lambda x, t: self.velocity(prefix, x, t), noise.float(), steps)
+        if self.is_beast and init_action is None:  # nothing executed yet
+            init_action = self.start_action(batch)
+        field = lambda x, t: self.velocity(prefix, x, t)  # noqa: E731
+        if guide is None:
+            x = euler_sample(field, noise.float(), steps)
+        else:
+            x = self._guided(field, noise.float(), steps, guide, init_action)
         if not self.is_beast:
             chunk = self.action_norm.inverse(x)
         else:
-            if init_action is None:  # nothing executed yet
-                init_action = self.start_action(batch)
             chunk = self.tokenizer.decode_continuous(
                 self._control_points(x),
                 init_action=init_action,
@@ -170,3 +187,47 @@ class FlowPolicy(ChunkPolicy, ObservationTokens):
             )
         valid = torch.ones(len(chunk), dtype=torch.bool, device=chunk.device)
         return (chunk, valid) if return_valid else chunk
+
+    def _guided(
+        self, field: Any, noise: torch.Tensor, steps: int, guide: tuple[torch.Tensor, int], init_action: Any
+    ) -> torch.Tensor:
+        """Real-time chunking's guided sampling towards the previous chunk's ``leftover`` (its first ``d`` committed).
+
+        Flow generates standardised actions: the residual is ``weights * (target - x1)``. BEAST-Flow
+        generates control points: the weighted action residual is carried to them by the weighted
+        least-squares fit of the spline (the first control point stays the last executed action,
+        the grippers are left alone), so both are guided in the space they generate. The residual is
+        clipped to +-2 normalised units per value: an untrained or far-off model is nudged, never
+        thrown (an unclipped push through an untrained network sent the simulator's actions to NaN).
+        """
+        cfg = self.config
+        leftover, hard = guide
+        T, H = cfg.chunk_size, min(int(leftover.shape[1]), cfg.chunk_size)
+        weights = prefix_weights(T, hard, H, device=noise.device)  # (T,)
+        if not self.is_beast:
+            target = torch.zeros(noise.shape[0], T, cfg.action_dim, device=noise.device)
+            target[:, :H] = self.action_norm(leftover[:, :H].to(noise.device).float())
+            residual = lambda x1: (weights[:, None] * (target - x1)).clamp(-2, 2)  # noqa: E731
+            return guided_euler_sample(field, noise, steps, residual=residual)
+        tok = self.tokenizer
+        target = torch.zeros(noise.shape[0], T, cfg.action_dim, device=noise.device)
+        target[:, :H] = leftover[:, :H].to(noise.device).float()  # raw units
+        basis = torch.as_tensor(tok._basis_np(tok.times), dtype=torch.float32, device=noise.device)  # (T, N)
+        free = basis[:, 1:]  # the first control point is the last executed action
+        normal = free.T @ (weights[:, None] * free)
+        fit = torch.linalg.solve(normal + 1e-3 * normal.diagonal().mean() * torch.eye(len(normal)), free.T * weights)
+        low, high = (torch.as_tensor(v, dtype=torch.float32, device=noise.device) for v in
+                     (tok.normalizer.low, tok.normalizer.high))  # fmt: skip
+        half, centre, init = (high - low) / 2, (high + low) / 2, init_action.float().to(noise.device)
+        joints = torch.ones(cfg.action_dim, device=noise.device)
+        joints[list(cfg.gripper_dims)] = 0
+
+        def residual(x1: torch.Tensor) -> torch.Tensor:
+            ctrl = self._control_points(x1) * half + centre  # (B, N, D) raw
+            ctrl = torch.cat([init[:, None], ctrl[:, 1:]], dim=1)
+            change = fit @ (target - basis @ ctrl) / half * joints  # (B, N - 1, D): normalised control points
+            if cfg.gripper_dims:  # BEAST-Flow generates all N points then; the first one is fixed
+                change = torch.cat([torch.zeros_like(change[:, :1]), change], dim=1)
+            return change.clamp(-2, 2)  # bounded pushes in normalised units: a model far off is not thrown further
+
+        return guided_euler_sample(field, noise, steps, residual=residual)
