@@ -259,16 +259,17 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
         return self.executor._queue
 
     def supports_rtc(self) -> bool:
-        """Real-time chunking's arguments (``inference_delay``, ``prev_chunk_left_over``) are not accepted yet."""
-        return False
+        """True: ``predict_action_chunk`` takes real-time chunking's ``inference_delay`` and ``prev_chunk_left_over``.
+
+        BEAST's correction, not guided sampling: the decoded chunk is made to continue the committed
+        part of the leftover exactly (position and velocity at its step ``inference_delay``) by the
+        least change to its control points (:meth:`beast.BeastTokenizer.continue_actions`).
+        """
+        return True
 
     def _check_kwargs(self, kwargs: dict[str, Any]) -> None:
-        """LeRobot 0.7 passes keyword arguments: ``noise`` (unused here) and real-time chunking's (refused)."""
-        rtc = sorted(k for k in ("inference_delay", "prev_chunk_left_over", "execution_horizon") if k in kwargs)
-        if any(kwargs.get(k) is not None for k in rtc):
-            raise ValueError(f"{self.config.type} does not support real-time chunking yet (got {rtc}); "
-                             "use --inference.type=sync")  # fmt: skip
-        unknown = sorted(set(kwargs) - {"noise", *rtc})
+        """LeRobot 0.7 passes keyword arguments: ``noise`` (unused here) and real-time chunking's."""
+        unknown = sorted(set(kwargs) - {"noise", "inference_delay", "prev_chunk_left_over", "execution_horizon"})
         if unknown:
             raise TypeError(f"{self.config.type} got unexpected keyword arguments {unknown}")
 
@@ -299,19 +300,50 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
         return start_from_state(self.state_to_action, self._pose_index, batch["qpos"])
 
     @torch.no_grad()
-    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
+    def predict_action_chunk(
+        self,
+        batch: dict[str, Tensor],
+        inference_delay: int = 0,
+        prev_chunk_left_over: Tensor | None = None,
+        **kwargs: Any,
+    ) -> Tensor:
         """Standardised action chunks (B, T, D) for LeRobot's chunk runners, each continuing the previous one.
 
         A chunk runner (``lerobot-rollout --inference.type=rtc`` with RTC off, ``lerobot-policy-server``)
         calls this directly and executes the first ``n_action_steps`` actions of what it returns;
         so the next chunk starts from the last of those (the first control point), and the first
-        chunk after :meth:`reset` from the action space's start action. ``kwargs``: LeRobot 0.7's
-        (see :meth:`_check_kwargs`).
+        chunk after :meth:`reset` from the action space's start action. With real-time chunking
+        (``prev_chunk_left_over`` (H, D) or (B, H, D): the previous chunk's actions from this
+        observation on, of which the first ``inference_delay`` run while this one is computed) the
+        chunk starts from the leftover's first action and is corrected to pass through its
+        ``inference_delay``-th with its velocity (C0 and C1 at the switch). ``kwargs``: ``noise``
+        (unused), ``execution_horizon`` (LeRobot's; the leftover is used as given).
         """
         self._check_kwargs(kwargs)
         self.eval()
-        chunks = self.executor.predict_chunks(self.module_batch(batch))
-        self.executor.commit(chunks[:, : self.config.n_action_steps])
+        ours = self.module_batch(batch)
+        if prev_chunk_left_over is None or prev_chunk_left_over.numel() == 0:
+            chunks = self.executor.predict_chunks(ours)
+            self.executor.commit(chunks[:, : self.config.n_action_steps])
+            return chunks.to(torch.float32)
+        leftover = prev_chunk_left_over.to(ours["qpos"].device, torch.float64)
+        leftover = leftover.expand(len(ours["qpos"]), -1, -1) if leftover.dim() == 2 else leftover
+        d = int(inference_delay)
+        if not 0 <= d < min(leftover.shape[1], self.config.chunk_size):
+            raise ValueError(
+                f"`inference_delay` expected in [0, {min(leftover.shape[1], self.config.chunk_size)}) (the leftover "
+                f"has {leftover.shape[1]} actions), got {inference_delay}"
+            )
+        chunks, valid = self.model.predict_action_chunk(ours, init_action=leftover[:, 0].float(), return_valid=True)
+        chunks = chunks.to(torch.float64)
+        if d >= 1:
+            cfg = self.model.config
+            last, before = leftover[:, d - 1], leftover[:, d - 2] if d >= 2 else leftover[:, 0]
+            velocity = (last - before) * cfg.control_hz if d >= 2 else None
+            chunks = self.model.tokenizer.continue_actions(
+                chunks, last, init_velocity=velocity, init_step=d, duration=cfg.chunk_size / cfg.control_hz
+            )
+        chunks[~valid] = leftover[~valid, :1].expand(-1, chunks.shape[1], -1)  # never executed: hold
         return chunks.to(torch.float32)
 
     @torch.no_grad()

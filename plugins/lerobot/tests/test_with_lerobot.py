@@ -325,7 +325,22 @@ def test_predict_action_chunk_continues_the_chunk_it_returned_as_select_action_d
     # after a reset the first chunk starts from the robot's pose again
     policy.reset()
     torch.testing.assert_close(policy.predict_action_chunk(batch), chunks[0])
+    # real-time chunking: the new chunk continues the leftover's committed part (C0 and C1 at its step d)
+    leftover = chunks[0][0, 3:]  # what the previous chunk had left at this observation
+    for d in (1, 3):
+        new = policy.predict_action_chunk(batch, inference_delay=d, prev_chunk_left_over=leftover)
+        torch.testing.assert_close(new[0, d - 1], leftover[d - 1], atol=1e-4, rtol=0)
+    tok, hz = policy.model.tokenizer, policy.model.config.control_hz
+    fit = np.linalg.pinv(tok._basis_np(tok.times)) @ new[0].double().numpy()
+    velocity = tok._basis_np(np.array([3 / 10]), 1)[0] @ fit / (10 / hz)
+    joints = [i for i in range(14) if i not in tok.gripper_dims]
+    np.testing.assert_allclose(velocity[joints], ((leftover[2] - leftover[1]) * hz).numpy()[joints], atol=1e-3)
+    with pytest.raises(ValueError, match="`inference_delay` expected in"):
+        policy.predict_action_chunk(batch, inference_delay=7, prev_chunk_left_over=leftover)
     if LEROBOT_07:  # the default chunk contract, and the queue LeRobot's drop/count look at
+        from lerobot.inference.rtc import supports_rtc_inference
+
+        assert supports_rtc_inference(policy)
         spec = policy.chunk_inference_spec()
         assert (spec.prediction_steps, spec.execution_steps) == (10, 4)
         policy.reset()
@@ -373,6 +388,8 @@ def test_lerobot_rollout_runs_a_beast_checkpoint_in_simulation(sim_checkpoints, 
     path = f"--policy.path={sim_checkpoints[policy_type]}"
     _rollout(path, "--policy.device=cpu", "--inference.type=sync")
     _rollout(path, "--policy.device=cpu", "--inference.type=rtc", "--inference.rtc.enabled=false")
+    # real-time chunking on: LeRobot passes the delay it measured and the previous chunk's leftover
+    _rollout(path, "--policy.device=cpu", "--inference.type=rtc", "--inference.rtc.execution_horizon=10")
 
 
 @needs_07_sim
