@@ -7,7 +7,8 @@
 # resumes), then evaluates it with `beast eval --inference-delay D --strategy S --steps-per-replan REPLAN` on
 # EPISODES episodes from EVAL_SEED (50000-50049 by default: no table, no demonstration, no earlier study used them)
 # into OUT/TASK_POLICY_sSEED/dD_S. Strategies: naive and ensemble for every policy, beast for BEAST policies, rtc for
-# flow and beast-flow (at D = 0 the committed prefix is empty: rtc is naive there and is not run). HEADLINE=1 also runs
+# flow and beast-flow (at D = 0 the committed prefix is empty: rtc is naive there and is not run); ensemble only at the
+# delays of ENSEMBLE_DELAYS ("0 10" by default: it costs a run per point and needs overlapping chunks). HEADLINE=1 also runs
 # D = 0 whole chunks and every 50 on 100 episodes (the Insertion headline). Existing results are kept. Then:
 #   .venv/bin/python benchmarks/realtime_table.py OUT
 set -euo pipefail
@@ -15,11 +16,12 @@ BEAST=${BEAST:-.venv/bin/beast}
 RUNS=${RUNS:-outputs/realtime/runs}
 OUT=${OUT:-outputs/realtime/eval}
 SEEDS=${SEEDS:-0 1}
-DELAYS=${DELAYS:-0 2 5 10 20}
+DELAYS=${DELAYS-0 2 5 10 20}  # DELAYS="" with HEADLINE=1: the headline only
 EPISODES=${EPISODES:-50}
 EVAL_SEED=${EVAL_SEED:-50000}
 REPLAN=${REPLAN:-50}
 HEADLINE=${HEADLINE:-0}
+ENSEMBLE_DELAYS=${ENSEMBLE_DELAYS-0 10}
 task=$1; shift
 DATA=data/aloha_$task.h5
 [ -f "$DATA" ] || "$BEAST" record-demos --task "$task" --episodes 50 --out "$DATA"
@@ -54,6 +56,7 @@ for policy in "$@"; do
     for d in $DELAYS; do
       for s in $strategies; do
         [ "$d" = 0 ] && [ "$s" = rtc ] && continue
+        [ "$s" = ensemble ] && [[ " $ENSEMBLE_DELAYS " != *" $d "* ]] && continue
         evaluate "$run" "$name" "d${d}_$s" --episodes "$EPISODES" --seed "$EVAL_SEED" --steps-per-replan "$REPLAN" \
           --inference-delay "$d" --strategy "$s"
       done
