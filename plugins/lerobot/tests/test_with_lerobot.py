@@ -406,7 +406,12 @@ def test_lerobot_policy_server_serves_a_beast_policy_on_loopback(sim_checkpoints
     config = {
         "deployment": "beast-act",
         "model": {"repo_or_path": str(sim_checkpoints["beast_act"]), "device": "cpu"},
-        "execution": {"action_fps": 50, "warmup_calls": 1},
+        "execution": {
+            "action_fps": 50,
+            "warmup_calls": 1,
+            "supported_modes": ["chunk", "rtc_guided"],
+            "rtc": {"enabled": True, "mode": "guided", "execution_horizon": 10},
+        },
         "zenoh": {"listen_endpoints": [endpoint]},
         "semantics": semantics,
         "robot_type": "aloha",
@@ -433,9 +438,10 @@ def test_lerobot_policy_server_serves_a_beast_policy_on_loopback(sim_checkpoints
         while "Policy server ready" not in (tmp_path / "server.log").read_text():
             assert server.poll() is None and time.monotonic() < deadline, (tmp_path / "server.log").read_text()[-3000:]
             time.sleep(0.5)
-        _rollout("--inference.type=remote", f"--inference.endpoint={endpoint}", "--inference.deployment=beast-act",
-                 f"--inference.semantics={semantics}")  # fmt: skip
-        assert "Session released" in (tmp_path / "server.log").read_text()
+        for mode in ("chunk", "rtc_guided"):  # one session after the other; rtc_guided: the BEAST correction
+            _rollout("--inference.type=remote", f"--inference.endpoint={endpoint}", "--inference.deployment=beast-act",
+                     f"--inference.semantics={semantics}", f"--inference.mode={mode}")  # fmt: skip
+        assert (tmp_path / "server.log").read_text().count("Session released") == 2
     finally:
         server.terminate()
         server.wait(timeout=60)
