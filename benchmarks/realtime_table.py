@@ -23,8 +23,9 @@ import numpy as np
 
 from beast.envs.benchmark import wilson_interval
 
-NAMES = {"act": "ACT", "beast-act": "BEAST-ACT", "flow": "Flow", "beast-flow": "BEAST-Flow", "beast-d": "BEAST-D"}
-ORDER = ["beast-act", "act", "beast-flow", "flow", "beast-d"]
+NAMES = {"act": "ACT", "beast-act": "BEAST-ACT", "flow": "Flow", "beast-flow": "BEAST-Flow", "beast-d": "BEAST-D",
+         "beast-act-uniform": "BEAST-ACT, uniform loss weight (paper)"}  # fmt: skip
+ORDER = ["beast-act", "beast-act-uniform", "act", "beast-flow", "flow", "beast-d"]
 STRATEGIES = ["naive", "ensemble", "beast", "rtc"]
 
 
@@ -111,7 +112,7 @@ def plot(data: dict, delays: list[int], path: Path) -> None:
     tasks = [t for t in ("transfer_cube", "insertion") if any(k.startswith(t + "/") for k in data)]
     fig, axes = plt.subplots(2, len(tasks), figsize=(6 * len(tasks), 7), squeeze=False)
     styles = {"naive": ":", "ensemble": "-.", "beast": "-", "rtc": "--"}
-    colours = {"beast-act": "C0", "act": "C1", "beast-flow": "C2", "flow": "C3", "beast-d": "C4"}
+    colours = {"beast-act": "C0", "act": "C1", "beast-flow": "C2", "flow": "C3", "beast-d": "C4", "beast-act-uniform": "C5"}
     for j, task in enumerate(tasks):
         for policy in ORDER:
             for strategy in STRATEGIES:
