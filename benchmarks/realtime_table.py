@@ -112,7 +112,7 @@ def plot(data: dict, delays: list[int], path: Path) -> None:
     tasks = [t for t in ("transfer_cube", "insertion") if any(k.startswith(t + "/") for k in data)]
     fig, axes = plt.subplots(2, len(tasks), figsize=(6 * len(tasks), 7), squeeze=False)
     styles = {"naive": ":", "ensemble": "-.", "beast": "-", "rtc": "--"}
-    colours = {"beast-act": "C0", "act": "C1", "beast-flow": "C2", "flow": "C3", "beast-d": "C4", "beast-act-uniform": "C5"}
+    colours = dict(zip(ORDER, ["C0", "C5", "C1", "C2", "C3", "C4"], strict=True))
     for j, task in enumerate(tasks):
         for policy in ORDER:
             for strategy in STRATEGIES:
