@@ -53,10 +53,12 @@ def _plugin_configs() -> list[tuple[str, str, str]]:
     out = []
     for modeling in sorted(PLUGIN.glob("modeling_*.py")):
         tree = ast.parse(modeling.read_text())
-        model_type = next(
+        model_type = next((
             n.value.value for n in ast.walk(tree)
             if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "MODEL_TYPE"
-        )  # fmt: skip
+        ), None)  # fmt: skip
+        if model_type is None:  # pi0_beast: LeRobot's pi0-FAST with BEAST tokens, no core policy to mirror
+            continue
         config_class = next(
             n.value.id for n in ast.walk(tree)
             if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "config_class"
