@@ -49,7 +49,67 @@ class _class_or_instance:
         return functools.partial(self.fn, cls if obj is None else obj)
 
 
-class BeastProcessor:
+class _Processor:
+    """What both processors share: a fitted tokenizer behind FAST's persistence and shape calls."""
+
+    tokenizer_class: type = BeastTokenizer
+
+    def __init__(self, tokenizer: Any) -> None:
+        name = self.tokenizer_class.__name__
+        if not isinstance(tokenizer, self.tokenizer_class):
+            raise TypeError(f"`tokenizer` expected a {name}, got {type(tokenizer).__name__}")
+        if not tokenizer.is_fitted:
+            raise ValueError(f"`tokenizer` expected a fitted {name} ({type(self).__name__}.fit fits one)")
+        self.tokenizer = tokenizer
+
+    @property
+    def vocab_size(self) -> int:
+        return self.tokenizer.vocab_size
+
+    @property
+    def time_horizon(self) -> int:
+        return self.tokenizer.config.seq_len
+
+    @property
+    def action_dim(self) -> int:
+        return self.tokenizer.config.action_dim
+
+    @staticmethod
+    def _chunks(action_chunk: Any) -> np.ndarray:
+        """(B, H, D) float64 from one chunk (H, D) or a batch, NumPy, torch or nested lists."""
+        x = _to_numpy(action_chunk, "action_chunk")
+        if x.ndim == 2:
+            x = x[None]
+        if x.ndim != 3:
+            raise ValueError(f"`action_chunk` expected shape (H, D) or (B, H, D), got {x.shape}")
+        return x
+
+    def save_pretrained(self, save_directory: str | os.PathLike, **kwargs: Any) -> list[str]:
+        """Write what ``AutoProcessor.from_pretrained(dir, trust_remote_code=True)`` needs; return the files."""
+        directory = Path(save_directory)
+        self.tokenizer.save_pretrained(directory)
+        write_processor_files(directory, type(self).__name__)
+        return [str(directory / n) for n in ("tokenizer_config.json", PROCESSOR_CONFIG, REMOTE_MODULE)]
+
+    @classmethod
+    def from_pretrained(cls, pretrained_model_name_or_path: str | os.PathLike, **kwargs: Any) -> Any:
+        """What :meth:`save_pretrained` wrote: a folder or a Hub repo id (transformers' keyword arguments too)."""
+        from beast.hub import resolve_folder
+
+        hub = {k: kwargs[k] for k in ("revision", "cache_dir", "token") if k in kwargs}
+        folder = resolve_folder(pretrained_model_name_or_path, **hub)
+        if not folder.is_dir():
+            raise ValueError(
+                f"`pretrained_model_name_or_path` expected a folder written by save_pretrained, got {folder}"
+            )
+        return cls(cls.tokenizer_class.from_pretrained(folder))
+
+    @classmethod
+    def register_for_auto_class(cls, auto_class: str = "AutoProcessor") -> None:
+        """What ``AutoProcessor`` calls on a remote-code class; the auto map is in ``processor_config.json``."""
+
+
+class BeastProcessor(_Processor):
     """A fitted :class:`~beast.BeastTokenizer` with FAST's processor interface.
 
     Parameters
@@ -69,25 +129,6 @@ class BeastProcessor:
         ``N·D``, the tokens of every chunk.
     """
 
-    def __init__(self, tokenizer: BeastTokenizer) -> None:
-        if not isinstance(tokenizer, BeastTokenizer):
-            raise TypeError(f"`tokenizer` expected a BeastTokenizer, got {type(tokenizer).__name__}")
-        if not tokenizer.is_fitted:
-            raise ValueError("`tokenizer` expected a fitted BeastTokenizer (BeastProcessor.fit fits one)")
-        self.tokenizer = tokenizer
-
-    @property
-    def vocab_size(self) -> int:
-        return self.tokenizer.vocab_size
-
-    @property
-    def time_horizon(self) -> int:
-        return self.tokenizer.config.seq_len
-
-    @property
-    def action_dim(self) -> int:
-        return self.tokenizer.config.action_dim
-
     @property
     def num_tokens(self) -> int:
         return self.tokenizer.num_tokens
@@ -106,13 +147,8 @@ class BeastProcessor:
         Each list has :attr:`num_tokens` ints in ``[0, vocab_size)``. ``init_action`` (D,) or
         (B, D): the last executed action, where the first control point is fixed (BEAST only).
         """
-        x = _to_numpy(action_chunk, "action_chunk")
-        if x.ndim == 2:
-            x = x[None]
-        if x.ndim != 3:
-            raise ValueError(f"`action_chunk` expected shape (H, D) or (B, H, D), got {x.shape}")
         init = None if init_action is None else _to_numpy(init_action, "init_action")
-        return self.tokenizer.encode(x, init_action=init).tolist()
+        return self.tokenizer.encode(self._chunks(action_chunk), init_action=init).tolist()
 
     def decode(
         self,
@@ -232,33 +268,9 @@ class BeastProcessor:
         return self.tokenizer.decode_continuous(_to_numpy(control_points, "control_points"), **kwargs)
 
     # ------------------------------------------------------------------ persistence
-    def save_pretrained(self, save_directory: str | os.PathLike, **kwargs: Any) -> list[str]:
-        """Write what ``AutoProcessor.from_pretrained(dir, trust_remote_code=True)`` needs; return the files."""
-        directory = Path(save_directory)
-        self.tokenizer.save_pretrained(directory)
-        write_processor_files(directory)
-        return [str(directory / n) for n in ("tokenizer_config.json", PROCESSOR_CONFIG, REMOTE_MODULE)]
-
-    @classmethod
-    def from_pretrained(cls, pretrained_model_name_or_path: str | os.PathLike, **kwargs: Any) -> BeastProcessor:
-        """What :meth:`save_pretrained` wrote: a folder or a Hub repo id (transformers' keyword arguments too)."""
-        from beast.hub import resolve_folder
-
-        hub = {k: kwargs[k] for k in ("revision", "cache_dir", "token") if k in kwargs}
-        folder = resolve_folder(pretrained_model_name_or_path, **hub)
-        if not folder.is_dir():
-            raise ValueError(
-                f"`pretrained_model_name_or_path` expected a folder written by save_pretrained, got {folder}"
-            )
-        return cls(BeastTokenizer.from_pretrained(folder))
-
     def push_to_hub(self, repo_id: str, **kwargs: Any) -> str:
         """Upload the processor (and a model card) to the Hub; see :meth:`BeastTokenizer.push_to_hub`."""
         return self.tokenizer.push_to_hub(repo_id, **kwargs)
-
-    @classmethod
-    def register_for_auto_class(cls, auto_class: str = "AutoProcessor") -> None:
-        """What ``AutoProcessor`` calls on a remote-code class; the auto map is in ``processor_config.json``."""
 
 
 def _to_numpy(x: Any, name: str) -> np.ndarray:
@@ -274,7 +286,7 @@ def _to_numpy(x: Any, name: str) -> np.ndarray:
         raise TypeError(f"`{name}` expected an array of numbers, got {type(x).__name__}") from None
 
 
-class FastProcessor:
+class FastProcessor(_Processor):
     """The FAST baseline (a fitted :class:`~beast.baselines.FastTokenizer`, no normalisation) as FAST's processor.
 
     For the same-backbone comparison in code written for the published FAST processor: besides
@@ -287,30 +299,16 @@ class FastProcessor:
     tokenizer must have ``normalize=False``.
     """
 
+    tokenizer_class = FastTokenizer
+
     def __init__(self, tokenizer: FastTokenizer) -> None:
-        if not isinstance(tokenizer, FastTokenizer):
-            raise TypeError(f"`tokenizer` expected a FastTokenizer, got {type(tokenizer).__name__}")
-        if not tokenizer.is_fitted:
-            raise ValueError("`tokenizer` expected a fitted FastTokenizer (FastProcessor.fit fits one)")
+        super().__init__(tokenizer)
         if tokenizer.config.normalize:
             raise ValueError(
                 "`tokenizer` expected normalize=False: FAST's processor takes normalised actions "
                 "(FastProcessor.fit builds one that way)"
             )
-        self.tokenizer = tokenizer
         self._bpe_fast: Any = None
-
-    @property
-    def vocab_size(self) -> int:
-        return self.tokenizer.vocab_size
-
-    @property
-    def time_horizon(self) -> int:
-        return self.tokenizer.config.seq_len
-
-    @property
-    def action_dim(self) -> int:
-        return self.tokenizer.config.action_dim
 
     @property
     def scale(self) -> float:
@@ -340,12 +338,7 @@ class FastProcessor:
 
     def __call__(self, action_chunk: Any) -> list[list[int]]:
         """Tokens of one chunk (H, D) or a batch (B, H, D): a list of B token lists (their lengths vary)."""
-        x = _to_numpy(action_chunk, "action_chunk")
-        if x.ndim == 2:
-            x = x[None]
-        if x.ndim != 3:
-            raise ValueError(f"`action_chunk` expected shape (H, D) or (B, H, D), got {x.shape}")
-        return [t.tolist() for t in self.tokenizer.encode(x)]
+        return [t.tolist() for t in self.tokenizer.encode(self._chunks(action_chunk))]
 
     def decode(
         self,
@@ -399,27 +392,3 @@ class FastProcessor:
         vocab = vocab_size or (base.vocab_size if base else 1024)
         scale = scale or (base.scale if base else 10.0)
         return FastProcessor(FastTokenizer(D, T, vocab, scale=scale, normalize=False).fit(x))
-
-    def save_pretrained(self, save_directory: str | os.PathLike, **kwargs: Any) -> list[str]:
-        """Write what ``AutoProcessor.from_pretrained(dir, trust_remote_code=True)`` needs; return the files."""
-        directory = Path(save_directory)
-        self.tokenizer.save_pretrained(directory)
-        write_processor_files(directory, "FastProcessor")
-        return [str(p) for p in sorted(directory.iterdir()) if p.is_file()]
-
-    @classmethod
-    def from_pretrained(cls, pretrained_model_name_or_path: str | os.PathLike, **kwargs: Any) -> FastProcessor:
-        """What :meth:`save_pretrained` wrote: a folder or a Hub repo id."""
-        from beast.hub import resolve_folder
-
-        hub = {k: kwargs[k] for k in ("revision", "cache_dir", "token") if k in kwargs}
-        folder = resolve_folder(pretrained_model_name_or_path, **hub)
-        if not folder.is_dir():
-            raise ValueError(
-                f"`pretrained_model_name_or_path` expected a folder written by save_pretrained, got {folder}"
-            )
-        return cls(FastTokenizer.from_pretrained(folder))
-
-    @classmethod
-    def register_for_auto_class(cls, auto_class: str = "AutoProcessor") -> None:
-        """What ``AutoProcessor`` calls on a remote-code class; the auto map is in ``processor_config.json``."""
