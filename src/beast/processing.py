@@ -240,14 +240,7 @@ class BeastProcessor(_Processor):
         processor, its settings, with the given ones replaced. The processor it is called on is
         left as it was.
         """
-        base = self_or_cls.tokenizer.config if isinstance(self_or_cls, BeastProcessor) else None
-        x = _to_numpy(action_data, "action_data")
-        T = time_horizon or (x.shape[1] if x.ndim == 3 else None) or (base.seq_len if base else None)
-        if T is None:
-            raise ValueError("`time_horizon` is required to fit on consecutive actions (S, D)")
-        D = action_dim or x.shape[-1]
-        if D != x.shape[-1]:
-            raise ValueError(f"`action_dim` expected {x.shape[-1]} (the data's last axis), got {D}")
+        base, x, T, D = _fit_input(self_or_cls, BeastProcessor, action_data, time_horizon, action_dim)
         defaults = {"num_basis": 10, "degree": 4, "gripper_dims": (), "vocab_size": 256}
         if base is not None:
             defaults = {k: getattr(base, k) for k in defaults}
@@ -271,6 +264,21 @@ class BeastProcessor(_Processor):
     def push_to_hub(self, repo_id: str, **kwargs: Any) -> str:
         """Upload the processor (and a model card) to the Hub; see :meth:`BeastTokenizer.push_to_hub`."""
         return self.tokenizer.push_to_hub(repo_id, **kwargs)
+
+
+def _fit_input(
+    self_or_cls: Any, cls: type, action_data: Any, time_horizon: int | None, action_dim: int | None
+) -> tuple[Any, np.ndarray, int, int]:
+    """(config of the processor fit is called on or None, data, T, D) for ``fit``."""
+    base = self_or_cls.tokenizer.config if isinstance(self_or_cls, cls) else None
+    x = _to_numpy(action_data, "action_data")
+    T = time_horizon or (x.shape[1] if x.ndim == 3 else None) or (base.seq_len if base else None)
+    if T is None:
+        raise ValueError("`time_horizon` is required to fit on consecutive actions (S, D)")
+    D = action_dim or x.shape[-1]
+    if D != x.shape[-1]:
+        raise ValueError(f"`action_dim` expected {x.shape[-1]} (the data's last axis), got {D}")
+    return base, x, T, D
 
 
 def _to_numpy(x: Any, name: str) -> np.ndarray:
@@ -381,14 +389,7 @@ class FastProcessor(_Processor):
 
         Defaults: FAST's (vocabulary 1024, scale 10), or those of the processor it is called on.
         """
-        base = self_or_cls.tokenizer.config if isinstance(self_or_cls, FastProcessor) else None
-        x = _to_numpy(action_data, "action_data")
-        T = time_horizon or (x.shape[1] if x.ndim == 3 else None) or (base.seq_len if base else None)
-        if T is None:
-            raise ValueError("`time_horizon` is required to fit on consecutive actions (S, D)")
-        D = action_dim or x.shape[-1]
-        if D != x.shape[-1]:
-            raise ValueError(f"`action_dim` expected {x.shape[-1]} (the data's last axis), got {D}")
+        base, x, T, D = _fit_input(self_or_cls, FastProcessor, action_data, time_horizon, action_dim)
         vocab = vocab_size or (base.vocab_size if base else 1024)
         scale = scale or (base.scale if base else 10.0)
         return FastProcessor(FastTokenizer(D, T, vocab, scale=scale, normalize=False).fit(x))
