@@ -128,3 +128,12 @@ def test_command_line_records_trains_and_evaluates(tmp_path):
     result = run.invoke(app, args)
     assert result.exit_code == 0, result.output
     assert json.loads((tmp_path / "ev2" / "eval.json").read_text())["per_episode"][0]["steps"] >= 1
+    # inference that takes time, on Meta-World's control rate too; BEAST's correction on delta actions
+    for strategy in ("beast", "rtc"):
+        args = ["eval", "--checkpoint", str(tmp_path / "run"), "--task", "metaworld/reach-v3", "--episodes", "1",
+                "--steps-per-replan", "5", "--inference-delay", "2", "--strategy", strategy,
+                "--out", str(tmp_path / f"ev_{strategy}")]  # fmt: skip
+        result = run.invoke(app, args)
+        assert result.exit_code == 0, result.output
+        ev = json.loads((tmp_path / f"ev_{strategy}" / "eval.json").read_text())
+        assert ev["protocol"]["inference_delay"] == 2 and ev["per_episode"][0]["steps"] >= 1
