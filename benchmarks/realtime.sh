@@ -3,6 +3,7 @@
 # inference delay D for every strategy that applies to a policy (docs/results/realtime.md).
 #   [SEEDS="0 1"] [DELAYS="0 2 5 10 20"] [EPISODES=50] [EVAL_SEED=50000] [REPLAN=50] \
 #     bash benchmarks/realtime.sh TASK POLICY [POLICY ...]      # TASK: insertion or transfer_cube
+# POLICY: a registered policy, or beast-act-uniform (BEAST-ACT with the paper's uniform loss weight, tail_weight=1.0).
 # Trains RUNS/TASK_POLICY_sSEED when it is missing (beast train ... train.seed=SEED, one thread; an interrupted run
 # resumes), then evaluates it with `beast eval --inference-delay D --strategy S --steps-per-replan REPLAN` on
 # EPISODES episodes from EVAL_SEED (50000-50049 by default: no table, no demonstration, no earlier study used them)
@@ -38,15 +39,17 @@ for policy in "$@"; do
   strategies="naive ensemble"
   case $policy in beast-*) strategies="$strategies beast" ;; esac
   case $policy in flow|beast-flow) strategies="$strategies rtc" ;; esac
+  train_as=$policy extra=()
+  [ "$policy" = beast-act-uniform ] && train_as=beast-act extra=(policy.tail_weight=1.0)
   for seed in $SEEDS; do
     name=${task}_${policy}_s$seed
     run=$RUNS/$name
     if [ ! -d "$run/checkpoints/step_0003000" ]; then  # not trained (or interrupted)
       if [ -f "$run/config.json" ]; then
-        "$BEAST" train --policy "$policy" --data "$DATA" --out "$run" --resume --steps 3000 > "$run.train.log" 2>&1
+        "$BEAST" train --policy "$train_as" --data "$DATA" --out "$run" --resume --steps 3000 > "$run.train.log" 2>&1
       else
-        "$BEAST" train --policy "$policy" --data "$DATA" --out "$run" --preset cpu --steps 3000 \
-          train.num_threads=1 train.seed="$seed" > "$run.train.log" 2>&1
+        "$BEAST" train --policy "$train_as" --data "$DATA" --out "$run" --preset cpu --steps 3000 \
+          train.num_threads=1 train.seed="$seed" "${extra[@]}" > "$run.train.log" 2>&1
       fi
     fi
     if [ "$HEADLINE" = 1 ]; then
