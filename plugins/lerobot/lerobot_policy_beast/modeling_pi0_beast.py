@@ -129,15 +129,11 @@ class PI0BeastPolicy(PI0FastPolicy):
         self._served: Tensor | None = None  # the last action select_action returned
 
     def supports_rtc(self) -> bool:
-        """Real-time chunking's arguments are not accepted yet."""
-        return False
+        """True: real-time chunking's leftover is continued by BEAST's correction (:meth:`predict_action_chunk`)."""
+        return True
 
     def _check_kwargs(self, kwargs: dict[str, Any]) -> None:
-        rtc = sorted(k for k in ("inference_delay", "prev_chunk_left_over", "execution_horizon") if k in kwargs)
-        if any(kwargs.get(k) is not None for k in rtc):
-            raise ValueError(f"pi0_beast does not support real-time chunking yet (got {rtc}); "
-                             "use --inference.type=sync")  # fmt: skip
-        unknown = sorted(set(kwargs) - {"noise", "temperature", *rtc})
+        unknown = sorted(set(kwargs) - {"noise", "temperature", "execution_horizon"})
         if unknown:
             raise TypeError(f"pi0_beast got unexpected keyword arguments {unknown}")
 
@@ -212,21 +208,47 @@ class PI0BeastPolicy(PI0FastPolicy):
         return start_from_state(self._start_map, self._pose_index, batch[OBS_STATE].float())
 
     @torch.no_grad()
-    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
+    def predict_action_chunk(
+        self,
+        batch: dict[str, Tensor],
+        inference_delay: int = 0,
+        prev_chunk_left_over: Tensor | None = None,
+        **kwargs: Any,
+    ) -> Tensor:
         """Standardised action chunks (B, chunk_size, D), each continuing from the last executed action.
 
         The previous chunk's action at ``n_action_steps - 1`` (what LeRobot's chunk runners and
-        :meth:`select_action` execute of it), or the start action after :meth:`reset`. ``kwargs``:
-        ``temperature`` (default the config's), ``noise`` (unused); real-time chunking's are refused.
+        :meth:`select_action` execute of it), or the start action after :meth:`reset`. With
+        real-time chunking (``prev_chunk_left_over`` (H, D) or (B, H, D), the first
+        ``inference_delay`` of which run while this chunk is computed) the chunk starts from the
+        leftover and passes through its ``inference_delay``-th action with its velocity (BEAST's
+        correction, :meth:`beast.BeastTokenizer.continue_actions`). ``kwargs``: ``temperature``
+        (default the config's), ``noise`` (unused), ``execution_horizon`` (the leftover is used as given).
         """
         self._check_kwargs(kwargs)
         self.eval()
         ids, ok = self._action_ids(batch, kwargs.get("temperature") or self.config.temperature)
         start = self._start(batch)
         init = self._last_action if self._last_action is not None and len(self._last_action) == len(start) else start
+        leftover = None
+        if prev_chunk_left_over is not None and prev_chunk_left_over.numel():
+            leftover = prev_chunk_left_over.to(start.device, torch.float64)
+            leftover = leftover.expand(len(start), -1, -1) if leftover.dim() == 2 else leftover
+            if not 0 <= int(inference_delay) < min(leftover.shape[1], self.config.chunk_size):
+                raise ValueError(f"`inference_delay` expected in [0, {min(leftover.shape[1], self.config.chunk_size)})"
+                                 f" (the leftover has {leftover.shape[1]} actions), got {inference_delay}")  # fmt: skip
+            init = leftover[:, 0]
         tokens = (self._id_top - ids).cpu().numpy()  # BEAST tokens, as ActionTokenizerProcessorStep mapped them
         init_np = init.double().cpu().numpy()
         actions, valid = self.action_tokenizer.decode(tokens, init_action=init_np, return_valid=True)
+        d = int(inference_delay) if leftover is not None else 0
+        if d >= 1:  # C0 (and C1 from two committed actions) at the switch
+            last = leftover[:, d - 1].cpu().numpy()
+            # velocity per control step over a chunk of chunk_size steps: the control rate cancels out
+            velocity = last - leftover[:, d - 2].cpu().numpy() if d >= 2 else None
+            actions = self.action_tokenizer.tokenizer.continue_actions(
+                actions, last, init_velocity=velocity, init_step=d, duration=float(self.config.chunk_size)
+            )
         chunk = torch.as_tensor(actions, dtype=torch.float32, device=start.device)
         bad = ~(torch.as_tensor(valid, device=ok.device) & ok)
         if bool(bad.any()):  # a sequence that is not a BEAST chunk: hold still for this chunk

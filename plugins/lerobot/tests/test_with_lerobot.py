@@ -514,7 +514,14 @@ def test_pi0_beast_trains_on_beast_tokens_and_chunks_continue_from_the_last_exec
     policy.reset()
     served = torch.stack([policy.select_action(obs) for _ in range(8)], dim=1)
     torch.testing.assert_close(served, torch.cat([first[:, :4], second[:, :4]], dim=1))
+    # real-time chunking: the chunk passes through the leftover's last committed action (C0 at step d)
+    leftover = first[0, 2:]
+    rtc = policy.predict_action_chunk(obs, inference_delay=3, prev_chunk_left_over=leftover)
+    torch.testing.assert_close(rtc[0, 2, :], leftover[2], atol=1e-4, rtol=0)
+    assert policy.supports_rtc()
     # a sequence that is not a BEAST chunk is never executed: the robot holds the last action
+    policy.reset()
+    first, second = policy.predict_action_chunk(obs), policy.predict_action_chunk(obs)
     policy._action_ids = lambda batch, temperature: (fixed, torch.zeros(1, dtype=torch.bool))
     held = policy.predict_action_chunk(obs)
     torch.testing.assert_close(held[0], second[0, 3].expand(10, -1))
