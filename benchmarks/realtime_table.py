@@ -68,39 +68,46 @@ def headline(results: dict) -> tuple[list[str], dict]:
 
 
 def sweep(results: dict) -> tuple[list[str], dict, list[int]]:
+    """Two Markdown tables (success with the pooled interval; jump at the switch beside the step), and the numbers."""
     cells: dict[tuple[str, str, str, int], list[dict]] = defaultdict(list)
     for (task, policy, _seed, label), ev in results.items():
         m = re.fullmatch(r"d(\d+)_(\w+)", label)
         if m:
             cells[(task, policy, m.group(2), int(m.group(1)))].append(ev)
     delays = sorted({d for (_, _, _, d) in cells})
-    lines = [f"| task | policy | strategy | {' | '.join(f'D = {d}' for d in delays)} |",
-             "|---|---|---|" + "---|" * len(delays)]  # fmt: skip
+    columns = " | ".join(f"D = {d}" for d in delays)
+    success = [f"| task | policy (seeds) | strategy | {columns} |", "|---|---|---|" + "---|" * len(delays)]
+    jumps = [f"| task | policy (seeds) | strategy | {columns} | step |", "|---|---|---|" + "---|" * (len(delays) + 1)]
     out = {}
     for task in ("transfer_cube", "insertion"):
         for policy in ORDER:
             for strategy in STRATEGIES:
-                row = []
+                row_s, row_j, steps, seeds = [], [], [], set()
                 for d in delays:
                     evals = cells.get((task, policy, strategy, d))
                     if not evals:
-                        row.append("–")
+                        row_s.append("–")
+                        row_j.append("–")
                         continue
                     mean, low, high, n = pooled(evals)
                     jump = float(np.mean([e["boundary_jump"] for e in evals]))
                     step = float(np.mean([e["step_change"] for e in evals]))
-                    jerk = float(np.mean([e["mean_squared_jerk"] for e in evals]))
-                    seeds = "" if len(evals) > 1 else " [1 seed]"
-                    row.append(f"{mean:.0%} ({low:.0%}–{high:.0%}); jump {1e3 * jump:.1f}, step {1e3 * step:.1f} mrad"
-                               f"{seeds}")  # fmt: skip
+                    seeds.add(len(evals))
+                    steps.append(step)
+                    row_s.append(f"{mean:.0%} ({low:.0%}–{high:.0%})")
+                    row_j.append(f"{1e3 * jump:.1f}")
                     out[f"{task}/{policy}/{strategy}/{d}"] = {
                         "success": mean, "pooled_ci": [low, high], "episodes": n, "seeds": len(evals),
-                        "boundary_jump": jump, "step_change": step, "mean_squared_jerk": jerk,
+                        "boundary_jump": jump, "step_change": step,
+                        "mean_squared_jerk": float(np.mean([e["mean_squared_jerk"] for e in evals])),
                         "latency_ms": float(np.mean([e["policy_latency_ms"] for e in evals])),
                     }  # fmt: skip
-                if any(c != "–" for c in row):
-                    lines.append(f"| {task} | {NAMES[policy]} | {strategy} | {' | '.join(row)} |")
-    return lines, out, delays
+                if steps:
+                    who = f"{NAMES[policy]} ({'/'.join(str(k) for k in sorted(seeds))})"
+                    success.append(f"| {task} | {who} | {strategy} | {' | '.join(row_s)} |")
+                    jumps.append(f"| {task} | {who} | {strategy} | {' | '.join(row_j)} | {1e3 * np.mean(steps):.1f} |")
+    caption = "Jump at the switch (mrad; `step`: between any two consecutive actions):"
+    return [*success, "", caption, "", *jumps], out, delays
 
 
 def plot(data: dict, delays: list[int], path: Path) -> None:
