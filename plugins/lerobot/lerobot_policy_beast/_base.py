@@ -166,6 +166,29 @@ def start_action_map(space: ActionSpace, dataset_stats: dict[str, Any], state_di
     return torch.as_tensor(np.stack([scale, offset]), dtype=torch.float32)
 
 
+def leftover_batch(leftover: Tensor, inference_delay: int, batch_size: int, chunk_size: int) -> Tensor:
+    """LeRobot's ``prev_chunk_left_over`` (H, D) or (B, H, D) as (B, H, D) float64, ``inference_delay`` checked."""
+    out = leftover.to(torch.float64)
+    out = out.expand(batch_size, -1, -1) if out.dim() == 2 else out
+    if not 0 <= int(inference_delay) < min(out.shape[1], chunk_size):
+        raise ValueError(f"`inference_delay` expected in [0, {min(out.shape[1], chunk_size)}) (the leftover has "
+                         f"{out.shape[1]} actions), got {inference_delay}")  # fmt: skip
+    return out
+
+
+def continue_leftover(tokenizer: Any, chunks: Any, leftover: Tensor, delay: int) -> Any:
+    """``chunks`` (B, T, D) made to pass the leftover's last committed action (C0) and its velocity (C1, from two)."""
+    if delay < 1:
+        return chunks
+    as_numpy = not isinstance(chunks, Tensor)
+    last = leftover[:, delay - 1]
+    velocity = last - leftover[:, delay - 2] if delay >= 2 else None  # per control step: the rate cancels out
+    if as_numpy:
+        last, velocity = last.cpu().numpy(), None if velocity is None else velocity.cpu().numpy()
+    T = chunks.shape[1]
+    return tokenizer.continue_actions(chunks, last, init_velocity=velocity, init_step=delay, duration=float(T))
+
+
 def start_from_state(state_to_action: Tensor, pose_index: list[int] | None, qpos: Tensor) -> Tensor:
     """(B, D) the standardised start action from the standardised ``qpos`` (B, J) (:func:`start_action_map`)."""
     scale, offset = state_to_action.to(qpos.device, qpos.dtype)
@@ -326,23 +349,9 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
             chunks = self.executor.predict_chunks(ours)
             self.executor.commit(chunks[:, : self.config.n_action_steps])
             return chunks.to(torch.float32)
-        leftover = prev_chunk_left_over.to(ours["qpos"].device, torch.float64)
-        leftover = leftover.expand(len(ours["qpos"]), -1, -1) if leftover.dim() == 2 else leftover
-        d = int(inference_delay)
-        if not 0 <= d < min(leftover.shape[1], self.config.chunk_size):
-            raise ValueError(
-                f"`inference_delay` expected in [0, {min(leftover.shape[1], self.config.chunk_size)}) (the leftover "
-                f"has {leftover.shape[1]} actions), got {inference_delay}"
-            )
+        leftover = leftover_batch(prev_chunk_left_over, inference_delay, len(ours["qpos"]), self.config.chunk_size)
         chunks, valid = self.model.predict_action_chunk(ours, init_action=leftover[:, 0].float(), return_valid=True)
-        chunks = chunks.to(torch.float64)
-        if d >= 1:
-            cfg = self.model.config
-            last, before = leftover[:, d - 1], leftover[:, d - 2] if d >= 2 else leftover[:, 0]
-            velocity = (last - before) * cfg.control_hz if d >= 2 else None
-            chunks = self.model.tokenizer.continue_actions(
-                chunks, last, init_velocity=velocity, init_step=d, duration=cfg.chunk_size / cfg.control_hz
-            )
+        chunks = continue_leftover(self.model.tokenizer, chunks.to(torch.float64), leftover, int(inference_delay))
         chunks[~valid] = leftover[~valid, :1].expand(-1, chunks.shape[1], -1)  # never executed: hold
         return chunks.to(torch.float32)
 

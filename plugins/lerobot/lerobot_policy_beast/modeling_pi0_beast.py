@@ -39,7 +39,14 @@ from transformers import AutoTokenizer
 
 from beast import BeastTokenizer
 from beast.processing import BeastProcessor
-from lerobot_policy_beast._base import dataset_action_space, fit_on_dataset, start_action_map, start_from_state
+from lerobot_policy_beast._base import (
+    continue_leftover,
+    dataset_action_space,
+    fit_on_dataset,
+    leftover_batch,
+    start_action_map,
+    start_from_state,
+)
 from lerobot_policy_beast.configuration_pi0_beast import PI0BeastConfig
 
 __all__ = ["PI0BeastPolicy", "beast_processor"]
@@ -232,23 +239,14 @@ class PI0BeastPolicy(PI0FastPolicy):
         init = self._last_action if self._last_action is not None and len(self._last_action) == len(start) else start
         leftover = None
         if prev_chunk_left_over is not None and prev_chunk_left_over.numel():
-            leftover = prev_chunk_left_over.to(start.device, torch.float64)
-            leftover = leftover.expand(len(start), -1, -1) if leftover.dim() == 2 else leftover
-            if not 0 <= int(inference_delay) < min(leftover.shape[1], self.config.chunk_size):
-                raise ValueError(f"`inference_delay` expected in [0, {min(leftover.shape[1], self.config.chunk_size)})"
-                                 f" (the leftover has {leftover.shape[1]} actions), got {inference_delay}")  # fmt: skip
+            leftover = leftover_batch(prev_chunk_left_over.to(start.device), inference_delay, len(start),
+                                      self.config.chunk_size)  # fmt: skip
             init = leftover[:, 0]
         tokens = (self._id_top - ids).cpu().numpy()  # BEAST tokens, as ActionTokenizerProcessorStep mapped them
         init_np = init.double().cpu().numpy()
         actions, valid = self.action_tokenizer.decode(tokens, init_action=init_np, return_valid=True)
-        d = int(inference_delay) if leftover is not None else 0
-        if d >= 1:  # C0 (and C1 from two committed actions) at the switch
-            last = leftover[:, d - 1].cpu().numpy()
-            # velocity per control step over a chunk of chunk_size steps: the control rate cancels out
-            velocity = last - leftover[:, d - 2].cpu().numpy() if d >= 2 else None
-            actions = self.action_tokenizer.tokenizer.continue_actions(
-                actions, last, init_velocity=velocity, init_step=d, duration=float(self.config.chunk_size)
-            )
+        if leftover is not None:  # C0 (and C1 from two committed actions) at the switch
+            actions = continue_leftover(self.action_tokenizer.tokenizer, actions, leftover, int(inference_delay))
         chunk = torch.as_tensor(actions, dtype=torch.float32, device=start.device)
         bad = ~(torch.as_tensor(valid, device=ok.device) & ok)
         if bool(bad.any()):  # a sequence that is not a BEAST chunk: hold still for this chunk
