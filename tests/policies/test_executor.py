@@ -200,7 +200,7 @@ def test_a_delayed_chunk_is_requested_early_and_the_committed_actions_come_from_
     np.testing.assert_array_equal(actions[4:8], 2 + 100 + np.arange(3, 7))  # init = action of step 1 (2)
     np.testing.assert_array_equal(actions[8:12], actions[5] + 200 + np.arange(3, 7))
     assert ex.switch_steps == [4, 8] and len(ex.request_seconds) == 4
-    assert [ex.wants_observation() for _ in range(1)] == [False]  # step 12: the next request is at 14
+    assert not ex.wants_observation()  # step 12: the next request is at 14
     # no delay: replanning every 4 steps, as predict_chunk does
     plain = _Recorder(chunk_size=10)
     ex0 = ChunkExecutor(plain, replan_every=4, strategy="ensemble", ensemble_coeff=0.0)

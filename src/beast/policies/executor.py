@@ -227,13 +227,7 @@ class ChunkExecutor:
         else:
             T = chunk.shape[1]
             self._history.append((self._t, chunk))
-            while self._history and self._history[0][0] + T <= self._t:
-                self._history.popleft()
-            preds = torch.stack([c[:, self._t - start] for start, c in self._history])  # (K, B, D), oldest first
-            weights = torch.exp(
-                -self.temporal_ensemble_coeff * torch.arange(len(preds), dtype=torch.float64, device=preds.device)
-            )
-            out = ((weights[:, None, None] * preds).sum(0) / weights.sum())[:, None]
+            out = _ensemble(self._history, self._t, T, self.temporal_ensemble_coeff)[:, None]
         self.commit(out)
         return out
 
@@ -299,11 +293,7 @@ class ChunkExecutor:
         action = chunk[:, t - origin]
         if self.strategy == "ensemble":
             T = chunk.shape[1]
-            while self._arrived and t - self._arrived[0][0] >= T:
-                self._arrived.popleft()
-            preds = torch.stack([c[:, t - o] for o, c in self._arrived])  # (K, B, D), oldest first
-            weights = torch.exp(-self.ensemble_coeff * torch.arange(len(preds), dtype=preds.dtype, device=preds.device))
-            action = (weights[:, None, None] * preds).sum(0) / weights.sum()
+            action = _ensemble(self._arrived, t, T, self.ensemble_coeff)
         self._t += 1
         self._previous, self.last_action = self.last_action, action
         return action
@@ -347,3 +337,14 @@ class ChunkExecutor:
     def select_action(self, obs: dict[str, Any]) -> np.ndarray:
         """One action (D,) for this control step, replanning when the current chunk is used up."""
         return self.select_action_batch(self._batch(obs))[0].cpu().numpy()
+
+
+def _ensemble(chunks: deque[tuple[int, torch.Tensor]], t: int, horizon: int, coeff: float) -> torch.Tensor:
+    """ACT's temporal ensembling at step ``t``: (B, D), the mean of every chunk's prediction for ``t``, weighted
+    ``exp(-coeff * i)`` with ``i = 0`` the oldest; ``chunks`` holds (origin step, (B, T, D)), oldest first, and loses
+    those that no longer cover ``t``."""
+    while chunks and t - chunks[0][0] >= horizon:
+        chunks.popleft()
+    preds = torch.stack([c[:, t - origin] for origin, c in chunks])  # (K, B, D), oldest first
+    weights = torch.exp(-coeff * torch.arange(len(preds), dtype=preds.dtype, device=preds.device))
+    return (weights[:, None, None] * preds).sum(0) / weights.sum()
