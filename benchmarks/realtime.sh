@@ -3,7 +3,8 @@
 # inference delay D for every strategy that applies to a policy (docs/results/realtime.md).
 #   [SEEDS="0 1"] [DELAYS="0 2 5 10 20"] [EPISODES=50] [EVAL_SEED=50000] [REPLAN=50] \
 #     bash benchmarks/realtime.sh TASK POLICY [POLICY ...]      # TASK: insertion or transfer_cube
-# POLICY: a registered policy, or beast-act-uniform (BEAST-ACT with the paper's uniform loss weight, tail_weight=1.0).
+# POLICY: a registered policy, beast-act-uniform (BEAST-ACT with the paper's uniform loss weight, tail_weight=1.0) or
+# beast-act-delay (BEAST-ACT trained for inference delays up to 20 steps, policy.max_delay=20: it reads the committed actions).
 # Trains RUNS/TASK_POLICY_sSEED when it is missing (beast train ... train.seed=SEED, one thread; an interrupted run
 # resumes), then evaluates it with `beast eval --inference-delay D --strategy S --steps-per-replan REPLAN` on
 # EPISODES episodes from EVAL_SEED (50000-50049 by default: no table, no demonstration, no earlier study used them)
@@ -41,6 +42,7 @@ for policy in "$@"; do
   case $policy in flow|beast-flow) strategies="$strategies rtc" ;; esac
   train_as=$policy extra=()
   [ "$policy" = beast-act-uniform ] && train_as=beast-act extra=(policy.tail_weight=1.0)
+  [ "$policy" = beast-act-delay ] && train_as=beast-act extra=(policy.max_delay=20)
   for seed in $SEEDS; do
     name=${task}_${policy}_s$seed
     run=$RUNS/$name

@@ -24,8 +24,9 @@ import numpy as np
 from beast.envs.benchmark import wilson_interval
 
 NAMES = {"act": "ACT", "beast-act": "BEAST-ACT", "flow": "Flow", "beast-flow": "BEAST-Flow", "beast-d": "BEAST-D",
-         "beast-act-uniform": "BEAST-ACT, uniform loss weight (paper)"}  # fmt: skip
-ORDER = ["beast-act", "beast-act-uniform", "act", "beast-flow", "flow", "beast-d"]
+         "beast-act-uniform": "BEAST-ACT, uniform loss weight (paper)",
+         "beast-act-delay": "BEAST-ACT trained for delay"}  # fmt: skip
+ORDER = ["beast-act", "beast-act-uniform", "beast-act-delay", "act", "beast-flow", "flow", "beast-d"]
 STRATEGIES = ["naive", "ensemble", "beast", "rtc"]
 
 
@@ -119,7 +120,7 @@ def plot(data: dict, delays: list[int], path: Path) -> None:
     tasks = [t for t in ("transfer_cube", "insertion") if any(k.startswith(t + "/") for k in data)]
     fig, axes = plt.subplots(2, len(tasks), figsize=(6 * len(tasks), 7), squeeze=False)
     styles = {"naive": ":", "ensemble": "-.", "beast": "-", "rtc": "--"}
-    colours = dict(zip(ORDER, ["C0", "C5", "C1", "C2", "C3", "C4"], strict=True))
+    colours = dict(zip(ORDER, ["C0", "C5", "C6", "C1", "C2", "C3", "C4"], strict=True))
     for j, task in enumerate(tasks):
         for policy in ORDER:
             for strategy in STRATEGIES:

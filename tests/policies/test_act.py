@@ -207,3 +207,32 @@ def test_beast_act_velocity_continuity(demos_h5):
     torch.testing.assert_close(
         chunk, tok.decode_continuous(ctrl, init_action=init, init_velocity=velocity, duration=duration)
     )
+
+
+@pytest.mark.parametrize("policy", ["act", "beast-act"])
+def test_training_for_delay_reads_the_committed_actions_and_masks_the_rest(policy, demos_h5):
+    extra = {"num_basis": 6} if policy == "beast-act" else {}
+    model, ds = _make(policy, demos_h5, max_delay=4, **extra)
+    batch = ds.batch(np.arange(0, len(ds), 7))
+    torch.manual_seed(0)
+    loss, _ = model(batch)
+    loss.backward()
+    assert float(model.committed_proj.weight.grad.abs().sum()) > 0  # the committed tokens take part in training
+    model.eval()
+    b = {k: v[:2] for k, v in batch.items()}
+    z = torch.zeros(2, model.config.latent_dim)
+    actions = b["action"][:, :4]
+    garbage = actions.clone()
+    garbage[:, 2:] += 5.0
+    steps = torch.tensor([2, 2])
+    with torch.no_grad():  # tokens past each sample's delay are masked: what they hold does not matter
+        torch.testing.assert_close(model._decode(b, z, (actions, steps)), model._decode(b, z, (garbage, steps)))
+        none = model.predict_action_chunk(b)
+        torch.testing.assert_close(model.predict_action_chunk(b, committed=actions[:, :0]), none)
+        assert not torch.allclose(model.predict_action_chunk(b, committed=actions[:, :3]), none)
+    with pytest.raises(ValueError, match=r"`committed` expected at most max_delay = 4"):
+        model.predict_action_chunk(b, committed=b["action"][:, :5])
+    with pytest.raises(ValueError, match=r"`committed` expected shape \(2, d, 14\)"):
+        model.predict_action_chunk(b, committed=actions[:1])
+    with pytest.raises(ValueError, match="max_delay"):
+        ACTConfig(chunk_size=10, max_delay=10)

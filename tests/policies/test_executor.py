@@ -278,3 +278,20 @@ def test_asynchronous_execution_checks_its_settings(tokenizer):
         ChunkExecutor(model, temporal_ensemble_coeff=0.01, strategy="ensemble")
     with pytest.raises(ValueError, match="call select_action"):
         ChunkExecutor(model, replan_every=4, inference_delay=2).predict_chunk(_obs())
+
+
+def test_a_policy_trained_for_delay_is_given_the_committed_actions():
+    class Trained(_Recorder):
+        def predict_action_chunk(self, batch, init_action=None, *, committed=None, return_valid=False):
+            self.committed.append(committed)
+            return super().predict_action_chunk(batch, init_action, return_valid=return_valid)
+
+    model = Trained(chunk_size=10)
+    model.config.max_delay, model.committed = 3, []
+    ex = ChunkExecutor(model, replan_every=4, inference_delay=2)
+    actions = _run(ex, 8)[:, 0]
+    assert model.committed[0] is None  # the first chunk is waited for: nothing committed
+    np.testing.assert_array_equal(model.committed[1][0, :, 0], [3, 4])  # steps 2 and 3 of chunk 0: 3, 4
+    np.testing.assert_array_equal(model.committed[1][0, :, 0], actions[2:4])  # what ran while it was computed
+    with pytest.raises(ValueError, match=r"`inference_delay` expected <= the policy's max_delay = 3"):
+        ChunkExecutor(model, replan_every=8, inference_delay=4)

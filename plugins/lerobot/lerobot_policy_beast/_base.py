@@ -339,7 +339,8 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
         (``prev_chunk_left_over`` (H, D) or (B, H, D): the previous chunk's actions from this
         observation on, of which the first ``inference_delay`` run while this one is computed) the
         chunk starts from the leftover's first action and is corrected to pass through its
-        ``inference_delay``-th with its velocity (C0 and C1 at the switch). ``kwargs``: ``noise``
+        ``inference_delay``-th with its velocity (C0 and C1 at the switch); a network trained for
+        delay (BEAST-ACT's ``max_delay``) also reads those committed actions. ``kwargs``: ``noise``
         (unused), ``execution_horizon`` (LeRobot's; the leftover is used as given).
         """
         self._check_kwargs(kwargs)
@@ -350,7 +351,12 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
             self.executor.commit(chunks[:, : self.config.n_action_steps])
             return chunks.to(torch.float32)
         leftover = leftover_batch(prev_chunk_left_over, inference_delay, len(ours["qpos"]), self.config.chunk_size)
-        chunks, valid = self.model.predict_action_chunk(ours, init_action=leftover[:, 0].float(), return_valid=True)
+        extra = {}
+        if getattr(self.model.config, "max_delay", 0):  # trained for delay: it reads the committed actions
+            extra["committed"] = leftover[:, : int(inference_delay)].float()
+        chunks, valid = self.model.predict_action_chunk(
+            ours, init_action=leftover[:, 0].float(), return_valid=True, **extra
+        )
         chunks = continue_leftover(self.model.tokenizer, chunks.to(torch.float64), leftover, int(inference_delay))
         chunks[~valid] = leftover[~valid, :1].expand(-1, chunks.shape[1], -1)  # never executed: hold
         return chunks.to(torch.float32)

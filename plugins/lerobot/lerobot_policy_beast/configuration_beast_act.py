@@ -22,7 +22,9 @@ class BeastACTConfig(BeastLeRobotConfig):
     ``num_basis`` control points per DoF of a degree-``degree`` B-spline, ``gripper_dims`` binary
     grippers, the transformer sizes, the CVAE (``use_vae``, ``latent_dim``, ``kl_weight``) and
     ``beast_loss`` (``"actions"``, ``"control_points"`` or ``"both"``), ``beast_loss_units``
-    (``"tokenizer"`` or ``"std"``) and ``tail_weight`` (the loss weight at the chunk's end).
+    (``"tokenizer"`` or ``"std"``) and ``tail_weight`` (the loss weight at the chunk's end);
+    ``max_delay`` (0: off) trains for inference delays up to that many steps, the network reading
+    the committed actions (real-time chunking passes the leftover's first ``inference_delay``).
     """
 
     beast_loss: str = "actions"
@@ -39,10 +41,11 @@ class BeastACTConfig(BeastLeRobotConfig):
     latent_dim: int = 32
     kl_weight: float = 10.0
     dropout: float = 0.1
+    max_delay: int = 0
     optimizer_lr: float = 1e-5
     optimizer_lr_backbone: float = 1e-5
 
     MODEL_FIELDS = (*BeastLeRobotConfig.MODEL_FIELDS, "beast_loss", "beast_loss_units", "tail_weight",
                     "hidden_dim", "n_heads", "dim_feedforward",
                     "n_encoder_layers", "n_decoder_layers", "n_vae_encoder_layers", "pre_norm", "use_vae",
-                    "latent_dim", "kl_weight", "dropout")  # fmt: skip
+                    "latent_dim", "kl_weight", "dropout", "max_delay")  # fmt: skip

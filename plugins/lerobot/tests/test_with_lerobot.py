@@ -337,6 +337,15 @@ def test_predict_action_chunk_continues_the_chunk_it_returned_as_select_action_d
     np.testing.assert_allclose(velocity[joints], ((leftover[2] - leftover[1]) * hz).numpy()[joints], atol=1e-3)
     with pytest.raises(ValueError, match="`inference_delay` expected in"):
         policy.predict_action_chunk(batch, inference_delay=7, prev_chunk_left_over=leftover)
+    # trained for delay: the network reads the leftover's committed actions
+    config.max_delay = 3
+    trained = make_policy(config, ds_meta=ds.meta)
+    assert trained.model.config.max_delay == 3
+    seen = []
+    original = trained.model.predict_action_chunk
+    trained.model.predict_action_chunk = lambda *a, **k: seen.append(k.get("committed")) or original(*a, **k)
+    trained.predict_action_chunk(batch, inference_delay=2, prev_chunk_left_over=leftover)
+    torch.testing.assert_close(seen[0][0], leftover[:2])
     if LEROBOT_07:  # the default chunk contract, and the queue LeRobot's drop/count look at
         from lerobot.inference.rtc import supports_rtc_inference
 

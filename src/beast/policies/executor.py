@@ -77,7 +77,9 @@ class ChunkExecutor:
         it continues the committed actions exactly, position and velocity at the switch, by the
         least change to its control points (:meth:`~beast.BeastTokenizer.continue_actions`);
         ``rtc`` (Flow, BEAST-Flow) inpaints the committed actions while sampling (guided flow,
-        as real-time chunking).
+        as real-time chunking). A policy trained for delay (``config.max_delay > 0``, ACT and
+        BEAST-ACT) also reads the committed actions (``predict_action_chunk(..., committed=)``),
+        with any strategy; ``inference_delay`` must then be at most its ``max_delay``.
     ensemble_coeff : float
         The ``ensemble`` strategy's coefficient (ACT's 0.01).
 
@@ -136,6 +138,10 @@ class ChunkExecutor:
             name = type(self.model).__name__
             raise ValueError("strategy 'beast' needs a policy that decodes BEAST splines (BEAST-ACT, BEAST-D, "
                              f"BEAST-Flow, BEAST-F), got {name} without a BEAST tokenizer")  # fmt: skip
+        trained_for = getattr(cfg, "max_delay", 0)
+        if trained_for and delay > trained_for:
+            raise ValueError(f"`inference_delay` expected <= the policy's max_delay = {trained_for} (the delay it was "
+                             f"trained for), got {delay}")  # fmt: skip
         if strategy == "rtc" and "guide" not in inspect.signature(self.model.predict_action_chunk).parameters:
             raise ValueError(f"strategy 'rtc' needs a flow policy (Flow, BEAST-Flow), got {type(self.model).__name__}")
 
@@ -308,6 +314,8 @@ class ChunkExecutor:
         kwargs: dict[str, Any] = {"init_action": init.float()}
         if self.match_velocity and self._previous is not None:
             kwargs["init_velocity"] = ((init - self._previous) * cfg.control_hz).float()
+        if getattr(cfg, "max_delay", 0) and committed is not None:  # trained for delay: it reads what is committed
+            kwargs["committed"] = committed.float()
         if self.strategy == "rtc" and committed is not None and committed.shape[1]:
             origin, active = self._active
             kwargs["guide"] = (active[:, self._t - origin :].float(), committed.shape[1])  # the leftover, d committed

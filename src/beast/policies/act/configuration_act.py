@@ -27,6 +27,14 @@ class ACTConfig(PolicyConfig):
         pre_norm: the transformer (post-norm as ACT by default).
         use_vae, latent_dim, n_vae_encoder_layers, kl_weight: the CVAE style variable
             (zero at inference).
+    Training for inference delay (training-time real-time chunking)
+        max_delay: 0 (off) or the largest inference delay, in control steps, the network is
+            trained for. Each training sample then draws a delay ``d`` uniformly in
+            ``0 .. max_delay`` and the network also reads the chunk's first ``d`` demonstrated
+            actions (the actions that are already committed when a chunk requested ``d`` steps
+            early arrives) as extra encoder tokens; at inference
+            :class:`~beast.policies.ChunkExecutor` passes the committed actions
+            (``predict_action_chunk(..., committed=)``). The loss is unchanged (the whole chunk).
     """
 
     hidden_dim: int = bounded(512, ge=1)
@@ -40,6 +48,7 @@ class ACTConfig(PolicyConfig):
     latent_dim: int = bounded(32, ge=1)
     n_vae_encoder_layers: int = bounded(4, ge=1)
     kl_weight: float = bounded(10.0, ge=0)
+    max_delay: int = bounded(0, ge=0)
 
     type: str = field(default="act", init=False)
 
@@ -47,6 +56,8 @@ class ACTConfig(PolicyConfig):
         super().__post_init__()
         if self.hidden_dim % self.n_heads:
             raise ValueError(f"`hidden_dim` ({self.hidden_dim}) expected a multiple of `n_heads` ({self.n_heads})")
+        if not self.max_delay < self.chunk_size:
+            raise ValueError(f"`max_delay` expected < chunk_size = {self.chunk_size}, got {self.max_delay}")
 
     @property
     def output_len(self) -> int:

@@ -10,6 +10,9 @@ Batches are dicts of tensors in raw units: ``qpos`` (B, S); ``env_state`` (B, E)
 ``obs="state"``; ``images`` (B, C, 3, H, W) uint8 or float in [0, 1] with ``obs="pixels"``;
 for training also ``action`` (B, T, D), ``action_is_pad`` (B, T) bool and ``prev_action``
 (B, D), the action executed just before the chunk (the joint positions at an episode start).
+
+With ``max_delay > 0`` (training for inference delay) the encoder also reads up to ``max_delay``
+committed actions, one token each (normalised action, a learned position), the unused ones masked.
 """
 
 from __future__ import annotations
@@ -84,6 +87,9 @@ class ACTPolicy(ChunkPolicy):
             h, w = (math.ceil(s / 32) for s in cfg.image_size)
             self.register_buffer("image_pos", sinusoid_2d(h, w, H), persistent=False)
         self.token_pos = nn.Embedding(n_tokens, H)
+        if cfg.max_delay:  # committed actions, one token each
+            self.committed_proj = nn.Linear(D, H)
+            self.committed_pos = nn.Embedding(cfg.max_delay, H)
         self.encoder = _encoder(cfg, cfg.n_encoder_layers)
         dec_layer = nn.TransformerDecoderLayer(
             H, cfg.n_heads, cfg.dim_feedforward, cfg.dropout, batch_first=True, norm_first=cfg.pre_norm
@@ -117,10 +123,28 @@ class ACTPolicy(ChunkPolicy):
             x = torch.cat([x, feats.flatten(1, 2)], dim=1)  # (B, 2 + C*h*w, H)
         return x
 
-    def _decode(self, batch: dict[str, torch.Tensor], z: torch.Tensor) -> torch.Tensor:
-        memory = self.encoder(self._observation_tokens(batch, z))
+    def _decode(
+        self,
+        batch: dict[str, torch.Tensor],
+        z: torch.Tensor,
+        committed: tuple[torch.Tensor, torch.Tensor] | None = None,
+    ) -> torch.Tensor:
+        """(B, Q, D) head outputs; ``committed``: (actions (B, max_delay, D) raw, steps (B,)) with ``max_delay``."""
+        x = self._observation_tokens(batch, z)
+        mask = None
+        if self.config.max_delay:
+            M, B = self.config.max_delay, len(x)
+            if committed is None:  # nothing committed (no delay)
+                committed = (x.new_zeros(B, 0, self.config.action_dim), torch.zeros(B, dtype=torch.long))
+            actions, steps = committed
+            actions = F.pad(actions, (0, 0, 0, M - actions.shape[1]))
+            tokens = self.committed_proj(self.action_norm(actions)) + self.committed_pos.weight  # (B, M, H)
+            unused = torch.arange(M, device=x.device) >= steps.to(x.device)[:, None]  # (B, M)
+            x = torch.cat([x, tokens], dim=1)
+            mask = torch.cat([unused.new_zeros(B, x.shape[1] - M), unused], dim=1)
+        memory = self.encoder(x, src_key_padding_mask=mask)
         queries = self.queries.weight.unsqueeze(0).expand(z.shape[0], -1, -1)  # (B, Q, H)
-        return self.head(self.decoder(queries, memory))  # (B, Q, D)
+        return self.head(self.decoder(queries, memory, memory_key_padding_mask=mask))  # (B, Q, D)
 
     def _posterior(
         self, qpos: torch.Tensor, target: torch.Tensor, pad: torch.Tensor | None
@@ -163,7 +187,12 @@ class ACTPolicy(ChunkPolicy):
         else:
             z = target.new_zeros(B, cfg.latent_dim)
             kl = target.new_zeros(())
-        pred = self._decode(batch, z)  # (B, Q, D)
+        committed = None
+        if cfg.max_delay:  # a delay per sample; padding steps (past the episode's end) are never committed
+            steps = torch.randint(0, cfg.max_delay + 1, (B,), device=target.device)
+            real = (~batch["action_is_pad"][:, : cfg.max_delay]).long().cumprod(1).sum(1)
+            committed = (batch["action"][:, : cfg.max_delay], torch.minimum(steps, real))
+        pred = self._decode(batch, z, committed)  # (B, Q, D)
         valid = (~batch["action_is_pad"]).unsqueeze(-1).to(pred.dtype)  # (B, T, 1)
         info: dict[str, torch.Tensor] = {}
         if not self.is_beast:
@@ -204,6 +233,7 @@ class ACTPolicy(ChunkPolicy):
         init_action: torch.Tensor | None = None,
         init_velocity: torch.Tensor | None = None,
         *,
+        committed: torch.Tensor | None = None,
         return_valid: bool = False,
     ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         """Raw joint-position chunks (B, T, D) for a batch of observations, latent zero.
@@ -212,12 +242,25 @@ class ACTPolicy(ChunkPolicy):
         point to them; default: the episode's start action, :meth:`start_action`).
         ``init_velocity`` (B, D), raw units per second: BEAST-ACT also fixes the second control
         point so the velocity is continuous (C1).
-        ACT ignores both. ``return_valid``: also the validity mask (B,), always true here.
+        ACT ignores both. ``committed`` (B, d, D) raw, ``d <= max_delay``: the actions that will
+        run before this chunk takes over (its first ``d`` steps), read by a network trained for
+        delay (``max_delay > 0``; default none committed). ``return_valid``: also the validity
+        mask (B,), always true here.
         """
         cfg = self.config
         qpos = batch["qpos"]
-        z = qpos.new_zeros(qpos.shape[0], cfg.latent_dim)
-        pred = self._decode(batch, z)
+        B = qpos.shape[0]
+        z = qpos.new_zeros(B, cfg.latent_dim)
+        prefix = None
+        if committed is not None:
+            if committed.ndim != 3 or committed.shape[0] != B or committed.shape[2] != cfg.action_dim:
+                raise ValueError(f"`committed` expected shape ({B}, d, {cfg.action_dim}), got {tuple(committed.shape)}")
+            if committed.shape[1] > cfg.max_delay:
+                raise ValueError(f"`committed` expected at most max_delay = {cfg.max_delay} actions (the delay the "
+                                 f"network was trained for), got {committed.shape[1]}")  # fmt: skip
+            steps = torch.full((B,), committed.shape[1], dtype=torch.long, device=qpos.device)
+            prefix = (committed.to(qpos.device, qpos.dtype), steps)
+        pred = self._decode(batch, z, prefix)
         if not self.is_beast:
             chunk = self.action_norm.inverse(pred)
         else:
