@@ -113,12 +113,13 @@ def sweep(results: dict) -> tuple[list[str], dict, list[int]]:
 
 def plot(data: dict, delays: list[int], path: Path) -> None:
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     tasks = [t for t in ("transfer_cube", "insertion") if any(k.startswith(t + "/") for k in data)]
-    fig, axes = plt.subplots(2, len(tasks), figsize=(6 * len(tasks), 7), squeeze=False)
+    fig, axes = plt.subplots(2, len(tasks), figsize=(6 * len(tasks), 8.5), squeeze=False)
     styles = {"naive": ":", "ensemble": "-.", "beast": "-", "rtc": "--"}
     colours = dict(zip(ORDER, ["C0", "C5", "C6", "C1", "C2", "C3", "C4"], strict=True))
     for j, task in enumerate(tasks):
@@ -138,11 +139,19 @@ def plot(data: dict, delays: list[int], path: Path) -> None:
         axes[1, j].set_ylabel("jump at the switch (mrad)")
         axes[1, j].set_xlabel("inference delay D (control steps at 50 Hz)")
         axes[1, j].set_yscale("log")
+        axes[1, j].yaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        axes[1, j].yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        axes[1, j].set_yticks([2, 4, 8, 16, 32])
         for ax in axes[:, j]:
             ax.set_xticks(delays)
             ax.grid(alpha=0.3)
-    axes[0, -1].legend(fontsize=7, ncol=2)
-    fig.tight_layout()
+    handles = {}
+    for ax in axes.flat:  # one legend for the figure, below the panels
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, handle)
+    fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=4, fontsize=8, frameon=False)
+    rows = -(-len(handles) // 4)
+    fig.tight_layout(rect=(0, 0.03 + 0.025 * rows, 1, 1))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
 
