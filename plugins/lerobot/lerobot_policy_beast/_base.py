@@ -166,9 +166,12 @@ def start_action_map(space: ActionSpace, dataset_stats: dict[str, Any], state_di
     return torch.as_tensor(np.stack([scale, offset]), dtype=torch.float32)
 
 
-def leftover_batch(leftover: Tensor, inference_delay: int, batch_size: int, chunk_size: int) -> Tensor:
-    """LeRobot's ``prev_chunk_left_over`` (H, D) or (B, H, D) as (B, H, D) float64, ``inference_delay`` checked."""
-    out = leftover.to(torch.float64)
+def leftover_batch(
+    leftover: Tensor, inference_delay: int, batch_size: int, chunk_size: int, device: torch.device
+) -> Tensor:
+    """LeRobot's ``prev_chunk_left_over`` (H, D) or (B, H, D) as (B, H, D) float64 on ``device``, ``inference_delay``
+    checked."""
+    out = leftover.to(device, torch.float64)
     out = out.expand(batch_size, -1, -1) if out.dim() == 2 else out
     if not 0 <= int(inference_delay) < min(out.shape[1], chunk_size):
         raise ValueError(f"`inference_delay` expected in [0, {min(out.shape[1], chunk_size)}) (the leftover has "
@@ -350,7 +353,9 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
             chunks = self.executor.predict_chunks(ours)
             self.executor.commit(chunks[:, : self.config.n_action_steps])
             return chunks.to(torch.float32)
-        leftover = leftover_batch(prev_chunk_left_over, inference_delay, len(ours["qpos"]), self.config.chunk_size)
+        leftover = leftover_batch(
+            prev_chunk_left_over, inference_delay, len(ours["qpos"]), self.config.chunk_size, ours["qpos"].device
+        )
         extra = {}
         if getattr(self.model.config, "max_delay", 0):  # trained for delay: it reads the committed actions
             extra["committed"] = leftover[:, : int(inference_delay)].float()

@@ -239,8 +239,8 @@ class PI0BeastPolicy(PI0FastPolicy):
         init = self._last_action if self._last_action is not None and len(self._last_action) == len(start) else start
         leftover = None
         if prev_chunk_left_over is not None and prev_chunk_left_over.numel():
-            leftover = leftover_batch(prev_chunk_left_over.to(start.device), inference_delay, len(start),
-                                      self.config.chunk_size)  # fmt: skip
+            leftover = leftover_batch(prev_chunk_left_over, inference_delay, len(start), self.config.chunk_size,
+                                      start.device)  # fmt: skip
             init = leftover[:, 0]
         tokens = (self._id_top - ids).cpu().numpy()  # BEAST tokens, as ActionTokenizerProcessorStep mapped them
         init_np = init.double().cpu().numpy()
