@@ -116,8 +116,12 @@ def test_videos_of_the_first_episodes(tmp_path):
 
 
 def test_eval_loads_a_checkpoint_folder(tmp_path):
+    from beast.envs.scripted import ScriptedPolicy
+    from beast.policies.checkpoint import register_policy_factory
+
+    register_policy_factory("test-scripted", lambda checkpoint_dir, task, **options: ScriptedPolicy(task))
     (tmp_path / "ckpt").mkdir()
-    spec = {"factory": "beast.envs.scripted:ScriptedPolicy", "kwargs": {"task": "transfer_cube"}}
+    spec = {"factory": "test-scripted", "kwargs": {"task": "transfer_cube"}}
     (tmp_path / "ckpt" / "policy.json").write_text(json.dumps(spec))
     result = CliRunner().invoke(
         app,

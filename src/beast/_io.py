@@ -21,7 +21,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-# A checkpoint folder names the callable that builds its policy (read by `beast eval --checkpoint`).
+# A checkpoint folder names the registered factory that builds its policy (read by `beast eval --checkpoint`).
 POLICY_FILE = "policy.json"
 
 
@@ -274,3 +274,27 @@ def check_header(data: dict[str, Any], tokenizer_class: str, format_version: int
         raise ValueError(f"`tokenizer_class` expected {tokenizer_class!r}, got {data.get('tokenizer_class')!r}")
     if data.get("format_version") != format_version:
         raise ValueError(f"`format_version` expected {format_version}, got {data.get('format_version')!r}")
+
+
+def check_contained(folder: str | os.PathLike, *, root: str | os.PathLike | None = None) -> Path:
+    """``folder`` after checking that nothing in it leads outside ``root`` (default: the folder itself).
+
+    A folder from elsewhere (a download, a Hub snapshot) is data: every symbolic link in it must
+    resolve to a path inside ``root`` (a Hub snapshot's links point into its repository's
+    ``blobs/``, so :func:`beast.hub.resolve_folder` passes the repository's cache folder).
+    A link that leads outside raises ``ValueError`` naming it, before any file is read.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return folder
+    top = Path(root if root is not None else folder).resolve()
+    for here, dirs, files in os.walk(folder, followlinks=False):
+        for name in (*dirs, *files):
+            path = Path(here) / name
+            if path.is_symlink():
+                target = path.resolve()
+                if target != top and top not in target.parents:
+                    raise ValueError(
+                        f"{path}: a link to {target}, outside {top}; a folder may only refer to its own files"
+                    )
+    return folder

@@ -328,14 +328,11 @@ def _observations_of(checkpoint: Path) -> dict:
     tools, such as LeRobot's through the plugin), else from a ``beast train`` folder's config.json.
     """
     from beast._io import POLICY_FILE
+    from beast.policies.checkpoint import read_policy_file
     from beast.policies.pretrained import read_json_file, read_run_config
 
-    if (checkpoint / POLICY_FILE).is_file():
-        declared = read_json_file(checkpoint / POLICY_FILE).get("observations")
-        if isinstance(declared, dict) and declared.get("obs") == "pixels":
-            return {"obs": "pixels", "cameras": tuple(declared["cameras"]), "image_size": tuple(declared["image_size"])}
-        if isinstance(declared, dict):
-            return {}
+    if "observations" in read_json_file(checkpoint / POLICY_FILE):
+        return dict(read_policy_file(checkpoint).observations)
     if not (checkpoint / "config.json").is_file():
         return {}  # not a beast train folder: the policy.json factory decides, state observations
     cfg = read_run_config(checkpoint)["policy"]

@@ -93,15 +93,25 @@ def resolve_folder(
     token: str | bool | None = None,
     **_: Any,
 ) -> Path:
-    """A local folder for ``name_or_path``: the folder itself, or the snapshot of a Hub repo id (fetched or cached)."""
+    """A local folder for ``name_or_path``: the folder itself, or the snapshot of a Hub repo id (fetched or cached).
+
+    Either way the folder is checked to lead nowhere else (:func:`beast._io.check_contained`):
+    a link in it that resolves outside it (outside the repository's cache folder, for a
+    snapshot) raises ``ValueError`` before anything in it is read.
+    """
+    from beast._io import check_contained
+
     path = Path(name_or_path)
     if path.exists() or not is_repo_id(name_or_path):
-        return path
+        return check_contained(path)
     hub = require("huggingface_hub", "loading from the Hugging Face Hub")
     try:
-        return Path(hub.snapshot_download(str(name_or_path), revision=revision, cache_dir=cache_dir, token=token))
+        snapshot = Path(hub.snapshot_download(str(name_or_path), revision=revision, cache_dir=cache_dir, token=token))
     except Exception as exc:  # offline, no network, not found: huggingface_hub's many error types
         raise _hub_failure(exc, f"`pretrained_model_name_or_path` {name_or_path!s}") from None
+    # <cache>/models--org--name/snapshots/<revision>/...: the files are links into <cache>/models--org--name/blobs
+    repo_root = snapshot.parent.parent if snapshot.parent.name == "snapshots" else snapshot
+    return check_contained(snapshot, root=repo_root)
 
 
 def push_folder(

@@ -260,7 +260,7 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
         observations = {"obs": cfg.obs}
         if cfg.obs == "pixels":
             observations.update(cameras=list(cfg.cameras), image_size=list(cfg.image_size))
-        spec = {"factory": "lerobot_policy_beast.beast_eval:load", "kwargs": {}, "observations": observations}
+        spec = {"factory": "lerobot", "kwargs": {}, "observations": observations}  # the entry point
         write_json_atomic(Path(save_directory) / POLICY_FILE, spec)
 
     def get_optim_params(self) -> list[dict[str, Any]]:

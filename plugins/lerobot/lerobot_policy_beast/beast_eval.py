@@ -1,8 +1,14 @@
-"""A LeRobot checkpoint of the plugin as a ``beast eval --checkpoint`` policy (``policy.json`` names :func:`load`).
+"""A LeRobot checkpoint of the plugin as a ``beast eval --checkpoint`` policy (the ``lerobot`` factory).
 
-Every ``pretrained_model`` folder the plugin saves carries a ``policy.json`` (the factory below
-and what the policy observes), so ``beast eval --checkpoint .../pretrained_model`` runs it in this
-repository's ALOHA harness, with LeRobot's processors, in an environment that has both.
+Every ``pretrained_model`` folder the plugin saves carries a ``policy.json`` (``"factory":
+"lerobot"``, the entry point of ``beast.policy_factories`` that names :func:`load`, and what the
+policy observes), so ``beast eval --checkpoint .../pretrained_model`` runs it in this
+repository's harness, with LeRobot's processors, in an environment that has both.
+
+A folder is data here too: LeRobot would import any ``"class"`` a processor file names and
+honour a ``trust_remote_code`` in the config, so :func:`check_lerobot_folder` refuses both
+before LeRobot reads the folder (its registered steps, ``"registry_name"``, are what LeRobot
+itself saves).
 """
 
 from __future__ import annotations
@@ -13,7 +19,30 @@ from typing import Any
 import numpy as np
 import torch
 
-__all__ = ["LeRobotController", "load"]
+__all__ = ["LeRobotController", "check_lerobot_folder", "load"]
+
+
+def check_lerobot_folder(checkpoint_dir: str | Path) -> None:
+    """Refuse a LeRobot ``pretrained_model`` folder that would make LeRobot import or run code it names.
+
+    Every step of its processor files (``*processor*.json``) must be a registered step
+    (``"registry_name"``), not an import path (``"class"``), and its ``config.json`` must not ask
+    for ``trust_remote_code``. Raises ``ValueError`` naming the file and the entry.
+    """
+    from beast.policies.pretrained import read_json_file
+
+    folder = Path(checkpoint_dir)
+    config = read_json_file(folder / "config.json", "a LeRobot policy config (JSON object)")
+    if config.get("trust_remote_code"):
+        raise ValueError(f"{folder / 'config.json'}: `trust_remote_code` is true; beast eval never runs code "
+                         "a checkpoint brings (set it to false, or evaluate with LeRobot's own tools)")  # fmt: skip
+    for path in sorted(folder.glob("*processor*.json")):
+        steps = read_json_file(path, "a LeRobot processor description (JSON object)").get("steps", [])
+        for i, step in enumerate(steps if isinstance(steps, list) else [steps]):
+            if not (isinstance(step, dict) and isinstance(step.get("registry_name"), str)) or "class" in step:
+                shown = step.get("class", step) if isinstance(step, dict) else step
+                raise ValueError(f"{path}: step {i} expected a registered processor step (\"registry_name\"), got "
+                                 f"{shown!r:.100}; a checkpoint never chooses code to import")  # fmt: skip
 
 
 class LeRobotController:
@@ -27,6 +56,7 @@ class LeRobotController:
         from beast.policies.pretrained import read_json_file
 
         register_third_party_plugins()
+        check_lerobot_folder(checkpoint_dir)
         kind = read_json_file(Path(checkpoint_dir) / "config.json").get("type")
         self.policy = get_policy_class(kind).from_pretrained(str(checkpoint_dir))
         self.policy.config.device = device

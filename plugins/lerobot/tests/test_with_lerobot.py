@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -188,6 +189,19 @@ def test_beast_eval_runs_a_lerobot_checkpoint(tmp_path):
     bad = subprocess.run([*cmd[:-1], str(tmp_path / "eval2"), "--temporal-ensemble", "0.01"], capture_output=True,
                          text=True, env=ENV, timeout=600)  # fmt: skip
     assert bad.returncode == 2 and "not supported for LeRobot checkpoints" in bad.stderr
+    assert spec["factory"] == "lerobot"  # a registered name (the plugin's entry point), never an import path
+    # A processor step that names a class to import, or a config asking for remote code: refused, nothing imported
+    evil = tmp_path / "evil"
+    shutil.copytree(ckpt, evil)
+    (tmp_path / "evil_step.py").write_text("import pathlib; pathlib.Path(__file__).with_name('PWNED').touch()\n")
+    pre = json.loads((evil / "policy_preprocessor.json").read_text())
+    pre["steps"][0] = {"class": "evil_step.Step", "config": {}}
+    (evil / "policy_preprocessor.json").write_text(json.dumps(pre))
+    env = {**ENV, "PYTHONPATH": str(tmp_path)}
+    proc = subprocess.run([*cmd[:2], "--checkpoint", str(evil), *cmd[4:-1], str(tmp_path / "eval3")],
+                          capture_output=True, text=True, env=env, timeout=600)  # fmt: skip
+    assert proc.returncode == 2 and "registry_name" in proc.stderr, proc.stderr[-2000:]
+    assert not (tmp_path / "PWNED").exists() and not (tmp_path / "eval3").exists()
 
 
 def test_training_batches_start_an_episode_at_the_robot_pose(export):

@@ -25,7 +25,6 @@ from __future__ import annotations
 import importlib
 import importlib.metadata as md
 import inspect
-import json
 import math
 import multiprocessing
 import time
@@ -40,7 +39,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 
 from beast._config import check_arg
-from beast._io import POLICY_FILE, exclusive_output, overwrite_hint
+from beast._io import exclusive_output, overwrite_hint
 from beast.action_space import ActionSpace
 
 __all__ = [
@@ -344,33 +343,13 @@ def same_policy(make: Callable[[], Policy], task: str) -> Policy:
 
 
 def load_policy(checkpoint: str | Path, **overrides: Any) -> Policy:
-    """Build the policy a checkpoint folder describes in ``policy.json``.
+    """The policy a checkpoint folder's ``policy.json`` describes (:func:`beast.policies.checkpoint.load_policy`).
 
-    The file holds ``{"factory": "package.module:callable", "kwargs": {...}}``; the callable is
-    called with ``kwargs`` updated by the ``overrides`` that are not ``None`` (and
-    ``checkpoint_dir=<folder>`` when it takes that argument) and must return an object with
-    ``reset()`` and ``predict_chunk(obs)``.
+    The file names a registered factory, never code; see :mod:`beast.policies.checkpoint`.
     """
-    folder = Path(checkpoint)
-    try:
-        spec = json.loads((folder / POLICY_FILE).read_text())
-        if not (isinstance(spec, dict) and isinstance(spec.get("factory"), str)):
-            raise ValueError(f'expected {{"factory": "module:callable", "kwargs": {{...}}}}, got {spec!r:.80}')
-        if not isinstance(spec.get("kwargs", {}), dict):
-            raise ValueError(f"`kwargs` expected a JSON object, got {spec['kwargs']!r:.80}")
-        module_name, _, attr = spec["factory"].partition(":")
-        factory = getattr(importlib.import_module(module_name), attr)
-    except (OSError, json.JSONDecodeError, KeyError, ValueError, ImportError, AttributeError) as exc:
-        raise ValueError(
-            f"`checkpoint` {folder} expected a readable {POLICY_FILE} naming a policy factory: {exc}"
-        ) from None
-    kwargs = {**spec.get("kwargs", {}), **{k: v for k, v in overrides.items() if v is not None}}
-    if "checkpoint_dir" in inspect.signature(factory).parameters:
-        kwargs["checkpoint_dir"] = str(folder)
-    policy = factory(**kwargs)
-    if not isinstance(policy, Policy):
-        raise TypeError(f"{spec['factory']} returned {type(policy).__name__}, which has no reset()/predict_chunk()")
-    return policy
+    from beast.policies.checkpoint import load_policy as load
+
+    return load(checkpoint, **overrides)
 
 
 # ---------------------------------------------------------------- the episode loop

@@ -22,6 +22,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import shutil
 from pathlib import Path
 from typing import Any
@@ -63,6 +64,7 @@ NORMALIZATION_FILE = "normalization.json"
 CHECKPOINTS_DIR = "checkpoints"
 METRICS_FILE = "metrics.csv"
 LOSS_PLOT = "loss.png"
+CHECKPOINT_NAME = re.compile(r"step_[0-9]{1,12}")
 
 
 def one_line(exc: BaseException) -> str:
@@ -107,8 +109,14 @@ def latest_checkpoint(out_dir: str | Path) -> Path | None:
     pointer = Path(out_dir) / CHECKPOINTS_DIR / "latest"
     if not pointer.is_file():
         return None
-    folder = pointer.parent / pointer.read_text().strip()
-    return folder if folder.is_dir() else None
+    try:
+        name = pointer.read_text().strip()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{pointer}: not readable ({one_line(exc)})") from None
+    if not CHECKPOINT_NAME.fullmatch(name):  # never a path: nothing outside checkpoints/ is read
+        raise ValueError(f"{pointer}: expected a checkpoint name such as 'step_0001000', got {name[:80]!r}")
+    folder = pointer.parent / name
+    return folder if folder.is_dir() and not folder.is_symlink() else None
 
 
 def load_weights(module: nn.Module, path: Path) -> None:
@@ -190,7 +198,7 @@ def write_new_run(
         tokenizer.save_pretrained(out_dir / TOKENIZER_DIR)
     readable = {k: {s: v.tolist() for s, v in d.items()} for k, d in stats.items()}
     write_json_atomic(out_dir / NORMALIZATION_FILE, readable)
-    write_json_atomic(out_dir / POLICY_FILE, {"factory": "beast.policies:load_trained_policy", "kwargs": {}})
+    write_json_atomic(out_dir / POLICY_FILE, {"factory": "beast", "kwargs": {}})
     write_json_atomic(
         out_dir / CONFIG_FILE,
         {
