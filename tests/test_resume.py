@@ -70,9 +70,10 @@ def test_resume_refuses_data_changed_in_place_unless_told(run, capsys):
 def test_resume_refuses_options_that_would_change_the_run_and_applies_the_rest(run, capsys):
     data, out = run
     base = ["train", "--policy", "act", "--data", str(data), "--out", str(out), "--resume"]
-    for extra, words in ((["--preset", "paper"], "--preset would change it"),
-                         (["policy.hidden_dim=32"], "policy.hidden_dim would change the policy"),
-                         (["train.lr=1e-3"], "train.lr would change what it computes")):  # fmt: skip
+    for extra, words in ((["--preset", "paper"], "this command changes"),
+                         (["policy.hidden_dim=32"], "policy.hidden_dim (saved 16, given 32)"),
+                         (["train.lr=1e-3"], "train.lr (saved 1e-05, given 0.001)"),
+                         (["--overwrite"], "give one of them")):  # fmt: skip
         capsys.readouterr()
         assert main([*base, *extra]) == 2, extra
         assert words in " ".join(capsys.readouterr().err.split())
@@ -123,3 +124,21 @@ def test_the_fingerprint_reads_a_bounded_amount_and_sees_changes(tmp_path):
     assert fingerprint_changes(first, data_fingerprint(folder)) == ["the sampled contents"]
     (folder / "part_999.bin").write_bytes(b"x")
     assert "41 -> 42 files" in fingerprint_changes(first, data_fingerprint(folder))
+
+
+def test_the_command_that_made_a_run_resumes_it_with_resume_appended(demos_h5, tmp_path, capsys):
+    """The habit users bring: the same command, preset and overrides included, with --resume appended."""
+    out = tmp_path / "run"
+    command = ["train", "--data", str(demos_h5), "--out", str(out), "--steps", "2", "--preset", "cpu", *TINY]
+    assert main(command) == 0
+    capsys.readouterr()
+    assert main([*command, "--resume"]) == 0  # nothing changes: accepted, already at step 2
+    assert "already at step 2" in " ".join(capsys.readouterr().out.split())
+    assert main([*command[:5], "--steps", "3", *command[7:], "--resume"]) == 0  # more steps: a change that may be
+    assert json.loads((out / "config.json").read_text())["train"]["steps"] == 3
+    capsys.readouterr()
+    assert main([*command, "--resume", "policy.hidden_dim=32"]) == 2  # a real change: named with both values
+    err = " ".join(capsys.readouterr().err.split())
+    assert "policy.hidden_dim (saved 16, given 32)" in err and "Traceback" not in err
+    assert main([*command[:5], "--policy", "beast-act", "--resume"]) == 2
+    assert "not the run's policy 'act'" in capsys.readouterr().err

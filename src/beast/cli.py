@@ -104,8 +104,9 @@ def _one_line_warning(
 ) -> None:
     """Warnings of the package as one ``warning: ...`` line on stderr (others as Python prints them)."""
     from beast.action_space import MissingActionSpaceWarning
+    from beast.tokenizer import GripperDataWarning
 
-    if issubclass(category, MissingActionSpaceWarning):
+    if issubclass(category, (MissingActionSpaceWarning, GripperDataWarning)):
         typer.echo(f"warning: {_one_line(str(message))}", err=True)
     else:
         sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
@@ -503,7 +504,7 @@ def train_policy(
     import logging
 
     from beast.training import make_configs, train
-    from beast.training.presets import override_field
+    from beast.training.presets import resume_changes
 
     if steps is not None and steps < 1:
         raise ValueError(f"`--steps` expected an int >= 1, got {steps}")
@@ -516,17 +517,18 @@ def train_policy(
         extra = _read_json_option(config, "--config") if config else None
         policy_cfg, train_cfg = make_configs(policy, preset=preset, config=extra, overrides=overrides)
     else:
-        given = [f"--{n}" for n in ("preset", "config", "overwrite")  # typer's Click names its sources alike
-                 if getattr(ctx.get_parameter_source(n), "name", None) == "COMMANDLINE"]  # fmt: skip
-        if given:
-            raise ValueError(f"--resume continues with the run's saved configuration; {', '.join(given)} would "
-                             "change it (KEY=VALUE may change train.steps, train.log_every and the like)")  # fmt: skip
-        for key, value in parse_overrides(policy, ctx.args).items():
-            section, name, _ = override_field(policy, key)
-            if section != "train":
-                raise ValueError(f"--resume continues with the run's saved configuration; {key} would change the "
-                                 "policy")  # fmt: skip
-            changes[name] = value
+        if overwrite:
+            raise ValueError("`--overwrite` starts a new run in place of the old one and `--resume` continues it: "
+                             "give one of them")  # fmt: skip
+        from beast.policies.run_folder import read_run_config
+
+        explicit = getattr(ctx.get_parameter_source("preset"), "name", None) == "COMMANDLINE"
+        saved = read_run_config(out)
+        changes = resume_changes(
+            policy, saved, preset=preset if explicit else None,
+            config=_read_json_option(config, "--config") if config else None,
+            overrides={**parse_overrides(policy, ctx.args), **({"train.steps": steps} if steps is not None else {})},
+        )  # fmt: skip
     check_output_apart(out, {"--data": data}, name="--out")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     result = train(
@@ -704,19 +706,20 @@ def tokenizer_fit(
     """Fit a BEAST tokenizer on data; print its reconstruction error; write it as an AutoProcessor folder."""
     import numpy as np
 
-    from beast.data.episodes import load_array, sliding_chunks
+    from beast.data.episodes import load_array
     from beast.processing import BeastProcessor
 
     check_output_apart(out, {"DATA": data}, name="--out")
+    if seq_len is not None and seq_len < 1:
+        raise ValueError(f"`--seq-len` expected the chunk length, an int >= 1, got {seq_len}")
     if data.is_dir() or data.suffix.lower() in (".h5", ".hdf5"):
         chunks = _episode_windows(data, seq_len)
     else:
-        chunks = np.asarray(load_array(data, key), dtype=np.float64)
-        if chunks.ndim == 2:
-            if seq_len is None:
-                raise ValueError("`--seq-len` expected the chunk length for consecutive actions (S, D)")
-            chunks = sliding_chunks([chunks], seq_len, stride=max(1, seq_len // 10))
+        chunks = _action_array(load_array(data, key), data, seq_len)
     grip = tuple(gripper_dims or ())
+    for d in grip:
+        if not -chunks.shape[2] <= d < chunks.shape[2]:
+            raise ValueError(f"`--gripper-dim` expected a DoF of the data's {chunks.shape[2]}, got {d}")
     T, D = chunks.shape[1], chunks.shape[2]
     if num_basis == "auto":
         n, table = beast.suggest_num_basis(chunks, degree=degree, gripper_dims=grip)
@@ -766,6 +769,34 @@ def tokenizer_info(
     loadable = (folder / PROCESSOR_CONFIG).is_file()
     console.print("AutoProcessor.from_pretrained(..., trust_remote_code=True) loads it" if loadable else
                   "no processor_config.json: load it with BeastTokenizer.from_pretrained")  # fmt: skip
+
+
+def _action_array(array: Any, path: Path, seq_len: int | None) -> Any:
+    """(B, T, D) float64 chunks from an array file's (B, T, D) chunks or (S, D) consecutive actions, or one error."""
+    import numpy as np
+
+    from beast.data.episodes import sliding_chunks
+
+    if array.dtype.kind not in "iufb":
+        raise ValueError(f"{path}: expected an array of numbers (actions), got dtype {array.dtype}")
+    if array.ndim not in (2, 3) or 0 in array.shape:
+        hint = "; one DoF over time is (S, 1): save a.reshape(-1, 1)" if array.ndim == 1 else ""
+        raise ValueError(f"{path}: expected actions (B, T, D) or (S, D), got shape {array.shape}{hint}")
+    x = np.asarray(array, dtype=np.float64)
+    if not np.isfinite(x).all():
+        bad = ~np.isfinite(x)
+        raise ValueError(f"{path}: expected finite actions, got {int(bad.sum())} NaN or inf "
+                         f"(first at index {tuple(int(i) for i in np.argwhere(bad)[0])})")  # fmt: skip
+    if x.ndim == 3:
+        if seq_len is not None and seq_len != x.shape[1]:
+            raise ValueError(f"`--seq-len` {seq_len} does not apply to {path}: it holds chunks of {x.shape[1]} steps "
+                             f"{x.shape}; leave --seq-len out, or save consecutive actions (S, D)")  # fmt: skip
+        return x
+    if seq_len is None:
+        raise ValueError(f"`--seq-len` expected the chunk length for the consecutive actions {x.shape} of {path}")
+    if len(x) < seq_len:
+        raise ValueError(f"`--seq-len` expected at most the {len(x)} actions of {path}, got {seq_len}")
+    return sliding_chunks([x], seq_len, stride=max(1, seq_len // 10))
 
 
 def _episode_windows(data: Path, seq_len: int | None) -> Any:

@@ -24,6 +24,7 @@ and that module: a few lines that import this class from the installed package (
 from __future__ import annotations
 
 import functools
+import operator
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -32,10 +33,10 @@ from typing import Any
 import numpy as np
 
 from beast.baselines.fast import SYMBOL_BASE, FastTokenizer
-from beast.hub import PROCESSOR_CONFIG, REMOTE_MODULE, write_processor_files
+from beast.hub import PROCESSOR_CONFIG, REMOTE_MODULE
 from beast.tokenizer import BeastTokenizer
 
-__all__ = ["PROCESSOR_CONFIG", "REMOTE_MODULE", "BeastProcessor", "FastProcessor"]
+__all__ = ["PROCESSOR_CONFIG", "REMOTE_MODULE", "BeastProcessor", "FastProcessor", "token_rows"]
 
 
 class _class_or_instance:
@@ -74,22 +75,23 @@ class _Processor:
     def action_dim(self) -> int:
         return self.tokenizer.config.action_dim
 
-    @staticmethod
-    def _chunks(action_chunk: Any) -> np.ndarray:
-        """(B, H, D) float64 from one chunk (H, D) or a batch, NumPy, torch or nested lists."""
+    def _chunks(self, action_chunk: Any) -> np.ndarray:
+        """(B, H, D) float64 from one chunk (H, D) or a batch, NumPy, torch or nested lists; checked by name."""
         x = _to_numpy(action_chunk, "action_chunk")
         if x.ndim == 2:
             x = x[None]
-        if x.ndim != 3:
-            raise ValueError(f"`action_chunk` expected shape (H, D) or (B, H, D), got {x.shape}")
+        want = (self.time_horizon, self.action_dim)
+        if x.ndim != 3 or x.shape[1:] != want:
+            raise ValueError(f"`action_chunk` expected shape {want} or (B, {want[0]}, {want[1]}), got {x.shape}")
+        _check_finite(x, "action_chunk")
         return x
 
     def save_pretrained(self, save_directory: str | os.PathLike, **kwargs: Any) -> list[str]:
         """Write what ``AutoProcessor.from_pretrained(dir, trust_remote_code=True)`` needs; return the files."""
         directory = Path(save_directory)
-        self.tokenizer.save_pretrained(directory)
-        write_processor_files(directory, type(self).__name__)
-        return [str(directory / n) for n in ("tokenizer_config.json", PROCESSOR_CONFIG, REMOTE_MODULE)]
+        self.tokenizer.save_pretrained(directory)  # a fitted tokenizer writes the processor files itself
+        names = ("tokenizer_config.json", "bpe_tokenizer.json", PROCESSOR_CONFIG, REMOTE_MODULE)
+        return [str(directory / n) for n in names if (directory / n).is_file()]
 
     @classmethod
     def from_pretrained(cls, pretrained_model_name_or_path: str | os.PathLike, **kwargs: Any) -> Any:
@@ -182,11 +184,10 @@ class BeastProcessor(_Processor):
         times, duration, derivative
             As :meth:`BeastTokenizer.decode`; ``times`` overrides ``time_horizon``.
         """
+        action_dim = _optional_int(action_dim, "action_dim")
+        time_horizon = _optional_int(time_horizon, "time_horizon")
         if action_dim is not None and action_dim != self.action_dim:
             raise ValueError(f"`action_dim` expected {self.action_dim} (this processor's D), got {action_dim}")
-        if time_horizon is not None and (isinstance(time_horizon, bool) or not isinstance(time_horizon, int)
-                                         or time_horizon < 1):  # fmt: skip
-            raise ValueError(f"`time_horizon` expected an int >= 1, got {time_horizon!r}")
         rows, valid = self._repair(tokens)
         if times is None and time_horizon is not None and time_horizon != self.time_horizon:
             times = np.arange(1, time_horizon + 1) / time_horizon
@@ -196,22 +197,12 @@ class BeastProcessor(_Processor):
 
     def _repair(self, tokens: Any) -> tuple[np.ndarray, np.ndarray]:
         """(B, N·D) int64 tokens that decode, and which rows came so (True) or were repaired (False)."""
-        if hasattr(tokens, "detach"):  # a tensor
-            tokens = tokens.detach().cpu().numpy()
-        if isinstance(tokens, np.ndarray):
-            tokens = tokens[None] if tokens.ndim == 1 else tokens
-            if tokens.ndim != 2:
-                raise ValueError(f"`tokens` expected token lists (B, L) or one list (L,), got shape {tokens.shape}")
-            tokens = list(tokens)
-        elif isinstance(tokens, Sequence) and (len(tokens) == 0 or not isinstance(tokens[0], (Sequence, np.ndarray))):
-            tokens = [tokens]  # one list of ids
+        rows = token_rows(tokens)
         L, middle = self.num_tokens, self.vocab_size // 2
-        out = np.full((len(tokens), L), middle, dtype=np.int64)
-        valid = np.ones(len(tokens), dtype=bool)
-        for i, row in enumerate(tokens):
-            try:
-                values = np.asarray(row, dtype=np.float64).reshape(-1)
-            except (TypeError, ValueError):
+        out = np.full((len(rows), L), middle, dtype=np.int64)
+        valid = np.ones(len(rows), dtype=bool)
+        for i, values in enumerate(rows):
+            if values is None:  # not numbers: decoded as the middle bin
                 valid[i] = False
                 continue
             finite = np.isfinite(values)
@@ -267,31 +258,145 @@ class BeastProcessor(_Processor):
 
 
 def _fit_input(
-    self_or_cls: Any, cls: type, action_data: Any, time_horizon: int | None, action_dim: int | None
+    self_or_cls: Any, cls: type, action_data: Any, time_horizon: Any, action_dim: Any
 ) -> tuple[Any, np.ndarray, int, int]:
-    """(config of the processor fit is called on or None, data, T, D) for ``fit``."""
+    """(config of the processor fit is called on or None, data, T, D) for ``fit``, checked by the argument names."""
     base = self_or_cls.tokenizer.config if isinstance(self_or_cls, cls) else None
+    time_horizon = _optional_int(time_horizon, "time_horizon")
+    action_dim = _optional_int(action_dim, "action_dim")
     x = _to_numpy(action_data, "action_data")
+    if x.ndim not in (2, 3) or x.shape[-1] == 0 or x.shape[0] == 0 or (x.ndim == 3 and x.shape[1] == 0):
+        raise ValueError(f"`action_data` expected chunks (B, T, D) or consecutive actions (S, D), B, T, S, D >= 1, "
+                         f"got shape {x.shape}")  # fmt: skip
+    _check_finite(x, "action_data")
+    if x.ndim == 3 and time_horizon is not None and time_horizon != x.shape[1]:
+        raise ValueError(f"`time_horizon` {time_horizon} does not apply to chunks of {x.shape[1]} steps "
+                         f"(action_data {x.shape}): leave it out, or pass consecutive actions (S, D)")  # fmt: skip
     T = time_horizon or (x.shape[1] if x.ndim == 3 else None) or (base.seq_len if base else None)
     if T is None:
         raise ValueError("`time_horizon` is required to fit on consecutive actions (S, D)")
+    if x.ndim == 2 and x.shape[0] < T:
+        raise ValueError(f"`action_data` expected at least time_horizon = {T} consecutive actions, got {x.shape[0]}")
     D = action_dim or x.shape[-1]
     if D != x.shape[-1]:
         raise ValueError(f"`action_dim` expected {x.shape[-1]} (the data's last axis), got {D}")
     return base, x, T, D
 
 
+def _optional_int(value: Any, name: str, minimum: int = 1) -> int | None:
+    """``value`` as an int (Python or NumPy integer, or a whole float such as 50.0), or ``None``; else one error."""
+    if value is None:
+        return None
+    if isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"`{name}` expected an int >= {minimum}, got {value!r}")
+    if isinstance(value, (float, np.floating)) and float(value).is_integer():
+        value = int(value)
+    try:
+        number = operator.index(value)
+    except TypeError:
+        raise TypeError(f"`{name}` expected an int >= {minimum}, got {type(value).__name__} {value!r:.40}") from None
+    if number < minimum:
+        raise ValueError(f"`{name}` expected an int >= {minimum}, got {number}")
+    return number
+
+
+def _check_finite(x: np.ndarray, name: str) -> None:
+    bad = ~np.isfinite(x)
+    if bad.any():
+        first = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ValueError(f"`{name}` expected finite values, got {int(bad.sum())} NaN or inf (first at index {first})")
+
+
 def _to_numpy(x: Any, name: str) -> np.ndarray:
-    """``x`` (array, tensor on any device, nested lists) as a float64 NumPy array."""
+    """``x`` (array, tensor on any device and of any float or int type, nested lists) as a float64 NumPy array."""
+    if x is None:
+        raise TypeError(f"`{name}` expected an array of numbers, got None")
     if hasattr(x, "detach"):
         from beast import _arrays as xp
 
         xp.check_has_data(x, name)
-        x = x.detach().cpu().numpy()
+        x = x.detach().cpu()
+        if x.is_floating_point() or x.is_complex():
+            x = x.double()  # bfloat16 / float16 have no NumPy type; every value converts exactly
+        x = x.numpy()
+    if isinstance(x, (str, bytes)):
+        raise TypeError(f"`{name}` expected an array of numbers, got {type(x).__name__}")
     try:
-        return np.asarray(x, dtype=np.float64)
+        out = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError):
-        raise TypeError(f"`{name}` expected an array of numbers, got {type(x).__name__}") from None
+        kind = f"a ragged or non-numeric {type(x).__name__}" if isinstance(x, (list, tuple, np.ndarray)) else \
+            type(x).__name__  # fmt: skip
+        raise TypeError(f"`{name}` expected an array of numbers, got {kind}") from None
+    if np.iscomplexobj(x if isinstance(x, np.ndarray) else out):
+        raise TypeError(f"`{name}` expected real numbers, got complex values")
+    return out
+
+
+def _scalar_like(x: Any) -> bool:
+    """A single number: a Python or NumPy number, or a 0-d array or tensor."""
+    if isinstance(x, (bool, np.bool_)):
+        return False
+    if isinstance(x, (int, float, np.integer, np.floating)):
+        return True
+    return (isinstance(x, np.ndarray) or hasattr(x, "detach")) and getattr(x, "ndim", None) == 0
+
+
+def _row_like(x: Any) -> bool:
+    """One token row: a list or tuple, or an array or tensor with at least one axis."""
+    if isinstance(x, (list, tuple)):
+        return True
+    return (isinstance(x, np.ndarray) or hasattr(x, "detach")) and getattr(x, "ndim", 0) >= 1
+
+
+def _row_values(row: Any) -> np.ndarray | None:
+    """A row's ids as a flat float64 array, or ``None`` when they are not numbers."""
+    if hasattr(row, "detach"):
+        row = row.detach().cpu()
+        row = (row.double() if row.is_floating_point() else row).numpy()
+    try:
+        values = np.asarray(row, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        return None
+    return values
+
+
+def token_rows(tokens: Any, name: str = "tokens") -> list[np.ndarray | None]:
+    """The rows of a token batch as FAST users pass it, one flat float64 array each (``None``: not numbers).
+
+    Accepted, with the number of rows they mean: a 2-D array or tensor (B, L) -> B; a 1-D one,
+    a list of numbers -> 1; a list or tuple of rows (lists, arrays, tensors, of any lengths) or a
+    ragged object array -> one per element; an empty list, tuple or (0, L) array -> 0. Anything
+    else (``None``, a string, a number, a 3-D array, rows mixed with numbers) raises one
+    ``TypeError`` / ``ValueError`` naming ``name``.
+    """
+    expected = "token lists: (B, L) or (L,) integers, or a list of B rows"
+    if tokens is None or isinstance(tokens, (str, bytes, dict)) or _scalar_like(tokens):
+        raise TypeError(f"`{name}` expected {expected}, got {type(tokens).__name__} {tokens!r:.40}")
+    if hasattr(tokens, "detach"):
+        tokens = tokens.detach().cpu()
+        tokens = (tokens.double() if tokens.is_floating_point() else tokens).numpy()
+    if isinstance(tokens, np.ndarray) and tokens.dtype != object:
+        if tokens.dtype.kind not in "iufb":
+            raise TypeError(f"`{name}` expected {expected}, got an array of dtype {tokens.dtype}")
+        if tokens.ndim not in (1, 2):
+            raise ValueError(f"`{name}` expected {expected}, got shape {tokens.shape}")
+        tokens = tokens[None] if tokens.ndim == 1 else tokens
+        return [row.astype(np.float64) for row in tokens]
+    if isinstance(tokens, np.ndarray):  # an object array: ragged rows (1-D), or one row of boxed numbers
+        if tokens.ndim != 1:
+            raise ValueError(f"`{name}` expected {expected}, got an object array of shape {tokens.shape}")
+        tokens = list(tokens)
+    if not isinstance(tokens, Sequence):
+        raise TypeError(f"`{name}` expected {expected}, got {type(tokens).__name__}")
+    items = list(tokens)
+    if all(_scalar_like(t) for t in items):
+        return [_row_values(items)] if items else []
+    if all(_row_like(t) for t in items):
+        return [_row_values(t) for t in items]
+    kinds = sorted({type(t).__name__ for t in items})
+    if not all(_scalar_like(t) or _row_like(t) for t in items):
+        raise TypeError(f"`{name}` expected {expected}, got a {type(tokens).__name__} of {', '.join(kinds)}")
+    raise ValueError(f"`{name}` expected {expected}, got a {type(tokens).__name__} mixing {', '.join(kinds)}")
 
 
 class FastProcessor(_Processor):
@@ -363,16 +468,20 @@ class FastProcessor(_Processor):
         """
         for name, value, want in (("time_horizon", time_horizon, self.time_horizon),
                                   ("action_dim", action_dim, self.action_dim)):  # fmt: skip
+            value = _optional_int(value, name)
             if value is not None and value != want:
                 raise ValueError(f"`{name}` expected {want} (this processor's), got {value}")
-        if hasattr(tokens, "detach"):
-            tokens = tokens.detach().cpu().numpy()
-        if (isinstance(tokens, np.ndarray) and tokens.ndim == 1) or (
-            isinstance(tokens, Sequence) and tokens and not isinstance(tokens[0], (Sequence, np.ndarray))
-        ):
-            tokens = [tokens]
-        rows = [np.asarray(t, dtype=np.int64).reshape(-1) for t in tokens]
-        actions, valid = self.tokenizer.decode(rows, on_error="mask")
+        values = token_rows(tokens)
+        readable = [v is not None and bool(np.isfinite(v).all()) and np.array_equal(v, np.rint(v))
+                    and bool((np.abs(v) < 2**62).all()) for v in values]  # fmt: skip
+        rows = [v.astype(np.int64) if ok else np.zeros(0, dtype=np.int64)
+                for v, ok in zip(values, readable, strict=True)]  # fmt: skip
+        if not rows:
+            actions = np.zeros((0, self.time_horizon, self.action_dim))
+            valid = np.zeros(0, dtype=bool)
+        else:
+            actions, valid = self.tokenizer.decode(rows, on_error="mask")
+            valid = valid & np.array(readable)
         return (actions, valid) if return_valid else actions
 
     @_class_or_instance

@@ -18,6 +18,7 @@ A chunk therefore spans ``duration = T / control_hz`` seconds of ``u``.
 from __future__ import annotations
 
 import functools
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -38,7 +39,7 @@ from beast.normalization import RangeNormalizer
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-__all__ = ["BeastConfig", "BeastTokenizer"]
+__all__ = ["BeastConfig", "BeastTokenizer", "GripperDataWarning"]
 
 
 @dataclass(frozen=True)
@@ -392,6 +393,7 @@ bounds_margin, gripper_encoding
         """
         c = self.config
         x, samples = xp.fit_input(actions, c.seq_len, c.action_dim)
+        _warn_if_not_binary(samples, c.gripper_dims)
         if c.normalize:
             low_q = np.full(c.action_dim, c.low_quantile)
             high_q = np.full(c.action_dim, c.high_quantile)
@@ -866,12 +868,18 @@ bounds_margin, gripper_encoding
     def _fitted_dict(self) -> dict[str, Any]:
         return self._fitted.to_dict()
 
+    def _save_files(self, directory: Path) -> None:
+        """A fitted tokenizer's folder is a processor folder too: ``AutoProcessor`` loads what it writes."""
+        if self.is_fitted:
+            from beast.hub import write_processor_files
+
+            write_processor_files(directory, "BeastProcessor")
+
     def _save_for_hub(self, folder: Path, fit_report: dict[str, Any] | None) -> None:
-        """The processor files (so ``AutoProcessor`` loads the repo) and a model card."""
-        from beast.hub import tokenizer_card, write_processor_files
+        """What :meth:`save_pretrained` writes, and a model card (``README.md``)."""
+        from beast.hub import tokenizer_card
 
         self.save_pretrained(folder)
-        write_processor_files(folder)
         (folder / "README.md").write_text(tokenizer_card(self, fit_report))
 
     @classmethod
@@ -901,6 +909,26 @@ bounds_margin, gripper_encoding
     @classmethod
     def _from_description(cls, data: dict[str, Any], folder: Path, **overrides: Any) -> BeastTokenizer:
         return cls.from_dict(data, **overrides)
+
+
+class GripperDataWarning(UserWarning):
+    """A DoF declared a binary gripper (``gripper_dims``) whose fitting data take more than two values."""
+
+
+def _warn_if_not_binary(samples: np.ndarray, gripper_dims: tuple[int, ...]) -> None:
+    """Warn, with the values seen, for each gripper DoF of ``samples`` (S, D) that is not two-valued.
+
+    The switch codec keeps two levels (the DoF's minimum and maximum): a continuous DoF declared
+    a gripper decodes as a step function, and its reconstruction error grows by orders of magnitude.
+    """
+    for d in gripper_dims:
+        values = np.unique(samples[:, d])
+        if len(values) > 2:
+            shown = ", ".join(f"{v:.4g}" for v in values[:4])
+            message = f"gripper DoF {d} has {len(values)} distinct values in its fitting data ({shown}, ...; " \
+                f"range {values[0]:.4g} to {values[-1]:.4g}); a binary gripper DoF is two-valued and is decoded as " \
+                "its minimum or maximum: leave it out of `gripper_dims` if it moves continuously"  # fmt: skip
+            warnings.warn(message, GripperDataWarning, stacklevel=3)
 
 
 def _index(dims: list[int]) -> slice | list[int]:

@@ -361,6 +361,10 @@ class FastTokenizer(TokenizerBase):
     def _save_files(self, directory: Path) -> None:
         if self._is_fitted:
             write_text_atomic(directory / BPE_NAME, self._bpe.to_str(pretty=True) + "\n")
+            if not self.config.normalize:  # what FAST's processor takes: AutoProcessor loads the folder too
+                from beast.hub import write_processor_files
+
+                write_processor_files(directory, "FastProcessor")
 
     @classmethod
     def _from_description(cls, data: dict[str, Any], folder: Path, **overrides: Any) -> FastTokenizer:

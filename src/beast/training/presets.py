@@ -14,7 +14,7 @@ from beast._config import field_types
 from beast.policies.registry import POLICIES, policy_spec
 from beast.training.config import TrainConfig
 
-__all__ = ["PRESETS", "make_configs", "override_field"]
+__all__ = ["PRESETS", "make_configs", "override_field", "resume_changes"]
 
 
 class _Presets(Mapping[str, Mapping[str, Mapping[str, Mapping[str, Any]]]]):
@@ -95,3 +95,62 @@ def make_configs(
         parts.setdefault(section, {})[name] = value
     policy_cfg = spec.config_class.from_dict({"type": policy, **parts.get("policy", {})}, source="policy config")
     return policy_cfg, TrainConfig.from_dict(parts.get("train", {}), source="train config")
+
+
+def resume_changes(
+    policy: str,
+    saved: Mapping[str, Any],
+    *,
+    preset: str | None = None,
+    config: Mapping[str, Mapping[str, Any]] | None = None,
+    overrides: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The training fields a resumed command changes, checked against the run's saved ``config.json``.
+
+    The fields the command gives (every field of ``preset`` when it is given, of ``config``, and
+    ``overrides``) are built as for a new run and compared with the saved ones: a field equal to
+    its saved value is accepted silently, so the command that made the run resumes it with
+    ``--resume`` appended. A changed field that does not change what the run computes
+    (:data:`beast.training.trainer.RESUMABLE_FIELDS`: ``train.steps``, ``train.log_every``, ...)
+    is returned as ``{name: value}``; any other change raises one ``ValueError`` naming each such
+    field with its saved and its new value.
+
+    Parameters
+    ----------
+    policy : str
+        The ``--policy`` of the command; must be the run's.
+    saved : mapping
+        The run's ``config.json`` (``{"policy": {...}, "train": {...}, ...}``).
+    """
+    from beast._io import strict_json
+    from beast.training.trainer import RESUMABLE_FIELDS
+
+    kind = saved["policy"].get("type")
+    if kind != policy:
+        raise ValueError(f"--resume: `--policy` {policy!r} is not the run's policy {kind!r}")
+    given: set[tuple[str, str]] = set()
+    if preset is not None:
+        if preset not in policy_spec(policy).presets:
+            raise ValueError(f"`preset` expected one of {sorted(policy_spec(policy).presets)}, got {preset!r}")
+        given |= {(section, name) for section, values in policy_spec(policy).presets[preset].items() for name in values}
+    given |= {(section, name) for section, values in (config or {}).items() for name in values}
+    given |= {override_field(policy, key)[:2] for key in overrides or {}}
+    policy_cfg, train_cfg = make_configs(policy, preset=preset or "default", config=config, overrides=overrides)
+    new = {"policy": strict_json(policy_cfg.to_dict()), "train": strict_json(train_cfg.to_dict())}
+    changes: dict[str, Any] = {}
+    refused = []
+    for section, name in sorted(given):
+        before, after = saved[section].get(name, "<not saved>"), new[section].get(name)
+        if before == after:
+            continue
+        if section == "train" and name in RESUMABLE_FIELDS:
+            changes[name] = getattr(train_cfg, name)
+        else:
+            refused.append(f"{section}.{name} (saved {before!r}, given {after!r})")
+    if refused:
+        raise ValueError(
+            f"--resume continues the run with its saved configuration; this command changes {'; '.join(refused)}. "
+            f"Give the run's values or leave them out (fields that may change: "
+            f"{', '.join(f'train.{k}' for k in sorted(RESUMABLE_FIELDS))})"
+        )
+    return changes
