@@ -46,3 +46,48 @@ def test_local_links_resolve(page):
 def test_nothing_points_outside_the_repository():
     for page in PAGES:
         assert "../" + "shared" not in page.read_text(), page
+
+
+NUMBER = r"\d+(?:\.\d+)?(?:e[+-]?\d+)?"
+
+
+def _figures(text: str) -> tuple[set[float], set[float]]:
+    """(every number, the numbers written as percentages) of a text; 4.8e-06 and 4.8e-6 are one number."""
+    text = text.replace("\u2212", "-").replace("\u2009", " ")
+    numbers = {float(n) for n in re.findall(NUMBER, text)}
+    percents = {float(n) for n in re.findall(rf"({NUMBER})(?:\s?%)", text)}
+    percents |= {float(n) for a, b in re.findall(rf"({NUMBER})[–-]({NUMBER})\s?%", text) for n in (a, b)}
+    return numbers, percents
+
+
+def _results_rows() -> list[tuple[str, str, list[Path]]]:
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Results at a glance", 1)[1].split("\n## ", 1)[0]
+    rows = []
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) != 3 or cells[0] in ("what", "---"):
+            continue
+        links = [(ROOT / target.partition("#")[0]).resolve() for target in re.findall(r"\]\(([^)\s#]+)", cells[2])]
+        rows.append((cells[0], cells[1], links))
+    return rows
+
+
+ROWS = _results_rows()
+
+
+@pytest.mark.parametrize(("what", "result", "links"), ROWS, ids=[what[:40] for what, _, _ in ROWS])
+def test_readme_results_rows_agree_with_the_pages_they_link(what, result, links):
+    """Every figure of a README results row appears in a page the row links (so the two are kept in step)."""
+    assert links, what
+    numbers, percents = set(), set()
+    for page in links:
+        n, p = _figures(page.read_text())
+        numbers, percents = numbers | n, percents | p
+    own_numbers, own_percents = _figures(result)
+    missing = sorted(own_numbers - numbers) + [f"{p} %" for p in sorted(own_percents - percents)]
+    assert not missing, f"README row {what!r}: {missing} not in {[p.name for p in links]}"
+
+
+def test_the_results_table_is_checked():
+    assert len(ROWS) >= 10

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import multiprocessing
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,7 +13,7 @@ import torch
 from beast import BeastTokenizer
 from beast.baselines import FastTokenizer
 from beast.data import smooth_chunks
-from beast.processing import REMOTE_MODULE, BeastProcessor
+from beast.processing import REMOTE_MODULE, BeastProcessor, FastProcessor
 
 T, D = 20, 4
 
@@ -191,3 +192,32 @@ def test_fast_processor_decodes_the_way_code_reading_fasts_internals_does(tmp_pa
     loaded = AutoProcessor.from_pretrained(tmp_path / "fast", trust_remote_code=True)
     assert type(loaded).__name__ == "FastProcessor" and loaded(chunks[:5]) == tokens
     assert proc.fit(chunks[:100]).vocab_size <= 512  # fit on a processor keeps its settings
+
+
+def test_one_folder_one_behaviour_save_pretrained_is_what_auto_processor_loads_and_push_uploads(
+    processor, tmp_path, monkeypatch
+):
+    """``BeastTokenizer.save_pretrained`` writes a processor folder; ``push_to_hub`` uploads those files and a card."""
+    transformers = pytest.importorskip("transformers")
+    tok = processor.tokenizer
+    tok.save_pretrained(tmp_path / "tok")
+    loaded = transformers.AutoProcessor.from_pretrained(str(tmp_path / "tok"), trust_remote_code=True)
+    chunks = smooth_chunks(5, T, D, seed=12, gripper_dims=(3,))
+    assert type(loaded).__name__ == "BeastProcessor" and loaded(chunks) == tok.encode(chunks).tolist()
+    uploaded = {}
+
+    def fake_push(folder, repo_id, **kwargs):
+        uploaded.update({p.name: p.read_bytes() for p in Path(folder).iterdir()})
+        return "https://example.invalid/commit"
+
+    monkeypatch.setattr("beast.hub.push_folder", fake_push)
+    tok.push_to_hub("org/tok")
+    saved = {p.name: p.read_bytes() for p in (tmp_path / "tok").iterdir()}
+    assert set(uploaded) == {*saved, "README.md"} and all(uploaded[n] == saved[n] for n in saved)
+    fast = FastProcessor.fit(smooth_chunks(50, T, D, seed=1) / 3)
+    fast.tokenizer.save_pretrained(tmp_path / "fast")
+    assert type(transformers.AutoProcessor.from_pretrained(str(tmp_path / "fast"), trust_remote_code=True)).__name__ \
+        == "FastProcessor"  # fmt: skip
+    unfitted = BeastTokenizer(D, T, 5)
+    unfitted.save_pretrained(tmp_path / "unfitted")  # nothing to process with: no processor files
+    assert not (tmp_path / "unfitted" / "processor_config.json").exists()

@@ -9,10 +9,9 @@ with at most ``N - 1`` switches per chunk come back exactly.
 Decoding reads the switch times as an encoding writes them: increasing, then ``+1`` for the
 unused slots. It stops at the first time that is not below 1 or lower than the one before, and
 ignores the rest: a wrong token in an unused slot (most slots of most chunks) then changes
-nothing, and a wrong switch time moves or drops that switch instead of adding one. Measured
-(``benchmarks/tokenizer_robustness.py``): after one random token substitution per chunk the
-gripper error falls from 0.295 (counting every switch) to 0.060, below the official
-degree-0 segment encoding's 0.101, while clean round trips stay exact.
+nothing, and a wrong switch time moves or drops that switch instead of adding one (what that
+does to the error after a wrong token, measured by ``benchmarks/tokenizer_robustness.py``, is in
+docs/tokenizer.md), while clean round trips stay exact.
 
 Both functions are pure, work on NumPy arrays and torch tensors alike, and cost O(B G (T + N))
 (a scatter of the switches; runs of constant state between the sorted switch times), not
@@ -118,7 +117,7 @@ def _first_index(tau: Array, times: np.ndarray) -> Array:
 
     On the uniform grid ``times[i] = (i + 1) / U`` (every chunk decoded at its own steps) the
     index is ``floor(U * tau)`` corrected by one comparison each way: the same integers as a
-    binary search, about 10x faster.
+    binary search, with fewer operations (benchmarks/tokenizer_speed.py times the decoder).
     """
     U = len(times)
     tensor = xp.is_tensor(tau)

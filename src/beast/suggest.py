@@ -43,10 +43,10 @@ def suggest_num_basis(
     reconstruction MSE in normalised units and take the smallest ``N`` under 1e-2.
 
     It measures what a spline can represent, not what a policy learns to predict: on smooth
-    demonstrations every ``N`` passes and the smallest candidate comes back, a lower bound. On
-    ALOHA Insertion (T = 100) it returns 5 while BEAST-ACT did best with 15 to 25 (its study in
-    ``docs/results/aloha.md``); read the returned ``mse`` and prefer the ``N`` where the
-    quantised error stops falling towards the quantisation floor.
+    demonstrations every ``N`` passes and the smallest candidate comes back, a lower bound (on
+    ALOHA Insertion a policy needed more control points than it returns: docs/results/aloha.md);
+    read the returned ``mse`` and prefer the ``N`` where the quantised error stops falling
+    towards the quantisation floor.
 
     Parameters
     ----------

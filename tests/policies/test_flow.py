@@ -141,6 +141,7 @@ def test_padded_steps_carry_no_flow_loss(demos_h5):
     assert torch.equal(weight[..., 0] == 0, batch["action_is_pad"])
 
 
+@pytest.mark.filterwarnings("ignore::beast.tokenizer.GripperDataWarning")  # continuous data as "grippers"
 @pytest.mark.parametrize("grippers", [(), (6, 13)])
 def test_beast_flow_chunks_start_exactly_at_the_last_action(grippers, demos_h5, monkeypatch):
     model, ds = _make(demos_h5, "beast-flow", gripper_dims=grippers)

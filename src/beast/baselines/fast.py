@@ -11,8 +11,8 @@ Where we depart from the published processor, and why
 * **Symbols.** The published code maps ``c - min_token`` to ``chr`` and runs a ByteLevel BPE:
   offsets of 128 and more become two UTF-8 bytes, so a token sequence can split a character
   and decode to U+FFFD, a coefficient of about 6553 / scale, silently; the GPT-2 regex
-  pre-split also blocks merges across Unicode categories (3-14 % more tokens on our data:
-  ``benchmarks/fast_presplit.py``). Here every
+  pre-split also blocks merges across Unicode categories (more tokens per chunk: docs/baselines.md,
+  measured by ``benchmarks/fast_presplit.py``). Here every
   integer in the fitted range is one character of Unicode's private-use plane 15 and the BPE
   sees the whole chunk as one word: no byte splitting, no pre-split.
 * **Every in-range encoding decodes.** Every symbol of the fitted range is in the base

@@ -9,9 +9,8 @@ What differs from ``gym_aloha.AlohaEnv``, and why
 * **MuJoCo >= 3 physics fix.** ACT's scripted demonstrations fail on MuJoCo 3 and 4 unless the
   multi-contact convex collision (MULTICCD) is disabled; we disable it on every physics we
   build (demonstration and evaluation alike, so they match). The end-effector models also need
-  the weld torque scale of ACT's MuJoCo 2.3.7 behaviour (:func:`apply_physics_fixes`).
-  Measured here (scripted demonstrations with the end-effector script and joint replay):
-  30/30 transfers and 20/20 insertions with both fixes, 1–3/10 without.
+  the weld torque scale of ACT's MuJoCo 2.3.7 behaviour (:func:`apply_physics_fixes`); without
+  them most scripted demonstrations fail (docs/simulation.md).
 * **Observations.** ``obs="state"``: joint positions and velocities plus the object pose(s)
   from the physics (privileged, low-dimensional). ``obs="pixels"``: the same plus the requested
   cameras at the requested size, and nothing else is rendered (gym-aloha renders three 480x640

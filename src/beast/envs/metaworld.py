@@ -11,7 +11,7 @@ after 500 steps, at 80 Hz.
 
 Differences from LeRobot's environment, and why: each reset draws the scene from its seed
 (LeRobot's draws from NumPy's global generator), so an evaluation seed names one scene; images are
-rendered without shadows, reflections or multisampling (15x faster on a CPU; the picture differs);
+rendered without shadows, reflections or multisampling (faster on a CPU: docs/metaworld.md; the picture differs);
 ``obs="state"`` exists (LeRobot's raises).
 """
 
@@ -175,7 +175,7 @@ class MetaWorldEnv:
 
         ``render=False`` leaves the camera image out of the returned observation (no
         ``"images"`` key), for steps whose observation nobody reads, such as those inside an
-        executed chunk: rendering takes ~14 ms a frame on a CPU, the physics ~1 ms a step.
+        executed chunk: on a CPU rendering a frame costs far more than a physics step.
         """
         if self._raw is None:
             raise RuntimeError("call reset() before step()")
