@@ -569,16 +569,19 @@ def pipeline(
 
 @app.command("policies")
 def list_policies() -> None:
-    """The registered policies: name, what it predicts, its presets and its `bench-inference` rows."""
+    """The registered policies (name, what it predicts, presets, `bench-inference` rows) and checkpoint factories."""
     from rich.markup import escape
 
     from beast.policies import POLICIES
+    from beast.policies.checkpoint import POLICY_FACTORY_GROUP, policy_factory_names
 
     for name, spec in sorted(POLICIES.items()):
         console.print(f"[bold]{name}[/bold]: {escape(spec.summary)}")
         console.print(
             f"    presets: {', '.join(sorted(spec.presets))}; bench-inference: {', '.join(spec.bench_variants())}"
         )
+    console.print(f"checkpoint factories (the names a policy.json may give; entry points of {POLICY_FACTORY_GROUP}): "
+                  f"{', '.join(policy_factory_names())}")  # fmt: skip
 
 
 @app.command("bench-inference")
