@@ -69,6 +69,8 @@ def test_decode_gives_one_row_per_input_row(rows, container, fast):
     processor = FAST if fast else BEAST
     actions, valid = processor.decode(batch, return_valid=True)
     assert actions.shape == (len(rows), T, D) and valid.shape == (len(rows),)
+    if container in ("2d-array", "2d-tensor", "bf16"):  # the rows as passed: padded or cut to the first's length
+        rows = [r.tolist() for r in np.asarray(batch.float() if hasattr(batch, "float") else batch)]
     if not fast:
         assert np.isfinite(actions).all()  # BEAST decodes every row
         for r, ok in zip(rows, valid, strict=True):

@@ -94,9 +94,15 @@ class ActionSpace(ConfigMixin):
                 f"`low`, `high` expected bounds of one length with low <= high, got {self.low}, {self.high}"
             )
 
+    def pose_index(self, action_dim: int) -> list[int] | None:
+        """Where in the state each action value is (``state_index``, or the first ``action_dim``); deltas: ``None``."""
+        if self.kind != "absolute":
+            return None
+        return list(self.state_index) if self.state_index is not None else list(range(action_dim))
+
     def check(self, action_dim: int, state_dim: int) -> ActionSpace:
         """``self``, after checking it fits actions of ``action_dim`` values and states of ``state_dim``."""
-        index = self.state_index if self.state_index is not None else tuple(range(action_dim))
+        index = tuple(self.pose_index(action_dim) or ())
         if self.kind == "absolute":
             if len(index) != action_dim or max(index) >= state_dim:
                 raise ValueError(
@@ -159,7 +165,7 @@ def start_action(space: ActionSpace, state: Any, action_dim: int) -> Any:
         ``gripper_start``. Same type, device and dtype as ``state``.
     """
     if space.kind == "absolute":
-        index = list(space.state_index) if space.state_index is not None else list(range(action_dim))
+        index = space.pose_index(action_dim)
         if len(index) != action_dim or state.shape[-1] <= max(index):
             space.check(action_dim, state.shape[-1])  # raises the descriptive error
         return state[..., index]
@@ -172,14 +178,16 @@ def start_action(space: ActionSpace, state: Any, action_dim: int) -> Any:
     return out
 
 
-def hold_action(space: ActionSpace, last: Any) -> Any:
+def hold_action(space: ActionSpace, last: Any, motionless: Any = None) -> Any:
     """The action that holds the robot still after ``last`` (..., D) was executed.
 
     Absolute: ``last`` itself; delta: zero motion with the gripper DoFs at their last command.
+    ``motionless`` (..., D): what zero motion is in the caller's units (default zeros: raw units;
+    the LeRobot plugin, whose actions are standardised, passes its standardised start action).
     """
     if space.kind == "absolute":
         return last
-    out = last * 0
+    out = last * 0 if motionless is None else motionless + last * 0
     for d in space.gripper_dims:
         out[..., d] = last[..., d]
     return out

@@ -44,6 +44,7 @@ from beast.action_space import ActionSpace, default_action_space, start_action
 from beast.data import read_action_space
 from beast.data.lerobot import read_lerobot_v3
 from beast.policies import ChunkExecutor
+from beast.policies.executor import request_chunk
 from beast.policies.registry import build_policy, policy_spec
 
 STATE, ENV_STATE, ACTION = "observation.state", "observation.environment_state", "action"
@@ -158,7 +159,7 @@ def start_action_map(space: ActionSpace, dataset_stats: dict[str, Any], state_di
     a_mean, a_std = (np.asarray(a[k], dtype=np.float64).reshape(-1) for k in ("mean", "std"))
     a_std = np.maximum(a_std, 1e-8)
     if space.kind == "absolute":
-        i = list(space.state_index or range(action_dim))
+        i = space.pose_index(action_dim)
         scale, offset = s_std[i] / a_std, (s_mean[i] - a_mean) / a_std
     else:
         raw = start_action(space, np.zeros(state_dim), action_dim)
@@ -177,19 +178,6 @@ def leftover_batch(
         raise ValueError(f"`inference_delay` expected in [0, {min(out.shape[1], chunk_size)}) (the leftover has "
                          f"{out.shape[1]} actions), got {inference_delay}")  # fmt: skip
     return out
-
-
-def continue_leftover(tokenizer: Any, chunks: Any, leftover: Tensor, delay: int) -> Any:
-    """``chunks`` (B, T, D) made to pass the leftover's last committed action (C0) and its velocity (C1, from two)."""
-    if delay < 1:
-        return chunks
-    as_numpy = not isinstance(chunks, Tensor)
-    last = leftover[:, delay - 1]
-    velocity = last - leftover[:, delay - 2] if delay >= 2 else None  # per control step: the rate cancels out
-    if as_numpy:
-        last, velocity = last.cpu().numpy(), None if velocity is None else velocity.cpu().numpy()
-    T = chunks.shape[1]
-    return tokenizer.continue_actions(chunks, last, init_velocity=velocity, init_step=delay, duration=float(T))
 
 
 def start_from_state(state_to_action: Tensor, pose_index: list[int] | None, qpos: Tensor) -> Tensor:
@@ -241,9 +229,7 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
         tokenizer = BeastTokenizer.from_dict(json.loads(config.tokenizer_json))
         self.model = build_policy(model_config, tokenizer)  # its standardisers stay at identity (see above)
         D = model_config.action_dim
-        self._pose_index = (
-            list(self.action_space.state_index or range(D)) if self.action_space.kind == "absolute" else None
-        )
+        self._pose_index = self.action_space.pose_index(D)
         self.register_buffer("state_to_action", torch.zeros(2, D))
         if dataset_stats is not None and STATE in dataset_stats and ACTION in dataset_stats:
             self.state_to_action.copy_(start_action_map(self.action_space, dataset_stats, state_dim, D))
@@ -356,14 +342,10 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
         leftover = leftover_batch(
             prev_chunk_left_over, inference_delay, len(ours["qpos"]), self.config.chunk_size, ours["qpos"].device
         )
-        extra = {}
-        if getattr(self.model.config, "max_delay", 0):  # trained for delay: it reads the committed actions
-            extra["committed"] = leftover[:, : int(inference_delay)].float()
-        chunks, valid = self.model.predict_action_chunk(
-            ours, init_action=leftover[:, 0].float(), return_valid=True, **extra
-        )
-        chunks = continue_leftover(self.model.tokenizer, chunks.to(torch.float64), leftover, int(inference_delay))
-        chunks[~valid] = leftover[~valid, :1].expand(-1, chunks.shape[1], -1)  # never executed: hold
+        chunks, _ = request_chunk(
+            self.model, ours, leftover[:, 0], committed=leftover[:, : int(inference_delay)], strategy="beast",
+            motionless=self.start_action(ours),
+        )  # fmt: skip
         return chunks.to(torch.float32)
 
     @torch.no_grad()

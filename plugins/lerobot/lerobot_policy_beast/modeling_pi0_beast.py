@@ -18,6 +18,7 @@ What differs from :class:`~lerobot.policies.pi0_fast.modeling_pi0_fast.PI0FastPo
 from __future__ import annotations
 
 import json
+from types import SimpleNamespace
 from typing import Any
 
 import torch
@@ -38,9 +39,10 @@ from torch import Tensor
 from transformers import AutoTokenizer
 
 from beast import BeastTokenizer
+from beast.policies import ChunkExecutor
+from beast.policies.executor import request_chunk
 from beast.processing import BeastProcessor
 from lerobot_policy_beast._base import (
-    continue_leftover,
     dataset_action_space,
     fit_on_dataset,
     leftover_batch,
@@ -96,9 +98,7 @@ class PI0BeastPolicy(PI0FastPolicy):
         if config.start_action_map is None and dataset_stats is not None and OBS_STATE in dataset_stats:
             config.start_action_map = start_action_map(self.action_space, dataset_stats, state_dim, D).tolist()
         self._start_map = torch.as_tensor(config.start_action_map or [[0.0] * D] * 2, dtype=torch.float32)
-        self._pose_index = (
-            list(self.action_space.state_index or range(D)) if self.action_space.kind == "absolute" else None
-        )
+        self._pose_index = self.action_space.pose_index(D)
         repo_id, revision = split_hub_reference(config.text_tokenizer_name)
         self._paligemma_tokenizer = AutoTokenizer.from_pretrained(
             repo_id, trust_remote_code=config.trust_remote_code, add_eos_token=True, add_bos_token=False,
@@ -132,8 +132,17 @@ class PI0BeastPolicy(PI0FastPolicy):
     def reset(self) -> None:
         """Call at the start of every episode: the next chunk starts from the robot's pose."""
         super().reset()
-        self._last_action: Tensor | None = None  # (B, D) standardised, the last executed action
-        self._served: Tensor | None = None  # the last action select_action returned
+        self.executor = ChunkExecutor(_DecodedChunks(self), replan_every=self.config.n_action_steps,
+                                      start_action=self._start)  # fmt: skip
+
+    @property
+    def _action_queue(self) -> Any:
+        """The actions computed and not yet served (the core executor's), where LeRobot 0.7's queue tools look."""
+        return self.executor._queue
+
+    @_action_queue.setter
+    def _action_queue(self, value: Any) -> None:  # pi0-FAST's reset sets its own; the executor keeps the queue
+        pass
 
     def supports_rtc(self) -> bool:
         """True: real-time chunking's leftover is continued by BEAST's correction (:meth:`predict_action_chunk`)."""
@@ -234,40 +243,59 @@ class PI0BeastPolicy(PI0FastPolicy):
         """
         self._check_kwargs(kwargs)
         self.eval()
-        ids, ok = self._action_ids(batch, kwargs.get("temperature") or self.config.temperature)
+        self._temperature = kwargs.get("temperature") or self.config.temperature
+        if prev_chunk_left_over is None or not prev_chunk_left_over.numel():
+            chunks = self.executor.predict_chunks(batch)
+            self.executor.commit(chunks[:, : self.config.n_action_steps])
+            return chunks.to(torch.float32)
         start = self._start(batch)
-        init = self._last_action if self._last_action is not None and len(self._last_action) == len(start) else start
-        leftover = None
-        if prev_chunk_left_over is not None and prev_chunk_left_over.numel():
-            leftover = leftover_batch(prev_chunk_left_over, inference_delay, len(start), self.config.chunk_size,
-                                      start.device)  # fmt: skip
-            init = leftover[:, 0]
-        tokens = (self._id_top - ids).cpu().numpy()  # BEAST tokens, as ActionTokenizerProcessorStep mapped them
-        init_np = init.double().cpu().numpy()
-        actions, valid = self.action_tokenizer.decode(tokens, init_action=init_np, return_valid=True)
-        if leftover is not None:  # C0 (and C1 from two committed actions) at the switch
-            actions = continue_leftover(self.action_tokenizer.tokenizer, actions, leftover, int(inference_delay))
-        chunk = torch.as_tensor(actions, dtype=torch.float32, device=start.device)
-        bad = ~(torch.as_tensor(valid, device=ok.device) & ok)
-        if bool(bad.any()):  # a sequence that is not a BEAST chunk: hold still for this chunk
-            hold = init.clone().float()  # absolute: the last action; delta: zero motion, grippers as last commanded
-            if self.action_space.kind == "delta":
-                grippers = list(self.action_space.gripper_dims)
-                hold = torch.where(torch.isin(torch.arange(hold.shape[1], device=hold.device),
-                                              torch.tensor(grippers, dtype=torch.long, device=hold.device)),
-                                   hold, start.to(hold.dtype))  # fmt: skip
-            bad = bad.to(chunk.device)
-            chunk[bad] = hold.to(chunk.device)[bad, None, :]
-        self._last_action, self._served = chunk[:, self.config.n_action_steps - 1], None
-        return chunk
+        leftover = leftover_batch(prev_chunk_left_over, inference_delay, len(start), self.config.chunk_size,
+                                  start.device)  # fmt: skip
+        chunks, _ = request_chunk(
+            self.executor.model, batch, leftover[:, 0], committed=leftover[:, : int(inference_delay)],
+            strategy="beast", motionless=start,
+        )  # fmt: skip
+        return chunks.to(torch.float32)
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
         """One action (B, D) per call; a new chunk every ``n_action_steps`` calls, continuing from the last served."""
-        if not self._action_queue:
-            if self._served is not None:  # also when the queue was dropped before its end
-                self._last_action = self._served
-            chunk = self.predict_action_chunk(batch, **kwargs)
-            self._action_queue.extend(chunk[:, : self.config.n_action_steps].unbind(1))
-        self._served = self._action_queue.popleft()
-        return self._served
+        self._check_kwargs(kwargs)
+        self.eval()
+        self._temperature = kwargs.get("temperature") or self.config.temperature
+        return self.executor.select_action_batch(batch).to(torch.float32)
+
+
+class _DecodedChunks:
+    """pi0_beast as the core chunk request sees a model: action ids from the backbone, decoded as BEAST chunks.
+
+    ``predict_action_chunk(batch, init_action, return_valid=True)`` gives standardised chunks
+    (B, T, D) whose first control point is ``init_action``, and which rows are well-formed BEAST
+    sequences (the prefix ``"Action: "`` and only action ids); the hold of a row that is not, the
+    continuation at a switch and the queue are :mod:`beast.policies.executor`'s, as for every policy.
+    Velocities are per control step (``control_hz = 1``): the correction does not depend on the rate.
+    """
+
+    def __init__(self, policy: PI0BeastPolicy) -> None:
+        self.policy = policy
+        self.tokenizer = policy.action_tokenizer.tokenizer
+        self.config = SimpleNamespace(
+            chunk_size=policy.config.chunk_size, control_hz=1.0, action_space=policy.action_space,
+            action_dim=policy.action_tokenizer.action_dim, max_delay=0,
+        )  # fmt: skip
+
+    def eval(self) -> _DecodedChunks:
+        return self
+
+    def parameters(self) -> Any:
+        return self.policy.parameters()
+
+    def predict_action_chunk(self, batch: dict[str, Tensor], init_action: Tensor, return_valid: bool = True) -> Any:
+        policy = self.policy
+        ids, ok = policy._action_ids(batch, getattr(policy, "_temperature", None) or policy.config.temperature)
+        tokens = (policy._id_top - ids).cpu().numpy()  # BEAST tokens, as ActionTokenizerProcessorStep mapped them
+        actions, valid = policy.action_tokenizer.decode(
+            tokens, init_action=init_action.double().cpu().numpy(), return_valid=True
+        )
+        chunks = torch.as_tensor(actions, dtype=torch.float64, device=init_action.device)
+        return chunks, torch.as_tensor(valid, device=init_action.device) & ok.to(init_action.device)

@@ -260,6 +260,58 @@ def test_delta_actions_start_an_episode_from_zero_motion(tmp_path):
     np.testing.assert_allclose(seen["prev_action"][0].numpy(), zero, atol=1e-4)
     torch.testing.assert_close(policy.start_action(policy.module_batch(batch))[0].double(), torch.as_tensor(zero),
                                atol=1e-4, rtol=0)  # fmt: skip
+    # A chunk that does not decode is never executed: every path holds a delta robot still with zero motion
+    # (standardised), the gripper as last commanded -- not the leftover's first motion again
+    decodes = policy.model.predict_action_chunk
+    policy.model.predict_action_chunk = lambda b, **kw: (decodes(b, **kw)[0], torch.zeros(len(b["qpos"]), dtype=bool))
+    leftover = torch.randn(1, 10, 14)
+    rtc = policy.predict_action_chunk(batch, inference_delay=2, prev_chunk_left_over=leftover)[0, 0]
+    held = {"select_action": policy.select_action(batch)[0], "real-time chunking": rtc,
+            "predict_action_chunk": policy.predict_action_chunk(batch)[0, 0]}  # fmt: skip
+    for path, action in held.items():
+        want = torch.as_tensor(zero, dtype=torch.float32).clone()
+        if path == "real-time chunking":  # the gripper at the leftover's first action, the command it holds
+            want[6] = leftover[0, 0, 6]
+        torch.testing.assert_close(action, want, atol=1e-4, rtol=0, msg=path)
+
+
+def test_the_core_and_the_plugin_run_the_same_chunks(export):
+    """The same observations through the core executor and through the plugin give the same actions, on every path."""
+    from lerobot.policies.factory import make_policy, make_pre_post_processors
+    from lerobot.utils.import_utils import register_third_party_plugins
+
+    from beast.policies import ChunkExecutor
+    from beast.policies.executor import request_chunk
+
+    register_third_party_plugins()
+    from lerobot_policy_beast import BeastACTConfig
+
+    ds = LeRobotDataset("local/test", root=export)
+    config = BeastACTConfig(chunk_size=10, n_action_steps=4, device="cpu", hidden_dim=32, n_heads=4,
+                            dim_feedforward=64, n_encoder_layers=1, n_decoder_layers=1, n_vae_encoder_layers=1,
+                            num_basis=5)  # fmt: skip
+    policy = make_policy(config, ds_meta=ds.meta)
+    pre, _ = make_pre_post_processors(config, dataset_stats=ds.meta.stats)
+    frames = [pre({k: torch.stack([ds[i][k]]) for k in ds[i] if k != "task"} | {"task": ["x"]}) for i in range(12)]
+    core = ChunkExecutor(policy.model, replan_every=4, start_action=policy.start_action)
+    policy.reset()
+    for batch in frames:  # select_action: a new chunk every n_action_steps, continuing from the last served
+        torch.testing.assert_close(policy.select_action(batch),
+                                   core.select_action_batch(policy.module_batch(batch)).float())  # fmt: skip
+    policy.reset()
+    core.reset()
+    for batch in frames[:3]:  # predict_action_chunk, as LeRobot's chunk runners call it
+        ours = policy.module_batch(batch)
+        chunk = core.predict_chunks(ours)
+        core.commit(chunk[:, :4])
+        torch.testing.assert_close(policy.predict_action_chunk(batch), chunk.float())
+    leftover = policy.predict_action_chunk(frames[3])[:, 4:]
+    ours = policy.module_batch(frames[4])
+    want, _ = request_chunk(policy.model, ours, leftover[:, 0].double(), committed=leftover[:, :3].double(),
+                            strategy="beast", motionless=policy.start_action(ours))  # fmt: skip
+    got = policy.predict_action_chunk(frames[4], inference_delay=3, prev_chunk_left_over=leftover[0])
+    torch.testing.assert_close(got, want.float())
+    torch.testing.assert_close(got[:, 2], leftover[:, 2], atol=1e-4, rtol=0)  # through the last committed action
 
 
 def _tiny_paligemma_tokenizer(folder: Path, size: int = 400) -> Path:

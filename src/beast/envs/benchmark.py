@@ -278,28 +278,46 @@ def resolve(name: str) -> tuple[Benchmark, tuple[str, ...], bool]:
 
 # ---------------------------------------------------------------- policies the harness builds
 class _OpenLoop:
-    """Plays a fixed (S, D) plan chunk by chunk, advancing by what the harness executes."""
+    """Plays a fixed (S, D) plan made from the first observation: one action per step, past its end its last.
 
-    def __init__(self, chunk_size: int, steps_per_replan: int | None) -> None:
-        self.chunk_size = chunk_size
-        self.advance = steps_per_replan or chunk_size
-        self._plan: np.ndarray | None = None
-        self._t = 0
+    ``select_action(obs)`` serves the next action (what the episode loop calls); ``predict_chunk(obs)``
+    the next ``steps_per_replan`` (default ``chunk_size``) of them, for callers of the ``Policy``
+    protocol. Either way the plan advances by what was returned.
+    """
+
+    def __init__(self, chunk_size: int, steps_per_replan: int | None = None) -> None:
+        self.chunk_size = steps_per_replan or chunk_size
+        self.reset()
 
     def reset(self) -> None:
-        self._plan, self._t = None, 0
+        self._plan: np.ndarray | None = None
+        self._t = 0
+        self.request_seconds: list[float] = []
+        self.switch_steps: list[int] = []
 
     def _make_plan(self, obs: dict[str, Any]) -> np.ndarray:
         raise NotImplementedError
 
-    def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
+    def _next(self, obs: dict[str, Any], n: int) -> np.ndarray:
         if self._plan is None:
+            start = time.perf_counter()
             self._plan = self._make_plan(obs)
-        chunk = self._plan[self._t : self._t + self.chunk_size]
-        if len(chunk) < self.chunk_size:  # past the plan's end: hold its last action
-            chunk = np.concatenate([chunk, np.repeat(self._plan[-1:], self.chunk_size - len(chunk), 0)])
-        self._t += self.advance
+            self.request_seconds.append(time.perf_counter() - start)
+        chunk = self._plan[self._t : self._t + n]
+        if len(chunk) < n:  # past the plan's end: hold its last action
+            chunk = np.concatenate([chunk, np.repeat(self._plan[-1:], n - len(chunk), 0)])
+        self._t += n
         return chunk
+
+    def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
+        return self._next(obs, self.chunk_size)
+
+    def select_action(self, obs: dict[str, Any]) -> np.ndarray:
+        return self._next(obs, 1)[0]
+
+    def wants_observation(self) -> bool:
+        """Whether the next call reads its observation: only the first of an episode (the plan is fixed then)."""
+        return self._plan is None
 
 
 class MeanReplayPolicy(_OpenLoop):
@@ -322,7 +340,8 @@ def builtin_policy(
 ) -> Policy:
     """A built-in policy for ``task`` of ``benchmark``: ``scripted`` (its expert) or ``mean-replay`` (of ``data``).
 
-    ``steps_per_replan``: what the harness executes of each chunk, so an open-loop plan advances by it.
+    ``steps_per_replan``: how many actions of each chunk the policy's ``predict_chunk`` returns
+    (an expert that replans from each observation replans that often; an open-loop plan is the same).
     """
     if name == "scripted":
         policy = get_benchmark(benchmark).expert(task)
@@ -333,8 +352,57 @@ def builtin_policy(
     else:
         raise ValueError(f"`policy` expected 'scripted' or 'mean-replay', got {name!r}")
     if isinstance(policy, _OpenLoop) and steps_per_replan is not None:
-        policy.advance = steps_per_replan
+        policy.chunk_size = steps_per_replan
     return policy
+
+
+class _ChunkQueue:
+    """A :class:`Policy` (chunks from ``predict_chunk``) as the episode loop steps it: one action per step.
+
+    ``steps_per_replan`` actions of each chunk run (default all), then the next chunk is asked for,
+    from the observation after them. Policies that step themselves (``select_action`` and
+    ``wants_observation``: :class:`~beast.policies.ChunkExecutor`, open-loop plans) are run as they are.
+    """
+
+    def __init__(self, policy: Policy, steps_per_replan: int | None, action_dim: int) -> None:
+        self.policy, self.steps, self.action_dim = policy, steps_per_replan, action_dim
+        self.reset()
+
+    def reset(self) -> None:
+        self.policy.reset()
+        self._queue: list[np.ndarray] = []
+        self._t = 0
+        self.request_seconds: list[float] = []
+        self.switch_steps: list[int] = []
+
+    def select_action(self, obs: dict[str, Any]) -> np.ndarray:
+        if not self._queue:
+            start = time.perf_counter()
+            chunk = np.asarray(self.policy.predict_chunk(obs), dtype=np.float64)
+            self.request_seconds.append(time.perf_counter() - start)
+            if chunk.ndim != 2 or chunk.shape[1] != self.action_dim or len(chunk) == 0:
+                raise ValueError(
+                    f"`predict_chunk` expected an array of shape (T, {self.action_dim}), got {chunk.shape}"
+                )
+            if self._t:
+                self.switch_steps.append(self._t)
+            self._queue = list(chunk[: self.steps or len(chunk)])[::-1]
+        self._t += 1
+        return self._queue.pop()
+
+    def wants_observation(self) -> bool:
+        return not self._queue
+
+
+def stepped(policy: Policy, steps_per_replan: int | None, action_dim: int) -> Any:
+    """``policy`` as the episode loop runs it: itself when it steps itself, else in a :class:`_ChunkQueue`."""
+    if callable(getattr(policy, "select_action", None)) and callable(getattr(policy, "wants_observation", None)):
+        own = getattr(policy, "replan_every", None)
+        if steps_per_replan is not None and own is not None and own != steps_per_replan:
+            raise ValueError(f"`steps_per_replan` {steps_per_replan} differs from the policy's own replan_every = "
+                             f"{own}: give it to the policy (beast eval --steps-per-replan does)")  # fmt: skip
+        return policy
+    return _ChunkQueue(policy, steps_per_replan, action_dim)
 
 
 def same_policy(make: Callable[[], Policy], task: str) -> Policy:
@@ -411,43 +479,23 @@ def run_episode(job: _Episode) -> dict[str, Any]:
     import torch
 
     bench = get_benchmark(job.benchmark)
-    policy = job.make(job.task)
+    policy = stepped(job.make(job.task), job.steps_per_replan, bench.action_dim)
     env = bench.make_env(job.task, obs=job.obs, cameras=job.cameras, image_size=job.image_size)
     try:
         obs = env.reset(seed=job.seed)
         policy.reset()
         torch.manual_seed(job.seed)  # what a sampling policy (Flow) draws: the episode's seed, with any workers
-        best, t, done, latencies, executed, starts = -math.inf, 0, False, [], [], []
+        best, t, done, executed = -math.inf, 0, False, []
         frames = [env.video_frame(job.video_size)] if job.video else []
-        if getattr(policy, "asynchronous", False):  # inference takes time: one action per step (ChunkExecutor)
-            while t < bench.episode_steps and best < env.max_reward and not done:
-                seen = obs if job.instruction is None else {**obs, "task": job.instruction}
-                action = np.asarray(policy.select_action(seen), dtype=np.float64)
-                obs, reward, done = env.step(action, render=policy.wants_observation())
-                executed.append(action)
-                best, t = max(best, reward), t + 1
-                if job.video:
-                    frames.append(env.video_frame(job.video_size))
-            latencies, starts = list(policy.request_seconds), [0, *policy.switch_steps]
         while t < bench.episode_steps and best < env.max_reward and not done:
             seen = obs if job.instruction is None else {**obs, "task": job.instruction}
-            start = time.perf_counter()
-            chunk = np.asarray(policy.predict_chunk(seen), dtype=np.float64)
-            latencies.append(time.perf_counter() - start)
-            if chunk.ndim != 2 or chunk.shape[1] != bench.action_dim or len(chunk) == 0:
-                raise ValueError(
-                    f"`predict_chunk` expected an array of shape (T, {bench.action_dim}), got {chunk.shape}"
-                )
-            starts.append(t)
-            run = chunk[: job.steps_per_replan or len(chunk)]
-            for i, action in enumerate(run):  # only observations that are read are rendered
-                obs, reward, done = env.step(action, render=i == len(run) - 1)
-                executed.append(action)
-                best, t = max(best, reward), t + 1
-                if job.video:
-                    frames.append(env.video_frame(job.video_size))
-                if done or best >= env.max_reward or t >= bench.episode_steps:
-                    break
+            action = np.asarray(policy.select_action(seen), dtype=np.float64)
+            obs, reward, done = env.step(action, render=policy.wants_observation())  # only what is read is rendered
+            executed.append(action)
+            best, t = max(best, reward), t + 1
+            if job.video:
+                frames.append(env.video_frame(job.video_size))
+        latencies, starts = list(policy.request_seconds), [0, *policy.switch_steps]
         max_reward = env.max_reward
     finally:
         env.close()

@@ -1,4 +1,15 @@
-"""Running a chunk-predicting policy step by step: replanning, continuity and temporal ensembling."""
+"""Running a chunk-predicting policy: the one chunk request, and the schedules on top of it.
+
+:func:`request_chunk` is the single place where a chunk is asked for: the start action and
+velocity it continues, the committed prefix under an inference delay, BEAST's correction or RTC
+guidance, and the hold that replaces a chunk that does not decode. :class:`ChunkExecutor` runs the
+schedules on top of it (every-k replanning, temporal ensembling, asynchronous with a delay); the
+evaluation harness, ``load_trained_policy``, the LeRobot plugin (``select_action`` and
+``predict_action_chunk``) and ``pi0_beast`` all go through them.
+
+Time convention: velocities are in action units per second (``control_hz``), and a chunk of
+``chunk_size`` actions spans ``chunk_size / control_hz`` seconds.
+"""
 
 from __future__ import annotations
 
@@ -17,9 +28,84 @@ from beast.action_space import hold_action, start_action
 from beast.data.chunks import move_batch
 from beast.tokenizer import BeastTokenizer
 
-__all__ = ["STRATEGIES", "ChunkExecutor"]
+__all__ = ["STRATEGIES", "ChunkExecutor", "request_chunk"]
 
 STRATEGIES = ("naive", "ensemble", "beast", "rtc")
+
+
+def request_chunk(
+    model: Any,
+    batch: dict[str, Any],
+    init_action: torch.Tensor,
+    *,
+    init_velocity: torch.Tensor | None = None,
+    committed: torch.Tensor | None = None,
+    previous: torch.Tensor | None = None,
+    strategy: str = "naive",
+    leftover: torch.Tensor | None = None,
+    motionless: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """One chunk from ``model``: ``(chunks (B, T, D) float64, valid (B,))``, in the model's action units.
+
+    Parameters
+    ----------
+    model
+        Has ``config`` (``chunk_size``, ``control_hz``, ``action_space``, optionally ``max_delay``)
+        and ``predict_action_chunk(batch, init_action=, return_valid=True, ...)``; ``tokenizer``
+        for ``strategy="beast"``.
+    batch : dict
+        The observations, in the model's input format.
+    init_action : (B, D)
+        The action the chunk continues (its first control point for BEAST): the last executed
+        one, or the action space's start action before the first.
+    init_velocity : (B, D), optional
+        Units per second: the model also matches it at the start (C1, ``match_velocity``).
+    committed : (B, d, D), optional
+        Actions that run while this inference takes (the inference delay): a network trained for
+        delay reads them, and ``strategy="beast"`` makes the chunk pass through the last of them,
+        with its velocity, at its step ``d``.
+    previous : (B, D), optional
+        The executed action before ``init_action`` (``committed`` empty) or before the committed ones
+        (``d == 1``): what the velocity at the switch is measured from where ``committed`` has fewer
+        than two actions. Without it (and fewer than two committed) the correction is C0 only.
+    strategy : {"naive", "ensemble", "beast", "rtc"}
+        ``beast`` corrects the decoded chunk (:meth:`~beast.BeastTokenizer.continue_actions`);
+        ``rtc`` guides the sampling towards ``leftover`` (the previous chunk from this step on).
+    motionless : (B, D), optional
+        Zero motion in the model's action units (delta actions), for the hold; default zeros.
+
+    Returns
+    -------
+    chunks, valid
+        A chunk that does not decode (``valid`` False) is replaced by holding still
+        (:func:`~beast.action_space.hold_action` of ``init_action``): it is never executed.
+    """
+    cfg = model.config
+    steps = 0 if committed is None else int(committed.shape[1])
+    kwargs: dict[str, Any] = {"init_action": init_action.float()}
+    if init_velocity is not None:
+        kwargs["init_velocity"] = init_velocity.float()
+    if getattr(cfg, "max_delay", 0) and committed is not None:  # trained for delay: it reads what is committed
+        kwargs["committed"] = committed.float()
+    if strategy == "rtc" and steps and leftover is not None:
+        kwargs["guide"] = (leftover.float(), steps)  # the leftover, its first `steps` committed
+    chunks, valid = model.predict_action_chunk(batch, **kwargs, return_valid=True)
+    chunks = chunks.to(torch.float64)
+    if strategy == "beast":  # C0 and C1 at the switch: through the last committed action, with its velocity
+        last = init_action if not steps else committed[:, -1]
+        before = committed[:, -2] if steps >= 2 else previous
+        if steps or before is not None:  # (the first chunk of an episode has nothing to continue)
+            velocity = None if before is None else (last - before) * cfg.control_hz
+            chunks = model.tokenizer.continue_actions(
+                chunks, last.to(torch.float64), init_velocity=velocity, init_step=steps,
+                duration=cfg.chunk_size / cfg.control_hz,
+            )  # fmt: skip
+    valid = valid.to(chunks.device)
+    if not bool(valid.all()):
+        hold = hold_action(cfg.action_space, init_action.to(torch.float64).clone(),
+                           None if motionless is None else motionless.to(chunks.device, torch.float64))  # fmt: skip
+        chunks[~valid] = hold[~valid, None, :]
+    return chunks, valid
 
 
 class ChunkExecutor:
@@ -203,22 +289,15 @@ class ChunkExecutor:
 
         Invalid chunks are replaced by holding still (see the class docstring).
         """
-        cfg = self.model.config
-        B = len(batch["qpos"])
-        if self.last_action is not None and len(self.last_action) != B:
+        start = self.start_action(batch).to(torch.float64)  # the pose, or zero motion: the action space decides
+        if self.last_action is not None and len(self.last_action) != len(start):
             self.reset()  # another number of robots: a new episode for all of them
-        init = self.last_action
-        if init is None:  # nothing executed yet: the action space decides (the pose, or zero motion)
-            init = self.start_action(batch).to(batch["qpos"].device, torch.float64)
-        kwargs = {"init_action": init.float()}
-        if self.match_velocity and self._velocity is not None:
-            kwargs["init_velocity"] = self._velocity.float()
-        chunks, valid = self.model.predict_action_chunk(batch, **kwargs, return_valid=True)
-        chunks = chunks.to(torch.float64)
-        if not bool(valid.all()):
-            self.invalid_chunks += int((~valid).sum())
-            hold = hold_action(cfg.action_space, init.clone())  # (B, D)
-            chunks[~valid] = hold[~valid, None, :]
+        init = self.last_action if self.last_action is not None else start
+        velocity = self._velocity if self.match_velocity else None
+        begun = time.perf_counter()
+        chunks, valid = request_chunk(self.model, batch, init, init_velocity=velocity, motionless=start)
+        self.request_seconds.append(time.perf_counter() - begun)
+        self.invalid_chunks += int((~valid).sum())
         return chunks
 
     def next_actions(self, batch: dict[str, Any]) -> torch.Tensor:
@@ -268,6 +347,8 @@ class ChunkExecutor:
                 self.last_action = self._served[-1]
                 if self.match_velocity and len(self._served) == 2:
                     self._velocity = (self._served[1] - self._served[0]) * self.model.config.control_hz
+            if self._t:
+                self.switch_steps.append(self._t)
             self._queue.extend(self.next_actions(batch).unbind(1))
         action = self._queue.popleft()
         self._served.append(action)
@@ -275,8 +356,10 @@ class ChunkExecutor:
 
     # ------------------------------------------------------------------ asynchronous execution
     def wants_observation(self) -> bool:
-        """Whether the next :meth:`select_action` call reads its observation (asynchronous execution; else always)."""
-        return not self.asynchronous or self._active is None or self._t == self._next_request
+        """Whether the next :meth:`select_action` call reads its observation (it asks for a chunk then)."""
+        if not self.asynchronous:
+            return not self._queue
+        return self._active is None or self._t == self._next_request
 
     def _step_asynchronous(self, batch: dict[str, Any]) -> torch.Tensor:
         t, K, D, T = self._t, self.replan_every, self.inference_delay, self.model.config.chunk_size
@@ -306,33 +389,24 @@ class ChunkExecutor:
 
     def _request(self, batch: dict[str, Any], committed: torch.Tensor | None) -> torch.Tensor:
         """(B, T, D) float64: a chunk from this observation, continuing what ran (per strategy: what is committed)."""
-        cfg = self.model.config
-        start = time.perf_counter()
-        init = self.last_action
-        if init is None:
-            init = self.start_action(batch).to(batch["qpos"].device, torch.float64)
-        kwargs: dict[str, Any] = {"init_action": init.float()}
+        begun = time.perf_counter()
+        start = self.start_action(batch).to(torch.float64)
+        init = self.last_action if self.last_action is not None else start
+        velocity = None
         if self.match_velocity and self._previous is not None:
-            kwargs["init_velocity"] = ((init - self._previous) * cfg.control_hz).float()
-        if getattr(cfg, "max_delay", 0) and committed is not None:  # trained for delay: it reads what is committed
-            kwargs["committed"] = committed.float()
-        if self.strategy == "rtc" and committed is not None and committed.shape[1]:
-            origin, active = self._active
-            kwargs["guide"] = (active[:, self._t - origin :].float(), committed.shape[1])  # the leftover, d committed
-        chunks, valid = self.model.predict_action_chunk(batch, **kwargs, return_valid=True)
-        chunks = chunks.to(torch.float64)
-        if not bool(valid.all()):
-            self.invalid_chunks += int((~valid).sum())
-            chunks[~valid] = hold_action(cfg.action_space, init.clone())[~valid, None, :]
+            velocity = (init - self._previous) * self.model.config.control_hz
         steps = 0 if committed is None else committed.shape[1]
-        before = self._previous if not steps else (init if steps == 1 else committed[:, -2])
-        if self.strategy == "beast" and before is not None:  # C0 and C1 at the switch: the last committed action
-            last = init if not steps else committed[:, -1]
-            chunks = self.model.tokenizer.continue_actions(
-                chunks, last, init_velocity=None if before is None else (last - before) * cfg.control_hz,
-                init_step=steps, duration=cfg.chunk_size / cfg.control_hz,
-            )  # fmt: skip
-        self.request_seconds.append(time.perf_counter() - start)
+        leftover = None
+        if self._active is not None:
+            origin, active = self._active
+            leftover = active[:, self._t - origin :]
+        chunks, valid = request_chunk(
+            self.model, batch, init, init_velocity=velocity, committed=committed,
+            previous=self._previous if not steps else init, strategy=self.strategy, leftover=leftover,
+            motionless=start,
+        )  # fmt: skip
+        self.invalid_chunks += int((~valid).sum())
+        self.request_seconds.append(time.perf_counter() - begun)
         return chunks
 
     def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
