@@ -20,7 +20,7 @@ import torch
 
 from beast.data import ChunkDataset, load_demonstrations
 from beast.envs.aloha import ARM_JOINTS
-from beast.envs.benchmark import record_demonstrations
+from beast.envs.recording import record_demonstrations
 from beast.policies.pretrained import from_pretrained
 
 ARM = list(ARM_JOINTS)

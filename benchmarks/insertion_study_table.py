@@ -17,7 +17,7 @@ import json
 import re
 from pathlib import Path
 
-from beast.envs.benchmark import wilson_interval
+from beast.envs.episode import wilson_interval
 from beast.policies.pretrained import latest_checkpoint
 
 # Row name -> what differs from BEAST-ACT's CPU preset with the paper's loss (N = 15, degree 4, uniform

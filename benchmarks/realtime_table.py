@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from beast.envs.benchmark import wilson_interval
+from beast.envs.episode import wilson_interval
 
 NAMES = {"act": "ACT", "beast-act": "BEAST-ACT", "flow": "Flow", "beast-flow": "BEAST-Flow", "beast-d": "BEAST-D",
          "beast-act-uniform": "BEAST-ACT, uniform loss weight (paper)",

@@ -25,7 +25,7 @@ import torch
 
 from beast.data import ChunkDataset, load_demonstrations
 from beast.envs.aloha import ARM_JOINTS, GRIPPER_JOINTS
-from beast.envs.benchmark import record_demonstrations
+from beast.envs.recording import record_demonstrations
 from beast.policies import load_trained_policy
 
 ARM, GRIPPERS = list(ARM_JOINTS), list(GRIPPER_JOINTS)

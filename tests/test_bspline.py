@@ -126,3 +126,26 @@ def test_invalid_arguments_raise():
     with pytest.raises(ValueError, match="rank"):
         check_schoenberg_whitney([0.2, 0.5, 0.9], 5, 3)
     check_schoenberg_whitney(np.linspace(0, 1, 20), 8, 3)
+
+
+@given(
+    st.integers(5, 12), st.integers(1, 4), st.floats(0.0, 1.0), st.booleans(), st.integers(1, 3), st.integers(0, 10**6)
+)
+def test_continuation_is_the_constrained_least_squares_solution(num_basis, degree, u, velocity, dofs, seed):
+    """P + M (c - A P) equals the direct solve of min ||P' - P||^2 subject to A P' = c (the KKT system)."""
+    from beast.bspline import continuation_operator, continue_control_points
+
+    degree = min(degree, num_basis - 1)
+    rng = np.random.default_rng(seed)
+    A, M = continuation_operator(u, num_basis, degree, velocity=velocity)
+    P, c = rng.normal(size=(num_basis, dofs)), rng.normal(size=(len(A), dofs))
+    kkt = np.block([[np.eye(num_basis), A.T], [A, np.zeros((len(A), len(A)))]])
+    direct = np.linalg.solve(kkt, np.concatenate([P, c]))[:num_basis]
+    moved = continue_control_points(P, A, M, c)
+    np.testing.assert_allclose(moved, direct, rtol=0, atol=1e-8 * (1 + np.abs(direct).max()))
+    np.testing.assert_allclose(A @ moved, c, rtol=0, atol=1e-8 * (1 + np.abs(c).max()))
+    knots = clamped_uniform_knots(num_basis, degree)  # the constraint rows are scipy's curve and derivative at u
+    spline = BSpline(knots, moved, degree)
+    np.testing.assert_allclose(spline(u), c[0], rtol=0, atol=1e-8 * (1 + np.abs(c).max()))
+    if velocity:
+        np.testing.assert_allclose(spline.derivative()(u), c[1], rtol=0, atol=1e-7 * (1 + np.abs(c).max()))

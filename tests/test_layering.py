@@ -25,6 +25,7 @@ CORE = (
     "suggest",
     "baselines",
     "interface",
+    "tokenizer_registry",
     "errors",
     "__init__",
 )

@@ -11,7 +11,9 @@ pytest.importorskip("metaworld")
 
 from beast.data import load_demonstrations
 from beast.envs import metaworld as mw
-from beast.envs.benchmark import evaluate, get_benchmark, record_demonstrations, resolve
+from beast.envs.benchmark import get_benchmark, resolve
+from beast.envs.evaluation import evaluate
+from beast.envs.recording import record_demonstrations
 
 
 def test_suites_groups_and_instructions():

@@ -22,12 +22,16 @@ derivatives of B-splines).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "check_schoenberg_whitney",
     "clamped_uniform_knots",
+    "continuation_operator",
+    "continue_control_points",
     "design_matrix",
     "fit_control_points",
     "ridge_projection",
@@ -239,3 +243,51 @@ def fit_control_points(
     True
     """
     return ridge_projection(design_matrix(u, num_basis, degree), ridge) @ np.asarray(samples, dtype=np.float64)
+
+
+def continuation_operator(
+    u: float, num_basis: int, degree: int, *, velocity: bool = False
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The constraints "the curve has this value (and first derivative) at ``u``" and their least-change solution.
+
+    Parameters
+    ----------
+    u : float
+        The spline parameter in ``[0, 1]`` where the constraints hold.
+    num_basis, degree : int
+        ``N`` and ``P`` of the spline.
+    velocity : bool
+        Also constrain ``d/du`` (C1), which needs ``degree >= 1``.
+
+    Returns
+    -------
+    A : ndarray, shape (k, N)
+        The rows of the design matrix (and of its derivative) at ``u``: ``A @ P`` are the
+        curve's value (and ``d/du``) there, ``k`` = 1 or 2.
+    M : ndarray, shape (N, k)
+        ``A.T (A A.T)^-1``: ``P + M (c - A P)`` is the control-point matrix closest to ``P``
+        (Frobenius norm) whose curve meets ``A P' = c`` (:func:`continue_control_points`).
+
+    Examples
+    --------
+    >>> A, M = continuation_operator(0.3, 6, 3, velocity=True)
+    >>> A.shape, M.shape, bool(np.allclose(A @ M, np.eye(2)))
+    ((2, 6), (6, 2), True)
+    """
+    if velocity and degree < 1:
+        raise ValueError(f"`velocity` needs degree >= 1, got degree {degree}")
+    at = np.array([float(u)])
+    rows = [design_matrix(at, num_basis, degree)[0]]
+    if velocity:
+        rows.append(design_matrix(at, num_basis, degree, derivative=1)[0])
+    A = np.stack(rows)
+    return A, A.T @ np.linalg.inv(A @ A.T)
+
+
+def continue_control_points(control_points: Any, A: Any, M: Any, targets: Any) -> Any:
+    """``P + M (c - A P)``: control points (..., N, K) moved the least so that ``A P = c`` (``targets`` (..., k, K)).
+
+    ``A`` and ``M`` from :func:`continuation_operator`, as NumPy arrays or tensors like
+    ``control_points`` (the batch dimensions broadcast). Pure: returns a new array.
+    """
+    return control_points + M @ (targets - A @ control_points)

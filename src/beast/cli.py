@@ -202,22 +202,31 @@ def compare(
     episodes: Annotated[int, typer.Option(help="Built-in data: number of episodes.")] = 64,
     steps: Annotated[int, typer.Option(help="Built-in data: steps per episode.")] = 400,
     timing_repeats: Annotated[int, typer.Option(help="Interleaved rounds per timing.")] = 15,
+    tokenizers: Annotated[
+        list[str] | None,
+        typer.Option("--tokenizer", help="A registered tokenizer beside BEAST (repeatable) [every registered one]."),
+    ] = None,
     out: Annotated[Path, typer.Option(help="Folder for compare.md, compare.json and compare.png.")] = Path(
         "outputs/compare"
     ),
     overwrite: Overwrite = False,
 ) -> None:
-    """Compare BEAST, Binning+AC and FAST on the same episodes: tokens, error, continuity, speed, robustness."""
+    """Compare BEAST with every registered tokenizer (Binning+AC, FAST, ...) on the same episodes.
+
+    Tokens, error, continuity, speed and robustness, side by side.
+    """
     from beast.data import load_episodes
-    from beast.experiments.compare import CompareSettings, default_episodes, run_compare
+    from beast.experiments.compare import CompareSettings, compared_tokenizers, default_episodes, run_compare
 
     settings = CompareSettings(
         seq_len=seq_len,
         num_basis=num_basis or [5, 10, 15],
+        tokenizers=tokenizers,
         stride=stride,
         gripper_dims=tuple(gripper_dims or ()),
         timing_repeats=timing_repeats,
     )
+    compared_tokenizers(settings)  # an unknown name: one error listing the registered ones
     if episodes < 1 or steps < 2:
         raise ValueError(f"`--episodes` and `--steps` expected >= 1 and >= 2, got {episodes}, {steps}")
     if data is None:
@@ -296,7 +305,8 @@ def record_demos(
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
 ) -> None:
     """Scripted expert demonstrations of any registered benchmark, kept when they succeed (one HDF5 file)."""
-    from beast.envs.benchmark import record_demonstrations, resolve
+    from beast.envs.benchmark import resolve
+    from beast.envs.recording import record_demonstrations
 
     name = suite or task
     bench, tasks, _ = resolve(name)
@@ -394,7 +404,9 @@ def eval_policy(
     """
     from functools import partial
 
-    from beast.envs.benchmark import builtin_policy, evaluate, load_policy, resolve, same_policy
+    from beast.envs.benchmark import resolve
+    from beast.envs.builtin import builtin_policy, load_policy, same_policy
+    from beast.envs.evaluation import evaluate
 
     bench, tasks, _ = resolve(suite or task)
     check_output_apart(out, {"--checkpoint": checkpoint, "--data": data}, name="--out", may_be_inside=("--checkpoint",))

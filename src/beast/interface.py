@@ -63,13 +63,17 @@ class ActionTokenizer(Protocol):
 
 
 def load_tokenizer(pretrained_path: str | os.PathLike, **overrides: Any) -> ActionTokenizer:
-    """Load any tokenizer saved by ``save_pretrained``, choosing the class from its ``tokenizer_class``."""
-    from beast.baselines import BinningTokenizer, FastTokenizer
-    from beast.tokenizer import BeastTokenizer
+    """Load any registered tokenizer saved by ``save_pretrained``, choosing it by its folder's ``tokenizer_class``.
 
-    classes = {cls.__name__: cls for cls in (BeastTokenizer, BinningTokenizer, FastTokenizer)}
+    The class comes from :data:`beast.tokenizer_registry.TOKENIZERS` (by its name), never from the folder.
+    """
+    from beast.tokenizer_registry import TOKENIZERS
+
     data, _ = read_config(pretrained_path, CONFIG_NAME)
     name = data.get("tokenizer_class")
-    if name not in classes:
-        raise ValueError(f"`tokenizer_class` expected one of {sorted(classes)}, got {name!r}")
-    return classes[name].from_pretrained(pretrained_path, **overrides)
+    spec = TOKENIZERS.for_class(name) if isinstance(name, str) else None
+    if spec is None:
+        known = sorted(s.tokenizer_class.__name__ for s in TOKENIZERS.values())
+        raise ValueError(f"`tokenizer_class` expected a registered tokenizer's class ({', '.join(known)}), "
+                         f"got {name!r}")  # fmt: skip
+    return spec.tokenizer_class.from_pretrained(pretrained_path, **overrides)

@@ -32,7 +32,14 @@ from beast import _arrays as xp
 from beast._arrays import Array
 from beast._base import TokenizerBase, VLMIdsMixin
 from beast._config import ConfigMixin, bounded, check_arg, check_quantiles
-from beast.bspline import check_schoenberg_whitney, clamped_uniform_knots, design_matrix, ridge_projection
+from beast.bspline import (
+    check_schoenberg_whitney,
+    clamped_uniform_knots,
+    continuation_operator,
+    continue_control_points,
+    design_matrix,
+    ridge_projection,
+)
 from beast.errors import NotFittedError
 from beast.gripper import decode_sorted, decode_switches, encode_switches
 from beast.normalization import RangeNormalizer
@@ -782,26 +789,18 @@ bounds_margin, gripper_encoding
         step = _check_init_step(step, c.seq_len)
         if init_action is None:
             raise ValueError("`init_step` needs `init_action` (the last committed action) as well")
-        u = np.array([step / c.seq_len])
-        rows, targets = [self._basis_np(u)[0]], [self._check_vector(init_action, "init_action", batch, ctrl)]
+        targets = [self._check_vector(init_action, "init_action", batch, ctrl)]
         if init_velocity is not None:
             if c.degree < 1:
                 raise ValueError(f"`init_velocity` needs degree >= 1, got degree {c.degree}")
-            rows.append(self._basis_np(u, 1)[0])  # d/du: seconds per u is the duration
+            # d/du: seconds per u is the duration
             targets.append(self._check_vector(init_velocity, "init_velocity", batch, ctrl) * _check_duration(duration))
-        A = np.stack(rows)  # (k, N)
-        M = A.T @ np.linalg.inv(A @ A.T)  # (N, k): the least-norm step onto {P : A P = c}
-        A_, M_ = (self._cache.get(("continue", step, len(rows), name), ctrl, lambda m=m: m) for name, m in
+        A, M = continuation_operator(step / c.seq_len, c.num_basis, c.degree, velocity=init_velocity is not None)
+        A_, M_ = (self._cache.get(("continue", step, len(targets), name), ctrl, lambda m=m: m) for name, m in
                   (("A", A), ("M", M)))  # fmt: skip
         j = self._joint_at
-        if xp.is_tensor(ctrl):
-            import torch
-
-            target = torch.stack(targets, 1)[:, :, j]  # (B, k, J)
-        else:
-            target = np.stack(targets, 1)[:, :, j]
-        joints = ctrl[:, :, j]
-        ctrl[:, :, j] = joints + M_ @ (target - A_ @ joints)
+        target = (torch.stack if xp.is_tensor(ctrl) else np.stack)(targets, 1)[:, :, j]  # (B, k, J)
+        ctrl[:, :, j] = continue_control_points(ctrl[:, :, j], A_, M_, target)
 
     def _decode(
         self,

@@ -40,7 +40,7 @@ from beast.envs.aloha import (
     apply_physics_fixes,
     sample_object_pose,
 )
-from beast.envs.benchmark import _OpenLoop
+from beast.envs.builtin import _OpenLoop
 
 __all__ = ["Demonstration", "ScriptedPolicy", "WaypointPolicy", "record_episode", "scripted_joint_trajectory"]
 

@@ -34,11 +34,11 @@ from rich.table import Table
 from beast._config import ConfigMixin, bounded
 from beast._io import write_json_atomic
 from beast._plotting import pyplot
-from beast.baselines import BinningTokenizer, FastTokenizer
 from beast.data import sliding_chunks, synthetic_episodes
 from beast.experiments.timing import median_seconds
 from beast.normalization import RangeNormalizer
 from beast.tokenizer import BeastTokenizer
+from beast.tokenizer_registry import TOKENIZERS, tokenizer_spec
 
 __all__ = ["CompareSettings", "run_compare"]
 
@@ -48,6 +48,9 @@ class CompareSettings(ConfigMixin):
     """Args:
     seq_len: steps per chunk ``T``.
     num_basis: BEAST control points per DoF to compare (one row each, with and without init_action).
+    tokenizers: the other registered tokenizers to compare (:mod:`beast.tokenizer_registry`; default
+        every registered one but BEAST: ``binning``, ``fast`` and any registered since), one row each
+        (and one with ``init_action`` for those that take it).
     stride: steps between consecutive sliding windows.
     gripper_dims: binary gripper DoFs (BEAST's switch encoding; the baselines treat them as any DoF).
     fast_scale, fast_vocab_size: FAST's settings (the paper's 10 and 1024).
@@ -58,6 +61,7 @@ class CompareSettings(ConfigMixin):
 
     seq_len: int = bounded(50, ge=2)
     num_basis: list[int] = field(default_factory=lambda: [5, 10, 15])
+    tokenizers: list[str] | None = None
     stride: int = bounded(5, ge=1)
     gripper_dims: tuple[int, ...] = ()
     fast_scale: float = bounded(10.0, gt=0)
@@ -79,15 +83,15 @@ def _split(episodes: list[np.ndarray], fraction: float) -> tuple[list[np.ndarray
 class _Row:
     """One compared tokenizer: how to encode and decode a batch, and chunk by chunk with continuity."""
 
-    def __init__(self, name: str, tok: Any, use_init: bool = False) -> None:
-        self.name, self.tok, self.use_init = name, tok, use_init
+    def __init__(self, name: str, tok: Any, use_init: bool = False, variable_length: bool = False) -> None:
+        self.name, self.tok, self.use_init, self.variable_length = name, tok, use_init, variable_length
 
     def encode(self, chunks: np.ndarray, init: np.ndarray | None = None) -> Any:
         return self.tok.encode(chunks, init) if self.use_init else self.tok.encode(chunks)
 
     def decode(self, tokens: Any, init: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Decoded chunks (B, T, D) and a validity mask (B,)."""
-        if isinstance(self.tok, FastTokenizer):
+        if self.variable_length:
             return self.tok.decode(tokens, on_error="mask")
         out = self.tok.decode(tokens, init) if self.use_init else self.tok.decode(tokens)
         return out, np.ones(len(out), dtype=bool)
@@ -121,6 +125,14 @@ def _episode_back_to_back(row: _Row, episode: np.ndarray, T: int) -> np.ndarray:
         out.append(decoded)
         last = decoded[-1]
     return np.concatenate(out)
+
+
+def compared_tokenizers(settings: CompareSettings) -> list[str]:
+    """The registered tokenizers ``beast compare`` puts beside BEAST: ``settings.tokenizers``, or all of them."""
+    names = settings.tokenizers if settings.tokenizers is not None else [n for n in TOKENIZERS if n != "beast"]
+    for name in names:
+        tokenizer_spec(name, "tokenizers")
+    return list(names)
 
 
 def _jerk(x: np.ndarray) -> float:
@@ -159,8 +171,13 @@ def run_compare(
         for n in s.num_basis:
             tok = BeastTokenizer(D, T, n, gripper_dims=s.gripper_dims).fit(train)
             rows += [_Row(f"BEAST N={n}", tok), _Row(f"BEAST N={n} + init_action", tok, use_init=True)]
-        rows.append(_Row("Binning+AC", BinningTokenizer(D, T).fit(train)))
-        rows.append(_Row("FAST", FastTokenizer(D, T, s.fast_vocab_size, scale=s.fast_scale).fit(train)))
+        options = {"gripper_dims": s.gripper_dims, "fast_scale": s.fast_scale, "fast_vocab_size": s.fast_vocab_size}
+        for name in compared_tokenizers(s):
+            spec = tokenizer_spec(name, "tokenizers")
+            tok = spec.build(D, T, options).fit(train)
+            rows.append(_Row(spec.display, tok, variable_length=spec.variable_length))
+            if spec.continuity:
+                rows.append(_Row(f"{spec.display} + init_action", tok, use_init=True))
 
     rng = np.random.default_rng(s.seed)
     batch256 = test[np.arange(256) % len(test)]

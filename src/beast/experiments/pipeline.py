@@ -41,7 +41,9 @@ class PipelineSettings(ConfigMixin):
 
 def run_pipeline(out: str | Path, settings: PipelineSettings, console: Console | None = None) -> dict[str, Any]:
     """Run the stages into ``out``; return the evaluation result (also in ``out/eval/eval.json``)."""
-    from beast.envs.benchmark import evaluate, load_policy, record_demonstrations, same_policy
+    from beast.envs.builtin import load_policy, same_policy
+    from beast.envs.evaluation import evaluate
+    from beast.envs.recording import record_demonstrations
     from beast.policies.pretrained import latest_checkpoint
     from beast.training import make_configs, train
 

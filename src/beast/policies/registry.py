@@ -24,8 +24,8 @@ import numpy as np
 from torch import nn
 
 from beast._base import TokenizerBase
-from beast.baselines import FastTokenizer
 from beast.data.chunks import ChunkDataset
+from beast.tokenizer_registry import TOKENIZERS
 
 __all__ = [
     "BUILTIN_FOLDERS",
@@ -148,7 +148,7 @@ def policy_spec(policy: str) -> PolicySpec:
     return POLICIES[policy]
 
 
-FAST_FIT_CHUNKS = 50_000  # chunks FAST fits on at most (50 x 14 float64 each: 280 MB)
+FIT_CHUNKS = 50_000  # chunks a tokenizer that fits on chunks (FAST) takes at most (50 x 14 float64 each: 280 MB)
 
 
 def fit_tokenizer(config: Any, data: ChunkDataset | np.ndarray) -> TokenizerBase | None:
@@ -161,10 +161,11 @@ def fit_tokenizer(config: Any, data: ChunkDataset | np.ndarray) -> TokenizerBase
     if tok is None:
         return None
     if isinstance(data, ChunkDataset):
-        if isinstance(tok, FastTokenizer):  # its BPE needs chunks; a seeded subset bounds memory on large data
+        spec = TOKENIZERS.for_class(type(tok).__name__)
+        if spec is not None and spec.fit_on == "chunks":  # FAST's BPE: a seeded subset of chunks bounds memory
             rows = None
-            if len(data) > FAST_FIT_CHUNKS:
-                rows = np.sort(np.random.default_rng(0).choice(len(data), FAST_FIT_CHUNKS, replace=False))
+            if len(data) > FIT_CHUNKS:
+                rows = np.sort(np.random.default_rng(0).choice(len(data), FIT_CHUNKS, replace=False))
             data = data.action_chunks(rows)
         else:
             data = data.all_actions()

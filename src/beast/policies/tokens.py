@@ -13,31 +13,31 @@ with ``-1`` after their ``eos``.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any, Literal
 
 import torch
 import torch.nn.functional as F
 
 from beast._config import bounded
-from beast.baselines import BinningTokenizer, FastTokenizer
 from beast.policies.base import ChunkPolicy
 from beast.policies.config import PolicyConfig
-from beast.tokenizer import BeastTokenizer
+from beast.tokenizer_registry import TokenizerSpec, tokenizer_spec
 
 __all__ = ["IGNORE", "ActionTokensConfig", "DiscreteTokenizer", "TokenPolicy", "make_tokenizer", "token_outputs"]
 
-IGNORE = -100  # target of padded FAST positions (cross-entropy's ignore_index)
-DiscreteTokenizer = BeastTokenizer | BinningTokenizer | FastTokenizer  # what a TokenPolicy classifies
+IGNORE = -100  # target of padded variable-length positions (cross-entropy's ignore_index)
+DiscreteTokenizer = Any  # what a TokenPolicy classifies: any registered tokenizer (beast.tokenizer_registry)
 
 
 @dataclass
 class ActionTokensConfig(PolicyConfig):
     """Action tokens
-    action_tokens: ``"beast"`` (N·D BEAST tokens), ``"binning"`` (T·D tokens of
-        :class:`~beast.baselines.BinningTokenizer`, the paper's Binning baseline) or
-        ``"fast"`` (variable-length DCT + BPE tokens of :class:`~beast.baselines.FastTokenizer`,
-        ended by an ``eos`` class; autoregressive only).
+    action_tokens: a registered tokenizer (:mod:`beast.tokenizer_registry`): ``"beast"`` (N·D
+        BEAST tokens), ``"binning"`` (T·D tokens of :class:`~beast.baselines.BinningTokenizer`,
+        the paper's Binning baseline), ``"fast"`` (variable-length DCT + BPE tokens of
+        :class:`~beast.baselines.FastTokenizer`, ended by an ``eos`` class; autoregressive only),
+        or one registered since.
     decoding: ``"parallel"`` (one pass over learned action queries, bidirectional attention)
         or ``"autoregressive"`` (causal, teacher forcing, greedy decoding with a KV cache).
     num_basis, degree, gripper_dims: the BEAST tokenizer. No ``gripper_dims`` by default:
@@ -53,7 +53,7 @@ class ActionTokensConfig(PolicyConfig):
         data; BEAST-F's prompt, BEAST-D's ``clip``/``sentence`` embedding).
     """
 
-    action_tokens: Literal["beast", "binning", "fast"] = "beast"
+    action_tokens: str = "beast"
     decoding: Literal["parallel", "autoregressive"] = "parallel"
     num_basis: int = bounded(15, ge=1)
     degree: int = bounded(4, ge=0)
@@ -66,10 +66,21 @@ class ActionTokensConfig(PolicyConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.action_tokens == "fast" and self.decoding != "autoregressive":
-            raise ValueError("`decoding` expected 'autoregressive' with action_tokens='fast' (its length varies)")
-        if self.action_tokens == "beast":
+        spec = tokenizer_spec(self.action_tokens, "action_tokens")
+        if spec.variable_length and self.decoding != "autoregressive":
+            raise ValueError(f"`decoding` expected 'autoregressive' with action_tokens={self.action_tokens!r} "
+                             "(its length varies)")  # fmt: skip
+        if spec.continuity and hasattr(self, "num_basis"):
             self.check_num_basis()
+
+    @property
+    def tokens_spec(self) -> TokenizerSpec:
+        """The registered tokenizer ``action_tokens`` names."""
+        return tokenizer_spec(self.action_tokens, "action_tokens")
+
+    def tokenizer_settings(self) -> dict[str, Any]:
+        """What :attr:`TokenizerSpec.build` reads: every field of this config."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
     def language_from_data(self, tasks: tuple[str, ...]) -> dict[str, Any]:
         """``instruction`` from single-task data (see :meth:`PolicyConfig.language_from_data`)."""
@@ -80,26 +91,22 @@ class ActionTokensConfig(PolicyConfig):
 
     @property
     def slots(self) -> int:
-        """Token groups of D values: N control points (BEAST) or T steps (binning, FAST's bound)."""
-        return self.num_basis if self.action_tokens == "beast" else self.chunk_size
+        """Token groups of D values (token ``k * D + d``: slot ``k``, DoF ``d``): N control points (BEAST), T
+        steps (binning); for variable-length tokens, their bound over D."""
+        return self.tokens_spec.num_tokens(self.action_dim, self.chunk_size, self.tokenizer_settings()) // \
+            self.action_dim  # fmt: skip
 
     @property
     def num_action_tokens(self) -> int:
-        """Decoder positions per chunk: N·D (BEAST), T·D (binning; token ``k * D + d`` belongs to
-        slot ``k``, DoF ``d``) or T·D + 1 for FAST (BPE never lengthens the T·D coefficients; + eos)."""
-        return self.slots * self.action_dim + (self.action_tokens == "fast")
+        """Decoder positions per chunk: N·D (BEAST), T·D (binning), or a variable-length tokenizer's bound
+        + 1 (``eos``; FAST: T·D + 1, since BPE never lengthens the T·D coefficients)."""
+        spec = self.tokens_spec
+        return spec.num_tokens(self.action_dim, self.chunk_size, self.tokenizer_settings()) + spec.variable_length
 
 
-def make_tokenizer(config: ActionTokensConfig) -> DiscreteTokenizer:
-    """The (unfitted) tokenizer of a config: BEAST or, for the baselines, chunk binning or FAST."""
-    if config.action_tokens == "beast":
-        return BeastTokenizer(
-            config.action_dim, config.chunk_size, config.num_basis, degree=config.degree,
-            vocab_size=config.vocab_size, gripper_dims=config.gripper_dims,
-        )  # fmt: skip
-    if config.action_tokens == "fast":
-        return FastTokenizer(config.action_dim, config.chunk_size, config.fast_vocab_size, scale=config.fast_scale)
-    return BinningTokenizer(config.action_dim, config.chunk_size, config.vocab_size)
+def make_tokenizer(config: ActionTokensConfig) -> Any:
+    """The (unfitted) tokenizer of a config: the registered one ``action_tokens`` names, built from its fields."""
+    return config.tokens_spec.build(config.action_dim, config.chunk_size, config.tokenizer_settings())
 
 
 class TokenPolicy(ChunkPolicy):
@@ -128,7 +135,8 @@ class TokenPolicy(ChunkPolicy):
         super().__init__(config)
         self.check_tokenizer(tokenizer, make_tokenizer(config))
         self.tokenizer = tokenizer
-        self.eos = tokenizer.vocab_size if config.action_tokens == "fast" else None
+        self.spec = config.tokens_spec
+        self.eos = tokenizer.vocab_size if self.spec.variable_length else None
         self.num_classes = tokenizer.vocab_size + (self.eos is not None)
 
     def logits(self, batch: dict[str, torch.Tensor], tokens: torch.Tensor | None = None) -> torch.Tensor:
@@ -156,10 +164,10 @@ class TokenPolicy(ChunkPolicy):
         ``[tokens, eos]`` padded with :data:`IGNORE` to the longest in the batch.
         """
         cfg = self.config
-        if cfg.action_tokens == "beast":
+        if self.spec.continuity:
             init = batch["prev_action"] if cfg.fix_first_point else None
             return self.tokenizer.encode(batch["action"], init_action=init)
-        if cfg.action_tokens == "binning":
+        if not self.spec.variable_length:
             return self.tokenizer.encode(batch["action"])
         rows = self.tokenizer.encode(batch["action"])
         out = torch.full((len(rows), max(len(r) for r in rows) + 1), IGNORE, dtype=torch.long)
@@ -221,11 +229,11 @@ class TokenPolicy(ChunkPolicy):
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """(chunks (B, T, D) float32, decodable (B,) bool); undecodable FAST rows are NaN."""
         cfg = self.config
-        if cfg.action_tokens == "fast":
+        if self.spec.variable_length:
             lengths = (tokens >= 0).sum(-1).cpu().numpy()
             chunk, ok = self.tokenizer.decode(tokens, lengths=lengths, on_error="mask", dtype=torch.float32)
             return chunk, torch.as_tensor(ok, device=chunk.device)
-        if cfg.action_tokens == "binning":  # no continuity constraint to apply
+        if not self.spec.continuity:  # no continuity constraint to apply
             chunk = self.tokenizer.decode(tokens, dtype=torch.float32)
         else:
             chunk = self.tokenizer.decode(

@@ -45,7 +45,8 @@ class BeastDPolicy(TokenPolicy, ObservationTokens):
         d, D = cfg.d_model, cfg.action_dim
         n_obs = self.init_observation_tokens(cfg, d)
         L = cfg.num_action_tokens
-        if cfg.action_tokens == "fast":  # positions of a variable-length sequence
+        self.positional = cfg.tokens_spec.variable_length or L % D != 0  # else (slot, DoF) interleaved
+        if self.positional:  # positions of a variable-length sequence
             self.position_embed = nn.Embedding(L, d)
         else:
             self.slot_embed = nn.Embedding(cfg.slots, d)
@@ -62,7 +63,7 @@ class BeastDPolicy(TokenPolicy, ObservationTokens):
     # ------------------------------------------------------------------ network
     def _structure(self) -> torch.Tensor:
         """(L, d_model) embedding of each action token's slot (control point or step) and DoF, or position (FAST)."""
-        if self.config.action_tokens == "fast":
+        if self.positional:
             return self.position_embed.weight
         D = self.config.action_dim
         return self.slot_embed.weight.repeat_interleave(D, dim=0) + self.dof_embed.weight.repeat(self.config.slots, 1)

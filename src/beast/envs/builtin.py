@@ -1,0 +1,113 @@
+"""The policies the evaluation harness builds itself, and checkpoint folders as policies.
+
+``beast eval --policy scripted`` (a benchmark's expert) and ``--policy mean-replay`` (the mean
+demonstration, a sanity check) come from :func:`builtin_policy`; ``--checkpoint DIR`` from
+:func:`load_policy`, through the registered factory its ``policy.json`` names.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from beast.envs.benchmark import Policy, get_benchmark
+
+__all__ = ["MeanReplayPolicy", "builtin_policy", "load_policy", "same_policy"]
+
+
+class _OpenLoop:
+    """Plays a fixed (S, D) plan made from the first observation: one action per step, past its end its last.
+
+    ``select_action(obs)`` serves the next action (what the episode loop calls); ``predict_chunk(obs)``
+    the next ``steps_per_replan`` (default ``chunk_size``) of them, for callers of the ``Policy``
+    protocol. Either way the plan advances by what was returned.
+    """
+
+    def __init__(self, chunk_size: int, steps_per_replan: int | None = None) -> None:
+        self.chunk_size = steps_per_replan or chunk_size
+        self.reset()
+
+    def reset(self) -> None:
+        self._plan: np.ndarray | None = None
+        self._t = 0
+        self.request_seconds: list[float] = []
+        self.switch_steps: list[int] = []
+
+    def _make_plan(self, obs: dict[str, Any]) -> np.ndarray:
+        raise NotImplementedError
+
+    def _next(self, obs: dict[str, Any], n: int) -> np.ndarray:
+        if self._plan is None:
+            start = time.perf_counter()
+            self._plan = self._make_plan(obs)
+            self.request_seconds.append(time.perf_counter() - start)
+        chunk = self._plan[self._t : self._t + n]
+        if len(chunk) < n:  # past the plan's end: hold its last action
+            chunk = np.concatenate([chunk, np.repeat(self._plan[-1:], n - len(chunk), 0)])
+        self._t += n
+        return chunk
+
+    def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
+        return self._next(obs, self.chunk_size)
+
+    def select_action(self, obs: dict[str, Any]) -> np.ndarray:
+        return self._next(obs, 1)[0]
+
+    def wants_observation(self) -> bool:
+        """Whether the next call reads its observation: only the first of an episode (the plan is fixed then)."""
+        return self._plan is None
+
+
+class MeanReplayPolicy(_OpenLoop):
+    """Sanity check: the mean action sequence of the demonstrations, ignoring the scene (scores low)."""
+
+    def __init__(self, data: str | Path, chunk_size: int = 100, steps_per_replan: int | None = None) -> None:
+        from beast.data import load_episodes
+
+        super().__init__(chunk_size, steps_per_replan)
+        episodes = load_episodes(data)
+        length = min(len(e) for e in episodes)
+        self.mean = np.mean([e[:length] for e in episodes], axis=0)
+
+    def _make_plan(self, obs: dict[str, Any]) -> np.ndarray:
+        return self.mean
+
+
+def builtin_policy(
+    name: str, task: str, benchmark: str, data: str | None = None, steps_per_replan: int | None = None
+) -> Policy:
+    """A built-in policy for ``task`` of ``benchmark``: ``scripted`` (its expert) or ``mean-replay`` (of ``data``).
+
+    ``steps_per_replan``: how many actions of each chunk the policy's ``predict_chunk`` returns
+    (an expert that replans from each observation replans that often; an open-loop plan is the same).
+    """
+    if name == "scripted":
+        policy = get_benchmark(benchmark).expert(task)
+    elif name == "mean-replay":
+        if data is None:
+            raise ValueError("`data` (demonstrations file) is required for the mean-replay policy")
+        policy = MeanReplayPolicy(data)
+    else:
+        raise ValueError(f"`policy` expected 'scripted' or 'mean-replay', got {name!r}")
+    if isinstance(policy, _OpenLoop) and steps_per_replan is not None:
+        policy.chunk_size = steps_per_replan
+    return policy
+
+
+def same_policy(make: Callable[[], Policy], task: str) -> Policy:
+    """``make()``, whatever the task: a trained policy that reads the task from ``obs["task"]``."""
+    return make()
+
+
+def load_policy(checkpoint: str | Path, **overrides: Any) -> Policy:
+    """The policy a checkpoint folder's ``policy.json`` describes (:func:`beast.policies.checkpoint.load_policy`).
+
+    The file names a registered factory, never code; see :mod:`beast.policies.checkpoint`.
+    """
+    from beast.policies.checkpoint import load_policy as load
+
+    return load(checkpoint, **overrides)

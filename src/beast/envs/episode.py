@@ -1,0 +1,193 @@
+"""One episode of a policy on any registered benchmark, and the measures of an episode.
+
+:func:`run_episode` steps a policy one action at a time: a policy that steps itself
+(:class:`~beast.policies.ChunkExecutor`, open-loop plans: ``select_action`` and
+``wants_observation``) as it is, any other :class:`~beast.envs.benchmark.Policy` through
+:class:`_ChunkQueue` (``steps_per_replan`` actions of each chunk). Only observations that are read
+are rendered.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import ExitStack
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from beast.envs.benchmark import Policy, get_benchmark
+
+__all__ = ["run_episode", "run_episodes", "smoothness", "stepped", "wilson_interval"]
+
+
+class _ChunkQueue:
+    """A :class:`Policy` (chunks from ``predict_chunk``) as the episode loop steps it: one action per step.
+
+    ``steps_per_replan`` actions of each chunk run (default all), then the next chunk is asked for,
+    from the observation after them. Policies that step themselves (``select_action`` and
+    ``wants_observation``: :class:`~beast.policies.ChunkExecutor`, open-loop plans) are run as they are.
+    """
+
+    def __init__(self, policy: Policy, steps_per_replan: int | None, action_dim: int) -> None:
+        self.policy, self.steps, self.action_dim = policy, steps_per_replan, action_dim
+        self.reset()
+
+    def reset(self) -> None:
+        self.policy.reset()
+        self._queue: list[np.ndarray] = []
+        self._t = 0
+        self.request_seconds: list[float] = []
+        self.switch_steps: list[int] = []
+
+    def select_action(self, obs: dict[str, Any]) -> np.ndarray:
+        if not self._queue:
+            start = time.perf_counter()
+            chunk = np.asarray(self.policy.predict_chunk(obs), dtype=np.float64)
+            self.request_seconds.append(time.perf_counter() - start)
+            if chunk.ndim != 2 or chunk.shape[1] != self.action_dim or len(chunk) == 0:
+                raise ValueError(
+                    f"`predict_chunk` expected an array of shape (T, {self.action_dim}), got {chunk.shape}"
+                )
+            if self._t:
+                self.switch_steps.append(self._t)
+            self._queue = list(chunk[: self.steps or len(chunk)])[::-1]
+        self._t += 1
+        return self._queue.pop()
+
+    def wants_observation(self) -> bool:
+        return not self._queue
+
+
+def stepped(policy: Policy, steps_per_replan: int | None, action_dim: int) -> Any:
+    """``policy`` as the episode loop runs it: itself when it steps itself, else in a :class:`_ChunkQueue`."""
+    if callable(getattr(policy, "select_action", None)) and callable(getattr(policy, "wants_observation", None)):
+        own = getattr(policy, "replan_every", None)
+        if steps_per_replan is not None and own is not None and own != steps_per_replan:
+            raise ValueError(f"`steps_per_replan` {steps_per_replan} differs from the policy's own replan_every = "
+                             f"{own}: give it to the policy (beast eval --steps-per-replan does)")  # fmt: skip
+        return policy
+    return _ChunkQueue(policy, steps_per_replan, action_dim)
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a success rate (95% for z = 1.96)."""
+    if trials == 0:
+        return 0.0, 1.0
+    p = successes / trials
+    centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def smoothness(
+    actions: np.ndarray, chunk_starts: Sequence[int], control_hz: float, gripper_dims: Sequence[int] = ()
+) -> dict[str, float]:
+    """Smoothness of an executed action sequence (S, D), gripper DoFs excluded.
+
+    ``mean_squared_jerk``: mean of the squared third finite difference, (units/s^3)^2 at
+    ``control_hz``. ``boundary_jump``: mean absolute change from the last action of a chunk to the
+    first of the next, raw units; ``step_change``: the same between consecutive actions inside
+    chunks, for scale.
+    """
+    nan = {"mean_squared_jerk": math.nan, "boundary_jump": math.nan, "step_change": math.nan}
+    if actions.ndim != 2 or len(actions) < 4:
+        return nan
+    keep = [d for d in range(actions.shape[1]) if d not in gripper_dims]
+    a = actions[:, keep]
+    jerk = np.diff(a, n=3, axis=0) * control_hz**3
+    change = np.abs(np.diff(a, axis=0)).mean(1)  # change[i]: from step i to i + 1
+    boundary = np.zeros(len(change), dtype=bool)
+    boundary[[s - 1 for s in chunk_starts if 0 < s <= len(change)]] = True
+    return {
+        "mean_squared_jerk": float(np.mean(jerk**2)),
+        "boundary_jump": float(change[boundary].mean()) if boundary.any() else math.nan,
+        "step_change": float(change[~boundary].mean()) if (~boundary).any() else math.nan,
+    }
+
+
+@dataclass
+class _Episode:
+    """One episode to run (picklable, for worker processes)."""
+
+    benchmark: str
+    make: Callable[[str], Policy]
+    task: str
+    seed: int
+    steps_per_replan: int | None
+    obs: str
+    cameras: tuple[str, ...] | None
+    image_size: tuple[int, int] | None
+    instruction: str | None
+    video: Path | None = None
+    video_size: tuple[int, int] = (240, 320)
+
+
+def run_episode(job: _Episode) -> dict[str, Any]:
+    """Run one episode; return its seed, task, success, best reward, steps, latency and smoothness."""
+    import torch
+
+    bench = get_benchmark(job.benchmark)
+    policy = stepped(job.make(job.task), job.steps_per_replan, bench.action_dim)
+    env = bench.make_env(job.task, obs=job.obs, cameras=job.cameras, image_size=job.image_size)
+    try:
+        obs = env.reset(seed=job.seed)
+        policy.reset()
+        torch.manual_seed(job.seed)  # what a sampling policy (Flow) draws: the episode's seed, with any workers
+        best, t, done, executed = -math.inf, 0, False, []
+        frames = [env.video_frame(job.video_size)] if job.video else []
+        while t < bench.episode_steps and best < env.max_reward and not done:
+            seen = obs if job.instruction is None else {**obs, "task": job.instruction}
+            action = np.asarray(policy.select_action(seen), dtype=np.float64)
+            obs, reward, done = env.step(action, render=policy.wants_observation())  # only what is read is rendered
+            executed.append(action)
+            best, t = max(best, reward), t + 1
+            if job.video:
+                frames.append(env.video_frame(job.video_size))
+        latencies, starts = list(policy.request_seconds), [0, *policy.switch_steps]
+        max_reward = env.max_reward
+    finally:
+        env.close()
+    if job.video:
+        from beast.data.video import write_video
+
+        write_video(job.video, np.stack(frames))
+    return {
+        "task": job.task,
+        "seed": job.seed,
+        "max_reward": float(max(best, 0.0)),
+        "success": bool(best >= max_reward),
+        "steps": t,
+        "latency_ms": 1e3 * float(np.mean(latencies)) if latencies else math.nan,
+        **smoothness(np.array(executed), starts[1:], bench.control_hz, bench.action_space.gripper_dims),
+    }
+
+
+def run_episodes(
+    run: Callable[[Any], dict[str, Any]], jobs: list[Any], workers: int, description: str, progress: bool = True
+) -> list[dict[str, Any]]:
+    """``run(job)`` for every job, in order, here or in ``workers`` fresh processes, showing progress.
+
+    Every result is a dict with a ``"success"`` entry; the progress line counts them.
+    """
+    from beast._progress import JobProgress
+
+    rows: list[dict[str, Any]] = []
+    with JobProgress(description, len(jobs), enabled=progress) as bar, ExitStack() as stack:
+        if workers > 1:
+            # Fresh interpreters: forking a process whose torch/OpenMP threads have run can deadlock.
+            pool = stack.enter_context(ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")))
+            results = pool.map(run, jobs)
+        else:
+            results = map(run, jobs)
+        wins = 0
+        for row in results:
+            rows.append(row)
+            wins += bool(row["success"])
+            bar.update(len(rows), f"{wins} successes")
+    return rows
