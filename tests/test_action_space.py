@@ -100,10 +100,12 @@ def test_training_batches_start_delta_episodes_from_zero_motion_and_absolute_one
 def test_hdf5_and_lerobot_data_carry_their_action_space(tmp_path):
     from beast.data.lerobot import hdf5_to_lerobot_v3
 
-    path = write_episodes(tmp_path / "d.h5", _episodes(), {ACTION_SPACE_ATTR: METAWORLD_LIKE.to_json(), "fps": 80})
+    attrs = {ACTION_SPACE_ATTR: METAWORLD_LIKE.to_json(), "fps": 80, "benchmark": "metaworld", "robot_type": "sawyer"}
+    path = write_episodes(tmp_path / "d.h5", _episodes(), attrs)
     assert read_action_space(path) == METAWORLD_LIKE
     root = hdf5_to_lerobot_v3(path, tmp_path / "lerobot")
-    assert json.loads((root / "meta/info.json").read_text())["beast_action_space"]["kind"] == "delta"
+    info = json.loads((root / "meta/info.json").read_text())
+    assert info["beast_action_space"]["kind"] == "delta" and info["robot_type"] == "sawyer"  # the benchmark's
     assert read_action_space(root) == METAWORLD_LIKE
     assert len(load_demonstrations(root)) == 2
 

@@ -20,6 +20,7 @@ Checks that involve several fields stay in each class's ``__post_init__``, after
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import numbers
 import types
@@ -30,7 +31,7 @@ from typing import Any, Literal, TypeVar, Union
 
 import numpy as np
 
-__all__ = ["ConfigMixin", "bounded", "check_arg", "check_fields", "config_from_dict", "field_types"]
+__all__ = ["ConfigMixin", "bounded", "check_arg", "check_fields", "config_from_dict", "field_types", "parse_value"]
 
 C = TypeVar("C")
 
@@ -314,3 +315,47 @@ class ConfigMixin:
 def check_quantiles(low: float, high: float) -> None:
     if not 0 <= low < high <= 1:
         raise ValueError(f"`low_quantile`, `high_quantile` expected 0 <= low < high <= 1, got {low}, {high}")
+
+
+def _accepts_str(tp: Any) -> bool:
+    if tp is str or tp is Any:
+        return True
+    args = typing.get_args(tp)
+    if typing.get_origin(tp) is typing.Literal:
+        return any(isinstance(a, str) for a in args)
+    return any(_accepts_str(a) for a in args) if args and typing.get_origin(tp) not in (tuple, list) else False
+
+
+def parse_value(text: str, tp: Any) -> Any:
+    """The text of a ``KEY=VALUE`` override as a value for annotation ``tp`` (the config then checks it).
+
+    ``null`` / ``none`` is None; a field that takes strings keeps the text as it is (quote it as
+    JSON to pass ``"null"``); a tuple field takes a JSON list or comma-separated items; anything
+    else is read as a JSON literal, or kept as text for the config to reject with its type.
+    """
+    if text.strip().lower() in ("null", "none"):
+        return None
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin not in (tuple, list) and args and origin is not typing.Literal:  # X | None
+        inner = [a for a in args if a is not type(None)]
+        if len(inner) == 1:
+            return parse_value(text, inner[0])
+    if _accepts_str(tp):
+        if text.startswith('"'):
+            try:
+                return json.loads(text)
+            except json.JSONDecodeError:
+                return text
+        return text
+    if origin in (tuple, list):
+        if text.strip().startswith("["):
+            try:
+                return json.loads(text)
+            except json.JSONDecodeError:
+                return text
+        item = args[0] if args else Any
+        return [parse_value(part.strip(), item) for part in text.split(",")] if text.strip() else []
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import sys
 import traceback
 import warnings
@@ -305,13 +306,13 @@ def record_demos(
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
 ) -> None:
     """Scripted expert demonstrations of any registered benchmark, kept when they succeed (one HDF5 file)."""
-    from beast.envs.benchmark import resolve
+    from beast.envs.benchmark import canonical_name, resolve
     from beast.envs.recording import record_demonstrations
 
     name = suite or task
     bench, tasks, _ = resolve(name)
     size = _image_size(image_size) if image_size else None
-    out = out or Path(f"data/{bench.name}_{name.rpartition('/')[2].removeprefix('metaworld-')}.h5")
+    out = out or Path(f"data/{canonical_name(name).replace('/', '_')}.h5")
     if out.is_dir():
         raise ValueError(f"`--out` expected an HDF5 file name, got the folder {out}")
     if out.exists() and not overwrite:
@@ -406,33 +407,25 @@ def eval_policy(
 
     from beast.envs.benchmark import resolve
     from beast.envs.builtin import builtin_policy, load_policy, same_policy
-    from beast.envs.evaluation import evaluate
+    from beast.envs.evaluation import EvalProtocol, evaluate
 
     bench, tasks, _ = resolve(suite or task)
     check_output_apart(out, {"--checkpoint": checkpoint, "--data": data}, name="--out", may_be_inside=("--checkpoint",))
     sensing = {}
-    asynchronous = bool(inference_delay) or latency_ms is not None or strategy != "naive"
-    if checkpoint is None and (temporal_ensemble is not None or match_velocity or instruction is not None
-                               or asynchronous):  # fmt: skip
+    try:
+        chunks = EvalProtocol(
+            steps_per_replan=steps_per_replan, inference_delay=inference_delay, latency_ms=latency_ms,
+            strategy=strategy, temporal_ensemble=temporal_ensemble, match_velocity=match_velocity,
+        )  # fmt: skip
+    except (TypeError, ValueError) as exc:  # the options' names, as the user typed them
+        raise type(exc)(re.sub(r"`(\w+)`", lambda m: f"`--{m.group(1).replace('_', '-')}`", str(exc))) from None
+    if checkpoint is None and (chunks.for_trained_policies or instruction is not None):
         raise ValueError("`--temporal-ensemble`, `--match-velocity`, `--instruction`, `--inference-delay`, "
                          "`--latency-ms` and `--strategy` apply to trained policies only (--checkpoint); the built-in "
                          "policies take none of them")  # fmt: skip
-    if latency_ms is not None:
-        if inference_delay:
-            raise ValueError("`--latency-ms` and `--inference-delay` say the same: give one")
-        if not math.isfinite(latency_ms) or latency_ms < 0:
-            raise ValueError(f"`--latency-ms` expected a latency >= 0 in milliseconds, got {latency_ms}")
-        inference_delay = math.ceil(latency_ms * bench.control_hz / 1000 - 1e-9)
-    protocol = {"inference_delay": inference_delay, "strategy": strategy, "steps_per_replan": steps_per_replan}
+    protocol = chunks.record(bench.control_hz)
     if checkpoint is not None:  # the policy replans itself; the harness executes what it returns
-        kwargs = {
-            "replan_every": steps_per_replan,
-            "temporal_ensemble_coeff": temporal_ensemble,
-            "match_velocity": match_velocity or None,
-            "inference_delay": inference_delay or None,
-            "strategy": None if strategy == "naive" else strategy,
-        }
-        make_one = partial(load_policy, str(checkpoint), **kwargs)
+        make_one = partial(load_policy, str(checkpoint), **chunks.policy_options(bench.control_hz))
         _check_trained_for(checkpoint, bench)
         make_one()  # fail early on a bad checkpoint, before any worker starts or any file is written
         make, label, steps_per_replan = partial(same_policy, make_one), str(checkpoint), None
@@ -516,7 +509,7 @@ def train_policy(
     import logging
 
     from beast.training import make_configs, train
-    from beast.training.presets import resume_changes
+    from beast.training.presets import parse_overrides, resume_changes
 
     if steps is not None and steps < 1:
         raise ValueError(f"`--steps` expected an int >= 1, got {steps}")
@@ -602,9 +595,9 @@ def bench_inference(
         str,
         typer.Option(
             help="Comma-separated rows the policies declare (`beast policies` lists them): act, beast-act, beast-d, "
-            "beast-d-ar, binning-ar, beast-f, beast-f-ar, flow-k1, ..., beast-flow-k10."
+            "beast-d-ar, binning-ar, beast-f, beast-f-ar, flow-k1, ..., beast-flow-k10 [the policies' default set]."
         ),
-    ] = "act,beast-act,beast-d,beast-d-ar,binning-ar",
+    ] = "",
     preset: Annotated[str, typer.Option(help="Policy sizes: cpu, default (the papers') or paper (BEAST-F).")] = "cpu",
     obs: Annotated[str, typer.Option(help="state or pixels (BEAST-F always pixels).")] = "state",
     action_dim: Annotated[int, typer.Option(help="Action (and joint) dimension D.")] = 14,
@@ -623,11 +616,11 @@ def bench_inference(
     overwrite: Overwrite = False,
 ) -> None:
     """Latency per chunk and throughput (actions/s) of every policy, timed side by side (random weights)."""
-    from beast.experiments.inference import InferenceBenchSettings, markdown, run_inference_benchmark
+    from beast.experiments.inference import InferenceBenchSettings, default_rows, markdown, run_inference_benchmark
 
     h, w = _image_size(image_size)
     settings = InferenceBenchSettings(
-        policies=tuple(p.strip() for p in policies.split(",") if p.strip()), preset=preset, obs=obs,
+        policies=tuple(p.strip() for p in policies.split(",") if p.strip()) or default_rows(), preset=preset, obs=obs,
         action_dim=action_dim, chunk_size=chunk_size, num_basis=num_basis, vlm=vlm, image_size=(h, w),
         batch_size=batch_size, repeats=repeats, device=device, amp=amp, threads=threads,
     )  # fmt: skip
@@ -847,68 +840,6 @@ def _read_json_option(path: Path, option: str) -> Any:
         raise ValueError(f"`{option}` {path}: not found") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"`{option}` {path}: not valid JSON ({_one_line(exc)})") from None
-
-
-def _accepts_str(tp: Any) -> bool:
-    import typing
-
-    if tp is str or tp is Any:
-        return True
-    args = typing.get_args(tp)
-    if typing.get_origin(tp) is typing.Literal:
-        return any(isinstance(a, str) for a in args)
-    return any(_accepts_str(a) for a in args) if args and typing.get_origin(tp) not in (tuple, list) else False
-
-
-def parse_value(text: str, tp: Any) -> Any:
-    """The text of a ``KEY=VALUE`` override as a value for annotation ``tp`` (the config then checks it).
-
-    ``null`` / ``none`` is None; a field that takes strings keeps the text as it is (quote it as
-    JSON to pass ``"null"``); a tuple field takes a JSON list or comma-separated items; anything
-    else is read as a JSON literal, or kept as text for the config to reject with its type.
-    """
-    import typing
-
-    if text.strip().lower() in ("null", "none"):
-        return None
-    origin, args = typing.get_origin(tp), typing.get_args(tp)
-    if origin not in (tuple, list) and args and origin is not typing.Literal:  # X | None
-        inner = [a for a in args if a is not type(None)]
-        if len(inner) == 1:
-            return parse_value(text, inner[0])
-    if _accepts_str(tp):
-        if text.startswith('"'):
-            try:
-                return json.loads(text)
-            except json.JSONDecodeError:
-                return text
-        return text
-    if origin in (tuple, list):
-        if text.strip().startswith("["):
-            try:
-                return json.loads(text)
-            except json.JSONDecodeError:
-                return text
-        item = args[0] if args else Any
-        return [parse_value(part.strip(), item) for part in text.split(",")] if text.strip() else []
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
-
-
-def parse_overrides(policy: str, items: Sequence[str]) -> dict[str, Any]:
-    """``KEY=VALUE`` arguments of ``beast train`` as typed overrides for :func:`beast.training.make_configs`."""
-    from beast.training.presets import override_field
-
-    overrides = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"overrides expected KEY=VALUE such as train.lr=1e-4, got {item!r}")
-        _, _, tp = override_field(policy, key)
-        overrides[key] = parse_value(text, tp)
-    return overrides
 
 
 def cli() -> None:

@@ -113,7 +113,7 @@ class LeRobotV3Writer:
     """
 
     def __init__(
-        self, root: str | Path, *, fps: int, task: str, robot_type: str = "aloha",
+        self, root: str | Path, *, fps: int, task: str, robot_type: str = "unknown",
         video_file_mb: float = 200.0, data_file_mb: float = 100.0, action_space: ActionSpace | None = None,
     ) -> None:  # fmt: skip
         _modules()
@@ -318,7 +318,7 @@ def write_lerobot_v3(
     *,
     fps: int,
     task: str,
-    robot_type: str = "aloha",
+    robot_type: str = "unknown",
     action_space: ActionSpace | None = None,
 ) -> Path:
     """Write episodes (``action``, ``qpos``, optional ``env_state``, ``images`` and ``task``) as a LeRobot v3 folder.
@@ -514,10 +514,12 @@ def hdf5_to_lerobot_v3(h5_path: str | Path, root: str | Path) -> Path:
         task = str(f.attrs.get("instruction", f.attrs.get("task", "unknown")))
         fps = int(f.attrs.get("fps", 50))
         stored = f.attrs.get(ACTION_SPACE_ATTR)
+        # what the recording's benchmark declared (older recordings: their benchmark's name)
+        robot_type = str(f.attrs.get("robot_type", f.attrs.get("benchmark", "unknown")))
     space = (
         None if stored is None else ActionSpace.from_json(stored, source=f"{h5_path} attribute {ACTION_SPACE_ATTR!r}")
     )
     episodes = read_episodes(h5_path, cameras=None, lazy_images=True)
     for ep in episodes:
         ep.pop("qvel", None)
-    return write_lerobot_v3(root, episodes, fps=fps, task=task, action_space=space)
+    return write_lerobot_v3(root, episodes, fps=fps, task=task, robot_type=robot_type, action_space=space)

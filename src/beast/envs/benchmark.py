@@ -31,7 +31,10 @@ import numpy as np
 
 from beast.action_space import ActionSpace
 
-__all__ = ["Benchmark", "BenchmarkEnv", "Policy", "benchmark_names", "get_benchmark", "register_benchmark", "resolve"]
+__all__ = [
+    "Benchmark", "BenchmarkEnv", "Policy", "benchmark_names", "canonical_name", "get_benchmark", "register_benchmark",
+    "resolve",
+]  # fmt: skip
 
 
 @runtime_checkable
@@ -99,6 +102,9 @@ class Benchmark(ABC):
     instructs : bool
         Whether evaluation tells every observation its task's instruction (``obs["task"]``): for
         multi-task benchmarks whose policies are language-conditioned.
+    robot_type : str
+        LeRobot's ``robot_type`` of its datasets (``meta/info.json``); recordings store it, and
+        ``beast to-lerobot`` writes it. Default: :attr:`name`.
     """
 
     name: ClassVar[str]
@@ -114,6 +120,7 @@ class Benchmark(ABC):
     instructs: ClassVar[bool] = False
     reward_stages: ClassVar[int] = 1
     takes_noise: ClassVar[bool] = False
+    robot_type: ClassVar[str] = ""
 
     @abstractmethod
     def make_env(
@@ -218,6 +225,11 @@ def get_benchmark(name: str) -> Benchmark:
             entry = entry()
         _REGISTRY[name] = entry
     return entry
+
+
+def canonical_name(name: str) -> str:
+    """``"<benchmark>/<task or suite>"`` for a name or an alias (``metaworld-mt10`` -> ``metaworld/mt10``)."""
+    return _ALIASES.get(name, name)
 
 
 def resolve(name: str) -> tuple[Benchmark, tuple[str, ...], bool]:

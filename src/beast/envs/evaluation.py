@@ -5,16 +5,75 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
-from beast._config import check_arg
+from beast._config import ConfigMixin, bounded, check_arg
 from beast.envs.benchmark import Benchmark, Policy, get_benchmark, resolve
 from beast.envs.episode import _Episode, run_episode, run_episodes, wilson_interval
 
-__all__ = ["evaluate", "summarise"]
+__all__ = ["EvalProtocol", "evaluate", "summarise"]
+
+
+@dataclass
+class EvalProtocol(ConfigMixin):
+    """How a trained policy's chunks are executed during an evaluation (``beast eval``'s options, typed).
+
+    Args:
+    steps_per_replan: actions executed of each chunk (default the whole chunk).
+    inference_delay: control steps an inference takes (0: instant; see
+        :class:`~beast.policies.ChunkExecutor`).
+    latency_ms: the delay as a measured latency, converted with the benchmark's control rate
+        (``ceil(latency_ms * control_hz / 1000)`` steps); give it or ``inference_delay``.
+    strategy: what happens at the switch to a new chunk: ``naive``, ``ensemble``, ``beast``, ``rtc``.
+    temporal_ensemble: ACT's temporal ensembling with this coefficient (a prediction every step).
+    match_velocity: BEAST policies: continuous velocity at replanning too (C1).
+    """
+
+    steps_per_replan: int | None = bounded(None, ge=1)
+    inference_delay: int = bounded(0, ge=0)
+    latency_ms: float | None = bounded(None, ge=0)
+    strategy: Literal["naive", "ensemble", "beast", "rtc"] = "naive"
+    temporal_ensemble: float | None = None
+    match_velocity: bool = False
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.latency_ms is not None and self.inference_delay:
+            raise ValueError("`latency_ms` and `inference_delay` say the same: give one")
+        if self.temporal_ensemble is not None and not math.isfinite(self.temporal_ensemble):
+            raise ValueError(f"`temporal_ensemble` expected a finite coefficient, got {self.temporal_ensemble}")
+
+    @property
+    def for_trained_policies(self) -> bool:
+        """Whether it sets anything only a trained policy takes (all but ``steps_per_replan``)."""
+        return (self.temporal_ensemble is not None or self.match_velocity or bool(self.inference_delay)
+                or self.latency_ms is not None or self.strategy != "naive")  # fmt: skip
+
+    def delay_steps(self, control_hz: float) -> int:
+        """The inference delay in control steps (``latency_ms`` converted at ``control_hz``)."""
+        if self.latency_ms is None:
+            return self.inference_delay
+        return math.ceil(self.latency_ms * control_hz / 1000 - 1e-9)
+
+    def policy_options(self, control_hz: float) -> dict[str, Any]:
+        """The options a checkpoint's policy factory takes (``None``: the policy's own setting)."""
+        delay = self.delay_steps(control_hz)
+        return {
+            "replan_every": self.steps_per_replan,
+            "temporal_ensemble_coeff": self.temporal_ensemble,
+            "match_velocity": self.match_velocity or None,
+            "inference_delay": delay or None,
+            "strategy": None if self.strategy == "naive" else self.strategy,
+        }
+
+    def record(self, control_hz: float) -> dict[str, Any]:
+        """What ``eval.json`` records of it (``protocol``)."""
+        return {"inference_delay": self.delay_steps(control_hz), "strategy": self.strategy,
+                "steps_per_replan": self.steps_per_replan}  # fmt: skip
 
 
 def evaluate(

@@ -263,6 +263,7 @@ class MetaWorldBenchmark(Benchmark):
     """Meta-World v3's 50 tasks with LeRobot's conventions (module docstring); suites mt10, mt50; LeRobot's groups."""
 
     name = "metaworld"
+    robot_type = "sawyer"  # Meta-World's arm
     action_space = ACTION_SPACE
     action_dim = ACTION_DIM
     control_hz = CONTROL_HZ

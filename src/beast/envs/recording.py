@@ -95,6 +95,7 @@ def _record(
     versions = {f"version_{p}": v for p, v in {**bench.versions(), "beast-tokenizer": _version()}.items()}
     attrs: dict[str, Any] = dict(task=",".join(names), fps=bench.control_hz, obs=obs, seeds=np.array(seeds))
     attrs.update(benchmark=bench.name, attempts=sum(c["attempts"] for c in counts.values()), **versions)
+    attrs["robot_type"] = bench.robot_type or bench.name
     if noise:
         attrs["noise"] = noise
     if len(names) == 1 and bench.instruction(names[0]):

@@ -38,7 +38,18 @@ def inference_variants() -> dict[str, tuple[str, dict[str, Any], str]]:
     }
 
 
-DEFAULT_POLICIES = ("act", "beast-act", "beast-d", "beast-d-ar", "binning-ar")
+def default_rows() -> tuple[str, ...]:
+    """The rows timed by default: every row of the policies registered with ``bench_by_default``."""
+    from beast.policies import POLICIES
+
+    return tuple(row for spec in POLICIES.values() if spec.bench_by_default for row in spec.bench_variants())
+
+
+def speedups() -> dict[str, tuple[str, str, str]]:
+    """``{key: (slow row, fast row, sentence)}``: the ratios the policies declare (``PolicySpec.speedups``)."""
+    from beast.policies import POLICIES
+
+    return {key: value for spec in POLICIES.values() for key, value in spec.speedups.items()}
 
 
 @dataclass
@@ -59,7 +70,7 @@ class InferenceBenchSettings(ConfigMixin):
     threads: CPU threads (``None``: torch's default).
     """
 
-    policies: tuple[str, ...] = DEFAULT_POLICIES
+    policies: tuple[str, ...] = field(default_factory=default_rows)
     preset: str = "cpu"
     obs: str = "state"
     action_dim: int = bounded(14, ge=1)
@@ -150,8 +161,8 @@ def run_inference_benchmark(
     """Time ``predict_action_chunk`` of each policy; returns (and writes ``inference.json``/``.png``) the rows.
 
     ``rows``: latency per chunk (ms, median), throughput (actions/s = batch * T / latency),
-    forward passes per chunk, parameters. ``pd_over_ar`` / ``f_pd_over_ar``: the AR latency over
-    the PD latency of BEAST-D / BEAST-F when both ran.
+    forward passes per chunk, parameters. The ratios the policies declare (``PolicySpec.speedups``,
+    such as ``pd_over_ar``: BEAST-D's autoregressive latency over its parallel one) when both rows ran.
     """
     s = settings
     xp.available_device(s.device, argument="device")  # a clear error before any model is built
@@ -172,10 +183,9 @@ def run_inference_benchmark(
     seconds = median_seconds(_with_progress(calls, s.repeats + 1, progress), s.repeats, sync)
     rows = [_row(name, models[name], seconds[name], s.batch_size) for name in s.policies]
     result: dict[str, Any] = {"settings": asdict(s), "device": _device_name(s.device), "rows": rows}
-    if "beast-d" in seconds and "beast-d-ar" in seconds:
-        result["pd_over_ar"] = seconds["beast-d-ar"] / seconds["beast-d"]
-    if "beast-f" in seconds and "beast-f-ar" in seconds:
-        result["f_pd_over_ar"] = seconds["beast-f-ar"] / seconds["beast-f"]
+    for key, (slow, fast, _) in speedups().items():
+        if slow in seconds and fast in seconds:
+            result[key] = seconds[slow] / seconds[fast]
     if out_dir is not None:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
@@ -236,9 +246,9 @@ def markdown(result: dict[str, Any]) -> str:
             f"| {r['label']} | {r['outputs']} | {r['forward_passes']} | {r['parameters_m']:.2f} | "
             f"{r['latency_ms']:.1f} | {r['actions_per_s']:.0f} |"
         )
-    for key, name in (("pd_over_ar", "BEAST-D"), ("f_pd_over_ar", "BEAST-F")):
+    for key, (_, _, sentence) in speedups().items():
         if key in result:
-            lines += ["", f"{name} parallel decoding is {result[key]:.1f}x faster than autoregressive."]
+            lines += ["", sentence.format(result[key])]
     return "\n".join(lines)
 
 

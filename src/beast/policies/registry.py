@@ -73,6 +73,12 @@ class PolicySpec:
         ``outputs(config) -> (what one chunk's prediction outputs, forward passes per chunk)``.
     pixels_only : bool
         The policy reads camera images only (BEAST-F).
+    bench_by_default : bool
+        Its rows are in ``beast bench-inference``'s default set.
+    speedups : mapping
+        Ratios ``beast bench-inference`` reports: ``{key: (slow row, fast row, sentence)}``, the slow
+        row's latency over the fast one's (BEAST-D: autoregressive over parallel decoding), and the
+        sentence that reports it (``{:.1f}`` for the ratio).
     """
 
     name: str
@@ -84,6 +90,8 @@ class PolicySpec:
     variants: Mapping[str, tuple[Mapping[str, Any], str]] = field(default_factory=dict)
     outputs: Callable[[Any], tuple[str, int]] | None = None
     pixels_only: bool = False
+    bench_by_default: bool = False
+    speedups: Mapping[str, tuple[str, str, str]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         kind = self.config_class.__dataclass_fields__["type"].default

@@ -7,14 +7,14 @@ mapping, then single-field overrides, and checks every value against its field.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
-from beast._config import field_types
+from beast._config import field_types, parse_value
 from beast.policies.registry import POLICIES, policy_spec
 from beast.training.config import TrainConfig
 
-__all__ = ["PRESETS", "make_configs", "override_field", "resume_changes"]
+__all__ = ["PRESETS", "make_configs", "override_field", "parse_overrides", "resume_changes"]
 
 
 class _Presets(Mapping[str, Mapping[str, Mapping[str, Mapping[str, Any]]]]):
@@ -154,3 +154,15 @@ def resume_changes(
             f"{', '.join(f'train.{k}' for k in sorted(RESUMABLE_FIELDS))})"
         )
     return changes
+
+
+def parse_overrides(policy: str, items: Sequence[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` arguments of ``beast train`` as typed overrides for :func:`beast.training.make_configs`."""
+    overrides = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"overrides expected KEY=VALUE such as train.lr=1e-4, got {item!r}")
+        _, _, tp = override_field(policy, key)
+        overrides[key] = parse_value(text, tp)
+    return overrides

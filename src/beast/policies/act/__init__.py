@@ -11,7 +11,7 @@ __all__ = ["ACTConfig", "ACTPolicy", "BeastACTConfig"]
 register_policy(
     PolicySpec(
         "act", ACTConfig, ACTPolicy, presets=ACT_PRESETS, summary="ACT (Zhao et al. 2023): T actions per chunk",
-        variants={"act": ({}, "ACT")}, outputs=lambda cfg: (f"{cfg.chunk_size} actions", 1),
+        variants={"act": ({}, "ACT")}, outputs=lambda cfg: (f"{cfg.chunk_size} actions", 1), bench_by_default=True,
     )
 )  # fmt: skip
 register_policy(
@@ -19,5 +19,6 @@ register_policy(
         "beast-act", BeastACTConfig, ACTPolicy, continuous_tokenizer, ACT_PRESETS,
         summary="the ACT network predicting N continuous BEAST control points per DoF",
         variants={"beast-act": ({}, "BEAST-ACT")}, outputs=lambda cfg: (f"{cfg.num_basis} control points", 1),
+        bench_by_default=True,
     )
 )  # fmt: skip

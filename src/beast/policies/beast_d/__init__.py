@@ -17,6 +17,9 @@ register_policy(
             "beast-d-ar": ({"decoding": "autoregressive"}, "BEAST-D (AR)"),
             "binning-ar": ({"action_tokens": "binning", "decoding": "autoregressive"}, "Binning-AR"),
         },
-        outputs=token_outputs,
+        outputs=token_outputs, bench_by_default=True,
+        speedups={
+            "pd_over_ar": ("beast-d-ar", "beast-d", "BEAST-D parallel decoding is {:.1f}x faster than autoregressive.")
+        },
     )
 )  # fmt: skip

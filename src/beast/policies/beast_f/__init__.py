@@ -13,6 +13,11 @@ register_policy(
         "beast-f", BeastFConfig, BeastFPolicy, make_tokenizer, BEAST_F_PRESETS,
         summary="BEAST-F: Florence-2 decoding the BEAST tokens in one parallel pass (extra [vlm])",
         variants={"beast-f": ({}, "BEAST-F (PD)"), "beast-f-ar": ({"decoding": "autoregressive"}, "BEAST-F (AR)")},
+        speedups={
+            "f_pd_over_ar": (
+                "beast-f-ar", "beast-f", "BEAST-F parallel decoding is {:.1f}x faster than autoregressive."
+            )
+        },
         outputs=token_outputs, pixels_only=True,
     )
 )  # fmt: skip
