@@ -32,7 +32,7 @@ def test_building_a_wheel_writes_nothing_into_the_checkout(tmp_path, project):
     (wheel,) = tmp_path.glob("*.whl")
     names = zipfile.ZipFile(wheel).namelist()
     if project == ".":
-        assert "beast/envs/metaworld_tasks.json" in names and "beast/cli.py" in names
+        assert "beast/envs/metaworld_tasks.json" in names and "beast/cli/__init__.py" in names
     else:
         entry_points = next(n for n in names if n.endswith("entry_points.txt"))
         text = zipfile.ZipFile(wheel).read(entry_points).decode()

@@ -7,8 +7,9 @@ inputs. Arrays are summarised in messages (shape, min/max, first bad index), nev
 from __future__ import annotations
 
 import math
+import operator
 from collections import OrderedDict
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -286,3 +287,118 @@ class ConstantCache:
         else:
             self._entries.move_to_end(full)
         return hit
+
+
+# ---------------------------------------------------------------- what FAST users pass (the processors)
+def optional_int(value: Any, name: str, minimum: int = 1) -> int | None:
+    """``value`` as an int (Python or NumPy integer, or a whole float such as 50.0), or ``None``; else one error."""
+    if value is None:
+        return None
+    if isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"`{name}` expected an int >= {minimum}, got {value!r}")
+    if isinstance(value, (float, np.floating)) and float(value).is_integer():
+        value = int(value)
+    try:
+        number = operator.index(value)
+    except TypeError:
+        raise TypeError(f"`{name}` expected an int >= {minimum}, got {type(value).__name__} {value!r:.40}") from None
+    if number < minimum:
+        raise ValueError(f"`{name}` expected an int >= {minimum}, got {number}")
+    return number
+
+
+def check_finite_as(x: np.ndarray, name: str) -> None:
+    bad = ~np.isfinite(x)
+    if bad.any():
+        first = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ValueError(f"`{name}` expected finite values, got {int(bad.sum())} NaN or inf (first at index {first})")
+
+
+def to_float64_numpy(x: Any, name: str) -> np.ndarray:
+    """``x`` (array, tensor on any device and of any float or int type, nested lists) as a float64 NumPy array."""
+    if x is None:
+        raise TypeError(f"`{name}` expected an array of numbers, got None")
+    if hasattr(x, "detach"):
+        check_has_data(x, name)
+        x = x.detach().cpu()
+        if x.is_floating_point() or x.is_complex():
+            x = x.double()  # bfloat16 / float16 have no NumPy type; every value converts exactly
+        x = x.numpy()
+    if isinstance(x, (str, bytes)):
+        raise TypeError(f"`{name}` expected an array of numbers, got {type(x).__name__}")
+    try:
+        out = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        kind = f"a ragged or non-numeric {type(x).__name__}" if isinstance(x, (list, tuple, np.ndarray)) else \
+            type(x).__name__  # fmt: skip
+        raise TypeError(f"`{name}` expected an array of numbers, got {kind}") from None
+    if np.iscomplexobj(x if isinstance(x, np.ndarray) else out):
+        raise TypeError(f"`{name}` expected real numbers, got complex values")
+    return out
+
+
+def _scalar_like(x: Any) -> bool:
+    """A single number: a Python or NumPy number, or a 0-d array or tensor."""
+    if isinstance(x, (bool, np.bool_)):
+        return False
+    if isinstance(x, (int, float, np.integer, np.floating)):
+        return True
+    return (isinstance(x, np.ndarray) or hasattr(x, "detach")) and getattr(x, "ndim", None) == 0
+
+
+def _row_like(x: Any) -> bool:
+    """One token row: a list or tuple, or an array or tensor with at least one axis."""
+    if isinstance(x, (list, tuple)):
+        return True
+    return (isinstance(x, np.ndarray) or hasattr(x, "detach")) and getattr(x, "ndim", 0) >= 1
+
+
+def _row_values(row: Any) -> np.ndarray | None:
+    """A row's ids as a flat float64 array, or ``None`` when they are not numbers."""
+    if hasattr(row, "detach"):
+        row = row.detach().cpu()
+        row = (row.double() if row.is_floating_point() else row).numpy()
+    try:
+        values = np.asarray(row, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        return None
+    return values
+
+
+def token_rows(tokens: Any, name: str = "tokens") -> list[np.ndarray | None]:
+    """The rows of a token batch as FAST users pass it, one flat float64 array each (``None``: not numbers).
+
+    Accepted, with the number of rows they mean: a 2-D array or tensor (B, L) -> B; a 1-D one,
+    a list of numbers -> 1; a list or tuple of rows (lists, arrays, tensors, of any lengths) or a
+    ragged object array -> one per element; an empty list, tuple or (0, L) array -> 0. Anything
+    else (``None``, a string, a number, a 3-D array, rows mixed with numbers) raises one
+    ``TypeError`` / ``ValueError`` naming ``name``.
+    """
+    expected = "token lists: (B, L) or (L,) integers, or a list of B rows"
+    if tokens is None or isinstance(tokens, (str, bytes, dict)) or _scalar_like(tokens):
+        raise TypeError(f"`{name}` expected {expected}, got {type(tokens).__name__} {tokens!r:.40}")
+    if hasattr(tokens, "detach"):
+        tokens = tokens.detach().cpu()
+        tokens = (tokens.double() if tokens.is_floating_point() else tokens).numpy()
+    if isinstance(tokens, np.ndarray) and tokens.dtype != object:
+        if tokens.dtype.kind not in "iufb":
+            raise TypeError(f"`{name}` expected {expected}, got an array of dtype {tokens.dtype}")
+        if tokens.ndim not in (1, 2):
+            raise ValueError(f"`{name}` expected {expected}, got shape {tokens.shape}")
+        tokens = tokens[None] if tokens.ndim == 1 else tokens
+        return [row.astype(np.float64) for row in tokens]
+    if isinstance(tokens, np.ndarray):  # an object array: ragged rows (1-D), or one row of boxed numbers
+        if tokens.ndim != 1:
+            raise ValueError(f"`{name}` expected {expected}, got an object array of shape {tokens.shape}")
+        tokens = list(tokens)
+    if not isinstance(tokens, Sequence):
+        raise TypeError(f"`{name}` expected {expected}, got {type(tokens).__name__}")
+    items = list(tokens)
+    if all(_scalar_like(t) for t in items):
+        return [_row_values(items)] if items else []
+    if all(_row_like(t) for t in items):
+        return [_row_values(t) for t in items]
+    kinds = sorted({type(t).__name__ for t in items})
+    if not all(_scalar_like(t) or _row_like(t) for t in items):
+        raise TypeError(f"`{name}` expected {expected}, got a {type(tokens).__name__} of {', '.join(kinds)}")
+    raise ValueError(f"`{name}` expected {expected}, got a {type(tokens).__name__} mixing {', '.join(kinds)}")

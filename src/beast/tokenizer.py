@@ -13,6 +13,13 @@ executed action. A clamped spline starts at its first control point, so fixing t
 the last executed action (``init_action``) makes the new chunk continue from where the robot
 is, without repeating that action and without a jump. ``u = 1`` is the chunk's last action.
 A chunk therefore spans ``duration = T / control_hz`` seconds of ``u``.
+
+Why one module of this size: it is one object, :class:`BeastTokenizer`, with its config and the
+constants of its hot path (encode and decode fold normalisation, the spline and quantisation
+into a few matrix products, cached per backend and dtype); splitting them would scatter one
+computation. The pure math it calls lives elsewhere: the spline and the continuation solver in
+:mod:`beast.bspline`, the gripper codec in :mod:`beast.gripper`, normalisation in
+:mod:`beast.normalization`.
 """
 
 from __future__ import annotations

@@ -1,5 +1,8 @@
 """LeRobot dataset v3.0 folders, written and read with pyarrow and PyAV (no ``lerobot`` dependency).
 
+(One module above 500 lines, for a reason: the reader and the streaming writer of one format,
+kept side by side so that what one writes the other reads; video I/O is in :mod:`beast.data.video`.)
+
 Layout (``chunk-XXX/file-YYY``: a new file once one passes its size limit, 1000 files per chunk)::
 
     meta/info.json                                   codebase_version "v3.0", fps, features, path templates

@@ -1,5 +1,9 @@
 """``beast train``: one training loop for every policy, resumable, single- or multi-process.
 
+(One module above 500 lines, for a reason: the loop, its exact resume and its distributed set-up
+share the run's state step by step, and are read together; the run folder's files are in
+:mod:`beast.policies.run_folder`, the data loading in :mod:`beast.data.loader`.)
+
 Multi-GPU and multi-node runs go through ``torchrun`` (PyTorch's DDP launcher): started by
 ``torchrun --nproc_per_node K -m beast.cli train ...``, each process trains on its own
 batches, gradients are averaged by ``DistributedDataParallel``, and rank 0 writes the files.

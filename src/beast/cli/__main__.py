@@ -1,0 +1,5 @@
+"""``python -m beast.cli``: the ``beast`` command line."""
+
+from beast.cli import cli
+
+cli()

@@ -1,0 +1,231 @@
+"""``beast record-demos``, ``eval`` and ``to-lerobot``: the simulated benchmarks' commands."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from beast._io import check_output_apart, output_folder
+from beast.cli import Overwrite, _image_size, app, console
+
+
+@app.command("record-demos")
+def record_demos(
+    task: Annotated[
+        str,
+        typer.Option(
+            help="A task or suite, BENCHMARK/NAME: aloha/transfer_cube, metaworld/pick-place-v3, "
+            "metaworld/mt10 (transfer_cube, insertion, metaworld-mt10 ... too)."
+        ),
+    ] = "aloha/transfer_cube",
+    suite: Annotated[str | None, typer.Option(help="The same as --task (kept for metaworld-mt10 ...).")] = None,
+    episodes: Annotated[int, typer.Option(help="Successful episodes to keep per task.")] = 50,
+    obs: Annotated[str, typer.Option(help="state or pixels.")] = "state",
+    image_size: Annotated[
+        str | None,
+        typer.Option(help="HxW of the camera images (pixels) [the benchmark's: aloha 120x160, metaworld 128x128]."),
+    ] = None,
+    cameras: Annotated[
+        list[str] | None, typer.Option("--camera", help="Camera to record (repeatable) [aloha top, metaworld corner2].")
+    ] = None,
+    noise: Annotated[float, typer.Option(help="ALOHA: uniform waypoint noise, metres.")] = 0.0,
+    seed: Annotated[int, typer.Option(help="First episode seed; attempt k of a task uses seed + k.")] = 0,
+    out: Annotated[Path | None, typer.Option(help="HDF5 file [data/<benchmark>_<name>.h5].")] = None,
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
+) -> None:
+    """Scripted expert demonstrations of any registered benchmark, kept when they succeed (one HDF5 file)."""
+    from beast.envs.benchmark import canonical_name, resolve
+    from beast.envs.recording import record_demonstrations
+
+    name = suite or task
+    bench, tasks, _ = resolve(name)
+    size = _image_size(image_size) if image_size else None
+    out = out or Path(f"data/{canonical_name(name).replace('/', '_')}.h5")
+    if out.is_dir():
+        raise ValueError(f"`--out` expected an HDF5 file name, got the folder {out}")
+    if out.exists() and not overwrite:
+        raise ValueError(f"`--out` {out} already exists; choose another file or pass --overwrite to replace it")
+    if noise and not bench.takes_noise:
+        raise ValueError(f"`--noise` applies to ALOHA's scripted demonstrations only; {bench.name} takes none")
+    counts = record_demonstrations(bench, tasks, episodes, out, obs=obs, cameras=cameras, image_size=size, seed=seed,
+                                   noise=noise, overwrite=overwrite, name="--out")  # fmt: skip
+    kept = sum(c["kept"] for c in counts.values())
+    attempts = sum(c["attempts"] for c in counts.values())
+    failed = {t: c["attempts"] - c["kept"] for t, c in counts.items() if c["attempts"] > c["kept"]}
+    console.print(f"{kept} of {attempts} expert episodes of {len(counts)} task(s) kept, failures discarded: "
+                  f"{failed or 'none'}; {f'wrote {out}' if kept else 'nothing written'}")  # fmt: skip
+    short = [t for t, c in counts.items() if c["kept"] < episodes]
+    if short:
+        where = f"kept in {out}" if kept else "nothing written"
+        typer.echo(f"error: fewer than the {episodes} episodes asked for succeeded for {short} ({where})", err=True)
+        raise typer.Exit(1)
+
+
+def _observations_of(checkpoint: Path) -> dict:
+    """What a trained policy observes (obs type, cameras, image size).
+
+    From the ``observations`` entry of its ``policy.json`` when it has one (checkpoints of other
+    tools, such as LeRobot's through the plugin), else from a ``beast train`` folder's config.json.
+    """
+    from beast._io import POLICY_FILE
+    from beast.policies.checkpoint import read_policy_file
+    from beast.policies.pretrained import read_json_file, read_run_config
+
+    if "observations" in read_json_file(checkpoint / POLICY_FILE):
+        return dict(read_policy_file(checkpoint).observations)
+    if not (checkpoint / "config.json").is_file():
+        return {}  # not a beast train folder: the policy.json factory decides, state observations
+    cfg = read_run_config(checkpoint)["policy"]
+    if cfg.get("obs") != "pixels":
+        return {}
+    return {"obs": "pixels", "cameras": tuple(cfg["cameras"]), "image_size": tuple(cfg["image_size"])}
+
+
+@app.command("eval")
+def eval_policy(
+    policy: Annotated[str, typer.Option(help="Built-in policy: scripted (the experts) or mean-replay.")] = "scripted",
+    checkpoint: Annotated[
+        Path | None, typer.Option(help="Folder with a policy.json (trained policies); overrides --policy.")
+    ] = None,
+    task: Annotated[
+        str, typer.Option(help="A task or suite, BENCHMARK/NAME: aloha/insertion, metaworld/mt10 (aliases too).")
+    ] = "aloha/transfer_cube",
+    suite: Annotated[str | None, typer.Option(help="The same as --task (kept for metaworld-mt10 ...).")] = None,
+    episodes: Annotated[int, typer.Option(help="Episodes to run per task.")] = 50,
+    seed: Annotated[int, typer.Option(help="First evaluation seed (demonstrations use 0, 1, ...).")] = 1000,
+    steps_per_replan: Annotated[int | None, typer.Option(help="Actions executed per chunk [whole chunk].")] = None,
+    temporal_ensemble: Annotated[
+        float | None, typer.Option(help="Trained policies: ACT's temporal ensembling with this coefficient (0.01).")
+    ] = None,
+    match_velocity: Annotated[
+        bool, typer.Option(help="Trained BEAST policies: continuous velocity at replanning too (C1).")
+    ] = False,
+    inference_delay: Annotated[
+        int,
+        typer.Option(
+            help="Trained policies: control steps an inference takes; the next chunk is requested that many steps "
+            "early and the current one runs meanwhile [0: instant]."
+        ),
+    ] = 0,
+    latency_ms: Annotated[
+        float | None, typer.Option(help="The delay as a measured latency, converted with the control rate.")
+    ] = None,
+    strategy: Annotated[
+        str, typer.Option(help="At the switch to a new chunk: naive, ensemble, beast (BEAST policies) or rtc (flow).")
+    ] = "naive",
+    data: Annotated[Path | None, typer.Option(help="Demonstrations for mean-replay.")] = None,
+    instruction: Annotated[
+        str | None,
+        typer.Option(
+            help="Language-conditioned policies: the instruction (obs['task']) [each task's on Meta-World, "
+            "else the policy's]."
+        ),
+    ] = None,
+    workers: Annotated[int, typer.Option(help="Parallel worker processes.")] = 1,
+    video: Annotated[int, typer.Option(help="Write mp4 videos of the first N episodes of each task.")] = 0,
+    out: Annotated[Path, typer.Option(help="Folder for eval.json, eval.png (and videos/).")] = Path("outputs/eval"),
+    overwrite: Overwrite = False,
+) -> None:
+    """Evaluate a policy on a task or suite of any benchmark: success per task with a 95% Wilson interval.
+
+    Also the mean of each of the benchmark's groups, reward stages, smoothness and latency; on
+    Meta-World every observation carries its task's instruction.
+    """
+    from functools import partial
+
+    from beast.envs.benchmark import resolve
+    from beast.envs.builtin import builtin_policy, load_policy, same_policy
+    from beast.envs.evaluation import EvalProtocol, evaluate
+
+    bench, tasks, _ = resolve(suite or task)
+    check_output_apart(out, {"--checkpoint": checkpoint, "--data": data}, name="--out", may_be_inside=("--checkpoint",))
+    sensing = {}
+    try:
+        chunks = EvalProtocol(
+            steps_per_replan=steps_per_replan, inference_delay=inference_delay, latency_ms=latency_ms,
+            strategy=strategy, temporal_ensemble=temporal_ensemble, match_velocity=match_velocity,
+        )  # fmt: skip
+    except (TypeError, ValueError) as exc:  # the options' names, as the user typed them
+        raise type(exc)(re.sub(r"`(\w+)`", lambda m: f"`--{m.group(1).replace('_', '-')}`", str(exc))) from None
+    if checkpoint is None and (chunks.for_trained_policies or instruction is not None):
+        raise ValueError("`--temporal-ensemble`, `--match-velocity`, `--instruction`, `--inference-delay`, "
+                         "`--latency-ms` and `--strategy` apply to trained policies only (--checkpoint); the built-in "
+                         "policies take none of them")  # fmt: skip
+    protocol = chunks.record(bench.control_hz)
+    if checkpoint is not None:  # the policy replans itself; the harness executes what it returns
+        make_one = partial(load_policy, str(checkpoint), **chunks.policy_options(bench.control_hz))
+        _check_trained_for(checkpoint, bench)
+        make_one()  # fail early on a bad checkpoint, before any worker starts or any file is written
+        make, label, steps_per_replan = partial(same_policy, make_one), str(checkpoint), None
+        sensing = _observations_of(checkpoint)
+        if sensing.get("obs") == "pixels":
+            sensing = {**sensing, "cameras": tuple(sensing["cameras"]), "image_size": tuple(sensing["image_size"])}
+    else:
+        if policy == "mean-replay" and data is None:
+            raise ValueError("`--data` (demonstrations file) is required for the mean-replay policy")
+        make = partial(builtin_policy, policy, benchmark=bench.name, data=str(data) if data else None,
+                       steps_per_replan=steps_per_replan)  # fmt: skip
+        make(tasks[0])  # fail early on bad arguments
+        label = policy
+    with output_folder(out, overwrite=overwrite, name="--out") as folder:
+        result = evaluate(
+            make, tasks, benchmark=bench.name, episodes=episodes, seed=seed, steps_per_replan=steps_per_replan,
+            workers=workers, out_dir=folder, videos=video, instruction=instruction,
+            protocol=protocol,
+            **sensing,
+        )  # fmt: skip
+    if len(tasks) == 1:
+        low, high = result["success_rate_95ci"]
+        console.print(
+            f"{label} on {bench.name}/{tasks[0]}: success {result['success_rate']:.0%} (95% CI {low:.0%}–{high:.0%}) "
+            f"over {result['episodes']} episodes, {result['wall_seconds']:.1f} s; wrote {out / 'eval.json'}"
+        )
+    else:
+        groups = ", ".join(f"{k} {v:.0%}" for k, v in result["groups"].items())
+        console.print(
+            f"{label} on {len(tasks)} {bench.name} tasks: average success {result['average']:.1%}"
+            f"{f' ({groups})' if groups else ''} over {episodes} episodes per task, {result['wall_seconds']:.0f} s; "
+            f"wrote {out / 'eval.json'} and eval.png"
+        )
+
+
+def _check_trained_for(checkpoint: Path, bench: Any) -> None:
+    """Refuse a ``beast train`` checkpoint whose action space or size is not the benchmark's, before any episode."""
+    from beast.policies.pretrained import read_run_config
+
+    if not (checkpoint / "config.json").is_file():
+        return
+    try:
+        cfg = read_run_config(checkpoint)["policy"]
+    except (ValueError, KeyError, TypeError):
+        return  # load_policy reports a damaged run folder
+    space = cfg.get("action_space", {"kind": "absolute"}) if isinstance(cfg, dict) else {}
+    dim = cfg.get("action_dim") if isinstance(cfg, dict) else None
+    if dim != bench.action_dim or space.get("kind", "absolute") != bench.action_space.kind:
+        raise ValueError(
+            f"`--checkpoint` {checkpoint} was trained for {dim}-D {space.get('kind', 'absolute')} actions; "
+            f"{bench.name} has {bench.action_dim}-D {bench.action_space.kind} actions"
+        )
+
+
+@app.command("to-lerobot")
+def to_lerobot(
+    data: Annotated[Path, typer.Argument(help="HDF5 file written by beast record-demos.")],
+    out: Annotated[Path, typer.Argument(help="Empty folder for the LeRobot v3 dataset.")],
+    overwrite: Overwrite = False,
+) -> None:
+    """Convert recorded demonstrations to a LeRobot v3 folder (parquet + mp4 per camera)."""
+    from beast.data.lerobot import hdf5_to_lerobot_v3
+
+    if data.is_dir():
+        what = "a LeRobot dataset already" if (data / "meta").is_dir() else "a folder"
+        raise ValueError(f"`DATA` expected an HDF5 file written by beast record-demos, got {data}, which is {what}")
+    if not data.is_file():
+        raise ValueError(f"`DATA` expected an HDF5 file written by beast record-demos, got {data} (not found)")
+    check_output_apart(out, {"DATA": data}, name="OUT")
+    with output_folder(out, overwrite=overwrite, name="OUT") as folder:
+        hdf5_to_lerobot_v3(data, folder)
+    console.print(f"wrote {out}")

@@ -1,0 +1,297 @@
+"""``beast demo``, ``compare``, ``toy``, ``suggest-n`` and ``beast tokenizer fit | info``: the tokenizer's commands."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.table import Table
+
+import beast
+from beast._io import check_output_apart, output_folder, write_json_atomic
+from beast.cli import Overwrite, app, console
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option(help="Folder for demo.png and demo.json.")] = Path("outputs/demo"),
+    num_basis: Annotated[int, typer.Option(help="Control points per DoF for the plots.")] = 10,
+    seed: Annotated[int, typer.Option(help="Seed of the data and the simulated token noise.")] = 0,
+    overwrite: Overwrite = False,
+) -> None:
+    """Fit BEAST on built-in smooth chunks; print tokens and errors; plot continuity."""
+    from beast.experiments.demo import DemoSettings, run_demo
+
+    settings = DemoSettings(num_basis=num_basis, seed=seed)
+    with output_folder(out, overwrite=overwrite, name="--out") as folder:
+        run_demo(folder, settings, console)
+
+
+@app.command()
+def compare(
+    data: Annotated[
+        Path | None,
+        typer.Option(help="Episodes: .npy/.npz (episodes, steps, D) or one array per episode, ACT HDF5, or a folder."),
+    ] = None,
+    key: Annotated[str | None, typer.Option(help="Array name inside an .npz file.")] = None,
+    seq_len: Annotated[int, typer.Option(help="Steps per chunk T.")] = 50,
+    num_basis: Annotated[list[int] | None, typer.Option(help="BEAST control points per DoF (repeatable).")] = None,
+    stride: Annotated[int, typer.Option(help="Steps between sliding windows.")] = 5,
+    gripper_dims: Annotated[
+        list[int] | None, typer.Option("--gripper-dim", help="A binary gripper DoF (repeatable).")
+    ] = None,
+    episodes: Annotated[int, typer.Option(help="Built-in data: number of episodes.")] = 64,
+    steps: Annotated[int, typer.Option(help="Built-in data: steps per episode.")] = 400,
+    timing_repeats: Annotated[int, typer.Option(help="Interleaved rounds per timing.")] = 15,
+    tokenizers: Annotated[
+        list[str] | None,
+        typer.Option("--tokenizer", help="A registered tokenizer beside BEAST (repeatable) [every registered one]."),
+    ] = None,
+    out: Annotated[Path, typer.Option(help="Folder for compare.md, compare.json and compare.png.")] = Path(
+        "outputs/compare"
+    ),
+    overwrite: Overwrite = False,
+) -> None:
+    """Compare BEAST with every registered tokenizer (Binning+AC, FAST, ...) on the same episodes.
+
+    Tokens, error, continuity, speed and robustness, side by side.
+    """
+    from beast.data import load_episodes
+    from beast.experiments.compare import CompareSettings, compared_tokenizers, default_episodes, run_compare
+
+    settings = CompareSettings(
+        seq_len=seq_len,
+        num_basis=num_basis or [5, 10, 15],
+        tokenizers=tokenizers,
+        stride=stride,
+        gripper_dims=tuple(gripper_dims or ()),
+        timing_repeats=timing_repeats,
+    )
+    compared_tokenizers(settings)  # an unknown name: one error listing the registered ones
+    if episodes < 1 or steps < 2:
+        raise ValueError(f"`--episodes` and `--steps` expected >= 1 and >= 2, got {episodes}, {steps}")
+    if data is None:
+        eps, name = default_episodes(episodes, steps), f"built-in synthetic episodes ({episodes} x {steps} x 7)"
+    else:
+        eps, name = load_episodes(data, key), str(data)
+    check_output_apart(out, {"--data": data}, name="--out")
+    with output_folder(out, overwrite=overwrite, name="--out") as folder:
+        run_compare(eps, folder, settings, data_name=name, console=console)
+
+
+@app.command()
+def toy(
+    quick: Annotated[bool, typer.Option(help="Small run (the test suite's): 400 chunks, 150 steps per model.")] = False,
+    seed: Annotated[int, typer.Option(help="Seed of data, initialisation and batches.")] = 0,
+    out: Annotated[Path, typer.Option(help="Folder for results.json and toy.png.")] = Path("outputs/toy"),
+    steps: Annotated[int | None, typer.Option(help="Training steps per model [8000].")] = None,
+    num_train: Annotated[int | None, typer.Option(help="Training chunks [2000].")] = None,
+    num_test: Annotated[int | None, typer.Option(help="Three-chunk test sequences [200].")] = None,
+    num_basis: Annotated[int | None, typer.Option(help="BEAST control points [5].")] = None,
+    batch_size: Annotated[int | None, typer.Option(help="Batch size [32].")] = None,
+    lr: Annotated[float | None, typer.Option(help="Peak AdamW learning rate [1e-3].")] = None,
+    d_model: Annotated[int | None, typer.Option(help="Transformer width [64].")] = None,
+    n_layer: Annotated[int | None, typer.Option(help="Transformer blocks [4].")] = None,
+    n_head: Annotated[int | None, typer.Option(help="Attention heads [4].")] = None,
+    dropout: Annotated[float | None, typer.Option(help="Dropout [0].")] = None,
+    threads: Annotated[int | None, typer.Option(help="torch CPU threads [2].")] = None,
+    overwrite: Overwrite = False,
+) -> None:
+    """The paper's toy task (§5.1): BEAST, BEAST (PD), Binning+AC and Binning with one transformer."""
+    from dataclasses import replace
+
+    from beast.experiments.toy import ToySettings, run_toy
+
+    settings = ToySettings.quick(seed) if quick else ToySettings(seed=seed)
+    given = dict(
+        steps=steps,
+        num_train=num_train,
+        num_test=num_test,
+        num_basis=num_basis,
+        batch_size=batch_size,
+        lr=lr,
+        d_model=d_model,
+        n_layer=n_layer,
+        n_head=n_head,
+        dropout=dropout,
+        threads=threads,
+    )
+    settings = replace(settings, **{k: v for k, v in given.items() if v is not None})
+    with output_folder(out, overwrite=overwrite, name="--out") as folder:
+        run_toy(folder, settings, console)
+
+
+@app.command("suggest-n")
+def suggest_n(
+    data: Annotated[
+        Path,
+        typer.Argument(
+            help=".npy (or .npz) of raw actions, shape (B, T, D) or (S, D); or demonstrations (HDF5, a LeRobot v3 "
+            "folder): windows of --seq-len steps inside each episode."
+        ),
+    ],
+    seq_len: Annotated[int | None, typer.Option(help="Steps per chunk; required for (S, D) data.")] = None,
+    degree: Annotated[int, typer.Option(help="B-spline degree.")] = 4,
+    threshold: Annotated[float, typer.Option(help="MSE bound in normalised units.")] = 1e-2,
+    gripper_dims: Annotated[
+        list[int] | None, typer.Option("--gripper-dim", help="A binary gripper DoF (repeatable).")
+    ] = None,
+    key: Annotated[str | None, typer.Option(help="Array name inside an .npz file.")] = None,
+) -> None:
+    """Smallest number of control points with reconstruction MSE under the threshold (paper appendix)."""
+    from beast.data.episodes import load_array
+
+    if data.is_dir() or data.suffix.lower() in (".h5", ".hdf5"):
+        actions = _episode_windows(data, seq_len)
+    else:
+        actions = load_array(data, key)
+    n, mse = beast.suggest_num_basis(
+        actions, seq_len, degree=degree, threshold=threshold, gripper_dims=tuple(gripper_dims or ())
+    )
+    table = Table(title=f"Reconstruction MSE (normalised units) per N, threshold {threshold:g}")
+    table.add_column("N", justify="right")
+    table.add_column("MSE", justify="right")
+    for k, v in mse.items():
+        table.add_row(str(k), f"{v:.3g}", style="bold green" if k == n else None)
+    console.print(table)
+    console.print(f"suggested num_basis: [bold]{n}[/bold]")
+
+
+tokenizer_app = typer.Typer(
+    help="BEAST tokenizers as Hugging Face processors (AutoProcessor): fit one on demonstrations, inspect one.",
+    no_args_is_help=True,
+)
+app.add_typer(tokenizer_app, name="tokenizer")
+
+
+@tokenizer_app.command("fit")
+def tokenizer_fit(
+    data: Annotated[
+        Path,
+        typer.Argument(help="Demonstrations (HDF5, a LeRobot v3 folder) or .npy/.npz actions (B, T, D) or (S, D)."),
+    ],
+    out: Annotated[Path, typer.Option(help="Folder for the processor (AutoProcessor-loadable).")],
+    seq_len: Annotated[int | None, typer.Option(help="Steps per chunk T (required but for (B, T, D) arrays).")] = None,
+    num_basis: Annotated[str, typer.Option(help="Control points per DoF N, or auto (beast suggest-n's pick).")] = "10",
+    degree: Annotated[int, typer.Option(help="B-spline degree.")] = 4,
+    gripper_dims: Annotated[
+        list[int] | None, typer.Option("--gripper-dim", help="A binary gripper DoF (repeatable).")
+    ] = None,
+    push_to_hub: Annotated[str | None, typer.Option(help="Also upload it to this Hub repo (org/name).")] = None,
+    private: Annotated[bool, typer.Option(help="With --push-to-hub: a private repo.")] = False,
+    key: Annotated[str | None, typer.Option(help="Array name inside an .npz file.")] = None,
+    overwrite: Overwrite = False,
+) -> None:
+    """Fit a BEAST tokenizer on data; print its reconstruction error; write it as an AutoProcessor folder."""
+    import numpy as np
+
+    from beast.data.episodes import load_array
+    from beast.processing import BeastProcessor
+
+    check_output_apart(out, {"DATA": data}, name="--out")
+    if seq_len is not None and seq_len < 1:
+        raise ValueError(f"`--seq-len` expected the chunk length, an int >= 1, got {seq_len}")
+    if data.is_dir() or data.suffix.lower() in (".h5", ".hdf5"):
+        chunks = _episode_windows(data, seq_len)
+    else:
+        chunks = _action_array(load_array(data, key), data, seq_len)
+    grip = tuple(gripper_dims or ())
+    for d in grip:
+        if not -chunks.shape[2] <= d < chunks.shape[2]:
+            raise ValueError(f"`--gripper-dim` expected a DoF of the data's {chunks.shape[2]}, got {d}")
+    T, D = chunks.shape[1], chunks.shape[2]
+    if num_basis == "auto":
+        n, table = beast.suggest_num_basis(chunks, degree=degree, gripper_dims=grip)
+        console.print("reconstruction MSE per N: " + ", ".join(f"{k}: {v:.3g}" for k, v in table.items()))
+    elif num_basis.isdigit():
+        n = int(num_basis)
+    else:
+        raise ValueError(f"`--num-basis` expected an int or 'auto', got {num_basis!r}")
+    tok = beast.BeastTokenizer(D, T, n, degree=degree, gripper_dims=grip).fit(chunks)
+    decoded = tok.decode(tok.encode(chunks))
+    mse = float(np.mean((tok.normalizer.normalize(decoded) - tok.normalizer.normalize(chunks)) ** 2))
+    report = {"data": str(data), "chunks": len(chunks), "mse": mse, "seq_len": T, "action_dim": D, "num_basis": n}
+    with output_folder(out, overwrite=overwrite, name="--out") as folder:
+        BeastProcessor(tok).save_pretrained(folder)
+        write_json_atomic(folder / "fit_report.json", report)
+        from beast.hub import tokenizer_card
+
+        (folder / "README.md").write_text(tokenizer_card(tok, report))
+    console.print(f"fitted BEAST (T {T}, D {D}, N {n}, {tok.num_tokens} tokens per chunk) on {len(chunks)} chunks of "
+                  f"{data}: reconstruction MSE {mse:.3g} (normalised units); wrote {out}")  # fmt: skip
+    if push_to_hub:
+        url = tok.push_to_hub(push_to_hub, private=private, fit_report=report)
+        console.print(f"pushed to {url}")
+
+
+@tokenizer_app.command("info")
+def tokenizer_info(
+    source: Annotated[str, typer.Argument(help="A folder written by `beast tokenizer fit`, or a Hub repo id.")],
+    revision: Annotated[str | None, typer.Option(help="Hub revision (branch, tag or commit).")] = None,
+) -> None:
+    """What a tokenizer folder or Hub repo holds: settings, what it was fitted on, whether AutoProcessor loads it."""
+    import json as _json
+
+    from beast.hub import resolve_folder
+    from beast.processing import PROCESSOR_CONFIG
+
+    folder = resolve_folder(source, revision=revision)
+    tok = beast.BeastTokenizer.from_pretrained(folder)
+    c = tok.config
+    console.print(f"{source}: BEAST tokenizer, T {c.seq_len}, D {c.action_dim}, N {c.num_basis} "
+                  f"({tok.num_tokens} tokens per chunk), degree {c.degree}, {c.vocab_size} bins, grippers "
+                  f"{list(c.gripper_dims) or 'none'}, bounds {c.bounds}, fitted {tok.is_fitted}")  # fmt: skip
+    report = folder / "fit_report.json"
+    if report.is_file():
+        r = _json.loads(report.read_text())
+        console.print(f"fitted on {r.get('data')}: {r.get('chunks')} chunks, reconstruction MSE {r.get('mse'):.3g}")
+    loadable = (folder / PROCESSOR_CONFIG).is_file()
+    console.print("AutoProcessor.from_pretrained(..., trust_remote_code=True) loads it" if loadable else
+                  "no processor_config.json: load it with BeastTokenizer.from_pretrained")  # fmt: skip
+
+
+def _action_array(array: Any, path: Path, seq_len: int | None) -> Any:
+    """(B, T, D) float64 chunks from an array file's (B, T, D) chunks or (S, D) consecutive actions, or one error."""
+    import numpy as np
+
+    from beast.data.episodes import sliding_chunks
+
+    if array.dtype.kind not in "iufb":
+        raise ValueError(f"{path}: expected an array of numbers (actions), got dtype {array.dtype}")
+    if array.ndim not in (2, 3) or 0 in array.shape:
+        hint = "; one DoF over time is (S, 1): save a.reshape(-1, 1)" if array.ndim == 1 else ""
+        raise ValueError(f"{path}: expected actions (B, T, D) or (S, D), got shape {array.shape}{hint}")
+    x = np.asarray(array, dtype=np.float64)
+    if not np.isfinite(x).all():
+        bad = ~np.isfinite(x)
+        raise ValueError(f"{path}: expected finite actions, got {int(bad.sum())} NaN or inf "
+                         f"(first at index {tuple(int(i) for i in np.argwhere(bad)[0])})")  # fmt: skip
+    if x.ndim == 3:
+        if seq_len is not None and seq_len != x.shape[1]:
+            raise ValueError(f"`--seq-len` {seq_len} does not apply to {path}: it holds chunks of {x.shape[1]} steps "
+                             f"{x.shape}; leave --seq-len out, or save consecutive actions (S, D)")  # fmt: skip
+        return x
+    if seq_len is None:
+        raise ValueError(f"`--seq-len` expected the chunk length for the consecutive actions {x.shape} of {path}")
+    if len(x) < seq_len:
+        raise ValueError(f"`--seq-len` expected at most the {len(x)} actions of {path}, got {seq_len}")
+    return sliding_chunks([x], seq_len, stride=max(1, seq_len // 10))
+
+
+def _episode_windows(data: Path, seq_len: int | None) -> Any:
+    """(B, T, D) windows of ``seq_len`` actions inside each demonstration, a start every ``T // 10`` steps."""
+    import numpy as np
+
+    from beast.data import load_demonstrations
+
+    if seq_len is None or seq_len < 1:
+        raise ValueError(f"`--seq-len` expected the chunk length (an int >= 1) for demonstrations, got {seq_len}")
+    episodes = load_demonstrations(data)
+    stride = max(1, seq_len // 10)
+    windows = [ep.action[s : s + seq_len] for ep in episodes for s in range(0, len(ep.action) - seq_len + 1, stride)]
+    if not windows:
+        longest = max(len(ep.action) for ep in episodes)
+        raise ValueError(f"`--seq-len` expected at most the longest episode of {data} ({longest} steps), got {seq_len}")
+    console.print(f"{len(windows)} windows of {seq_len} steps from {len(episodes)} episodes (a start every {stride})")
+    return np.stack(windows)

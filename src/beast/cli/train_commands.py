@@ -1,0 +1,162 @@
+"""``beast train``, ``pipeline``, ``policies`` and ``bench-inference``: the policies' commands."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from beast._io import check_output_apart, exclusive_output, output_folder
+from beast.cli import Overwrite, _image_size, _read_json_option, app, console
+
+
+@app.command("train", context_settings={"allow_extra_args": True, "ignore_unknown_options": False})
+def train_policy(
+    ctx: typer.Context,
+    policy: Annotated[
+        str, typer.Option(help="A registered policy: act, beast-act, beast-d, beast-f, flow, ... (`beast policies`).")
+    ],
+    data: Annotated[Path, typer.Option(help="Demonstrations: ACT-layout HDF5 or a LeRobot v3 folder.")],
+    out: Annotated[Path, typer.Option(help="Run folder (checkpoints, configs, metrics.csv, loss.png).")],
+    steps: Annotated[int | None, typer.Option(help="Total optimiser steps (default: the preset's).")] = None,
+    resume: Annotated[bool, typer.Option(help="Continue the run in --out from its newest checkpoint.")] = False,
+    preset: Annotated[
+        str, typer.Option(help="A preset of the policy: default, cpu, paper (`beast policies`).")
+    ] = "default",
+    config: Annotated[
+        Path | None, typer.Option(help='JSON {"train": {...}, "policy": {...}} applied over the preset.')
+    ] = None,
+    overwrite: Annotated[bool, typer.Option(help="Start a new run in a non-empty --out, replacing it.")] = False,
+    allow_data_change: Annotated[
+        bool, typer.Option(help="With --resume: continue although the data differs from what the run recorded.")
+    ] = False,
+) -> None:
+    """Train a policy; extra KEY=VALUE arguments override config fields (train.lr=1e-4 policy.num_basis=10).
+
+    With --resume the run's saved configuration holds; KEY=VALUE may change only fields that do not
+    change what it computes (train.steps, train.log_every, train.save_every, train.num_workers, ...).
+    """
+    import logging
+
+    from beast.training import make_configs, train
+    from beast.training.presets import parse_overrides, resume_changes
+
+    if steps is not None and steps < 1:
+        raise ValueError(f"`--steps` expected an int >= 1, got {steps}")
+    policy_cfg = train_cfg = None
+    changes: dict[str, Any] = {}
+    if not resume:
+        if allow_data_change:
+            raise ValueError("`--allow-data-change` applies to --resume only")
+        overrides = parse_overrides(policy, ctx.args)
+        extra = _read_json_option(config, "--config") if config else None
+        policy_cfg, train_cfg = make_configs(policy, preset=preset, config=extra, overrides=overrides)
+    else:
+        if overwrite:
+            raise ValueError("`--overwrite` starts a new run in place of the old one and `--resume` continues it: "
+                             "give one of them")  # fmt: skip
+        from beast.policies.run_folder import read_run_config
+
+        explicit = getattr(ctx.get_parameter_source("preset"), "name", None) == "COMMANDLINE"
+        saved = read_run_config(out)
+        changes = resume_changes(
+            policy, saved, preset=preset if explicit else None,
+            config=_read_json_option(config, "--config") if config else None,
+            overrides={**parse_overrides(policy, ctx.args), **({"train.steps": steps} if steps is not None else {})},
+        )  # fmt: skip
+    check_output_apart(out, {"--data": data}, name="--out")
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    result = train(
+        policy, data, out, policy_config=policy_cfg, train_config=train_cfg, resume=resume, steps=steps,
+        overwrite=overwrite, resume_changes=changes, allow_data_change=allow_data_change,
+    )  # fmt: skip
+    if changes:
+        console.print(f"changed on resume: {', '.join(f'train.{k}={v}' for k, v in changes.items())}")
+    if math.isnan(result.final_loss):  # resumed at its last step: no step ran
+        console.print(f"{out} is already at step {result.step}: nothing to train")
+        return
+    console.print(
+        f"trained {policy} to step {result.step} in {result.wall_seconds:.0f} s (final loss {result.final_loss:.4f}); "
+        f"wrote {out} (metrics.csv, loss.png, checkpoints/)"
+    )
+
+
+@app.command()
+def pipeline(
+    out: Annotated[Path, typer.Option(help="Folder for demonstrations, the run and the evaluation.")] = Path(
+        "outputs/pipeline"
+    ),
+    task: Annotated[str, typer.Option(help="transfer_cube or insertion.")] = "transfer_cube",
+    demonstrations: Annotated[int, typer.Option(help="Scripted demonstrations to record.")] = 20,
+    steps: Annotated[int, typer.Option(help="BEAST-ACT training steps.")] = 2000,
+    eval_episodes: Annotated[int, typer.Option(help="Evaluation episodes.")] = 10,
+    workers: Annotated[int, typer.Option(help="Evaluation processes.")] = 2,
+) -> None:
+    """Record demonstrations, train BEAST-ACT (CPU preset), evaluate it, write a video: the whole loop."""
+    from beast.experiments.pipeline import PipelineSettings, run_pipeline
+
+    settings = PipelineSettings(
+        task=task, demonstrations=demonstrations, steps=steps, eval_episodes=eval_episodes, workers=workers
+    )
+    with exclusive_output(out, name="--out"):  # a second pipeline into the same folder is refused
+        run_pipeline(out, settings, console)
+
+
+@app.command("policies")
+def list_policies() -> None:
+    """The registered policies (name, what it predicts, presets, `bench-inference` rows) and checkpoint factories."""
+    from rich.markup import escape
+
+    from beast.policies import POLICIES
+    from beast.policies.checkpoint import POLICY_FACTORY_GROUP, policy_factory_names
+
+    for name, spec in sorted(POLICIES.items()):
+        console.print(f"[bold]{name}[/bold]: {escape(spec.summary)}")
+        console.print(
+            f"    presets: {', '.join(sorted(spec.presets))}; bench-inference: {', '.join(spec.bench_variants())}"
+        )
+    console.print(f"checkpoint factories (the names a policy.json may give; entry points of {POLICY_FACTORY_GROUP}): "
+                  f"{', '.join(policy_factory_names())}")  # fmt: skip
+
+
+@app.command("bench-inference")
+def bench_inference(
+    policies: Annotated[
+        str,
+        typer.Option(
+            help="Comma-separated rows the policies declare (`beast policies` lists them): act, beast-act, beast-d, "
+            "beast-d-ar, binning-ar, beast-f, beast-f-ar, flow-k1, ..., beast-flow-k10 [the policies' default set]."
+        ),
+    ] = "",
+    preset: Annotated[str, typer.Option(help="Policy sizes: cpu, default (the papers') or paper (BEAST-F).")] = "cpu",
+    obs: Annotated[str, typer.Option(help="state or pixels (BEAST-F always pixels).")] = "state",
+    action_dim: Annotated[int, typer.Option(help="Action (and joint) dimension D.")] = 14,
+    chunk_size: Annotated[int | None, typer.Option(help="Override the presets' chunk length T.")] = None,
+    num_basis: Annotated[int | None, typer.Option(help="Override the presets' N.")] = None,
+    vlm: Annotated[str | None, typer.Option(help="BEAST-F: tiny, random-base, random-large, hub id or folder.")] = None,
+    image_size: Annotated[str, typer.Option(help="HxW of the camera images with --obs pixels.")] = "120x160",
+    batch_size: Annotated[int, typer.Option(help="Observations per call.")] = 1,
+    repeats: Annotated[int, typer.Option(help="Timed calls per policy.")] = 10,
+    device: Annotated[str, typer.Option(help="cpu or cuda.")] = "cpu",
+    amp: Annotated[str, typer.Option(help="none or bf16 (autocast).")] = "none",
+    threads: Annotated[int | None, typer.Option(help="CPU threads.")] = None,
+    out: Annotated[Path, typer.Option(help="Folder for inference.json and inference.png.")] = Path(
+        "outputs/bench_inference"
+    ),
+    overwrite: Overwrite = False,
+) -> None:
+    """Latency per chunk and throughput (actions/s) of every policy, timed side by side (random weights)."""
+    from beast.experiments.inference import InferenceBenchSettings, default_rows, markdown, run_inference_benchmark
+
+    h, w = _image_size(image_size)
+    settings = InferenceBenchSettings(
+        policies=tuple(p.strip() for p in policies.split(",") if p.strip()) or default_rows(), preset=preset, obs=obs,
+        action_dim=action_dim, chunk_size=chunk_size, num_basis=num_basis, vlm=vlm, image_size=(h, w),
+        batch_size=batch_size, repeats=repeats, device=device, amp=amp, threads=threads,
+    )  # fmt: skip
+    with output_folder(out, overwrite=overwrite, name="--out") as folder:
+        result = run_inference_benchmark(settings, folder)
+    typer.echo(markdown(result))
+    console.print(f"wrote {out}/inference.json and inference.png")
