@@ -52,6 +52,9 @@ class TokenizerSpec:
     max_tokens : callable, optional
         ``max_tokens(action_dim, seq_len, settings) -> int``: the most tokens a chunk gives
         (required with ``variable_length``).
+    count : callable, optional
+        ``count(action_dim, seq_len, settings) -> int``: the tokens per chunk of a fixed-length
+        tokenizer without building one (default: build one and read ``fixed_num_tokens``).
     continuity : bool
         ``encode`` / ``decode`` take ``init_action`` (the last executed action; BEAST fixes its
         first control point there).
@@ -67,6 +70,7 @@ class TokenizerSpec:
     discrete: bool = True
     variable_length: bool = False
     max_tokens: Callable[[int, int, Settings], int] | None = None
+    count: Callable[[int, int, Settings], int] | None = None
     continuity: bool = False
     fit_on: Literal["actions", "chunks"] = "actions"
 
@@ -90,6 +94,8 @@ class TokenizerSpec:
         """Tokens per chunk (fixed length) or the most a chunk gives (variable length)."""
         if self.variable_length:
             return int(self.max_tokens(action_dim, seq_len, settings))
+        if self.count is not None:
+            return int(self.count(action_dim, seq_len, settings))
         return int(self.build(action_dim, seq_len, settings).fixed_num_tokens)
 
 
@@ -165,8 +171,15 @@ def _register_builtins() -> None:
         return FastTokenizer(D, T, s.get("fast_vocab_size", 1024), scale=s.get("fast_scale", 10.0))
 
     specs = (
-        TokenizerSpec("beast", BeastTokenizer, beast, label="BEAST", continuity=True),
-        TokenizerSpec("binning", BinningTokenizer, binning, label="Binning+AC"),
+        TokenizerSpec(
+            "beast",
+            BeastTokenizer,
+            beast,
+            label="BEAST",
+            continuity=True,
+            count=lambda D, T, s: s.get("num_basis", 10) * D,
+        ),
+        TokenizerSpec("binning", BinningTokenizer, binning, label="Binning+AC", count=lambda D, T, s: T * D),
         # BPE never lengthens the T·D DCT coefficients of a chunk
         TokenizerSpec(
             "fast",

@@ -75,7 +75,7 @@ def test_temporal_ensembling_averages_overlapping_predictions():
     assert a1[0, 0] == pytest.approx((w[0] * 2 + w[1] * 102) / w.sum())
     for _ in range(3):
         ex.predict_chunk(obs)
-    assert len(ex._history) == 3  # predictions older than the chunk are dropped
+    assert len(ex._arrived) == 3  # predictions older than the chunk are dropped
 
 
 def test_checks_observations():
@@ -274,8 +274,10 @@ def test_asynchronous_execution_checks_its_settings(tokenizer):
         ChunkExecutor(model, replan_every=4, strategy="beast")
     with pytest.raises(ValueError, match="strategy 'rtc' needs a flow policy"):
         ChunkExecutor(model, replan_every=4, strategy="rtc")
-    with pytest.raises(ValueError, match="do not combine"):
-        ChunkExecutor(model, temporal_ensemble_coeff=0.01, strategy="ensemble")
+    with pytest.raises(ValueError, match="does not combine"):
+        ChunkExecutor(model, temporal_ensemble_coeff=0.01, strategy="beast")
+    alias = ChunkExecutor(model, temporal_ensemble_coeff=0.5)  # one ensembling switch: the old name is its alias
+    assert (alias.strategy, alias.ensemble_coeff, alias.replan_every) == ("ensemble", 0.5, 1)
     with pytest.raises(ValueError, match="call select_action"):
         ChunkExecutor(model, replan_every=4, inference_delay=2).predict_chunk(_obs())
 

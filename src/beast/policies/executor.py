@@ -137,7 +137,9 @@ class ChunkExecutor:
     replan_every : int, optional
         Actions executed per chunk; default the whole chunk.
     temporal_ensemble_coeff : float, optional
-        Enables temporal ensembling (implies replanning every step).
+        ACT's temporal ensembling with this coefficient, a prediction every step: the same as
+        ``strategy="ensemble", ensemble_coeff=coeff, replan_every=1`` (one switch; this name is
+        kept as its alias).
     match_velocity : bool
         Also pass the velocity of the last two executed actions as ``init_velocity``
         (``model.config.control_hz``): BEAST then fixes its second control point too, so the
@@ -193,7 +195,12 @@ class ChunkExecutor:
         if temporal_ensemble_coeff is not None and not math.isfinite(temporal_ensemble_coeff):
             raise ValueError(f"`temporal_ensemble_coeff` expected a finite number, got {temporal_ensemble_coeff}")
         self.model = model.eval()
-        self.replan_every = 1 if temporal_ensemble_coeff is not None else (replan_every or cfg.chunk_size)
+        if temporal_ensemble_coeff is not None:  # the alias of strategy="ensemble", replanning every step
+            if strategy not in ("naive", "ensemble"):
+                raise ValueError(f"`temporal_ensemble_coeff` is strategy='ensemble'; it does not combine with "
+                                 f"strategy={strategy!r}")  # fmt: skip
+            strategy, ensemble_coeff, replan_every = "ensemble", temporal_ensemble_coeff, 1
+        self.replan_every = replan_every or cfg.chunk_size
         self.temporal_ensemble_coeff = temporal_ensemble_coeff
         self.match_velocity = match_velocity
         self.start_action = start_action or self._start_action
@@ -212,9 +219,6 @@ class ChunkExecutor:
         if not self.asynchronous:
             return
         K, T = self.replan_every, cfg.chunk_size
-        if self.temporal_ensemble_coeff is not None:
-            raise ValueError("`temporal_ensemble_coeff` and `inference_delay`/`strategy` do not combine: "
-                             "use strategy='ensemble' (with replan_every) instead")  # fmt: skip
         if not delay < min(K, T - delay):
             raise ValueError(
                 f"`inference_delay` expected < replan_every = {K} and < chunk_size / 2 = {T / 2:g} (a chunk must "
@@ -242,7 +246,6 @@ class ChunkExecutor:
         self._velocity: torch.Tensor | None = None  # (B, D) of the last two executed actions, units per second
         self._queue: deque[torch.Tensor] = deque()  # (B, D) actions still to execute
         self._served: deque[torch.Tensor] = deque(maxlen=2)  # (B, D) the last two select_action returned
-        self._history: deque[tuple[int, torch.Tensor]] = deque()  # (start step, chunk) for ensembling
         self._t = 0
         # asynchronous execution: (origin step, chunk (B, T, D)); chunk[:, i] is the action of step origin + i
         self._active: tuple[int, torch.Tensor] | None = None
@@ -301,18 +304,18 @@ class ChunkExecutor:
         return chunks
 
     def next_actions(self, batch: dict[str, Any]) -> torch.Tensor:
-        """The actions to execute now for a batch of observations, (B, replan_every, D) (one step when ensembling).
+        """The actions to execute now for a batch of observations, (B, replan_every, D).
 
         ``batch`` is in the model's input format (tensors on any device). Returns float64 on the
-        executor's device, in the model's action units.
+        executor's device, in the model's action units. With a strategy or a delay (ensembling
+        included) the executor runs one step at a time: one action, from :meth:`select_action_batch`.
         """
-        chunk = self.predict_chunks(batch)  # (B, T, D)
-        if self.temporal_ensemble_coeff is None:
-            out = chunk[:, : self.replan_every]
-        else:
-            T = chunk.shape[1]
-            self._history.append((self._t, chunk))
-            out = _ensemble(self._history, self._t, T, self.temporal_ensemble_coeff)[:, None]
+        if self.asynchronous:
+            if self.inference_delay or self.replan_every != 1:
+                raise ValueError("with `inference_delay` or a `strategy` the executor runs one step at a time: "
+                                 "call select_action")  # fmt: skip
+            return self.select_action_batch(batch)[:, None]
+        out = self.predict_chunks(batch)[:, : self.replan_every]  # (B, replan_every, D)
         self.commit(out)
         return out
 
@@ -410,10 +413,7 @@ class ChunkExecutor:
         return chunks
 
     def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
-        """The next actions to execute, (replan_every, D) raw actions (one row when ensembling)."""
-        if self.asynchronous:
-            raise ValueError("with `inference_delay` or a `strategy` the executor runs one step at a time: "
-                             "call select_action")  # fmt: skip
+        """The next actions to execute, (replan_every, D) raw actions (one row when ensembling every step)."""
         return self.next_actions(self._batch(obs))[0].cpu().numpy()
 
     def select_action(self, obs: dict[str, Any]) -> np.ndarray:
