@@ -14,9 +14,11 @@ the paper's Binning+AC) and ``fast`` (:class:`~beast.baselines.FastTokenizer`).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
+
+from beast._registry import LazyRegistry
 
 __all__ = ["TOKENIZERS", "TokenizerSpec", "register_tokenizer", "tokenizer_spec"]
 
@@ -99,44 +101,15 @@ class TokenizerSpec:
         return int(self.build(action_dim, seq_len, settings).fixed_num_tokens)
 
 
-class _Registry(Mapping[str, TokenizerSpec]):
+class _Registry(LazyRegistry[TokenizerSpec]):
     """Name -> :class:`TokenizerSpec`; the built-in tokenizers are registered on first access."""
-
-    def __init__(self) -> None:
-        self._specs: dict[str, TokenizerSpec] = {}
-        self._loaded = False
-
-    def _load(self) -> None:
-        if not self._loaded:
-            self._loaded = True
-            _register_builtins()
-
-    def add(self, spec: TokenizerSpec) -> None:
-        self._load()
-        self._specs[spec.name] = spec
-
-    def __getitem__(self, name: str) -> TokenizerSpec:
-        self._load()
-        return self._specs[name]
-
-    def __iter__(self) -> Iterator[str]:
-        self._load()
-        return iter(self._specs)
-
-    def __len__(self) -> int:
-        self._load()
-        return len(self._specs)
 
     def for_class(self, class_name: str) -> TokenizerSpec | None:
         """The spec whose class is called ``class_name`` (what a saved folder names), or ``None``."""
-        self._load()
-        return next((s for s in self._specs.values() if s.tokenizer_class.__name__ == class_name), None)
-
-    def __repr__(self) -> str:
-        return f"TOKENIZERS({sorted(self)})"
+        return next((s for s in self.values() if s.tokenizer_class.__name__ == class_name), None)
 
 
-TOKENIZERS = _Registry()
+TOKENIZERS = _Registry("TOKENIZERS", lambda: _register_builtins())
 """Every registered tokenizer by name (``beast``, ``binning``, ``fast``, and those registered since)."""
 
 
@@ -144,7 +117,7 @@ def register_tokenizer(spec: TokenizerSpec) -> TokenizerSpec:
     """Make ``spec`` known by its name (registering a name again replaces it); returns it."""
     if not isinstance(spec, TokenizerSpec):
         raise TypeError(f"`spec` expected a TokenizerSpec, got {type(spec).__name__}")
-    TOKENIZERS.add(spec)
+    TOKENIZERS.add(spec.name, spec)
     return spec
 
 
@@ -192,4 +165,4 @@ def _register_builtins() -> None:
         ),
     )
     for spec in specs:
-        TOKENIZERS._specs[spec.name] = spec
+        TOKENIZERS.add(spec.name, spec)

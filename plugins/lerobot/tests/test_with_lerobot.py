@@ -14,6 +14,7 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -275,13 +276,10 @@ def test_delta_actions_start_an_episode_from_zero_motion(tmp_path):
         torch.testing.assert_close(action, want, atol=1e-4, rtol=0, msg=path)
 
 
-def test_the_core_and_the_plugin_run_the_same_chunks(export):
-    """The same observations through the core executor and through the plugin give the same actions, on every path."""
+def _tiny_beast_act(export: Path) -> tuple[Any, Any, Any]:
+    """A tiny ``beast_act`` built on the export, its preprocessor and the dataset (chunks of 10, 4 executed)."""
     from lerobot.policies.factory import make_policy, make_pre_post_processors
     from lerobot.utils.import_utils import register_third_party_plugins
-
-    from beast.policies import ChunkExecutor
-    from beast.policies.executor import request_chunk
 
     register_third_party_plugins()
     from lerobot_policy_beast import BeastACTConfig
@@ -292,6 +290,15 @@ def test_the_core_and_the_plugin_run_the_same_chunks(export):
                             num_basis=5)  # fmt: skip
     policy = make_policy(config, ds_meta=ds.meta)
     pre, _ = make_pre_post_processors(config, dataset_stats=ds.meta.stats)
+    return policy, pre, ds
+
+
+def test_the_core_and_the_plugin_run_the_same_chunks(export):
+    """The same observations through the core executor and through the plugin give the same actions, on every path."""
+    from beast.policies import ChunkExecutor
+    from beast.policies.executor import request_chunk
+
+    policy, pre, ds = _tiny_beast_act(export)
     frames = [pre({k: torch.stack([ds[i][k]]) for k in ds[i] if k != "task"} | {"task": ["x"]}) for i in range(12)]
     core = ChunkExecutor(policy.model, replan_every=4, start_action=policy.start_action)
     policy.reset()
@@ -368,18 +375,7 @@ needs_07_sim = pytest.mark.skipif(
 
 def test_predict_action_chunk_continues_the_chunk_it_returned_as_select_action_does(export):
     """LeRobot 0.7's chunk runners call predict_action_chunk directly and execute n_action_steps of each chunk."""
-    from lerobot.policies.factory import make_policy, make_pre_post_processors
-    from lerobot.utils.import_utils import register_third_party_plugins
-
-    register_third_party_plugins()
-    from lerobot_policy_beast import BeastACTConfig
-
-    ds = LeRobotDataset("local/test", root=export)
-    config = BeastACTConfig(chunk_size=10, n_action_steps=4, device="cpu", hidden_dim=32, n_heads=4,
-                            dim_feedforward=64, n_encoder_layers=1, n_decoder_layers=1, n_vae_encoder_layers=1,
-                            num_basis=5)  # fmt: skip
-    policy = make_policy(config, ds_meta=ds.meta)
-    pre, _ = make_pre_post_processors(config, dataset_stats=ds.meta.stats)
+    policy, pre, ds = _tiny_beast_act(export)
     item = ds[70]
     batch = pre({k: v for k, v in item.items() if k.startswith("observation.")} | {"task": item["task"]})
     policy.reset()
@@ -404,6 +400,9 @@ def test_predict_action_chunk_continues_the_chunk_it_returned_as_select_action_d
     with pytest.raises(ValueError, match="`inference_delay` expected in"):
         policy.predict_action_chunk(batch, inference_delay=7, prev_chunk_left_over=leftover)
     # trained for delay: the network reads the leftover's committed actions
+    from lerobot.policies.factory import make_policy
+
+    config = policy.config
     config.max_delay = 3
     trained = make_policy(config, ds_meta=ds.meta)
     assert trained.model.config.max_delay == 3

@@ -15,7 +15,7 @@ module before use). docs/architecture.md walks through it.
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,6 +24,7 @@ import numpy as np
 from torch import nn
 
 from beast._base import TokenizerBase
+from beast._registry import LazyRegistry
 from beast.data.chunks import ChunkDataset
 from beast.tokenizer_registry import TOKENIZERS
 
@@ -105,39 +106,12 @@ class PolicySpec:
         return dict(self.variants) or {self.name: ({}, self.name)}
 
 
-class _Registry(Mapping[str, PolicySpec]):
-    """Policy name -> :class:`PolicySpec`; the built-in folders register themselves on first access."""
-
-    def __init__(self) -> None:
-        self._specs: dict[str, PolicySpec] = {}
-        self._loaded = False
-
-    def _load(self) -> None:
-        if not self._loaded:
-            self._loaded = True
-            for folder in BUILTIN_FOLDERS:
-                importlib.import_module(f"beast.policies.{folder}")
-
-    def add(self, spec: PolicySpec) -> None:
-        self._specs[spec.name] = spec
-
-    def __getitem__(self, name: str) -> PolicySpec:
-        self._load()
-        return self._specs[name]
-
-    def __iter__(self) -> Iterator[str]:
-        self._load()
-        return iter(self._specs)
-
-    def __len__(self) -> int:
-        self._load()
-        return len(self._specs)
-
-    def __repr__(self) -> str:
-        return f"POLICIES({sorted(self)})"
+def _import_builtin_folders() -> None:
+    for folder in BUILTIN_FOLDERS:  # each folder's __init__ registers its policy
+        importlib.import_module(f"beast.policies.{folder}")
 
 
-POLICIES: Mapping[str, PolicySpec] = _Registry()
+POLICIES: LazyRegistry[PolicySpec] = LazyRegistry("POLICIES", _import_builtin_folders)
 """Every registered policy by name (``act``, ``beast-act``, ``beast-d``, ``beast-f``, ``flow``, ``beast-flow``, ...)."""
 
 
@@ -145,7 +119,7 @@ def register_policy(spec: PolicySpec) -> PolicySpec:
     """Make ``spec`` known by its name (registering a name again replaces it); returns it."""
     if not isinstance(spec, PolicySpec):
         raise TypeError(f"`spec` expected a PolicySpec, got {type(spec).__name__}")
-    POLICIES.add(spec)  # type: ignore[attr-defined]
+    POLICIES.add(spec.name, spec)
     return spec
 
 
