@@ -55,6 +55,8 @@ class _OpenLoop:
         return self._next(obs, self.chunk_size)
 
     def select_action(self, obs: dict[str, Any]) -> np.ndarray:
+        if self._t and self._t % self.chunk_size == 0:  # where its chunks would start (the smoothness boundaries)
+            self.switch_steps.append(self._t)
         return self._next(obs, 1)[0]
 
     def wants_observation(self) -> bool:
