@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
@@ -64,26 +64,6 @@ def record_demos(
         raise typer.Exit(1)
 
 
-def _observations_of(checkpoint: Path) -> dict:
-    """What a trained policy observes (obs type, cameras, image size).
-
-    From the ``observations`` entry of its ``policy.json`` when it has one (checkpoints of other
-    tools, such as LeRobot's through the plugin), else from a ``beast train`` folder's config.json.
-    """
-    from beast._io import POLICY_FILE
-    from beast.policies.checkpoint import read_policy_file
-    from beast.policies.pretrained import read_json_file, read_run_config
-
-    if "observations" in read_json_file(checkpoint / POLICY_FILE):
-        return dict(read_policy_file(checkpoint).observations)
-    if not (checkpoint / "config.json").is_file():
-        return {}  # not a beast train folder: the policy.json factory decides, state observations
-    cfg = read_run_config(checkpoint)["policy"]
-    if cfg.get("obs") != "pixels":
-        return {}
-    return {"obs": "pixels", "cameras": tuple(cfg["cameras"]), "image_size": tuple(cfg["image_size"])}
-
-
 @app.command("eval")
 def eval_policy(
     policy: Annotated[str, typer.Option(help="Built-in policy: scripted (the experts) or mean-replay.")] = "scripted",
@@ -139,6 +119,7 @@ def eval_policy(
     from beast.envs.benchmark import resolve
     from beast.envs.builtin import builtin_policy, load_policy, same_policy
     from beast.envs.evaluation import EvalProtocol, evaluate
+    from beast.policies.checkpoint import check_checkpoint_fits, checkpoint_observations
 
     bench, tasks, _ = resolve(suite or task)
     check_output_apart(out, {"--checkpoint": checkpoint, "--data": data}, name="--out", may_be_inside=("--checkpoint",))
@@ -157,12 +138,10 @@ def eval_policy(
     protocol = chunks.record(bench.control_hz)
     if checkpoint is not None:  # the policy replans itself; the harness executes what it returns
         make_one = partial(load_policy, str(checkpoint), **chunks.policy_options(bench.control_hz))
-        _check_trained_for(checkpoint, bench)
+        check_checkpoint_fits(checkpoint, bench.action_dim, bench.action_space.kind, bench.name)
         make_one()  # fail early on a bad checkpoint, before any worker starts or any file is written
         make, label, steps_per_replan = partial(same_policy, make_one), str(checkpoint), None
-        sensing = _observations_of(checkpoint)
-        if sensing.get("obs") == "pixels":
-            sensing = {**sensing, "cameras": tuple(sensing["cameras"]), "image_size": tuple(sensing["image_size"])}
+        sensing = checkpoint_observations(checkpoint)
     else:
         if policy == "mean-replay" and data is None:
             raise ValueError("`--data` (demonstrations file) is required for the mean-replay policy")
@@ -189,25 +168,6 @@ def eval_policy(
             f"{label} on {len(tasks)} {bench.name} tasks: average success {result['average']:.1%}"
             f"{f' ({groups})' if groups else ''} over {episodes} episodes per task, {result['wall_seconds']:.0f} s; "
             f"wrote {out / 'eval.json'} and eval.png"
-        )
-
-
-def _check_trained_for(checkpoint: Path, bench: Any) -> None:
-    """Refuse a ``beast train`` checkpoint whose action space or size is not the benchmark's, before any episode."""
-    from beast.policies.pretrained import read_run_config
-
-    if not (checkpoint / "config.json").is_file():
-        return
-    try:
-        cfg = read_run_config(checkpoint)["policy"]
-    except (ValueError, KeyError, TypeError):
-        return  # load_policy reports a damaged run folder
-    space = cfg.get("action_space", {"kind": "absolute"}) if isinstance(cfg, dict) else {}
-    dim = cfg.get("action_dim") if isinstance(cfg, dict) else None
-    if dim != bench.action_dim or space.get("kind", "absolute") != bench.action_space.kind:
-        raise ValueError(
-            f"`--checkpoint` {checkpoint} was trained for {dim}-D {space.get('kind', 'absolute')} actions; "
-            f"{bench.name} has {bench.action_dim}-D {bench.action_space.kind} actions"
         )
 
 

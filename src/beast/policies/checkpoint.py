@@ -39,6 +39,8 @@ from beast._io import POLICY_FILE
 __all__ = [
     "POLICY_FACTORY_GROUP",
     "PolicyFile",
+    "check_checkpoint_fits",
+    "checkpoint_observations",
     "load_policy",
     "policy_factory_names",
     "read_policy_file",
@@ -210,3 +212,46 @@ def load_policy(checkpoint: str | Path, **overrides: Any) -> Any:
         raise TypeError(f"the {spec.factory!r} policy factory returned {type(policy).__name__}, "
                         "which has no reset()/predict_chunk()")  # fmt: skip
     return policy
+
+
+def checkpoint_observations(checkpoint: str | Path) -> dict[str, Any]:
+    """What a checkpoint's policy observes: ``{}`` (state), or ``obs="pixels"`` with ``cameras`` and ``image_size``.
+
+    From the ``observations`` entry of its ``policy.json`` when it has one (checkpoints of other
+    tools, such as LeRobot's through the plugin), else from a ``beast train`` folder's ``config.json``.
+    """
+    from beast.policies.run_folder import CONFIG_FILE, read_json_file, read_run_config
+
+    folder = Path(checkpoint)
+    if "observations" in read_json_file(folder / POLICY_FILE):
+        return dict(read_policy_file(folder).observations)
+    if not (folder / CONFIG_FILE).is_file():
+        return {}  # not a beast train folder: the policy.json factory decides, state observations
+    cfg = read_run_config(folder)["policy"]
+    if cfg.get("obs") != "pixels":
+        return {}
+    return {"obs": "pixels", "cameras": tuple(cfg["cameras"]), "image_size": tuple(cfg["image_size"])}
+
+
+def check_checkpoint_fits(checkpoint: str | Path, action_dim: int, action_kind: str, where: str) -> None:
+    """Refuse a ``beast train`` checkpoint trained for other actions than ``where``'s (``action_dim``, ``action_kind``).
+
+    Other folders (LeRobot's, a damaged run) pass: their factory reports what does not fit.
+    """
+    from beast.policies.run_folder import CONFIG_FILE, read_run_config
+
+    folder = Path(checkpoint)
+    if not (folder / CONFIG_FILE).is_file():
+        return
+    try:
+        cfg = read_run_config(folder)["policy"]
+    except (ValueError, KeyError, TypeError):
+        return  # load_policy reports a damaged run folder
+    space = cfg.get("action_space", {"kind": "absolute"}) if isinstance(cfg, dict) else {}
+    dim = cfg.get("action_dim") if isinstance(cfg, dict) else None
+    kind = space.get("kind", "absolute") if isinstance(space, dict) else space
+    if dim != action_dim or kind != action_kind:
+        raise ValueError(
+            f"`--checkpoint` {folder} was trained for {dim}-D {kind} actions; {where} has {action_dim}-D "
+            f"{action_kind} actions"
+        )
