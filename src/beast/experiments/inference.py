@@ -42,7 +42,8 @@ def default_rows() -> tuple[str, ...]:
     """The rows timed by default: every row of the policies registered with ``bench_by_default``."""
     from beast.policies import POLICIES
 
-    return tuple(row for spec in POLICIES.values() if spec.bench_by_default for row in spec.bench_variants())
+    specs = [POLICIES[name] for name in sorted(POLICIES)]  # a stable order, whatever imported the policies first
+    return tuple(row for spec in specs if spec.bench_by_default for row in spec.bench_variants())
 
 
 def speedups() -> dict[str, tuple[str, str, str]]:
