@@ -129,13 +129,15 @@ def test_invalid_arguments_raise():
 
 
 @given(
-    st.integers(5, 12), st.integers(1, 4), st.floats(0.0, 1.0), st.booleans(), st.integers(1, 3), st.integers(0, 10**6)
+    st.integers(5, 12), st.integers(2, 4), st.floats(0.0, 1.0), st.booleans(), st.integers(1, 3), st.integers(0, 10**6)
 )
 def test_continuation_is_the_constrained_least_squares_solution(num_basis, degree, u, velocity, dofs, seed):
-    """P + M (c - A P) equals the direct solve of min ||P' - P||^2 subject to A P' = c (the KKT system)."""
+    """P + M (c - A P) equals the direct solve of min ||P' - P||^2 subject to A P' = c (the KKT system).
+
+    Degree >= 2: the first derivative is continuous at the knots, so scipy's and ours agree everywhere.
+    """
     from beast.bspline import continuation_operator, continue_control_points
 
-    degree = min(degree, num_basis - 1)
     rng = np.random.default_rng(seed)
     A, M = continuation_operator(u, num_basis, degree, velocity=velocity)
     P, c = rng.normal(size=(num_basis, dofs)), rng.normal(size=(len(A), dofs))
