@@ -53,3 +53,47 @@ def test_a_spec_must_name_its_config_and_have_a_default_preset():
         policy_spec("nope")
     with pytest.raises(ValueError, match="`preset` expected one of"):
         make_configs("beast-d", preset="paper")
+
+
+def test_one_rule_names_the_backbone_parameters_for_lr_backbone():
+    """beast train and the LeRobot plugin group parameters by one rule: a module called `backbone` on the path."""
+    from torch import nn
+
+    from beast.policies.base import backbone_split
+
+    class Net(nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.backbone = nn.Linear(2, 2)
+            self.obs = nn.Module()
+            self.obs.backbone = nn.Linear(2, 2)  # nested: a backbone too
+            self.backbones_norm = nn.LayerNorm(2)  # not a module called `backbone`
+            self.head = nn.Linear(2, 2)
+            self.head.weight.requires_grad_(False)
+
+    net = Net()
+    backbone, rest = backbone_split(net.named_parameters())
+    names = {id(p): n for n, p in net.named_parameters()}
+    assert sorted(names[id(p)] for p in backbone) == ["backbone.bias", "backbone.weight", "obs.backbone.bias",
+                                                       "obs.backbone.weight"]  # fmt: skip
+    assert sorted(names[id(p)] for p in rest) == ["backbones_norm.bias", "backbones_norm.weight", "head.bias",
+                                                   "head.weight"]  # fmt: skip
+    wrapped = nn.Module()
+    wrapped.model = net  # the plugin's names start with `model.`
+    _, trainable = backbone_split(wrapped.named_parameters(), trainable_only=True)
+    assert len(trainable) == 3 and all(p.requires_grad for p in trainable)
+
+
+def test_the_trainer_keeps_the_older_grouping_only_to_load_older_optimizer_states():
+    from torch import nn
+
+    from beast.training.config import TrainConfig
+    from beast.training.trainer import _param_groups
+
+    net = nn.Module()
+    net.backbone, net.obs = nn.Linear(2, 2), nn.Module()
+    net.obs.backbone = nn.Linear(2, 2)
+    cfg = TrainConfig(lr=1e-3, lr_backbone=1e-5)
+    assert [len(g["params"]) for g in _param_groups(net, cfg)] == [0, 4]  # both backbones at lr_backbone
+    assert [len(g["params"]) for g in _param_groups(net, cfg, legacy=True)] == [2, 2]  # before: the top-level one
+    assert [g["lr"] for g in _param_groups(net, cfg)] == [1e-3, 1e-5]

@@ -44,6 +44,7 @@ from beast.action_space import ActionSpace, default_action_space, start_action
 from beast.data import read_action_space
 from beast.data.lerobot import read_lerobot_v3
 from beast.policies import ChunkExecutor
+from beast.policies.base import backbone_split
 from beast.policies.executor import request_chunk
 from beast.policies.registry import build_policy, policy_spec
 
@@ -250,8 +251,8 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
         write_json_atomic(Path(save_directory) / POLICY_FILE, spec)
 
     def get_optim_params(self) -> list[dict[str, Any]]:
-        backbone = [p for n, p in self.named_parameters() if "backbone" in n and p.requires_grad]
-        rest = [p for n, p in self.named_parameters() if "backbone" not in n and p.requires_grad]
+        """LeRobot's optimiser groups: ``optimizer_lr_backbone`` for the backbones, by the core's one rule."""
+        backbone, rest = backbone_split(self.named_parameters(), trainable_only=True)
         groups = [{"params": rest}]
         if backbone:
             groups.append({"params": backbone, "lr": self.config.optimizer_lr_backbone})

@@ -7,6 +7,7 @@ and turns camera images into floats (:func:`images_to_float`).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
 import torch
@@ -17,7 +18,24 @@ from beast.models.standardizer import Standardizer
 from beast.policies.config import PolicyConfig
 from beast.tokenizer import BeastTokenizer
 
-__all__ = ["ChunkPolicy", "continuous_tokenizer", "decoded_action_l1", "images_to_float"]
+__all__ = ["ChunkPolicy", "backbone_split", "continuous_tokenizer", "decoded_action_l1", "images_to_float"]
+
+
+def backbone_split(
+    named_parameters: Iterable[tuple[str, nn.Parameter]], *, trainable_only: bool = False
+) -> tuple[list[nn.Parameter], list[nn.Parameter]]:
+    """``(backbone, rest)``: a parameter belongs to a backbone when a module on its path is called ``backbone``.
+
+    The one rule for ``lr_backbone``: ``beast train`` and the LeRobot plugin's optimiser groups
+    (``backbone.conv1.weight``, ``obs.backbone.0.conv1.weight`` and ``model.backbone.fc.bias`` are
+    backbone parameters, ``backbones_norm.weight`` is not). ``trainable_only`` leaves out frozen ones.
+    """
+    backbone, rest = [], []
+    for name, param in named_parameters:
+        if trainable_only and not param.requires_grad:
+            continue
+        (backbone if "backbone" in name.split(".") else rest).append(param)
+    return backbone, rest
 
 
 def continuous_tokenizer(config: Any) -> BeastTokenizer:

@@ -45,6 +45,7 @@ from beast.data.episodes import camera_names
 from beast.data.fingerprint import data_fingerprint, fingerprint_changes
 from beast.data.loader import StepBatchSampler, default_workers, make_loader, unwrap_worker_error
 from beast.errors import MissingDependencyError
+from beast.policies.base import backbone_split
 from beast.policies.registry import POLICIES, build_policy, fit_tokenizer, load_policy_tokenizer
 from beast.policies.run_folder import (
     CONFIG_FILE,
@@ -101,9 +102,17 @@ def _autocast(amp: str, device: torch.device) -> tuple[Any, bool]:
     return torch.autocast(device.type, dtype=dtype), amp == "fp16"
 
 
-def _param_groups(model: nn.Module, cfg: TrainConfig) -> list[dict[str, Any]]:
-    backbone = [p for n, p in model.named_parameters() if n.startswith("backbone.")]
-    rest = [p for n, p in model.named_parameters() if not n.startswith("backbone.")]
+def _param_groups(model: nn.Module, cfg: TrainConfig, *, legacy: bool = False) -> list[dict[str, Any]]:
+    """AdamW's groups: ``lr`` for the network, ``lr_backbone`` for its backbones (:func:`backbone_split`).
+
+    ``legacy``: the rule of runs made before it (only a top-level ``backbone``), so that their
+    ``optimizer.pt`` still loads on resume.
+    """
+    if legacy:
+        backbone = [p for n, p in model.named_parameters() if n.startswith("backbone.")]
+        rest = [p for n, p in model.named_parameters() if not n.startswith("backbone.")]
+    else:
+        backbone, rest = backbone_split(model.named_parameters())
     groups = [{"params": rest, "lr": cfg.lr, "base_lr": cfg.lr}]
     if backbone:
         groups.append({"params": backbone, "lr": cfg.lr_backbone, "base_lr": cfg.lr_backbone})
@@ -402,6 +411,12 @@ def _build_state(run: _Data, cfg: TrainConfig, out: Path, resume: bool, device: 
     if ckpt is not None:  # a run killed before its first checkpoint starts again from step 0
         load_weights(model, ckpt / "model.safetensors")
         opt_state = load_training_state(ckpt / "optimizer.pt", device)
+        saved = [len(g["params"]) for g in opt_state["optimizer"].get("param_groups", [])]
+        if saved != [len(g["params"]) for g in optimizer.param_groups]:  # a run made with the older grouping
+            legacy = _param_groups(model, cfg, legacy=True)
+            if saved == [len(g["params"]) for g in legacy]:
+                optimizer = torch.optim.AdamW(legacy, betas=cfg.betas, weight_decay=cfg.weight_decay)
+                state.optimizer = optimizer
         optimizer.load_state_dict(opt_state["optimizer"])
         if opt_state.get("scaler"):
             scaler.load_state_dict(opt_state["scaler"])
