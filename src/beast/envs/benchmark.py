@@ -269,6 +269,11 @@ register_benchmark(
     "beast.envs.metaworld:MetaWorldBenchmark",
     aliases={f"metaworld-{s}": f"metaworld/{s}" for s in ("mt10", "mt50", "easy", "medium", "hard", "very_hard")},
 )
+register_benchmark(
+    "libero",
+    "beast.envs.libero:LiberoBenchmark",
+    aliases={s: f"libero/{s}" for s in ("libero_spatial", "libero_object", "libero_goal", "libero_10", "libero_90")},
+)
 
 
 # Names that lived here before the split (one module per concern); kept importable from here.
