@@ -64,6 +64,28 @@ def record_demos(
         raise typer.Exit(1)
 
 
+@app.command("render-demos")
+def render_demos(
+    data: Annotated[Path, typer.Argument(help="A record-demos state recording with simulator states (LIBERO).")],
+    out: Annotated[Path, typer.Option(help="The HDF5 file to write, with images.")],
+    image_size: Annotated[str | None, typer.Option(help="HxW of the camera images [libero 128x128].")] = None,
+    cameras: Annotated[
+        list[str] | None, typer.Option("--camera", help="Camera to render (repeatable) [libero image, image2].")
+    ] = None,
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
+) -> None:
+    """Camera images for a state recording, rendered from its recorded simulator states (no physics is run)."""
+    from beast.envs.recording import render_demonstrations
+
+    if out.is_dir():
+        raise ValueError(f"`--out` expected an HDF5 file name, got the folder {out}")
+    if out.exists() and not overwrite:
+        raise ValueError(f"`--out` {out} already exists; choose another file or pass --overwrite to replace it")
+    size = _image_size(image_size) if image_size else None
+    count = render_demonstrations(data, out, cameras=cameras, image_size=size)
+    console.print(f"rendered {count} episodes of {data}; wrote {out}")
+
+
 @app.command("eval")
 def eval_policy(
     policy: Annotated[str, typer.Option(help="Built-in policy: scripted (the experts) or mean-replay.")] = "scripted",

@@ -48,9 +48,10 @@ def read_hdf5(path: str | Path) -> Iterator[Any]:
 def write_episodes(path: str | Path, episodes: Iterable[Mapping[str, Any]], attrs: Mapping[str, Any]) -> Path:
     """Write episodes to ``path`` (temporary file, then rename: a crash leaves no half file).
 
-    Each episode maps ``action``, ``qpos``, ``env_state`` (and ``qvel`` where it has one) to
-    arrays, ``images`` to a dict of camera arrays (may be empty) and, optionally, ``task`` to its
-    instruction (the group's ``instruction`` attribute, which :func:`read_episodes` reads).
+    Each episode maps ``action``, ``qpos``, ``env_state`` (and ``qvel``, ``sim_state``: the
+    simulator's state, where it has them) to arrays, ``images`` to a dict of camera arrays (may be
+    empty) and, optionally, ``task`` to its instruction and ``task_name`` to its benchmark task
+    (the group's ``instruction`` and ``task_name`` attributes, which :func:`read_episodes` reads).
     """
     h5py = require("h5py", "writing HDF5")
     path = Path(path)
@@ -61,11 +62,13 @@ def write_episodes(path: str | Path, episodes: Iterable[Mapping[str, Any]], attr
             g = f.create_group(f"episode_{i}")
             g.create_dataset("action", data=ep["action"], track_times=False)
             obs = g.create_group("observations")
-            for key in ("qpos", "qvel", "env_state"):
-                if key != "qvel" or ep.get("qvel") is not None:
+            for key in ("qpos", "qvel", "env_state", "sim_state"):
+                if key not in ("qvel", "sim_state") or ep.get(key) is not None:
                     obs.create_dataset(key, data=ep[key], track_times=False)
             if ep.get("task"):
                 g.attrs["instruction"] = str(ep["task"])
+            if ep.get("task_name"):
+                g.attrs["task_name"] = str(ep["task_name"])
             images = obs.create_group("images")
             for cam, frames in ep.get("images", {}).items():
                 images.create_dataset(
@@ -86,9 +89,10 @@ def read_episodes(
 
     The file holds one episode at its root (``/action``, ACT's own files) or one group per episode
     (``episode_<i>``, in natural order). Each episode is a dict with ``action`` and, where present,
-    ``qpos``, ``qvel``, ``env_state``, ``images`` (``{camera: (S, H, W, 3) uint8}``, only the
-    ``cameras`` asked for; ``None``: every camera) and ``task`` (the ``instruction`` attribute of
-    the group or the file). ``require_state``: every episode must have ``observations/qpos``.
+    ``qpos``, ``qvel``, ``env_state``, ``sim_state``, ``task_name``, ``images`` (``{camera: (S, H,
+    W, 3) uint8}``, only the ``cameras`` asked for; ``None``: every camera) and ``task`` (the
+    ``instruction`` attribute of the group or the file). ``require_state``: every episode must
+    have ``observations/qpos``.
     ``lazy_images``: cameras as :class:`~beast.data.frames.HDF5Frames` that read a frame when
     asked for it, instead of arrays.
     """
@@ -107,9 +111,11 @@ def read_episodes(
             if require_state and (obs is None or "qpos" not in obs):
                 raise ValueError(f"{path}: expected /observations/qpos beside /action in {g.name}")
             episode: dict[str, Any] = {"action": g["action"][()]}
-            for key in ("qpos", "qvel", "env_state"):
+            for key in ("qpos", "qvel", "env_state", "sim_state"):
                 if obs is not None and key in obs:
                     episode[key] = obs[key][()]
+            if "task_name" in g.attrs:
+                episode["task_name"] = str(g.attrs["task_name"])
             stored = obs["images"] if obs is not None and "images" in obs else {}
             wanted = list(stored) if cameras is None else list(cameras)
             missing = [c for c in wanted if c not in stored]

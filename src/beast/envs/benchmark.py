@@ -173,6 +173,17 @@ class Benchmark(ABC):
         episode["task"] = self.instruction(task)
         return episode
 
+    def render_states(
+        self, task: str, states: np.ndarray, *, cameras: Sequence[str] | None = None,
+        image_size: tuple[int, int] | None = None,
+    ) -> dict[str, np.ndarray]:  # fmt: skip
+        """Camera frames ``{camera: (S, H, W, 3) uint8}`` of recorded simulator states ``sim_state`` (S, N).
+
+        For benchmarks whose demonstrations record ``sim_state`` (LIBERO): ``beast render-demos``
+        adds images to a state recording without running the physics again.
+        """
+        raise ValueError(f"the {self.name} benchmark's recordings carry no simulator states to render")
+
     def versions(self) -> dict[str, str]:
         """Package versions recorded with demonstrations (``{"mujoco": "3.3.0", ...}``)."""
         return {}

@@ -13,7 +13,7 @@ from beast._config import check_arg
 from beast._io import exclusive_output, overwrite_hint
 from beast.envs.benchmark import Benchmark, get_benchmark
 
-__all__ = ["record_demonstrations"]
+__all__ = ["record_demonstrations", "render_demonstrations"]
 
 
 def record_demonstrations(
@@ -111,3 +111,44 @@ def _version() -> str:
         return md.version("beast-tokenizer")
     except md.PackageNotFoundError:
         return "unknown"
+
+
+def render_demonstrations(
+    data: str | Path,
+    out: str | Path,
+    *,
+    cameras: Sequence[str] | None = None,
+    image_size: tuple[int, int] | None = None,
+    progress: bool = True,
+) -> int:
+    """A copy of a state recording with camera images rendered from its simulator states; returns the episodes.
+
+    ``data`` is a file :func:`record_demonstrations` wrote for a benchmark whose demonstrations
+    carry ``sim_state`` (LIBERO); each episode is rendered from its recorded states through
+    :meth:`~beast.envs.benchmark.Benchmark.render_states`, without running the physics again, and
+    ``out`` (written atomically) holds the same episodes with ``images`` and ``obs="pixels"``.
+    """
+    from beast._progress import JobProgress
+    from beast.data.hdf5 import read_episodes, read_hdf5, write_episodes
+
+    with read_hdf5(data) as f:
+        attrs = dict(f.attrs)
+    name = attrs.get("benchmark")
+    if name is None:
+        raise ValueError(f"`data` {data}: no `benchmark` attribute (not written by record-demos)")
+    bench = get_benchmark(str(name))
+    episodes = read_episodes(data)
+    missing = [i for i, ep in enumerate(episodes) if ep.get("sim_state") is None or not ep.get("task_name")]
+    if missing:
+        raise ValueError(
+            f"`data` {data}: episodes {missing[:5]} carry no simulator states (`sim_state`, `task_name`) to render"
+        )
+    if Path(out).resolve() == Path(data).resolve():
+        raise ValueError(f"`out` expected a new file, got the input {data}")
+    with JobProgress(f"rendering {len(episodes)} episodes", len(episodes), enabled=progress) as bar:
+        for i, ep in enumerate(episodes):
+            ep["images"] = bench.render_states(ep["task_name"], ep["sim_state"], cameras=cameras, image_size=image_size)
+            bar.update(i + 1, ep["task_name"])
+    attrs["obs"] = "pixels"
+    write_episodes(out, episodes, attrs)
+    return len(episodes)
