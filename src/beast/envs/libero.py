@@ -346,39 +346,58 @@ class LiberoExpert:
         pos, quat = state[i : i + 3], state[i + 3 : i + 7]
         return pos + _box_corners(_kind(name)) @ _rotation(quat).T, pos
 
+    def _room(self, state: np.ndarray, point: np.ndarray, direction: np.ndarray, z: float) -> float:
+        """How far (m) the gripper open at ``point`` (height ``z``, fingers along ``direction``) is from other objects.
+
+        The fingers (0.10 m along ``direction``, 0.03 m across, reaching 0.02 m below ``z``) and the
+        hand above them (0.22 m by 0.07 m, from 0.04 m above ``z``) against each other object's
+        footprint (a circle around its box) where that object rises above them.
+        """
+        across = np.array([-direction[1], direction[0]])
+        room = 0.15
+        for other in self.objects:
+            i = 8 + 7 * self.objects.index(other)
+            if other == self.object or not np.any(state[i : i + 3]):
+                continue
+            corners = self._pose(state, other)[0]
+            top, middle = corners[:, 2].max(), corners.mean(0)[:2]
+            radius = 0.5 * float(np.min(corners.max(0)[:2] - corners.min(0)[:2]))
+            rel = middle - point
+            for length, width, bottom in ((0.10, 0.03, z - 0.02), (0.22, 0.07, z + 0.04)):
+                if top <= bottom:
+                    continue
+                outside = np.maximum(np.abs([rel @ direction, rel @ across]) - [length / 2, width / 2], 0.0)
+                room = min(room, float(np.linalg.norm(outside)) - radius)
+        return room
+
     def _grasp(self, state: np.ndarray) -> tuple[np.ndarray, float]:
-        """The grasp point (3,) and the gripper's yaw (rad) for it."""
+        """The grasp point (3,) and the gripper's yaw (rad) for it: of the candidates, the one with most room."""
         corners = self._pose(state, self.object)[0]
         centre = corners.mean(0)
-        if "bowl" in self.object:
+        candidates = []  # (point (2,), finger direction (2,), height, preference)
+        if "bowl" in self.object:  # by the rim, fingers across the wall (radially)
             radius = 0.5 * float(np.mean(corners.max(0)[:2] - corners.min(0)[:2])) - 0.006
-            present = [o for o in self.objects if np.any(state[8 + 7 * self.objects.index(o) :][:3])]
-            others = [self._pose(state, o)[1] for o in present if o != self.object]
-            best, angle = -np.inf, -np.pi / 2
-            for theta in np.linspace(-np.pi, np.pi, 16, endpoint=False):
-                # the hand reaches about 0.06 m past the rim along the fingers: room there and at the rim
-                ray = np.array([np.cos(theta), np.sin(theta)])
-                ends = (centre[:2] + radius * ray, centre[:2] + (radius + 0.06) * ray)
-                room = min([np.linalg.norm(e - p[:2]) for p in others for e in ends] or [1.0])
-                # fixtures (cabinets, stoves) are not in the state: lean to the side facing the robot (-x)
-                score = min(room, 0.12) - 0.01 * abs(np.angle(np.exp(1j * (theta - np.pi))))
-                if score > best:
-                    best, angle = score, theta
-            point = centre[:2] + radius * np.array([np.cos(angle), np.sin(angle)])
-            direction = np.array([np.cos(angle), np.sin(angle)])  # the fingers close across the wall: radially
             z = corners[:, 2].max() - 0.015
-        else:
-            # the box's horizontal axes in the world: close across the shorter one
+            for theta in np.linspace(-np.pi, np.pi, 16, endpoint=False):
+                ray = np.array([np.cos(theta), np.sin(theta)])
+                # fixtures (cabinets, stoves) are not in the state: lean to the side facing the robot (-x)
+                candidates.append((centre[:2] + radius * ray, ray, z, -0.01 * abs(np.angle(-np.exp(1j * theta)))))
+        else:  # at the centre or along the long side, fingers across the short side
             extents = corners.max(0) - corners.min(0)
             box = BOXES[_kind(self.object)]
             axes = _rotation(state[self._obj + 3 : self._obj + 7]) * (np.array(box["high"]) - box["low"])
             flat = sorted(range(3), key=lambda k: abs(axes[2, k]) / (np.linalg.norm(axes[:, k]) + 1e-9))[:2]
             short = min(flat, key=lambda k: np.linalg.norm(axes[:2, k]))
+            long = max(flat, key=lambda k: np.linalg.norm(axes[:2, k]))
             direction = axes[:2, short] / (np.linalg.norm(axes[:2, short]) + 1e-9)
             if extents[0] > 0.85 * extents[1] and extents[1] > 0.85 * extents[0]:
                 direction = np.array([0.0, 1.0])  # round enough: no turn
-            point = centre[:2]
+            along = axes[:2, long] / (np.linalg.norm(axes[:2, long]) + 1e-9)
+            reach = max(0.0, 0.5 * float(np.linalg.norm(axes[:2, long])) - 0.02)  # stay 2 cm inside its ends
             z = max(centre[2], corners[:, 2].min() + 0.012)
+            for shift in np.linspace(-reach, reach, 5) if reach > 0.005 else [0.0]:
+                candidates.append((centre[:2] + shift * along, direction, z, -0.1 * abs(shift)))
+        point, direction, z, _ = max(candidates, key=lambda c: min(self._room(state, c[0], c[1], c[2]), 0.03) + c[3])
         yaw = float(np.arctan2(direction[0], -direction[1]))  # Rz(yaw) @ DOWN closes along `direction`
         yaw = (yaw + np.pi / 2) % np.pi - np.pi / 2  # the fingers are symmetric: the smaller turn
         return np.array([point[0], point[1], z]), yaw
