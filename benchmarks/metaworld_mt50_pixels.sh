@@ -30,4 +30,4 @@ else
     $extra > "$run.train.log" 2>&1
 fi
 "$BEAST" eval --checkpoint "$run" --suite metaworld-mt50 --episodes 10 --out "$run/eval" --overwrite > "$run.eval.log" 2>&1
-.venv/bin/python benchmarks/metaworld_table.py "$OUT"
+.venv/bin/python benchmarks/suite_table.py "$OUT"

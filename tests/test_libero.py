@@ -159,3 +159,26 @@ def test_record_render_and_export_in_lerobots_libero_layout(tmp_path):
     # demonstrations never show an evaluation scene
     with pytest.raises(ValueError, match="evaluation's init states"):
         get_benchmark("libero").demonstration(get_benchmark("libero").make_env(OBJECT_TASK), OBJECT_TASK, 1003)
+
+
+@pytest.mark.slow
+def test_a_policy_trained_on_libero_runs_with_inference_delay(tmp_path):
+    from typer.testing import CliRunner
+
+    from beast.cli import app
+
+    run = CliRunner()
+    data = tmp_path / "demos.h5"
+    result = run.invoke(app, ["record-demos", "--task", f"libero/{OBJECT_TASK}", "--episodes", "2", "--out", str(data)])
+    assert result.exit_code == 0, result.output
+    fields = ["policy.d_model=32", "policy.n_head=4", "policy.n_layer=1", "policy.chunk_size=10", "policy.num_basis=5"]
+    result = run.invoke(app, ["train", "--policy", "beast-flow", "--data", str(data), "--out", str(tmp_path / "run"),
+                              "--steps", "2", "train.batch_size=4", "policy.num_flow_steps=2", *fields])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    args = ["eval", "--checkpoint", str(tmp_path / "run"), "--task", f"libero/{OBJECT_TASK}", "--episodes", "1",
+            "--inference-delay", "2", "--strategy", "beast", "--out", str(tmp_path / "ev")]  # fmt: skip
+    result = run.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    ev = json.loads((tmp_path / "ev" / "eval.json").read_text())
+    assert ev["protocol"]["inference_delay"] == 2 and ev["protocol"]["strategy"] == "beast"
+    assert ev["seeds"] == [1000, 1000] and ev["per_episode"][0]["steps"] == lb.SUITE_STEPS["libero_object"]

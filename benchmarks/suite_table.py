@@ -1,8 +1,9 @@
-"""Summarise `metaworld_mt10.sh` output: a Markdown table (success per task and average), results.json, results.png.
+"""Summarise `suite_policies.sh` output: a Markdown table (success per task and average), results.json, results.png.
 
-.venv/bin/python benchmarks/metaworld_table.py outputs/metaworld_mt10
-.venv/bin/python benchmarks/metaworld_table.py outputs/metaworld_mt50_pixels   # MT50: groups, then one row per task
-.venv/bin/python benchmarks/metaworld_table.py outputs/metaworld_mt10 outputs/metaworld_mt10_seed1  # one per seed
+.venv/bin/python benchmarks/suite_table.py outputs/metaworld_mt10
+.venv/bin/python benchmarks/suite_table.py outputs/metaworld_mt50_pixels   # MT50: groups, then one row per task
+.venv/bin/python benchmarks/suite_table.py outputs/metaworld_mt10 outputs/metaworld_mt10_seed1  # one per seed
+.venv/bin/python benchmarks/suite_table.py outputs/libero_libero_object   # LIBERO: tasks by their index in the suite
 
 With several folders (the same runs with other training seeds), each task's cell is the mean over
 the seeds that ran, and the average column gives every seed's average and their mean; results.json
@@ -40,6 +41,8 @@ def collect(roots: list[Path]) -> list[dict]:
             groups={g: float(np.mean([ev["groups"][g] for ev in evals])) for g in evals[0]["groups"]},
             per_task={t: float(np.mean([ev["per_task"][t]["success_rate"] for ev in evals])) for t in tasks},
             latency_ms=float(np.mean([ev["policy_latency_ms"] for ev in evals])),
+            benchmark=evals[0]["benchmark"],
+            episodes_per_task=evals[0]["episodes_per_task"],
         )
         if name != "scripted":
             states = [json.loads((latest_checkpoint(run) / "trainer_state.json").read_text()) for run in runs]
@@ -55,7 +58,8 @@ def markdown(rows: list[dict]) -> str:
     tasks = list(rows[0]["per_task"])
     if len(tasks) > 10:
         return _long_markdown(rows)
-    names = " | ".join(t.removesuffix("-v3") for t in tasks)
+    long = max(len(t) for t in tasks) > 24  # LIBERO's task names: columns by index, a legend below
+    names = " | ".join(str(k) if long else t.removesuffix("-v3") for k, t in enumerate(tasks))
     head = f"| policy | {names} | average | training seeds | latency (ms) | train (min) |"
     lines = [head, "|" + "---|" * (len(tasks) + 5)]
     for r in rows:
@@ -66,6 +70,8 @@ def markdown(rows: list[dict]) -> str:
         train = f"{r['train_minutes']:.0f}" if "train_minutes" in r else "–"
         tail = f"{average} | {len(r['averages'])} | {r['latency_ms']:.1f} | {train}"
         lines.append(f"| {r['name']} | " + " | ".join(cells) + f" | {tail} |")
+    if long:
+        lines += ["", "| task | name |", "|---|---|", *(f"| {k} | {t} |" for k, t in enumerate(tasks))]
     return "\n".join(lines)
 
 
@@ -99,13 +105,13 @@ def plot(rows: list[dict], path: Path) -> None:
         xs = [k + (i - (len(rows) - 1) / 2) * width for k in range(len(tasks) + 1)]
         ys = [100 * r["per_task"][t] for t in tasks] + [100 * float(np.mean(r["averages"]))]
         ax.bar(xs, ys, width, label=r["name"])
-    labels = [t.removesuffix("-v3") for t in tasks] + ["average"]
+    labels = [t.removesuffix("-v3") if len(t) <= 24 else str(k) for k, t in enumerate(tasks)] + ["average"]
     ax.set_xticks(range(len(tasks) + 1), labels, rotation=30 if len(tasks) <= 10 else 90, ha="right", fontsize=8)
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 105)
-    suite = {10: "MT10", 50: "MT50"}.get(len(tasks), f"{len(tasks)} tasks")
-    obs = rows[0].get("obs", "state")
-    ax.set_title(f"Meta-World {suite}, {obs} observations, 10 episodes per task, {len(rows[0]['seeds'])} seed(s)")
+    obs, episodes = rows[0].get("obs", "state"), rows[0]["episodes_per_task"]
+    suite = f"{rows[0]['benchmark']}, {len(tasks)} tasks"
+    ax.set_title(f"{suite}, {obs} observations, {episodes} episodes per task, {len(rows[0]['seeds'])} seed(s)")
     ax.legend(fontsize=8, ncol=len(rows), loc="lower center", bbox_to_anchor=(0.5, 1.08), frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -114,7 +120,7 @@ def plot(rows: list[dict], path: Path) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("roots", type=Path, nargs="+", help="output folders of metaworld_mt10.sh, one per seed")
+    parser.add_argument("roots", type=Path, nargs="+", help="output folders of suite_policies.sh, one per seed")
     roots = parser.parse_args().roots
     rows = collect(roots)
     if not rows:
