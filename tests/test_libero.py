@@ -84,8 +84,8 @@ def test_the_protocol_scenes_observations_and_step_limit():
     states = lb.init_states(OBJECT_TASK)
     assert states.shape == (50, env.sim_state().shape[0])
     for t in range(env.max_steps):
-        _, success, done = env.step(np.array([0, 0, 0, 0, 0, 0, -1.0]), render=False)
-        assert not success and done == (t == env.max_steps - 1)
+        _, reward, done = env.step(np.array([0, 0, 0, 0, 0, 0, -1.0]), render=False)
+        assert reward == 0.0 and done == (t == env.max_steps - 1)
     assert env.max_steps == 280 == lb.SUITE_STEPS["libero_object"]
     with pytest.raises(ValueError, match=r"`action` expected shape \(7,\)"):
         env.step(np.zeros(6))
@@ -113,10 +113,8 @@ def test_camera_frames_live_and_replayed_are_the_same():
 @pytest.mark.slow
 @pytest.mark.parametrize("task", [OBJECT_TASK, SPATIAL_TASK])
 def test_the_expert_solves_init_states(task):
-    result = get_benchmark("libero").make_env(task)
     from beast.envs.evaluation import evaluate
 
-    result.close()
     out = evaluate(lb.LiberoExpert, f"libero/{task}", episodes=2, progress=False)
     assert out["average"] == 1.0 and out["seeds"] == [1000, 1001]
 

@@ -141,6 +141,9 @@ def _axis_angle(quat: np.ndarray) -> np.ndarray:
 class LiberoEnv:
     """One LIBERO task: ``reset(seed=...)`` / ``step(action)``, observations and protocol as in the module docstring.
 
+    It is the :class:`~beast.envs.benchmark.BenchmarkEnv` the episode loop drives (``max_reward`` 1:
+    success).
+
     Parameters
     ----------
     task : str
@@ -150,6 +153,8 @@ class LiberoEnv:
         With ``obs="pixels"``: among ``"image"`` (agentview) and ``"image2"`` (wrist).
     image_size : (H, W)
     """
+
+    max_reward = 1.0
 
     def __init__(
         self,
@@ -261,8 +266,12 @@ class LiberoEnv:
         self.steps = 0
         return self._format(raw)
 
-    def step(self, action: np.ndarray, *, render: bool = True) -> tuple[dict[str, Any], bool, bool]:
-        """Apply a 7-D action (clipped to [-1, 1]); returns ``(obs, success, done)``, done at success or the limit."""
+    def step(self, action: np.ndarray, *, render: bool = True) -> tuple[dict[str, Any], float, bool]:
+        """Apply a 7-D action (clipped to [-1, 1]); returns ``(obs, reward, done)``: reward 1.0 at success, else 0.0.
+
+        ``done`` at success or at the suite's step limit. ``render=False`` leaves the camera
+        images out of the observation (nobody reads it).
+        """
         if self._raw is None:
             raise RuntimeError("call reset() before step()")
         action = np.asarray(action, dtype=np.float64)
@@ -273,7 +282,11 @@ class LiberoEnv:
         raw, _, _, _ = self._env.step(np.clip(action, -1.0, 1.0))
         self.steps += 1
         success = bool(self._env.check_success())
-        return self._format(raw, render), success, success or self.steps >= self.max_steps
+        return self._format(raw, render), float(success), success or self.steps >= self.max_steps
+
+    def video_frame(self, size: tuple[int, int]) -> np.ndarray:
+        """The agentview camera at ``size`` (H, W), for videos."""
+        return self.render(("image",), size)["image"]
 
     # ------------------------------------------------------------ privileged state, for the experts
     def site_position(self, name: str) -> np.ndarray:
@@ -452,28 +465,6 @@ class LiberoExpert:
 
 
 # ---------------------------------------------------------------- the benchmark
-class _TaskEnv:
-    """A :class:`LiberoEnv` as the episode loop drives it (reward 1 at success)."""
-
-    max_reward = 1.0
-
-    def __init__(self, env: LiberoEnv) -> None:
-        self.env = env
-
-    def reset(self, *, seed: int) -> dict[str, Any]:
-        return self.env.reset(seed=seed)
-
-    def step(self, action: np.ndarray, *, render: bool = True) -> tuple[dict[str, Any], float, bool]:
-        obs, success, done = self.env.step(action, render=render)
-        return obs, float(success), done
-
-    def video_frame(self, size: tuple[int, int]) -> np.ndarray:
-        return self.env.render(("image",), size)["image"]
-
-    def close(self) -> None:
-        self.env.close()
-
-
 class LiberoBenchmark(Benchmark):
     """LIBERO's suites with LeRobot's conventions and the suite protocol (module docstring)."""
 
@@ -497,9 +488,9 @@ class LiberoBenchmark(Benchmark):
         obs: str = "state",
         cameras: Sequence[str] | None = None,
         image_size: tuple[int, int] | None = None,
-    ) -> _TaskEnv:
+    ) -> LiberoEnv:
         cams = self.cameras if cameras is None else tuple(cameras)
-        return _TaskEnv(LiberoEnv(self.check_task(task), obs, cams, tuple(image_size or self.image_size)))
+        return LiberoEnv(self.check_task(task), obs, cams, tuple(image_size or self.image_size))
 
     def check_task(self, task: str) -> str:
         return _check_task(task)
@@ -510,7 +501,7 @@ class LiberoBenchmark(Benchmark):
     def instruction(self, task: str) -> str:
         return TASKS[_check_task(task)]["language"]
 
-    def demonstration(self, env: _TaskEnv, task: str, seed: int, *, noise: float = 0.0) -> dict[str, Any] | None:
+    def demonstration(self, env: LiberoEnv, task: str, seed: int, *, noise: float = 0.0) -> dict[str, Any] | None:
         """One expert episode from the scene of ``seed``, physics only; its camera frames rendered afterwards.
 
         The episode runs without rendering and records the MuJoCo state before each action
@@ -532,7 +523,7 @@ class LiberoBenchmark(Benchmark):
         for _ in range(self.episode_steps):
             action = np.asarray(policy.predict_chunk(obs), dtype=np.float64)[0]
             for key, value in (("action", action), ("qpos", obs["qpos"]), ("env_state", obs["env_state"]),
-                               ("sim_state", env.env.sim_state())):  # fmt: skip
+                               ("sim_state", env.sim_state())):  # fmt: skip
                 rows[key].append(value)
             obs, reward, done = env.step(action, render=False)
             solved = reward >= env.max_reward
@@ -541,7 +532,7 @@ class LiberoBenchmark(Benchmark):
         if not solved:
             return None
         episode: dict[str, Any] = {k: np.stack(v) for k, v in rows.items()}
-        episode["images"] = env.env.render_states(episode["sim_state"]) if env.env.obs_type == "pixels" else {}
+        episode["images"] = env.render_states(episode["sim_state"]) if env.obs_type == "pixels" else {}
         episode["task"], episode["task_name"] = self.instruction(task), task
         return episode
 
