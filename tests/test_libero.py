@@ -12,6 +12,7 @@ from scipy.spatial.transform import Rotation
 import beast.envs  # noqa: F401  (chooses the headless GL backend before robosuite imports mujoco)
 from beast.envs import libero as lb
 from beast.envs.benchmark import get_benchmark, resolve
+from beast.envs.libero_expert import LiberoExpert
 from beast.errors import MissingDependencyError
 
 OBJECT_TASK = lb.SUITES["libero_object"][0]  # pick up the alphabet soup and place it in the basket
@@ -115,7 +116,7 @@ def test_camera_frames_live_and_replayed_are_the_same():
 def test_the_expert_solves_init_states(task):
     from beast.envs.evaluation import evaluate
 
-    out = evaluate(lb.LiberoExpert, f"libero/{task}", episodes=2, progress=False)
+    out = evaluate(LiberoExpert, f"libero/{task}", episodes=2, progress=False)
     assert out["average"] == 1.0 and out["seeds"] == [1000, 1001]
 
 

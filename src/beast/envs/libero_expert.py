@@ -1,0 +1,184 @@
+"""LIBERO's scripted experts: one pick-and-place from the privileged state for every task whose goal is one placement.
+
+Covered: every task whose BDDL goal is one object ``On`` another or ``In`` an object's region
+(all of LIBERO-Spatial and LIBERO-Object, two of LIBERO-Goal, 16 of LIBERO-90); asking for another
+task's expert is an error naming its goal. Their success per task: docs/results/libero.md.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from beast.envs.libero_tasks import BOXES, TASKS, suite_objects
+from beast.envs.libero_tasks import check_task as _check_task
+
+__all__ = ["LiberoExpert"]
+
+
+def _box_corners(kind: str) -> np.ndarray:
+    """The 8 corners (8, 3) of an object kind's collision box in its body frame (``libero_tasks.json``)."""
+    box = BOXES[kind]
+    low, high = np.array(box["low"]), np.array(box["high"])
+    return np.array([[(low, high)[k >> i & 1][i] for i in range(3)] for k in range(8)])
+
+
+def _kind(name: str) -> str:
+    return name.rsplit("_", 1)[0]  # akita_black_bowl_1 -> akita_black_bowl
+
+
+def _rotation(quat_xyzw: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_quat(quat_xyzw).as_matrix()
+
+
+DOWN = np.diag([1.0, -1.0, -1.0])  # the gripper pointing down, fingers closing along the world's y axis
+
+
+class LiberoExpert:
+    """A scripted pick-and-place from the privileged state: above the object, down, grasp, up, over the goal, release.
+
+    It reads ``obs["env_state"]`` only (the end effector and the poses of the suite's objects), so
+    it runs through the episode loop like any policy, with each object kind's collision box
+    (``libero_tasks.json``) for the geometry. The object and the goal are the task's BDDL goal
+    (``On`` an object, ``In`` an object's region). A bowl is taken by its rim, on the side with
+    the most room, fingers across the wall; any other object at its centre, fingers across its
+    narrow side. Proportional control on the end-effector position and orientation (pointing
+    down, turned about the vertical for the grasp), one action per call.
+    """
+
+    # (phase, steps at most): above the grasp point, down to it, close, lift, over the goal, lower, open.
+    PHASES = (("above", 80), ("down", 40), ("close", 12), ("lift", 60), ("carry", 100), ("lower", 60), ("open", 8))
+
+    def __init__(self, task: str) -> None:
+        self.task = _check_task(task)
+        goal = TASKS[self.task]["goal"]
+        if len(goal) != 1 or goal[0][0] not in ("On", "In") or len(goal[0]) != 3:
+            raise ValueError(f"no scripted expert for {self.task!r} (its goal {goal} is not one pick-and-place)")
+        _, obj, target = goal[0]
+        owner = target.removesuffix("_contain_region")
+        self.objects = suite_objects(TASKS[self.task]["suite"])
+        if obj not in self.objects or owner not in self.objects or _kind(obj) not in BOXES or _kind(owner) not in BOXES:
+            raise ValueError(f"no scripted expert for {self.task!r}: {obj} or {owner} is not a known movable object")
+        self.object, self.target = obj, owner
+        self._obj, self._goal = 8 + 7 * self.objects.index(obj), 8 + 7 * self.objects.index(owner)
+        self.reset()
+
+    def reset(self) -> None:
+        self.phase, self.count, self.waypoint, self.yaw = 0, 0, None, 0.0
+        self.hold = np.zeros(3)  # the object's bottom centre relative to the end effector, from the lift on
+
+    def _pose(self, state: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """An object's box corners in the world (8, 3) and its position (3,)."""
+        i = 8 + 7 * self.objects.index(name)
+        pos, quat = state[i : i + 3], state[i + 3 : i + 7]
+        return pos + _box_corners(_kind(name)) @ _rotation(quat).T, pos
+
+    def _room(self, state: np.ndarray, point: np.ndarray, direction: np.ndarray, z: float) -> float:
+        """How far (m) the gripper open at ``point`` (height ``z``, fingers along ``direction``) is from other objects.
+
+        The fingers (0.10 m along ``direction``, 0.03 m across, reaching 0.02 m below ``z``) and the
+        hand above them (0.22 m by 0.07 m, from 0.04 m above ``z``) against each other object's
+        footprint (a circle around its box) where that object rises above them.
+        """
+        across = np.array([-direction[1], direction[0]])
+        room = 0.15
+        for other in self.objects:
+            i = 8 + 7 * self.objects.index(other)
+            if other == self.object or not np.any(state[i : i + 3]):
+                continue
+            corners = self._pose(state, other)[0]
+            top, middle = corners[:, 2].max(), corners.mean(0)[:2]
+            radius = 0.5 * float(np.min(corners.max(0)[:2] - corners.min(0)[:2]))
+            rel = middle - point
+            for length, width, bottom in ((0.10, 0.03, z - 0.02), (0.22, 0.07, z + 0.04)):
+                if top <= bottom:
+                    continue
+                outside = np.maximum(np.abs([rel @ direction, rel @ across]) - [length / 2, width / 2], 0.0)
+                room = min(room, float(np.linalg.norm(outside)) - radius)
+        return room
+
+    def _grasp(self, state: np.ndarray) -> tuple[np.ndarray, float]:
+        """The grasp point (3,) and the gripper's yaw (rad) for it: of the candidates, the one with most room."""
+        corners = self._pose(state, self.object)[0]
+        centre = corners.mean(0)
+        candidates = []  # (point (2,), finger direction (2,), height, preference)
+        if "bowl" in self.object:  # by the rim, fingers across the wall (radially)
+            radius = 0.5 * float(np.mean(corners.max(0)[:2] - corners.min(0)[:2])) - 0.006
+            z = corners[:, 2].max() - 0.015
+            for theta in np.linspace(-np.pi, np.pi, 16, endpoint=False):
+                ray = np.array([np.cos(theta), np.sin(theta)])
+                # fixtures (cabinets, stoves) are not in the state: lean to the side facing the robot (-x)
+                candidates.append((centre[:2] + radius * ray, ray, z, -0.01 * abs(np.angle(-np.exp(1j * theta)))))
+        else:  # at the centre or along the long side, fingers across the short side
+            extents = corners.max(0) - corners.min(0)
+            box = BOXES[_kind(self.object)]
+            axes = _rotation(state[self._obj + 3 : self._obj + 7]) * (np.array(box["high"]) - box["low"])
+            flat = sorted(range(3), key=lambda k: abs(axes[2, k]) / (np.linalg.norm(axes[:, k]) + 1e-9))[:2]
+            short = min(flat, key=lambda k: np.linalg.norm(axes[:2, k]))
+            long = max(flat, key=lambda k: np.linalg.norm(axes[:2, k]))
+            direction = axes[:2, short] / (np.linalg.norm(axes[:2, short]) + 1e-9)
+            if extents[0] > 0.85 * extents[1] and extents[1] > 0.85 * extents[0]:
+                direction = np.array([0.0, 1.0])  # round enough: no turn
+            along = axes[:2, long] / (np.linalg.norm(axes[:2, long]) + 1e-9)
+            reach = max(0.0, 0.5 * float(np.linalg.norm(axes[:2, long])) - 0.02)  # stay 2 cm inside its ends
+            z = max(centre[2], corners[:, 2].min() + 0.012)
+            for shift in np.linspace(-reach, reach, 5) if reach > 0.005 else [0.0]:
+                candidates.append((centre[:2] + shift * along, direction, z, -0.1 * abs(shift)))
+        point, direction, z, _ = max(candidates, key=lambda c: min(self._room(state, c[0], c[1], c[2]), 0.03) + c[3])
+        yaw = float(np.arctan2(direction[0], -direction[1]))  # Rz(yaw) @ DOWN closes along `direction`
+        yaw = (yaw + np.pi / 2) % np.pi - np.pi / 2  # the fingers are symmetric: the smaller turn
+        return np.array([point[0], point[1], z]), yaw
+
+    def _waypoint(self, state: np.ndarray) -> np.ndarray:
+        """Where the end effector goes in the current phase, fixed when the phase starts."""
+        name = self.PHASES[self.phase][0]
+        eef = state[:3]
+        if name in ("above", "down"):
+            grasp, self.yaw = self._grasp(state)
+            if name == "down":
+                return grasp
+            top = self._pose(state, self.object)[0][:, 2].max()
+            return np.array([grasp[0], grasp[1], max(grasp[2] + 0.07, top + 0.05)])  # the fingers clear its top
+        if name in ("close", "open"):
+            return eef.copy()
+        goal_corners, _ = self._pose(state, self.target)
+        top = goal_corners[:, 2].max()
+        if name == "lift":
+            corners, _ = self._pose(state, self.object)
+            self.hold = np.array([*corners.mean(0)[:2], corners[:, 2].min()]) - eef
+            # low: far from its base the arm reaches little height
+            self.carry_z = max(eef[2] + 0.08, top - self.hold[2] + 0.05)
+            return np.array([eef[0], eef[1], self.carry_z])
+        xy = goal_corners.mean(0)[:2] - self.hold[:2]
+        if name == "carry":
+            return np.array([xy[0], xy[1], self.carry_z])
+        clear = 0.03 if "basket" in self.target else 0.01
+        return np.array([xy[0], xy[1], top + clear - self.hold[2]])  # lower
+
+    def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
+        state = np.asarray(obs["env_state"], dtype=np.float64)
+        if self.phase >= len(self.PHASES):  # done: rise with the gripper open
+            return np.array([[0, 0, 0.5, 0, 0, 0, -1.0]])
+        if self.waypoint is None:
+            self.waypoint = self._waypoint(state)
+        name, most = self.PHASES[self.phase]
+        self.count += 1
+        eef = state[:3]
+        from scipy.spatial.transform import Rotation
+
+        current = Rotation.from_rotvec(state[3:6]).as_matrix()
+        wanted = Rotation.from_euler("z", self.yaw).as_matrix() @ DOWN
+        turn = Rotation.from_matrix(wanted @ current.T).as_rotvec() * [0.0, 0.0, 1.0]  # the yaw only
+        reached = np.linalg.norm(self.waypoint - eef) < (0.015 if name in ("lift", "carry") else 0.01)
+        reached = reached and (name not in ("above", "down") or np.linalg.norm(turn) < 0.05)
+        grip = 1.0 if name in ("close", "lift", "carry", "lower") else -1.0
+        move = np.clip((self.waypoint - eef) / 0.05 * 2.0, -1.0, 1.0)
+        if self.count >= most or (reached and name not in ("close", "open")):
+            self.phase, self.count, self.waypoint = self.phase + 1, 0, None
+        return np.concatenate([move, np.clip(turn / 0.5 * 2.0, -1.0, 1.0), [grip]])[None]
+
+
+# ---------------------------------------------------------------- the benchmark
