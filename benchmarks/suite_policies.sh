@@ -4,8 +4,8 @@
 # 0, 1, ...), CPU preset with the paper's LIBERO chunking (T = 20 actions, N = 10 basis
 # functions), then EPISODES evaluation episodes per task (seeds EVAL_SEED ...: on LIBERO 1000-1049
 # are the fixed init states) executing whole chunks, and the table (benchmarks/suite_table.py).
-# Two lanes of one thread each run side by side (2 cores).
-#   [SUITE=metaworld-mt10] [SEED=S] [EPISODES=10] [EVAL_SEED=1000] [BEAST_ACT_EXTRA=...] \
+# JOBS lanes of one thread each run side by side (default 2: the 2 cores).
+#   [SUITE=metaworld-mt10] [SEED=S] [EPISODES=10] [EVAL_SEED=1000] [JOBS=2] [BEAST_ACT_EXTRA=...] \
 #     bash benchmarks/suite_policies.sh [STEPS] [OUT] [POLICY ...]
 # SUITE: metaworld-mt10 (default), libero/libero_object, libero/libero_spatial, ...
 # POLICY: beast-d (parallel decoding), beast-d-ar (autoregressive), beast-act, act, beast-flow,
@@ -44,5 +44,5 @@ lane() {  # run name
     --out "$run/eval" --overwrite > "$run.eval.log" 2>&1
 }
 export -f lane
-printf '%s\n' "${LANES[@]}" | xargs -P 2 -I{} bash -c 'lane {}'
+printf '%s\n' "${LANES[@]}" | xargs -P "${JOBS:-2}" -I{} bash -c 'lane {}'
 .venv/bin/python benchmarks/suite_table.py "$OUT"  # with several seeds: suite_table.py OUT OUT_seed1 ...

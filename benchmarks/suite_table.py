@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from beast.envs.episode import wilson_interval
 from beast.policies.pretrained import latest_checkpoint
 
 NAMES = {"beast-d": "BEAST-D (PD)", "beast-d-ar": "BEAST-D (AR)", "beast-act": "BEAST-ACT", "act": "ACT",
@@ -38,6 +39,12 @@ def collect(roots: list[Path]) -> list[dict]:
             run=name,
             seeds=[str(run.parent) for run in runs],
             averages=[ev["average"] for ev in evals],
+            # every seed's episodes pooled: the 95 % interval of the success rate over all of them
+            ci=list(
+                wilson_interval(
+                    sum(round(ev["success_rate"] * ev["episodes"]) for ev in evals), sum(ev["episodes"] for ev in evals)
+                )
+            ),
             groups={g: float(np.mean([ev["groups"][g] for ev in evals])) for g in evals[0]["groups"]},
             per_task={t: float(np.mean([ev["per_task"][t]["success_rate"] for ev in evals])) for t in tasks},
             latency_ms=float(np.mean([ev["policy_latency_ms"] for ev in evals])),
@@ -60,15 +67,16 @@ def markdown(rows: list[dict]) -> str:
         return _long_markdown(rows)
     long = max(len(t) for t in tasks) > 24  # LIBERO's task names: columns by index, a legend below
     names = " | ".join(str(k) if long else t.removesuffix("-v3") for k, t in enumerate(tasks))
-    head = f"| policy | {names} | average | training seeds | latency (ms) | train (min) |"
-    lines = [head, "|" + "---|" * (len(tasks) + 5)]
+    head = f"| policy | {names} | average | 95 % CI | training seeds | latency (ms) | train (min) |"
+    lines = [head, "|" + "---|" * (len(tasks) + 6)]
     for r in rows:
         cells = [f"{100 * r['per_task'][t]:.0f}" for t in tasks]
         mean = 100 * float(np.mean(r["averages"]))
         each = " / ".join(f"{100 * a:.0f}" for a in r["averages"])
         average = f"**{mean:.0f} %**" + (f" ({each})" if len(r["averages"]) > 1 else "")
         train = f"{r['train_minutes']:.0f}" if "train_minutes" in r else "–"
-        tail = f"{average} | {len(r['averages'])} | {r['latency_ms']:.1f} | {train}"
+        ci = "–".join(f"{100 * c:.0f}" for c in r["ci"])
+        tail = f"{average} | {ci} | {len(r['averages'])} | {r['latency_ms']:.1f} | {train}"
         lines.append(f"| {r['name']} | " + " | ".join(cells) + f" | {tail} |")
     if long:
         lines += ["", "| task | name |", "|---|---|", *(f"| {k} | {t} |" for k, t in enumerate(tasks))]
@@ -79,12 +87,13 @@ def _long_markdown(rows: list[dict]) -> str:
     """Many tasks (MT50): the difficulty groups and the average per policy, then a row per task."""
     order = ("easy", "medium", "hard", "very_hard")  # the JSON's keys come back sorted
     groups = sorted(rows[0]["groups"], key=lambda g: order.index(g) if g in order else len(order))
-    lines = [f"| policy | {' | '.join(groups)} | average | training seeds | latency (ms) | train (min) |",
-             "|" + "---|" * (len(groups) + 5)]  # fmt: skip
+    lines = [f"| policy | {' | '.join(groups)} | average | 95 % CI | training seeds | latency (ms) | train (min) |",
+             "|" + "---|" * (len(groups) + 6)]  # fmt: skip
     for r in rows:
         train = f"{r['train_minutes']:.0f}" if "train_minutes" in r else "–"
         cells = " | ".join(f"{100 * r['groups'][g]:.0f}" for g in groups)
-        lines.append(f"| {r['name']} | {cells} | **{100 * float(np.mean(r['averages'])):.1f} %** | "
+        ci = "–".join(f"{100 * c:.1f}" for c in r["ci"])
+        lines.append(f"| {r['name']} | {cells} | **{100 * float(np.mean(r['averages'])):.1f} %** | {ci} | "
                      f"{len(r['averages'])} | {r['latency_ms']:.1f} | {train} |")  # fmt: skip
     lines += ["", "| task | " + " | ".join(r["name"] for r in rows) + " |", "|" + "---|" * (len(rows) + 1)]
     for t in rows[0]["per_task"]:

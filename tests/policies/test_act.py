@@ -154,6 +154,7 @@ def test_beast_act_needs_a_matching_tokenizer():
         (dict(replan_every=0), "replan_every"),
         (dict(dropout=1.0), "dropout"),
         (dict(obs="pixels", cameras=()), "cameras"),
+        (dict(tasks=("a", "a")), "tasks"),
     ],
 )
 def test_config_errors(kwargs, match):
@@ -236,3 +237,29 @@ def test_training_for_delay_reads_the_committed_actions_and_masks_the_rest(polic
         model.predict_action_chunk(b, committed=actions[:1])
     with pytest.raises(ValueError, match="max_delay"):
         ACTConfig(chunk_size=10, max_delay=10)
+
+
+@pytest.mark.parametrize("policy", ["act", "beast-act"])
+def test_multi_task_data_gives_a_task_token_chosen_by_the_instruction(policy, demos_h5):
+    extra = {"num_basis": 6} if policy == "beast-act" else {}
+    single, ds = _make(policy, demos_h5, **extra)
+    assert not hasattr(single, "task_embed") and single.token_pos.weight.shape[0] == 3
+    assert single.config.language_from_data(("only one",)) == {}  # one task: ACT as published
+    tasks = ("pick the cube", "insert the peg")
+    assert single.config.language_from_data(tasks) == {"tasks": tasks}
+    torch.manual_seed(0)
+    model, _ = _make(policy, demos_h5, tasks=tasks, **extra)
+    assert model.token_pos.weight.shape[0] == 4 and model.task_embed.weight.shape == (2, 32)
+    model.eval()
+    batch = {k: v[:2] for k, v in ds.batch(np.arange(2)).items() if k != "task"}
+    a = model.predict_action_chunk({**batch, "task": [tasks[0], tasks[0]]})
+    b = model.predict_action_chunk({**batch, "task": [tasks[0], tasks[1]]})
+    assert torch.equal(a[0], b[0]) and not torch.allclose(a[1], b[1])  # the instruction selects the task
+    loss, _ = model.train()({**ds.batch(np.arange(4)), "task": [tasks[k % 2] for k in range(4)]})
+    loss.backward()
+    assert model.task_embed.weight.grad.abs().sum() > 0
+    model.eval()
+    with pytest.raises(ValueError, match="trained on 2 tasks"):
+        model.predict_action_chunk(batch)
+    with pytest.raises(ValueError, match="'open the drawer'.*expected one of"):
+        model.predict_action_chunk({**batch, "task": ["open the drawer", tasks[0]]})

@@ -25,6 +25,8 @@ class BeastACTConfig(BeastLeRobotConfig):
     (``"tokenizer"`` or ``"std"``) and ``tail_weight`` (the loss weight at the chunk's end);
     ``max_delay`` (0: off) trains for inference delays up to that many steps, the network reading
     the committed actions (real-time chunking passes the leftover's first ``inference_delay``).
+    ``tasks``: the dataset's instructions (stored when the policy is first built); with two or
+    more, each sample's ``task`` selects a learned task token (ACT reads no language).
     """
 
     beast_loss: str = "actions"
@@ -42,10 +44,11 @@ class BeastACTConfig(BeastLeRobotConfig):
     kl_weight: float = 10.0
     dropout: float = 0.1
     max_delay: int = 0
+    tasks: tuple[str, ...] = ()
     optimizer_lr: float = 1e-5
     optimizer_lr_backbone: float = 1e-5
 
     MODEL_FIELDS = (*BeastLeRobotConfig.MODEL_FIELDS, "beast_loss", "beast_loss_units", "tail_weight",
                     "hidden_dim", "n_heads", "dim_feedforward",
                     "n_encoder_layers", "n_decoder_layers", "n_vae_encoder_layers", "pre_norm", "use_vae",
-                    "latent_dim", "kl_weight", "dropout", "max_delay")  # fmt: skip
+                    "latent_dim", "kl_weight", "dropout", "max_delay", "tasks")  # fmt: skip

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 from beast._config import bounded
 from beast.policies.config import PolicyConfig
@@ -27,6 +27,12 @@ class ACTConfig(PolicyConfig):
         pre_norm: the transformer (post-norm as ACT by default).
         use_vae, latent_dim, n_vae_encoder_layers, kl_weight: the CVAE style variable
             (zero at inference).
+    Task (multi-task data)
+        tasks: the instructions of a multi-task dataset (``beast train`` sets them from the
+            data's episode tasks when there are two or more). ACT reads no language: with two
+            or more tasks, each sample's instruction (``batch["task"]``) selects a learned
+            embedding that is one more encoder token, a task id. Empty (single task, ACT as
+            published): no such token. Other instructions raise ``ValueError``.
     Training for inference delay (training-time real-time chunking)
         max_delay: 0 (off) or the largest inference delay, in control steps, the network is
             trained for. Each training sample then draws a delay ``d`` uniformly in
@@ -49,13 +55,23 @@ class ACTConfig(PolicyConfig):
     n_vae_encoder_layers: int = bounded(4, ge=1)
     kl_weight: float = bounded(10.0, ge=0)
     max_delay: int = bounded(0, ge=0)
+    tasks: tuple[str, ...] = ()
 
     type: str = field(default="act", init=False)
+
+    def language_from_data(self, tasks: tuple[str, ...]) -> dict[str, Any]:
+        """``tasks`` where left empty and the data has two or more (a single task needs no task token)."""
+        changes = dict(super().language_from_data(tasks))
+        if len(tasks) > 1 and not self.tasks:
+            changes["tasks"] = tuple(tasks)
+        return changes
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.hidden_dim % self.n_heads:
             raise ValueError(f"`hidden_dim` ({self.hidden_dim}) expected a multiple of `n_heads` ({self.n_heads})")
+        if len(set(self.tasks)) != len(self.tasks) or not all(isinstance(t, str) for t in self.tasks):
+            raise ValueError(f"`tasks` expected distinct instruction strings, got {self.tasks!r}")
         if not self.max_delay < self.chunk_size:
             raise ValueError(f"`max_delay` expected < chunk_size = {self.chunk_size}, got {self.max_delay}")
 

@@ -11,6 +11,9 @@ Batches are dicts of tensors in raw units: ``qpos`` (B, S); ``env_state`` (B, E)
 for training also ``action`` (B, T, D), ``action_is_pad`` (B, T) bool and ``prev_action``
 (B, D), the action executed just before the chunk (the joint positions at an episode start).
 
+With two or more ``tasks`` the encoder also reads the sample's task: a learned embedding chosen by
+its instruction (``task``, a list of B strings, in the batch).
+
 With ``max_delay > 0`` (training for inference delay) the encoder also reads up to ``max_delay``
 committed actions, one token each (normalised action, a learned position), the unused ones masked.
 """
@@ -71,13 +74,16 @@ class ACTPolicy(ChunkPolicy):
         self.check_tokenizer(tokenizer, continuous_tokenizer(cfg) if self.is_beast else None)
         self.tokenizer = tokenizer
         H, D = cfg.hidden_dim, cfg.action_dim  # action_norm: ACT's target units; BEAST-ACT uses the tokenizer's
-        # Observation tokens: [latent, qpos, env_state | image cells...]
+        # Observation tokens: [latent, qpos, (task), env_state | image cells...]
         self.latent_proj = nn.Linear(cfg.latent_dim, H)
         self.qpos_proj = nn.Linear(cfg.state_dim, H)
         n_tokens = 2
+        if len(cfg.tasks) > 1:  # a task id for multi-task data (ACT reads no language)
+            self.task_embed = nn.Embedding(len(cfg.tasks), H)
+            n_tokens += 1
         if cfg.obs == "state":
             self.env_proj = nn.Sequential(nn.Linear(cfg.env_state_dim, H), nn.ReLU(), nn.Linear(H, H))
-            n_tokens = 3
+            n_tokens += 1
         else:
             self.backbone = ResNet18(norm=cfg.backbone_norm)
             if cfg.backbone_weights:
@@ -110,9 +116,11 @@ class ACTPolicy(ChunkPolicy):
         cfg = self.config
         qpos = self.qpos_norm(batch["qpos"])
         tokens = [self.latent_proj(z), self.qpos_proj(qpos)]
+        if len(cfg.tasks) > 1:
+            tokens.append(self.task_embed(self._task_index(batch, len(qpos)).to(qpos.device)))
         if cfg.obs == "state":
             tokens.append(self.env_proj(self.env_norm(batch["env_state"])))
-        x = torch.stack(tokens, dim=1) + self.token_pos.weight  # (B, 2 or 3, H)
+        x = torch.stack(tokens, dim=1) + self.token_pos.weight  # (B, 2 to 4, H)
         if cfg.obs == "pixels":
             images = images_to_float(batch["images"])
             B, C = images.shape[:2]
@@ -122,6 +130,19 @@ class ACTPolicy(ChunkPolicy):
             feats = feats.view(B, C, -1, feats.shape[-1]) + self.camera_embed.weight[:, None, :]
             x = torch.cat([x, feats.flatten(1, 2)], dim=1)  # (B, 2 + C*h*w, H)
         return x
+
+    def _task_index(self, batch: dict[str, torch.Tensor], size: int) -> torch.Tensor:
+        """(B,) row of each sample's instruction in ``config.tasks``."""
+        tasks = self.config.tasks
+        if "task" not in batch:
+            raise ValueError(f"`batch['task']` expected (this policy was trained on {len(tasks)} tasks), got none")
+        rows = []
+        for text in self.instructions(batch, size):
+            if text not in tasks:
+                raise ValueError(f"instruction {text!r} (batch['task']) expected one of the {len(tasks)} this policy "
+                                 f"was trained on: {list(tasks)}")  # fmt: skip
+            rows.append(tasks.index(text))
+        return torch.tensor(rows)
 
     def _decode(
         self,
