@@ -181,3 +181,28 @@ def test_a_policy_trained_on_libero_runs_with_inference_delay(tmp_path):
     ev = json.loads((tmp_path / "ev" / "eval.json").read_text())
     assert ev["protocol"]["inference_delay"] == 2 and ev["protocol"]["strategy"] == "beast"
     assert ev["seeds"] == [1000, 1000] and ev["per_episode"][0]["steps"] == lb.SUITE_STEPS["libero_object"]
+
+
+def test_a_lerobot_config_puts_the_init_states_where_lerobots_env_reads_them(tmp_path, monkeypatch):
+    import torch
+    from typer.testing import CliRunner
+
+    from beast.cli import app
+
+    result = CliRunner().invoke(app, ["libero-lerobot-config", str(tmp_path / "cfg"), "--suite", "libero_object"])
+    assert result.exit_code == 0, result.output
+    monkeypatch.setenv("LIBERO_CONFIG_PATH", str(tmp_path / "cfg"))
+    benchmark, get_libero_path, _ = lb._libero()
+    suite = lb._suite("libero_object")
+    for i, task in enumerate(suite.tasks):  # lerobot.envs.libero.get_task_init_states, LIBERO (not -plus)
+        path = tmp_path / "cfg" / "init_states" / task.problem_folder / task.init_states_file
+        assert path.parent == tmp_path / "cfg" / "init_states" / "libero_object"
+        assert str(path).startswith(get_libero_path("init_states"))
+        states = torch.load(path, weights_only=False)
+        np.testing.assert_array_equal(states, suite.get_task_init_states(i))
+    assert get_libero_path("bddl_files") == lb._libero()[1]("bddl_files")  # the other paths stay the package's
+    with pytest.raises(ValueError, match="`suites` expected"):
+        lb.write_lerobot_config(tmp_path / "x", ["libero_nope"])
+    assert not (tmp_path / "x").exists()
+    result = CliRunner().invoke(app, ["libero-lerobot-config", str(tmp_path / "cfg" / "config.yaml")])
+    assert result.exit_code == 2 and "expected a folder" in result.output and "Traceback" not in result.output

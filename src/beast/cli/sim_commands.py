@@ -1,4 +1,4 @@
-"""``beast record-demos``, ``eval`` and ``to-lerobot``: the simulated benchmarks' commands."""
+"""The simulated benchmarks' commands: ``record-demos``, ``render-demos``, ``eval``, ``to-lerobot``, LIBERO's config."""
 
 from __future__ import annotations
 
@@ -84,6 +84,20 @@ def render_demos(
     size = _image_size(image_size) if image_size else None
     count = render_demonstrations(data, out, cameras=cameras, image_size=size)
     console.print(f"rendered {count} episodes of {data}; wrote {out}")
+
+
+@app.command("libero-lerobot-config")
+def libero_lerobot_config(
+    out: Annotated[Path, typer.Argument(help="Folder to write (init_states/ and config.yaml).")],
+    suites: Annotated[list[str] | None, typer.Option("--suite", help="Suite to write (repeatable) [all five].")] = None,
+) -> None:
+    """A LIBERO path configuration under which LeRobot's --env.type=libero runs on the offline assets."""
+    from beast.envs.libero import write_lerobot_config
+
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"`OUT` expected a folder, got the file {out}")
+    config = write_lerobot_config(out, suites) if suites else write_lerobot_config(out)
+    console.print(f"wrote {config}; then: LIBERO_CONFIG_PATH={out.resolve()} lerobot-eval --env.type=libero ...")
 
 
 @app.command("eval")
