@@ -222,7 +222,8 @@ def test_training_batches_start_an_episode_at_the_robot_pose(export):
     seen = {}
     policy.model.forward = lambda batch: seen.update(batch) or (torch.zeros(()), {})
     items = [ds[60], ds[65]]  # episode 1: its first frame (the robot 0.05 off its first action), and frame 5
-    batch = pre({k: torch.stack([it[k] for it in items]) for k in items[0] if k != "task"} | {"task": ["x"] * 2})
+    tasks = [it["task"] for it in items]
+    batch = pre({k: torch.stack([it[k] for it in items]) for k in items[0] if k != "task"} | {"task": tasks})
     assert bool(batch["action_is_pad"][0, 0]) and not bool(batch["action_is_pad"][1, 0])
     policy.forward(batch)
     ours = read_lerobot_v3(export)[1]
@@ -252,7 +253,7 @@ def test_delta_actions_start_an_episode_from_zero_motion(tmp_path):
     pre, _ = make_pre_post_processors(config, dataset_stats=ds.meta.stats)
     seen = {}
     policy.model.forward = lambda batch: seen.update(batch) or (torch.zeros(()), {})
-    batch = pre({k: torch.stack([ds[0][k]]) for k in ds[0] if k != "task"} | {"task": ["x"]})
+    batch = pre({k: torch.stack([ds[0][k]]) for k in ds[0] if k != "task"} | {"task": [ds[0]["task"]]})
     policy.forward(batch)
     a = ds.meta.stats["action"]
     raw = np.zeros(14)
@@ -299,7 +300,8 @@ def test_the_core_and_the_plugin_run_the_same_chunks(export):
     from beast.policies.executor import request_chunk
 
     policy, pre, ds = _tiny_beast_act(export)
-    frames = [pre({k: torch.stack([ds[i][k]]) for k in ds[i] if k != "task"} | {"task": ["x"]}) for i in range(12)]
+    frames = [pre({k: torch.stack([ds[i][k]]) for k in ds[i] if k != "task"} | {"task": [ds[i]["task"]]})
+              for i in range(12)]  # fmt: skip
     core = ChunkExecutor(policy.model, replan_every=4, start_action=policy.start_action)
     policy.reset()
     for batch in frames:  # select_action: a new chunk every n_action_steps, continuing from the last served
