@@ -192,7 +192,7 @@ def test_a_lerobot_config_puts_the_init_states_where_lerobots_env_reads_them(tmp
     result = CliRunner().invoke(app, ["libero-lerobot-config", str(tmp_path / "cfg"), "--suite", "libero_object"])
     assert result.exit_code == 0, result.output
     monkeypatch.setenv("LIBERO_CONFIG_PATH", str(tmp_path / "cfg"))
-    benchmark, get_libero_path, _ = lb._libero()
+    _, get_libero_path, _ = lb._libero()
     suite = lb._suite("libero_object")
     for i, task in enumerate(suite.tasks):  # lerobot.envs.libero.get_task_init_states, LIBERO (not -plus)
         path = tmp_path / "cfg" / "init_states" / task.problem_folder / task.init_states_file

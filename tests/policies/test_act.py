@@ -261,5 +261,5 @@ def test_multi_task_data_gives_a_task_token_chosen_by_the_instruction(policy, de
     model.eval()
     with pytest.raises(ValueError, match="trained on 2 tasks"):
         model.predict_action_chunk(batch)
-    with pytest.raises(ValueError, match="'open the drawer'.*expected one of"):
+    with pytest.raises(ValueError, match=r"'open the drawer'.*expected one of"):
         model.predict_action_chunk({**batch, "task": ["open the drawer", tasks[0]]})

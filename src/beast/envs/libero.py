@@ -117,8 +117,8 @@ def write_lerobot_config(folder: str | Path, suites: Sequence[str] = (*STANDARD,
     (``folder/init_states/<suite>/<task>.pruned_init``, ``torch.save`` of the NumPy array), the
     package's own ``.npz`` beside them (so that the package, and :class:`LiberoEnv`, read the same
     states under this configuration), each file atomically, and ``folder/config.yaml`` pointing
-    ``init_states`` there (the other paths stay the package's). Then ``LIBERO_CONFIG_PATH=folder lerobot-eval --env.type=libero ...`` needs no
-    download.
+    ``init_states`` there (the other paths stay the package's). Then
+    ``LIBERO_CONFIG_PATH=folder lerobot-eval --env.type=libero ...`` needs no download.
 
     Parameters
     ----------
