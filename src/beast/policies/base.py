@@ -7,7 +7,7 @@ and turns camera images into floats (:func:`images_to_float`).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import torch
@@ -136,6 +136,21 @@ class ChunkPolicy(nn.Module):
         if isinstance(tasks, str) or len(tasks) != size or not all(isinstance(t, str) for t in tasks):
             raise ValueError(f"`batch['task']` expected a list of {size} strings, got {tasks!r}")
         return list(tasks)
+
+    def instruction_rows(self, batch: dict[str, Any], size: int, names: Sequence[str]) -> torch.Tensor:
+        """(B,) int64: the row in ``names`` of each sample's instruction (:meth:`instructions`).
+
+        An instruction that is not among ``names`` raises ``ValueError`` naming the ones it knows.
+        """
+        rows = []
+        for text in self.instructions(batch, size):
+            if text not in names:
+                raise ValueError(
+                    f"instruction {text!r} (batch['task'] or config.instruction) expected one of the "
+                    f"{len(names)} this policy was built with: {list(names)}"
+                )
+            rows.append(list(names).index(text))
+        return torch.tensor(rows, dtype=torch.long)
 
     def set_normalization(self, stats: dict[str, dict[str, Any]]) -> None:
         """Install mean/std of ``qpos``, ``action`` and (state setting) ``env_state``, from the training data."""

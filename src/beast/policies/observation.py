@@ -107,15 +107,7 @@ class ObservationTokens:
             table = self.language_proj(self.instruction_embedding.view(len(self.instruction_names), -1))
         if not self.instruction_names or ("task" not in batch and len(self.instruction_names) == 1):
             return table[0].expand(size, -1)
-        rows = []
-        for text in self.instructions(batch, size):
-            if text not in self.instruction_names:
-                raise ValueError(
-                    f"instruction {text!r} (batch['task'] or config.instruction) expected one of the "
-                    f"{len(self.instruction_names)} this policy was built with: {list(self.instruction_names)}"
-                )
-            rows.append(self.instruction_names.index(text))
-        return table[torch.tensor(rows, device=table.device)]
+        return table[self.instruction_rows(batch, size, self.instruction_names).to(table.device)]
 
     def _observation_tokens(self, batch: dict[str, Any]) -> torch.Tensor:
         """(B, K, d): language, proprio, then the object pose or one token per camera."""

@@ -136,13 +136,7 @@ class ACTPolicy(ChunkPolicy):
         tasks = self.config.tasks
         if "task" not in batch:
             raise ValueError(f"`batch['task']` expected (this policy was trained on {len(tasks)} tasks), got none")
-        rows = []
-        for text in self.instructions(batch, size):
-            if text not in tasks:
-                raise ValueError(f"instruction {text!r} (batch['task']) expected one of the {len(tasks)} this policy "
-                                 f"was trained on: {list(tasks)}")  # fmt: skip
-            rows.append(tasks.index(text))
-        return torch.tensor(rows)
+        return self.instruction_rows(batch, size, tasks)
 
     def _decode(
         self,
