@@ -163,12 +163,16 @@ def test_lerobot_train_runs_beast_policies_and_the_checkpoint_acts(export, tmp_p
 def test_lerobot_eval_runs_a_trained_beast_act_on_aloha(tmp_path):
     data = _export(tmp_path / "aloha", size=(480, 640), episodes=2, steps=20, tasks=("transfer the cube",))
     ckpt = _train(tmp_path, data, "beast_act", *TINY)
-    cmd = [str(BIN / "lerobot-eval"), f"--policy.path={ckpt}", "--env.type=aloha", "--env.task=AlohaTransferCube-v0",
-           "--env.episode_length=12", "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu",
-           f"--output_dir={tmp_path / 'eval'}"]  # fmt: skip
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=900)
+    _lerobot_eval(ckpt, tmp_path / "eval", "--env.type=aloha", "--env.task=AlohaTransferCube-v0")
+
+
+def _lerobot_eval(ckpt: Path, out: Path, *env_args: str, env: dict[str, str] = ENV) -> None:
+    """One 12-step episode of ``lerobot-eval`` on the environment ``env_args`` name; it must write its results."""
+    cmd = [str(BIN / "lerobot-eval"), f"--policy.path={ckpt}", *env_args, "--env.episode_length=12",
+           "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu", f"--output_dir={out}"]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
+    info = json.loads((out / "eval_info.json").read_text())
     assert "overall" in info or "aggregated" in info
 
 
@@ -746,11 +750,5 @@ def test_lerobots_own_libero_env_runs_offline_with_our_config(tmp_path):
                            "libero_object"], capture_output=True, text=True, env=ENV, timeout=600)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
     env = {**ENV, "LIBERO_CONFIG_PATH": str(tmp_path / "cfg")}
-    cmd = [str(BIN / "lerobot-eval"), f"--policy.path={ckpt}", "--env.type=libero", "--env.task=libero_object",
-           "--env.task_ids=[0]", f"--env.observation_height={size}", f"--env.observation_width={size}",
-           "--env.episode_length=12", "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu",
-           f"--output_dir={tmp_path / 'eval'}"]  # fmt: skip
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
-    assert "overall" in info or "aggregated" in info
+    _lerobot_eval(ckpt, tmp_path / "eval", "--env.type=libero", "--env.task=libero_object", "--env.task_ids=[0]",
+                  f"--env.observation_height={size}", f"--env.observation_width={size}", env=env)  # fmt: skip
