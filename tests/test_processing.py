@@ -144,7 +144,8 @@ def test_beast_tokenizer_fit_and_info_on_hdf5_and_lerobot_exports(demos_h5, tmp_
         out = tmp_path / name
         assert main(["tokenizer", "fit", str(data), "--out", str(out), "--seq-len", "20", "--num-basis", "8"]) == 0
         said = " ".join(capsys.readouterr().out.split())
-        assert "fitted BEAST (T 20, D 14, N 8, 112 tokens per chunk)" in said and "reconstruction MSE" in said
+        assert "fitted BEAST (T 20, D 14, N 8, 112 tokens per chunk, absolute actions" in said
+        assert "reconstruction MSE" in said and "Held out (the last 1 of 4 episodes" in said and "FAST" in said
         report = json.loads((out / "fit_report.json").read_text())
         assert report["chunks"] > 0 and 0 <= report["mse"] < 1e-2 and report["data"] == str(data)
         assert "| control points per DoF N | 8 |" in (out / "README.md").read_text()

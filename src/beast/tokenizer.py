@@ -63,7 +63,8 @@ class BeastConfig(ConfigMixin):
     Args:
         action_dim: Number of DoF ``D`` per action.
         seq_len: Number of actions ``T`` per chunk (environment steps).
-        num_basis: Control points ``N`` per DoF; ``degree + 1 <= N <= T``.
+        num_basis: Control points ``N`` per DoF; ``degree + 1 <= N <= T`` (``degree <= N`` with
+            ``integrate``).
         degree: B-spline degree ``P`` (4 in the paper: smooth up to the 3rd derivative).
         vocab_size: Quantisation bins per token (256 in the paper).
         gripper_dims: DoF indices (negative allowed) of binary grippers. They are not
@@ -88,6 +89,16 @@ class BeastConfig(ConfigMixin):
             step, tokens 1..N-1 the times of up to ``N - 1`` state switches (exact switch
             timing to 1/(vocab_size-1) of a chunk). ``"segments"``: a degree-0 spline with
             ``N`` equal segments, as the official code.
+        integrate: For delta actions (displacements per step, as teleoperation and LIBERO
+            record them). Fit the running sum of each chunk's normalised actions, the path the
+            robot takes, instead of the actions themselves, with the path at 0 at ``u = 0``; decode
+            returns the steps of the decoded path. The spline has ``N + 1`` control points, the
+            first fixed at 0, so a chunk still gives ``N * D`` tokens and ``degree <= N`` is
+            enough. It keeps the position the robot reaches, which a spline of the steps loses
+            when it smooths a human's jitter away (docs/results/teleop.md measures both).
+            Gripper DoFs are encoded as without it. ``init_action``, ``init_velocity``,
+            ``init_step``, other ``times``, ``derivative`` and :meth:`~BeastTokenizer.continue_actions`
+            do not apply and raise.
     """
 
     action_dim: int = bounded(ge=1)
@@ -103,11 +114,14 @@ class BeastConfig(ConfigMixin):
     bounds: Literal["per_point", "unit"] = "per_point"
     bounds_margin: float = bounded(0.1, ge=0)
     gripper_encoding: Literal["switches", "segments"] = "switches"
+    integrate: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.num_basis < self.degree + 1:
-            raise ValueError(f"`num_basis` expected >= degree + 1 = {self.degree + 1}, got {self.num_basis}")
+        if self.num_basis + self.integrate < self.degree + 1:
+            bound = "degree" if self.integrate else "degree + 1"
+            least = self.degree + 1 - self.integrate
+            raise ValueError(f"`num_basis` expected >= {bound} = {least}, got {self.num_basis}")
         if self.num_basis > self.seq_len:
             raise ValueError(
                 f"`num_basis` expected <= seq_len = {self.seq_len} (T samples cannot determine more "
@@ -166,6 +180,7 @@ class _Constants:
     grip_off: Array  # raw value of the normalised -1 (centre - half, in this dtype)
     grip_on: Array  # raw value of the normalised +1 (centre + half, in this dtype)
     midpoints: Array  # (T-1,) spline parameters between consecutive steps (gripper switches)
+    step_centre: Array  # (T, D) with ``integrate``: what the decoded steps of raw control points lack
 
     def like(self, x: Array) -> _Constants:
         """These constants (float64 NumPy) in the backend, device and float dtype of ``x``."""
@@ -231,7 +246,7 @@ class BeastTokenizer(VLMIdsMixin, TokenizerBase):
     action_dim, seq_len, num_basis
         ``D``, ``T`` and ``N``: see :class:`BeastConfig`.
     degree, vocab_size, gripper_dims, ridge, normalize, low_quantile, high_quantile, bounds, \
-bounds_margin, gripper_encoding
+bounds_margin, gripper_encoding, integrate
         Keyword-only; every other field of :class:`BeastConfig`, with its default.
 
     Notes
@@ -274,6 +289,7 @@ bounds_margin, gripper_encoding
         bounds: Literal["per_point", "unit"] = "per_point",
         bounds_margin: float = 0.1,
         gripper_encoding: Literal["switches", "segments"] = "switches",
+        integrate: bool = False,
     ) -> None:
         config = BeastConfig(
             action_dim=action_dim,
@@ -289,6 +305,7 @@ bounds_margin, gripper_encoding
             bounds=bounds,
             bounds_margin=bounds_margin,
             gripper_encoding=gripper_encoding,
+            integrate=integrate,
         )
         self._setup(config)
 
@@ -303,17 +320,28 @@ bounds_margin, gripper_encoding
         self.config = config
         T, N, P, D = config.seq_len, config.num_basis, config.degree, config.action_dim
         self._times = np.arange(1, T + 1, dtype=np.float64) / T
-        basis = design_matrix(self._times, N, P)  # (T, N)
-        if config.ridge == 0:
+        basis = design_matrix(self._times, N + config.integrate, P)[:, config.integrate :]  # (T, N)
+        if config.ridge == 0 and not config.integrate:
             check_schoenberg_whitney(self._times, N, P)
         # Operators for 0, 1 (position) or 2 (position and velocity) fixed leading points:
         # free = W @ x - G @ fixed, with W (N-k, T) and G (N-k, k).
         self._operators: dict[int, tuple[NDArray, NDArray]] = {}
-        for k in range(min(2 if P >= 1 else 1, N) + 1):
+        self._step_basis: NDArray | None = None
+        if config.integrate:
+            # The path y_t = x_1 + ... + x_t at u_t is a spline of N + 1 points whose first is 0;
+            # a step is the difference of the path at u_t and u_(t-1).
+            path = design_matrix(np.concatenate([[0.0], self._times]), N + 1, P)[:, 1:]  # (T+1, N); row 0 is 0
+            if config.ridge == 0:
+                check_schoenberg_whitney(self._times, N + 1, P)
+            W = ridge_projection(path[1:], config.ridge) @ np.tril(np.ones((T, T)))  # (N, T): steps -> points
+            self._operators[0] = (W, np.zeros((N, 0)))
+            self._step_basis = path[1:] - path[:-1]  # (T, N): points -> steps
+        for k in range(0 if config.integrate else min(2 if P >= 1 else 1, N) + 1):
             W = ridge_projection(basis[:, k:], config.ridge) if k < N else np.zeros((0, T))
             self._operators[k] = (W, W @ basis[:, :k])
         # Derivative at u = 0 only involves the first two points: y'(0) = d0 c0 + d1 c1.
-        self._start_slope = design_matrix([0.0], N, P, derivative=1)[0, :2] if N >= 2 else None
+        fits_slope = N >= 2 and not config.integrate
+        self._start_slope = design_matrix([0.0], N, P, derivative=1)[0, :2] if fits_slope else None
         self._grip = list(config.gripper_dims)
         self._grip_at = _index(self._grip)  # a slice when contiguous: much cheaper to index with
         self._joint = [d for d in range(D) if d not in config.gripper_dims]
@@ -360,8 +388,8 @@ bounds_margin, gripper_encoding
 
     @property
     def knots(self) -> NDArray[np.float64]:
-        """Clamped uniform knot vector, shape (N + P + 1,)."""
-        return clamped_uniform_knots(self.config.num_basis, self.config.degree)
+        """Clamped uniform knot vector, shape (N + P + 1,) (N + P + 2 with ``integrate``: its path has N + 1 points)."""
+        return clamped_uniform_knots(self.config.num_basis + self.config.integrate, self.config.degree)
 
     @property
     def normalizer(self) -> RangeNormalizer:
@@ -387,7 +415,8 @@ bounds_margin, gripper_encoding
         return (
             f"BeastTokenizer(action_dim={c.action_dim}, seq_len={c.seq_len}, num_basis={c.num_basis}, "
             f"degree={c.degree}, vocab_size={c.vocab_size}, gripper_dims={c.gripper_dims}, "
-            f"fitted={self.is_fitted})"
+            + ("integrate=True, " if c.integrate else "")
+            + f"fitted={self.is_fitted})"
         )
 
     # ------------------------------------------------------------------ fitting
@@ -423,10 +452,10 @@ bounds_margin, gripper_encoding
                 ctrl = self._operators[0][0] @ normalizer.normalize(chunk)[..., self._joint]  # (b, N, J)
                 low[:, self._joint] = np.minimum(low[:, self._joint], ctrl.min(0))
                 high[:, self._joint] = np.maximum(high[:, self._joint], ctrl.max(0))
-            # The first point may be fixed to any executed action: cover the data range too.
-            norm_samples = normalizer.normalize(samples)[:, self._joint]
-            low[0, self._joint] = np.minimum(low[0, self._joint], norm_samples.min(0))
-            high[0, self._joint] = np.maximum(high[0, self._joint], norm_samples.max(0))
+            if not c.integrate:  # the first point may be fixed to any executed action: cover the data range too
+                norm_samples = normalizer.normalize(samples)[:, self._joint]
+                low[0, self._joint] = np.minimum(low[0, self._joint], norm_samples.min(0))
+                high[0, self._joint] = np.maximum(high[0, self._joint], norm_samples.max(0))
             pad = c.bounds_margin * (high - low)
             low[:, self._joint] -= pad[:, self._joint]
             high[:, self._joint] += pad[:, self._joint]
@@ -529,6 +558,8 @@ bounds_margin, gripper_encoding
             grip_off=center[g] - half[g],
             grip_on=center[g] + half[g],
             midpoints=(np.arange(1, c.seq_len) + 0.5) / c.seq_len,
+            # Raw points c = h c~ + centre give S c = h S c~ + (S 1) centre; a step needs h S c~ + centre.
+            step_centre=(1 - self._step_basis.sum(1))[:, None] * center if c.integrate else np.zeros((1, 1)),
         )
         self._converted: dict[tuple, _Constants] = {}
 
@@ -577,6 +608,11 @@ bounds_margin, gripper_encoding
         self, like: Array, batch: tuple[int, ...], init_action: Any, init_velocity: Any, duration: float | None
     ) -> list[Array]:
         """Fixed leading control points in raw units, each (B, D): ``[c0]`` or ``[c0, c1]``."""
+        if self.config.integrate and (init_action is not None or init_velocity is not None):
+            raise ValueError(
+                "`init_action` / `init_velocity` do not apply to a tokenizer with integrate=True (its path starts "
+                "at 0 by construction); leave them out"
+            )
         if init_action is None:
             if init_velocity is not None:
                 raise ValueError("`init_velocity` needs `init_action` as well")
@@ -765,6 +801,8 @@ bounds_margin, gripper_encoding
         actions : shape (..., T, D), the corrected chunk at :attr:`times`.
         """
         c = self.config
+        if c.integrate:
+            raise ValueError("continue_actions does not apply to a tokenizer with integrate=True")
         x = xp.as_float_array(actions, "actions")
         batch = xp.check_trailing_shape(x, "actions", (c.seq_len, c.action_dim), "(batch..., seq_len, action_dim)")
         xp.check_finite(x, "actions")
@@ -833,6 +871,11 @@ bounds_margin, gripper_encoding
         if derivative > 0:
             duration = _check_duration(duration)
         u = self._times if times is None else _check_times(times)
+        if c.integrate and (derivative or times is not None or init_step):
+            raise ValueError(
+                "`times`, `derivative` and `init_step` do not apply to a tokenizer with integrate=True (it decodes the "
+                f"{c.seq_len} steps of a chunk's path); leave them out"
+            )
         if init_step:  # the committed action (and velocity) hold at chunk step init_step: least change to ctrl
             self._continue_at_(ctrl, batch, init_action, init_velocity, init_step, duration)
             fixed = []
@@ -849,6 +892,8 @@ bounds_margin, gripper_encoding
             out = fixed[0][:, None, :] + basis @ (ctrl - ctrl[:, :1])
         else:
             out = basis @ ctrl  # (B, U, D)
+            if c.integrate:
+                out += self._constants(out).step_centre
         if grip is not None:
             # Piecewise constant: zero derivative away from the switches.
             xp.numpy_view(out)[..., self._grip_at] = 0 if derivative else self._decode_gripper(grip, u)
@@ -856,6 +901,8 @@ bounds_margin, gripper_encoding
 
     def _basis(self, u: NDArray[np.float64], derivative: int, like: Array) -> Array:
         c = self.config
+        if c.integrate:  # the chunk's steps (the only times and derivative it decodes)
+            return self._cache.get(("steps",), like, lambda: self._step_basis)
         key = ("basis", u.tobytes(), derivative)
         return self._cache.get(key, like, lambda: design_matrix(u, c.num_basis, c.degree, derivative=derivative))
 

@@ -32,11 +32,22 @@ def demo(
 def compare(
     data: Annotated[
         Path | None,
-        typer.Option(help="Episodes: .npy/.npz (episodes, steps, D) or one array per episode, ACT HDF5, or a folder."),
+        typer.Option(
+            help="Episodes: .npy/.npz (episodes, steps, D) or one array per episode, HDF5 (ACT's or robomimic's "
+            "layout: robomimic, robosuite, LIBERO), a LeRobot v3 folder, or a folder of HDF5 files."
+        ),
     ] = None,
     key: Annotated[str | None, typer.Option(help="Array name inside an .npz file.")] = None,
     seq_len: Annotated[int, typer.Option(help="Steps per chunk T.")] = 50,
     num_basis: Annotated[list[int] | None, typer.Option(help="BEAST control points per DoF (repeatable).")] = None,
+    degree: Annotated[int, typer.Option(help="BEAST's B-spline degree.")] = 4,
+    integrate: Annotated[
+        bool | None,
+        typer.Option(
+            "--integrate/--no-integrate",
+            help="Also BEAST fitting the running sum of the actions (BeastConfig.integrate) [with delta actions].",
+        ),
+    ] = None,
     stride: Annotated[int, typer.Option(help="Steps between sliding windows.")] = 5,
     gripper_dims: Annotated[
         list[int] | None, typer.Option("--gripper-dim", help="A binary gripper DoF (repeatable).")
@@ -44,6 +55,13 @@ def compare(
     episodes: Annotated[int, typer.Option(help="Built-in data: number of episodes.")] = 64,
     steps: Annotated[int, typer.Option(help="Built-in data: steps per episode.")] = 400,
     timing_repeats: Annotated[int, typer.Option(help="Interleaved rounds per timing.")] = 15,
+    action_kind: Annotated[
+        str | None,
+        typer.Option(
+            help="absolute or delta (displacements per step: adds the integrated error) [the data's declared "
+            "action space; absolute if it declares none]."
+        ),
+    ] = None,
     tokenizers: Annotated[
         list[str] | None,
         typer.Option("--tokenizer", help="A registered tokenizer beside BEAST (repeatable) [every registered one]."),
@@ -57,24 +75,39 @@ def compare(
 
     Tokens, error, continuity, speed and robustness, side by side.
     """
+    import numpy as np
+
     from beast.data import load_episodes
     from beast.experiments.compare import CompareSettings, compared_tokenizers, default_episodes, run_compare
 
-    settings = CompareSettings(
-        seq_len=seq_len,
-        num_basis=num_basis or [5, 10, 15],
-        tokenizers=tokenizers,
-        stride=stride,
-        gripper_dims=tuple(gripper_dims or ()),
-        timing_repeats=timing_repeats,
-    )
-    compared_tokenizers(settings)  # an unknown name: one error listing the registered ones
+    if action_kind not in (None, "absolute", "delta"):
+        raise ValueError(f"`--action-kind` expected 'absolute' or 'delta', got {action_kind!r}")
     if episodes < 1 or steps < 2:
         raise ValueError(f"`--episodes` and `--steps` expected >= 1 and >= 2, got {episodes}, {steps}")
     if data is None:
         eps, name = default_episodes(episodes, steps), f"built-in synthetic episodes ({episodes} x {steps} x 7)"
+        declared = None
     else:
         eps, name = load_episodes(data, key), str(data)
+        declared = declared_action_space(data)
+    declared_grip = declared.gripper_dims if declared else ()
+    grip = tuple(gripper_dims) if gripper_dims else binary_dims(np.concatenate(eps), declared_grip)
+    kind = action_kind or (declared.kind if declared else "absolute")
+    settings = CompareSettings(
+        seq_len=seq_len,
+        num_basis=num_basis or [5, 10, 15],
+        degree=degree,
+        integrate=integrate,
+        tokenizers=tokenizers,
+        stride=stride,
+        gripper_dims=grip,
+        action_kind=kind,
+        timing_repeats=timing_repeats,
+    )
+    compared_tokenizers(settings)  # an unknown name: one error listing the registered ones
+    if declared is not None:
+        console.print(f"{data} declares {declared.kind} actions with gripper DoFs {list(declared.gripper_dims)}; "
+                      f"measuring {kind} actions with gripper DoFs {list(grip)}")  # fmt: skip
     check_output_apart(out, {"--data": data}, name="--out")
     with output_folder(out, overwrite=overwrite, name="--out") as folder:
         run_compare(eps, folder, settings, data_name=name, console=console)
@@ -169,38 +202,62 @@ app.add_typer(tokenizer_app, name="tokenizer")
 def tokenizer_fit(
     data: Annotated[
         Path,
-        typer.Argument(help="Demonstrations (HDF5, a LeRobot v3 folder) or .npy/.npz actions (B, T, D) or (S, D)."),
+        typer.Argument(
+            help="Demonstrations (HDF5 in ACT's or robomimic's layout, a LeRobot v3 folder) or .npy/.npz actions "
+            "(B, T, D) or (S, D)."
+        ),
     ],
     out: Annotated[Path, typer.Option(help="Folder for the processor (AutoProcessor-loadable).")],
     seq_len: Annotated[int | None, typer.Option(help="Steps per chunk T (required but for (B, T, D) arrays).")] = None,
     num_basis: Annotated[str, typer.Option(help="Control points per DoF N, or auto (beast suggest-n's pick).")] = "10",
     degree: Annotated[int, typer.Option(help="B-spline degree.")] = 4,
     gripper_dims: Annotated[
-        list[int] | None, typer.Option("--gripper-dim", help="A binary gripper DoF (repeatable).")
+        list[int] | None,
+        typer.Option("--gripper-dim", help="A binary gripper DoF (repeatable) [the data's declared two-valued ones]."),
     ] = None,
+    action_kind: Annotated[
+        str | None,
+        typer.Option(help="absolute or delta (adds the integrated error) [the data's declared kind, else absolute]."),
+    ] = None,
+    integrate: Annotated[
+        bool, typer.Option(help="Fit the running sum of the actions, for delta actions (BeastConfig.integrate).")
+    ] = False,
+    compare: Annotated[
+        bool, typer.Option(help="Measure it and FAST on held-out episodes (the last 20%) side by side.")
+    ] = True,
     push_to_hub: Annotated[str | None, typer.Option(help="Also upload it to this Hub repo (org/name).")] = None,
     private: Annotated[bool, typer.Option(help="With --push-to-hub: a private repo.")] = False,
     key: Annotated[str | None, typer.Option(help="Array name inside an .npz file.")] = None,
     overwrite: Overwrite = False,
 ) -> None:
-    """Fit a BEAST tokenizer on data; print its reconstruction error; write it as an AutoProcessor folder."""
+    """Fit a BEAST tokenizer on data; print its error beside FAST's on held-out episodes; write a processor folder."""
     import numpy as np
 
     from beast.data.episodes import load_array
+    from beast.experiments.compare import nan_to_none
     from beast.processing import BeastProcessor
 
     check_output_apart(out, {"DATA": data}, name="--out")
     if seq_len is not None and seq_len < 1:
         raise ValueError(f"`--seq-len` expected the chunk length, an int >= 1, got {seq_len}")
+    if action_kind not in (None, "absolute", "delta"):
+        raise ValueError(f"`--action-kind` expected 'absolute' or 'delta', got {action_kind!r}")
     if data.is_dir() or data.suffix.lower() in (".h5", ".hdf5"):
-        chunks = _episode_windows(data, seq_len)
+        by_episode = _windows_by_episode(data, seq_len)
+        chunks = np.concatenate(by_episode)
     else:
         chunks = _action_array(load_array(data, key), data, seq_len)
-    grip = tuple(gripper_dims or ())
-    for d in grip:
-        if not -chunks.shape[2] <= d < chunks.shape[2]:
-            raise ValueError(f"`--gripper-dim` expected a DoF of the data's {chunks.shape[2]}, got {d}")
+        by_episode = [chunks]
+    declared = declared_action_space(data)
     T, D = chunks.shape[1], chunks.shape[2]
+    if gripper_dims:
+        grip = tuple(gripper_dims)
+    else:
+        grip = binary_dims(chunks, declared.gripper_dims if declared else ())
+    for d in grip:
+        if not -D <= d < D:
+            raise ValueError(f"`--gripper-dim` expected a DoF of the data's {D}, got {d}")
+    kind = action_kind or (declared.kind if declared else "absolute")
     if num_basis == "auto":
         n, table = beast.suggest_num_basis(chunks, degree=degree, gripper_dims=grip)
         console.print("reconstruction MSE per N: " + ", ".join(f"{k}: {v:.3g}" for k, v in table.items()))
@@ -208,21 +265,68 @@ def tokenizer_fit(
         n = int(num_basis)
     else:
         raise ValueError(f"`--num-basis` expected an int or 'auto', got {num_basis!r}")
-    tok = beast.BeastTokenizer(D, T, n, degree=degree, gripper_dims=grip).fit(chunks)
+    tok = beast.BeastTokenizer(D, T, n, degree=degree, gripper_dims=grip, integrate=integrate).fit(chunks)
     decoded = tok.decode(tok.encode(chunks))
     mse = float(np.mean((tok.normalizer.normalize(decoded) - tok.normalizer.normalize(chunks)) ** 2))
-    report = {"data": str(data), "chunks": len(chunks), "mse": mse, "seq_len": T, "action_dim": D, "num_basis": n}
+    report = {"data": str(data), "chunks": len(chunks), "mse": mse, "seq_len": T, "action_dim": D, "num_basis": n,
+              "degree": degree, "integrate": integrate, "gripper_dims": list(tok.gripper_dims),
+              "action_kind": kind}  # fmt: skip
+    if compare:
+        report["heldout"] = _heldout_report(tok, by_episode, kind, grip)
     with output_folder(out, overwrite=overwrite, name="--out") as folder:
         BeastProcessor(tok).save_pretrained(folder)
-        write_json_atomic(folder / "fit_report.json", report)
+        write_json_atomic(folder / "fit_report.json", nan_to_none(report))
         from beast.hub import tokenizer_card
 
         (folder / "README.md").write_text(tokenizer_card(tok, report))
-    console.print(f"fitted BEAST (T {T}, D {D}, N {n}, {tok.num_tokens} tokens per chunk) on {len(chunks)} chunks of "
-                  f"{data}: reconstruction MSE {mse:.3g} (normalised units); wrote {out}")  # fmt: skip
+    console.print(f"fitted BEAST (T {T}, D {D}, N {n}, {tok.num_tokens} tokens per chunk, {kind} actions, grippers "
+                  f"{list(tok.gripper_dims) or 'none'}) on {len(chunks)} chunks of {data}: reconstruction MSE "
+                  f"{mse:.3g} (normalised units); wrote {out}")  # fmt: skip
     if push_to_hub:
         url = tok.push_to_hub(push_to_hub, private=private, fit_report=report)
         console.print(f"pushed to {url}")
+
+
+def binary_dims(chunks: Any, candidates: tuple[int, ...]) -> tuple[int, ...]:
+    """The ``candidates`` DoFs of (B, T, D) ``chunks`` that take at most two values (binary grippers)."""
+    import numpy as np
+
+    flat = chunks.reshape(-1, chunks.shape[-1])
+    return tuple(int(d) for d in candidates if d < flat.shape[1] and len(np.unique(flat[:, d])) <= 2)
+
+
+def _heldout_report(tok: Any, by_episode: list[Any], kind: str, grip: tuple[int, ...]) -> dict[str, Any]:
+    """BEAST refitted on the first 80 % of the episodes and FAST beside it, on the last 20 %; printed as a table."""
+    import numpy as np
+
+    from beast.experiments.compare import heldout_errors
+
+    if len(by_episode) >= 2:
+        n_test = max(1, round(0.2 * len(by_episode)))
+        train, test, split = np.concatenate(by_episode[:-n_test]), np.concatenate(by_episode[-n_test:]), "episodes"
+        held = f"the last {n_test} of {len(by_episode)} episodes"
+    else:  # one array of chunks: its last 20 %
+        chunks = by_episode[0]
+        cut = max(1, int(0.8 * len(chunks)))
+        train, test, split = chunks[:cut], chunks[cut:], "chunks"
+        held = f"the last {len(chunks) - cut} of {len(chunks)} chunks"
+    if len(test) == 0:
+        return {"skipped": "too few chunks to hold any out"}
+    rows = heldout_errors(beast.BeastTokenizer.from_config(tok.config).fit(train), train, test, kind=kind,
+                          gripper_dims=grip)  # fmt: skip
+    table = Table(title=f"Held out ({held}; fitted on the rest), normalised units")
+    for name in ("tokenizer", "tokens / chunk", "per-step MSE", *(["integrated MSE"] if kind == "delta" else []),
+                 "jerk / true", "decode failures"):  # fmt: skip
+        table.add_column(name, justify="right")
+    for r in rows:
+        cells = [r["name"], f"{r['tokens_mean']:.1f}", f"{r['mse']:.2e}"]
+        cells += [f"{r['integrated_mse']:.2e}"] if kind == "delta" else []
+        table.add_row(*cells, f"{r['jerk_ratio']:.2f}", f"{r['decode_failures']:.1%}")
+    console.print(table)
+    if kind == "delta":
+        console.print("integrated MSE: of the running sum of the decoded deltas over a chunk, divided by T (the "
+                      "drift of the reached position; see docs/tokenizer.md)")  # fmt: skip
+    return {"split": split, "held_out": held, "rows": rows}
 
 
 @tokenizer_app.command("info")
@@ -249,6 +353,21 @@ def tokenizer_info(
     loadable = (folder / PROCESSOR_CONFIG).is_file()
     console.print("AutoProcessor.from_pretrained(..., trust_remote_code=True) loads it" if loadable else
                   "no processor_config.json: load it with BeastTokenizer.from_pretrained")  # fmt: skip
+
+
+def declared_action_space(data: Path) -> Any:
+    """The action space demonstrations declare (HDF5, LeRobot v3), or ``None`` for arrays and undeclared data."""
+    import warnings
+
+    from beast.action_space import MissingActionSpaceWarning
+    from beast.data import read_action_space
+
+    if not (data.is_dir() or data.suffix.lower() in (".h5", ".hdf5")):
+        return None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", MissingActionSpaceWarning)
+        space = read_action_space(data)
+    return None if any(issubclass(w.category, MissingActionSpaceWarning) for w in caught) else space
 
 
 def _action_array(array: Any, path: Path, seq_len: int | None) -> Any:
@@ -283,15 +402,21 @@ def _episode_windows(data: Path, seq_len: int | None) -> Any:
     """(B, T, D) windows of ``seq_len`` actions inside each demonstration, a start every ``T // 10`` steps."""
     import numpy as np
 
-    from beast.data import load_demonstrations
+    return np.concatenate(_windows_by_episode(data, seq_len))
+
+
+def _windows_by_episode(data: Path, seq_len: int | None) -> list[Any]:
+    """Per demonstration (that has ``seq_len`` steps), its (W, T, D) windows, a start every ``T // 10`` steps."""
+    from beast.data import load_episodes, sliding_chunks
 
     if seq_len is None or seq_len < 1:
         raise ValueError(f"`--seq-len` expected the chunk length (an int >= 1) for demonstrations, got {seq_len}")
-    episodes = load_demonstrations(data)
+    episodes = load_episodes(data)
     stride = max(1, seq_len // 10)
-    windows = [ep.action[s : s + seq_len] for ep in episodes for s in range(0, len(ep.action) - seq_len + 1, stride)]
+    windows = [sliding_chunks([ep], seq_len, stride) for ep in episodes if len(ep) >= seq_len]
     if not windows:
-        longest = max(len(ep.action) for ep in episodes)
+        longest = max(len(ep) for ep in episodes)
         raise ValueError(f"`--seq-len` expected at most the longest episode of {data} ({longest} steps), got {seq_len}")
-    console.print(f"{len(windows)} windows of {seq_len} steps from {len(episodes)} episodes (a start every {stride})")
-    return np.stack(windows)
+    total = sum(len(w) for w in windows)
+    console.print(f"{total} windows of {seq_len} steps from {len(episodes)} episodes (a start every {stride})")
+    return windows

@@ -1,4 +1,4 @@
-"""Episodes from files (ACT's HDF5, LeRobot v3 folders, .npy/.npz) or the built-in generator, and chunks cut from them.
+"""Episodes from files (ACT's HDF5, robomimic's HDF5, LeRobot v3 folders, .npy/.npz) or the built-in generator.
 
 :func:`load_demonstrations` gives :class:`Episode` objects with observations (for training
 policies); :func:`load_episodes` gives the actions alone (for tokenizers), from the same readers.
@@ -19,6 +19,7 @@ from beast._config import check_arg
 from beast.action_space import ActionSpace, default_action_space
 from beast.data.frames import to_memory
 from beast.data.hdf5 import HDF5_SUFFIXES, natural_key, read_episodes
+from beast.data.robomimic import is_robomimic, read_robomimic, robomimic_cameras, robomimic_metadata
 from beast.data.synthetic import smooth_chunks
 
 __all__ = [
@@ -147,20 +148,40 @@ def _episode_dicts(path: Path, cameras: Sequence[str], require_state: bool, lazy
         files = sorted((p for p in path.iterdir() if p.suffix in HDF5_SUFFIXES), key=lambda p: natural_key(p.name))
         if not files:
             raise ValueError(f"{path}: expected .h5/.hdf5 files or a LeRobot v3 dataset, found neither")
-        return [
-            ep for f in files for ep in read_episodes(f, cameras=cameras, require_state=require_state, lazy_images=lazy)
-        ]
+        return [ep for f in files for ep in _read_hdf5_episodes(f, cameras, require_state, lazy)]
     if path.suffix in HDF5_SUFFIXES and path.is_file():
-        return read_episodes(path, cameras=cameras, require_state=require_state, lazy_images=lazy)
+        return _read_hdf5_episodes(path, cameras, require_state, lazy)
     if not path.exists():
-        raise ValueError(f"`data` expected an existing ACT-layout HDF5 file or a LeRobot v3 folder, got {path}")
-    raise ValueError(f"`data` expected an ACT-layout .h5/.hdf5 file or a LeRobot v3 folder, got {path}")
+        raise ValueError(
+            f"`data` expected an existing HDF5 file (ACT's or robomimic's layout) or LeRobot v3 folder, got {path}"
+        )
+    raise ValueError(
+        f"`data` expected an .h5/.hdf5 file (ACT's or robomimic's layout) or LeRobot v3 folder, got {path}"
+    )
+
+
+def _read_hdf5_episodes(path: Path, cameras: Sequence[str], require_state: bool, lazy: bool) -> list[dict[str, Any]]:
+    """One HDF5 file in ACT's layout (ours) or robomimic's (robomimic, robosuite, LIBERO)."""
+    reader = read_robomimic if is_robomimic(path) else read_episodes
+    return reader(path, cameras=cameras, require_state=require_state, lazy_images=lazy)
+
+
+def _hdf5_action_space(file: Path) -> ActionSpace | None:
+    """The action space one HDF5 file declares: our ``action_space`` attribute, or robomimic's controller."""
+    if is_robomimic(file):
+        return robomimic_metadata(file)["action_space"]
+    from beast.data.hdf5 import ACTION_SPACE_ATTR, read_hdf5
+
+    with read_hdf5(file) as f:
+        stored = f.attrs.get(ACTION_SPACE_ATTR)
+    return None if stored is None else ActionSpace.from_json(stored, source=f"{file} attribute 'action_space'")
 
 
 def read_action_space(path: str | Path) -> ActionSpace:
     """The :class:`~beast.action_space.ActionSpace` a demonstrations file or folder declares.
 
-    HDF5: the file attribute ``action_space`` (JSON; a folder of files must agree); LeRobot v3:
+    HDF5: the file attribute ``action_space`` (JSON; a folder of files must agree), or for
+    robomimic's layout the kind its controller implies (:mod:`beast.data.robomimic`); LeRobot v3:
     the ``beast_action_space`` object of ``meta/info.json``. Data that declares none (ACT's own
     files, other LeRobot datasets) gets :data:`~beast.action_space.DEFAULT_ACTION_SPACE` with a
     :class:`~beast.action_space.MissingActionSpaceWarning`.
@@ -178,13 +199,7 @@ def read_action_space(path: str | Path) -> ActionSpace:
     files = [path]
     if path.is_dir():
         files = sorted((p for p in path.iterdir() if p.suffix in HDF5_SUFFIXES), key=lambda p: natural_key(p.name))
-    from beast.data.hdf5 import ACTION_SPACE_ATTR, read_hdf5
-
-    found = set()
-    for file in files:
-        with read_hdf5(file) as f:
-            stored = f.attrs.get(ACTION_SPACE_ATTR)
-        found.add(None if stored is None else ActionSpace.from_json(stored, source=f"{file} attribute 'action_space'"))
+    found = {_hdf5_action_space(file) for file in files}
     if len(found) > 1:
         raise ValueError(f"{path}: its files declare different action spaces {sorted(map(str, found))}")
     space = next(iter(found), None)
@@ -207,6 +222,8 @@ def camera_names(path: str | Path) -> list[str]:
     files = sorted(path.glob("*.h5")) + sorted(path.glob("*.hdf5")) if path.is_dir() else [path]
     if not files or files[0].suffix not in HDF5_SUFFIXES or not files[0].is_file():
         return []
+    if is_robomimic(files[0]):
+        return robomimic_cameras(files[0])
     from beast.data.hdf5 import read_hdf5
 
     with read_hdf5(files[0]) as f:
@@ -218,7 +235,7 @@ def camera_names(path: str | Path) -> list[str]:
 def load_demonstrations(
     path: str | Path, *, cameras: Sequence[str] = (), images: Literal["lazy", "memory"] = "lazy"
 ) -> list[Episode]:
-    """Episodes with observations from ACT-layout HDF5 (a file, or a folder of files) or a LeRobot v3 folder.
+    """Episodes with observations from HDF5 (ACT's or robomimic's layout; a file or a folder of files) or LeRobot v3.
 
     Only the ``cameras`` asked for are read. ``images="lazy"`` (default): each camera is a frame
     source that reads a frame when a batch needs it (HDF5 by slices, video by timestamp, encoded
@@ -257,7 +274,7 @@ def load_episodes(path: str | Path, key: str | None = None) -> list[NDArray[np.f
     * ``.npz``: the array ``key``; else its only array; else every array is one episode (names in
       natural order, e.g. ``episode_0, episode_1, ...``);
     * ``.h5`` / ``.hdf5`` in ACT's layout: ``/action`` (one episode), or groups each holding
-      ``action``;
+      ``action``; or in robomimic's (robomimic, robosuite, LIBERO): ``data/demo_<i>/actions``;
     * a folder: a LeRobot v3 dataset (``meta/info.json``; its ``action`` column), or every
       ``.h5`` / ``.hdf5`` file in it (ACT writes ``episode_<i>.hdf5``).
     """

@@ -509,10 +509,25 @@ def read_lerobot_v3(root: str | Path, *, videos: bool = True, lazy: bool = False
 
 
 def hdf5_to_lerobot_v3(h5_path: str | Path, root: str | Path) -> Path:
-    """Convert a file written by ``beast record-demos`` (ACT layout) into a LeRobot v3 folder (every camera).
+    """Convert a file written by ``beast record-demos`` (ACT layout) or in robomimic's layout into a LeRobot v3 folder.
 
-    Frames are read from the HDF5 file as they are written: one episode's frames are never all in memory.
+    Every camera is converted. Frames are read from the HDF5 file as they are written: one
+    episode's frames are never all in memory. Robomimic-layout files (robomimic, robosuite,
+    LIBERO; :mod:`beast.data.robomimic`) need proprioception in ``obs/`` (``observation.state``).
     """
+    from beast.data.robomimic import is_robomimic, read_robomimic, robomimic_metadata
+
+    if is_robomimic(h5_path):
+        meta = robomimic_metadata(h5_path)
+        episodes = read_robomimic(h5_path, cameras=None, lazy_images=True)
+        return write_lerobot_v3(
+            root,
+            episodes,
+            fps=meta["fps"] or 20,
+            task=meta["task"] or meta["env_name"] or "unknown",
+            robot_type=meta["robot_type"],
+            action_space=meta["action_space"],
+        )
     with read_hdf5(h5_path) as f:
         task = str(f.attrs.get("instruction", f.attrs.get("task", "unknown")))
         fps = int(f.attrs.get("fps", 50))

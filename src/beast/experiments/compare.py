@@ -15,6 +15,13 @@ Protocol
   action before the chunk, as in training, and decoded from the previously *decoded* action,
   as on a robot. Smoothness is the mean squared jerk (third difference) of the decoded
   episodes over that of the ground truth.
+* Errors that matter per action space (:func:`chunk_errors`), per DoF and overall, in normalised
+  and raw units: the per-step error; for delta actions (end-effector displacements per step,
+  as teleoperation records them) the *integrated* error, that of the running sum of the decoded
+  deltas over the chunk divided by ``T`` (the drift of the position the robot reaches, which
+  smoothing jitter away hardly moves); the jerk of the decoded chunks over that of the true
+  ones; for gripper DoFs, chunks decoded with the wrong number of open/close switches and the
+  timing error of the switches they place right.
 * Speed: encode and decode time per chunk at batch 1 and 256, all in the same run.
 * Robustness: one token of each held-out encoding is replaced by a random id in the vocabulary;
   the fraction of chunks that no longer decode, and the error of those that do.
@@ -23,9 +30,10 @@ Protocol
 from __future__ import annotations
 
 import json
+import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from rich.console import Console
@@ -40,7 +48,7 @@ from beast.normalization import RangeNormalizer
 from beast.tokenizer import BeastTokenizer
 from beast.tokenizer_registry import TOKENIZERS, tokenizer_spec
 
-__all__ = ["CompareSettings", "run_compare"]
+__all__ = ["CompareSettings", "chunk_errors", "heldout_errors", "nan_to_none", "run_compare"]
 
 
 @dataclass
@@ -48,11 +56,16 @@ class CompareSettings(ConfigMixin):
     """Args:
     seq_len: steps per chunk ``T``.
     num_basis: BEAST control points per DoF to compare (one row each, with and without init_action).
+    degree: BEAST's B-spline degree.
+    integrate: also a row per ``num_basis`` of BEAST fitting the running sum of the actions
+        (``BeastConfig.integrate``); ``None``: for delta actions.
     tokenizers: the other registered tokenizers to compare (:mod:`beast.tokenizer_registry`; default
         every registered one but BEAST: ``binning``, ``fast`` and any registered since), one row each
         (and one with ``init_action`` for those that take it).
     stride: steps between consecutive sliding windows.
     gripper_dims: binary gripper DoFs (BEAST's switch encoding; the baselines treat them as any DoF).
+    action_kind: ``"absolute"`` (positions) or ``"delta"`` (displacements per step: the integrated
+        error is measured too); the command line takes it from the data's declared action space.
     fast_scale, fast_vocab_size: FAST's settings (the paper's 10 and 1024).
     test_fraction: share of the episodes held out.
     timing_repeats: interleaved rounds per timing.
@@ -61,9 +74,12 @@ class CompareSettings(ConfigMixin):
 
     seq_len: int = bounded(50, ge=2)
     num_basis: list[int] = field(default_factory=lambda: [5, 10, 15])
+    degree: int = bounded(4, ge=0)
+    integrate: bool | None = None
     tokenizers: list[str] | None = None
     stride: int = bounded(5, ge=1)
     gripper_dims: tuple[int, ...] = ()
+    action_kind: Literal["absolute", "delta"] = "absolute"
     fast_scale: float = bounded(10.0, gt=0)
     fast_vocab_size: int = bounded(1024, ge=2)
     test_fraction: float = bounded(0.2, gt=0, lt=1)
@@ -139,6 +155,95 @@ def _jerk(x: np.ndarray) -> float:
     return float(np.nanmean(np.diff(x, n=3, axis=0) ** 2))
 
 
+def _switches(states: np.ndarray) -> list[np.ndarray]:
+    """Per chunk, the steps (1..T-1) at which a boolean (B, T) signal changes."""
+    changed = states[:, 1:] != states[:, :-1]
+    return [np.flatnonzero(row) + 1 for row in changed]
+
+
+def chunk_errors(
+    true: np.ndarray,
+    decoded: np.ndarray,
+    normalizer: RangeNormalizer,
+    *,
+    kind: Literal["absolute", "delta"] = "absolute",
+    gripper_dims: tuple[int, ...] = (),
+) -> dict[str, Any]:
+    """How far decoded chunks are from the true ones, in the measures that move a robot.
+
+    Parameters
+    ----------
+    true, decoded : ndarray, shape (B, T, D)
+        Raw actions (B >= 1 chunks of T steps).
+    normalizer : RangeNormalizer
+        The per-DoF scale of the normalised errors (fitted on training actions).
+    kind : {"absolute", "delta"}
+        ``"delta"``: actions are displacements per step, and the integrated error is measured.
+    gripper_dims : tuple of int
+        Binary gripper DoFs: switch counts and timing; left out of the integrated error.
+
+    Returns
+    -------
+    dict
+        ``mse`` / ``mse_raw``: per-step mean squared error, normalised / raw units;
+        ``integrated_mse`` / ``integrated_mse_raw`` (delta only, else NaN): mean over steps
+        ``t`` of the squared running sum ``sum_{s<=t} (decoded_s - true_s) / T`` over the
+        non-gripper DoFs, i.e. the drift of the reached position in units of a chunk's mean
+        step; ``jerk_ratio``: mean squared third difference of the decoded chunks over that of the
+        true ones (1: as smooth as the data; below 1: smoother); ``gripper_switch_count_errors``:
+        share of chunks whose decoded gripper switches differently often than the true one;
+        ``gripper_switch_timing_steps``: mean absolute timing error (steps) of the switches of
+        the other chunks (NaN without switches); ``per_dof``: each of these per DoF (lists of D).
+    """
+    true = np.asarray(true, dtype=np.float64)
+    decoded = np.asarray(decoded, dtype=np.float64)
+    if true.shape != decoded.shape or true.ndim != 3 or len(true) == 0:
+        raise ValueError(f"`true` and `decoded` expected equal shapes (B>=1, T, D), got {true.shape}, {decoded.shape}")
+    T, D = true.shape[1:]
+    err = decoded - true
+    norm_err = err / normalizer.scale
+    joint = [d for d in range(D) if d not in gripper_dims]
+    per = {
+        "mse": np.mean(norm_err**2, axis=(0, 1)),
+        "mse_raw": np.mean(err**2, axis=(0, 1)),
+        "integrated_mse": np.full(D, np.nan),
+        "integrated_mse_raw": np.full(D, np.nan),
+        "jerk_ratio": np.full(D, np.nan),
+    }
+    if kind == "delta" and joint:
+        for key, e in (("integrated_mse", norm_err), ("integrated_mse_raw", err)):
+            drift = np.cumsum(e[..., joint], axis=1) / T
+            per[key][joint] = np.mean(drift**2, axis=(0, 1))
+    if T > 3:
+        true_jerk = np.mean(np.diff(true, n=3, axis=1) ** 2, axis=(0, 1))
+        dec_jerk = np.mean(np.diff(decoded, n=3, axis=1) ** 2, axis=(0, 1))
+        per["jerk_ratio"] = np.where(true_jerk > 0, dec_jerk / np.where(true_jerk > 0, true_jerk, 1), np.nan)
+    count_errors, timing = np.full(D, np.nan), np.full(D, np.nan)
+    for d in gripper_dims:
+        centre = normalizer.unnormalize(np.zeros(D))[d]
+        t_sw, d_sw = _switches(true[..., d] > centre), _switches(decoded[..., d] > centre)
+        same = [len(a) == len(b) for a, b in zip(t_sw, d_sw, strict=True)]
+        count_errors[d] = 1 - float(np.mean(same))
+        gaps = [np.abs(a - b) for a, b, ok in zip(t_sw, d_sw, same, strict=True) if ok and len(a)]
+        timing[d] = float(np.mean(np.concatenate(gaps))) if gaps else np.nan
+    per["gripper_switch_count_errors"], per["gripper_switch_timing_steps"] = count_errors, timing
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: NaN
+        out: dict[str, Any] = {
+            "mse": float(np.mean(norm_err**2)),
+            "mse_raw": float(np.mean(err**2)),
+            "integrated_mse": float(np.nanmean(per["integrated_mse"])) if kind == "delta" and joint else float("nan"),
+            "integrated_mse_raw": float(np.nanmean(per["integrated_mse_raw"]))
+            if kind == "delta" and joint
+            else float("nan"),
+            "jerk_ratio": float(np.nanmean(per["jerk_ratio"])),
+            "gripper_switch_count_errors": float(np.nanmean(count_errors)) if gripper_dims else float("nan"),
+            "gripper_switch_timing_steps": float(np.nanmean(timing)) if gripper_dims else float("nan"),
+        }
+    out["per_dof"] = {k: [float(x) for x in v] for k, v in per.items()}
+    return out
+
+
 def run_compare(
     episodes: list[np.ndarray],
     out_dir: str | Path,
@@ -147,7 +252,7 @@ def run_compare(
     data_name: str = "built-in synthetic episodes",
     console: Console | None = None,
 ) -> dict:
-    """Fit and measure every tokenizer; write ``compare.md``, ``compare.json`` and ``compare.png``."""
+    """Fit and measure every tokenizer; write compare.md, compare.json, compare.png and compare_dofs.png."""
     s = settings or CompareSettings()
     console = console or Console()
     out = Path(out_dir)
@@ -168,9 +273,13 @@ def run_compare(
 
     rows: list[_Row] = []
     with console.status("fitting tokenizers"):
+        integrate = s.action_kind == "delta" if s.integrate is None else s.integrate
         for n in s.num_basis:
-            tok = BeastTokenizer(D, T, n, gripper_dims=s.gripper_dims).fit(train)
+            tok = BeastTokenizer(D, T, n, degree=s.degree, gripper_dims=s.gripper_dims).fit(train)
             rows += [_Row(f"BEAST N={n}", tok), _Row(f"BEAST N={n} + init_action", tok, use_init=True)]
+            if integrate:
+                tok = BeastTokenizer(D, T, n, degree=s.degree, gripper_dims=s.gripper_dims, integrate=True)
+                rows.append(_Row(f"BEAST N={n} running sum", tok.fit(train)))
         options = {"gripper_dims": s.gripper_dims, "fast_scale": s.fast_scale, "fast_vocab_size": s.fast_vocab_size}
         for name in compared_tokenizers(s):
             spec = tokenizer_spec(name, "tokenizers")
@@ -187,6 +296,7 @@ def run_compare(
         lengths = row.tok.token_lengths(tokens)
         decoded, valid = row.decode(tokens, test[:, 0] if row.use_init else None)
         err = norm.normalize(decoded[valid]) - norm.normalize(test[valid])
+        errors = chunk_errors(test[valid], decoded[valid], norm, kind=s.action_kind, gripper_dims=s.gripper_dims)
         flawed, flawed_valid = row.decode(row.substitute(tokens, rng), test[:, 0] if row.use_init else None)
         flawed_err = norm.normalize(flawed[flawed_valid]) - norm.normalize(test[flawed_valid])
         jumps, jerk_ratio = [], []
@@ -205,6 +315,13 @@ def run_compare(
                 "tokens_max": int(lengths.max()),
                 "compression_vs_binning": T * D / float(lengths.mean()),
                 "mse": float(np.mean(err**2)),
+                "mse_raw": errors["mse_raw"],
+                "integrated_mse": errors["integrated_mse"],
+                "integrated_mse_raw": errors["integrated_mse_raw"],
+                "chunk_jerk_ratio": errors["jerk_ratio"],
+                "gripper_switch_count_errors": errors["gripper_switch_count_errors"],
+                "gripper_switch_timing_steps": errors["gripper_switch_timing_steps"],
+                "per_dof": errors["per_dof"],
                 "max_abs_err": float(np.abs(err).max()),
                 "decode_failures_clean": float(1 - valid.mean()),
                 "jump_mean": float(np.nanmean(jumps)) if jumps.size else float("nan"),
@@ -228,13 +345,88 @@ def run_compare(
         "chunks": {"train": len(train), "test": len(test)},
         "rows": results,
     }
-    payload = json.loads(json.dumps(payload))  # plain JSON types, as a reader of the file gets them
+    payload = json.loads(json.dumps(nan_to_none(payload)))  # plain JSON (NaN: null), as a reader of the file gets it
     write_json_atomic(out / "compare.json", payload)
     (out / "compare.md").write_text(_markdown(payload))
-    _print(console, results)
+    _print(console, results, s.action_kind)
     _plot(out / "compare.png", rows, test_eps[0], norm, T)
-    console.print(f"Wrote {out / 'compare.md'}, {out / 'compare.json'} and {out / 'compare.png'}")
+    _plot_dofs(out / "compare_dofs.png", results, s.action_kind)
+    console.print(f"Wrote {out / 'compare.md'}, {out / 'compare.json'}, {out / 'compare.png'} and compare_dofs.png")
     return payload
+
+
+def heldout_errors(
+    tokenizer: Any,
+    train: np.ndarray,
+    test: np.ndarray,
+    *,
+    kind: Literal["absolute", "delta"] = "absolute",
+    gripper_dims: tuple[int, ...] = (),
+    others: tuple[str, ...] = ("fast",),
+    max_fit_chunks: int = 20000,
+) -> list[dict[str, Any]]:
+    """A fitted tokenizer and other registered ones (fitted on ``train``) measured on held-out chunks.
+
+    What ``beast tokenizer fit`` prints beside its own figures so that a user can judge them.
+
+    Parameters
+    ----------
+    tokenizer : BeastTokenizer
+        Fitted (on any data); measured as it is.
+    train, test : ndarray, shape (B, T, D)
+        Raw chunks to fit the others on (at most ``max_fit_chunks`` of them, evenly spaced) and to
+        measure every tokenizer on.
+    kind, gripper_dims
+        As in :func:`chunk_errors` (the errors are normalised by quantiles of ``train``).
+    others : tuple of str
+        Registered tokenizers to put beside it, fitted with their defaults.
+
+    Returns
+    -------
+    list of dict
+        One per tokenizer: ``name``, ``tokens_mean``, ``decode_failures`` (share of held-out
+        chunks that do not decode) and the overall numbers of :func:`chunk_errors`.
+    """
+    T, D = train.shape[1:]
+    norm = RangeNormalizer.fit(train.reshape(-1, D), 0.01, 0.99)
+    fit_on = train[np.linspace(0, len(train) - 1, min(len(train), max_fit_chunks)).astype(int)]
+    label = f"BEAST N={tokenizer.num_basis}" + (" running sum" if tokenizer.config.integrate else "")
+    rows: list[tuple[str, Any, bool]] = [(label, tokenizer, False)]
+    options = {"gripper_dims": gripper_dims, "fast_scale": 10.0, "fast_vocab_size": 1024}
+    for name in others:
+        spec = tokenizer_spec(name, "others")
+        rows.append((spec.display, spec.build(D, T, options).fit(fit_on), spec.variable_length))
+    out = []
+    for name, tok, variable in rows:
+        tokens = tok.encode(test)
+        if variable:
+            decoded, valid = tok.decode(tokens, on_error="mask")
+        else:
+            decoded, valid = tok.decode(tokens), np.ones(len(test), dtype=bool)
+        if valid.any():
+            errors = chunk_errors(test[valid], decoded[valid], norm, kind=kind, gripper_dims=gripper_dims)
+        else:  # nothing decoded: no error to measure
+            errors = dict.fromkeys(("mse", "mse_raw", "integrated_mse", "integrated_mse_raw", "jerk_ratio"), np.nan)
+        out.append(
+            {
+                "name": name,
+                "tokens_mean": float(tok.token_lengths(tokens).mean()),
+                "decode_failures": float(1 - valid.mean()),
+                **{k: v for k, v in errors.items() if k != "per_dof"},
+            }
+        )
+    return out
+
+
+def nan_to_none(value: Any) -> Any:
+    """``value`` with every NaN float replaced by ``None`` (JSON has no NaN: a measure that does not apply)."""
+    if isinstance(value, float) and np.isnan(value):
+        return None
+    if isinstance(value, dict):
+        return {k: nan_to_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [nan_to_none(v) for v in value]
+    return value
 
 
 def _time_rows(rows: list[_Row], one: np.ndarray, many: np.ndarray, repeats: int) -> dict[str, dict[str, float]]:
@@ -261,9 +453,12 @@ COLUMNS = [
     ("tokens mean [min, max]", None, None),
     ("compression vs Binning+AC", "compression_vs_binning", "{:.1f}x"),
     ("MSE", "mse", "{:.2e}"),
+    ("integrated MSE", "integrated_mse", "{:.2e}"),
+    ("raw MSE", "mse_raw", "{:.2e}"),
     ("max abs err", "max_abs_err", "{:.3f}"),
     ("jump mean / max", None, None),
     ("jerk / true jerk", "jerk_ratio", "{:.2f}"),
+    ("gripper switches wrong / timing (steps)", None, None),
     ("enc us/chunk b1 / b256", None, None),
     ("dec us/chunk b1 / b256", None, None),
     ("fail after 1 substitution", "substitution_failures", "{:.1%}"),
@@ -271,30 +466,42 @@ COLUMNS = [
 ]
 
 
+def _number(fmt: str, value: float) -> str:
+    return "-" if value is None or (isinstance(value, float) and np.isnan(value)) else fmt.format(value)
+
+
 def _cells(res: dict) -> list[str]:
     cells = []
-    for _, key, fmt in COLUMNS:
+    for name, key, fmt in COLUMNS:
         if key is not None:
-            cells.append(fmt.format(res[key]))
-        elif _ == "tokens mean [min, max]":
+            cells.append(_number(fmt, res[key]) if fmt != "{}" else res[key])
+        elif name == "tokens mean [min, max]":
             cells.append(f"{res['tokens_mean']:.1f} [{res['tokens_min']}, {res['tokens_max']}]")
-        elif _ == "jump mean / max":
+        elif name == "jump mean / max":
             cells.append(f"{res['jump_mean']:.4f} / {res['jump_max']:.3f}")
-        elif _.startswith("enc"):
+        elif name.startswith("gripper"):
+            wrong, timing = res["gripper_switch_count_errors"], res["gripper_switch_timing_steps"]
+            cells.append("-" if wrong is None or np.isnan(wrong) else f"{wrong:.1%} / {_number('{:.2f}', timing)}")
+        elif name.startswith("enc"):
             cells.append(f"{res['encode_us_b1']:.1f} / {res['encode_us_b256']:.2f}")
         else:
             cells.append(f"{res['decode_us_b1']:.1f} / {res['decode_us_b256']:.2f}")
     return cells
 
 
+PER_DOF = (("MSE", "mse"), ("integrated MSE", "integrated_mse"), ("raw MSE", "mse_raw"))
+
+
 def _markdown(payload: dict) -> str:
     s = payload["settings"]
+    kind = s["action_kind"]
     lines = [
         "# Tokenizer comparison",
         "",
         f"Data: {payload['data']}; {payload['episodes']['train']} training / {payload['episodes']['test']} held-out "
         f"episodes; {payload['chunks']['train']} / {payload['chunks']['test']} chunks of {s['seq_len']} steps "
-        f"(stride {s['stride']}). Errors in normalised units (1st/99th training percentiles map to -1 and +1). "
+        f"(stride {s['stride']}); {kind} actions, gripper DoFs {list(s['gripper_dims']) or 'none'}. Errors in "
+        "normalised units (1st/99th training percentiles map to -1 and +1) unless raw. "
         f"FAST: scale {s['fast_scale']:g}, BPE vocabulary {s['fast_vocab_size']}.",
         "",
         "| " + " | ".join(c[0] for c in COLUMNS) + " |",
@@ -303,25 +510,64 @@ def _markdown(payload: dict) -> str:
     lines += ["| " + " | ".join(_cells(r)) + " |" for r in payload["rows"]]
     lines += [
         "",
-        "Jump: error of the decoded step across a chunk boundary when an episode is decoded chunk by chunk. "
+        "MSE: per step. Integrated MSE (delta actions only): of the running sum of the decoded deltas over the "
+        "chunk divided by T, the drift of the reached position (gripper DoFs left out). Raw MSE: in the data's "
+        "units. Jump: error of the decoded step across a chunk boundary when an episode is decoded chunk by "
+        "chunk; jerk: mean squared third difference of those decoded episodes over the true ones'. Gripper: "
+        "share of chunks decoded with a wrong number of switches, and the timing error of the others' switches. "
         "Substitution: one token of each held-out encoding replaced by a random id; a failure is a chunk "
         "that no longer decodes (FAST: wrong number of coefficients). BEAST and binning decode every sequence.",
         "",
+        "## Per DoF",
+        "",
     ]
+    D = len(payload["rows"][0]["per_dof"]["mse"])
+    for title, key in PER_DOF:
+        if key.startswith("integrated") and kind != "delta":
+            continue
+        lines += [f"{title}:", "", "| tokenizer | " + " | ".join(f"DoF {d}" for d in range(D)) + " |"]
+        lines += ["|" + "---|" * (D + 1)]
+        for r in payload["rows"]:
+            lines.append(f"| {r['name']} | " + " | ".join(_number("{:.2e}", v) for v in r["per_dof"][key]) + " |")
+        lines.append("")
     return "\n".join(lines)
 
 
-CONSOLE_COLUMNS = (0, 1, 3, 5, 7, 9)  # the rest is in compare.md
+CONSOLE_COLUMNS = (0, 1, 3, 4, 8, 9, 12)  # the rest is in compare.md
 
 
-def _print(console: Console, results: list[dict]) -> None:
+def _print(console: Console, results: list[dict], kind: str) -> None:
     table = Table(title="Tokenizer comparison (held-out data, normalised units; all columns in compare.md)")
-    for i in CONSOLE_COLUMNS:
+    shown = [i for i in CONSOLE_COLUMNS if kind == "delta" or COLUMNS[i][1] != "integrated_mse"]
+    for i in shown:
         table.add_column(COLUMNS[i][0], justify="right")
     for res in results:
         cells = _cells(res)
-        table.add_row(*(cells[i] for i in CONSOLE_COLUMNS))
+        table.add_row(*(cells[i] for i in shown))
     console.print(table)
+
+
+def _plot_dofs(path: Path, results: list[dict], kind: str) -> None:
+    """Per-DoF per-step (and integrated) MSE of every row, log scale."""
+    plt = pyplot("the per-DoF plot")
+    keys = [k for k in PER_DOF if kind == "delta" or not k[1].startswith("integrated")][:2]
+    fig, axes = plt.subplots(len(keys), 1, figsize=(10, 3.2 * len(keys)), squeeze=False, constrained_layout=True)
+    rows = [r for r in results if "init_action" not in r["name"]]
+    D = len(rows[0]["per_dof"]["mse"])
+    width = 0.8 / len(rows)
+    for ax, (title, key) in zip(axes[:, 0], keys, strict=True):
+        for i, r in enumerate(rows):
+            values = np.array([np.nan if v is None else v for v in r["per_dof"][key]], dtype=float)
+            ax.bar(np.arange(D) + (i - (len(rows) - 1) / 2) * width, np.nan_to_num(values), width,
+                   label=f"{r['name']} ({r['tokens_mean']:.0f} tokens)")  # fmt: skip
+        ax.set_yscale("log")
+        ax.set_xticks(np.arange(D))
+        ax.set_xlabel("DoF")
+        ax.set_ylabel(title + " (normalised)")
+        ax.legend(fontsize=7, ncol=2)
+    fig.suptitle("Held-out error per DoF")
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
 
 
 def _plot(path: Path, rows: list[_Row], episode: np.ndarray, norm: RangeNormalizer, T: int) -> None:
