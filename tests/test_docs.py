@@ -16,8 +16,14 @@ BLOCKS = [
 
 @pytest.mark.parametrize(("page", "index", "code"), BLOCKS, ids=[f"{p.relative_to(ROOT)}:{i}" for p, i, _ in BLOCKS])
 def test_example_runs(page, index, code, tmp_path, monkeypatch):
+    from beast.tokenizer_registry import TOKENIZERS
+
     monkeypatch.chdir(tmp_path)  # examples that write files write them here
-    exec(compile(code, f"{page}:block{index}", "exec"), {})
+    registered = dict(TOKENIZERS._entries) if len(TOKENIZERS) else {}
+    try:
+        exec(compile(code, f"{page}:block{index}", "exec"), {})
+    finally:  # an example that registers a tokenizer leaves the registry as it found it
+        TOKENIZERS._entries = registered
 
 
 def test_docs_have_examples():

@@ -41,6 +41,7 @@ def compare(
     seq_len: Annotated[int, typer.Option(help="Steps per chunk T.")] = 50,
     num_basis: Annotated[list[int] | None, typer.Option(help="BEAST control points per DoF (repeatable).")] = None,
     degree: Annotated[int, typer.Option(help="BEAST's B-spline degree.")] = 4,
+    bounds_margin: Annotated[float, typer.Option(help="BEAST's control-point range margin (BeastConfig).")] = 0.1,
     integrate: Annotated[
         bool | None,
         typer.Option(
@@ -97,6 +98,7 @@ def compare(
         seq_len=seq_len,
         num_basis=num_basis or [5, 10, 15],
         degree=degree,
+        bounds_margin=bounds_margin,
         integrate=integrate,
         tokenizers=tokenizers,
         stride=stride,
@@ -222,6 +224,9 @@ def tokenizer_fit(
     integrate: Annotated[
         bool, typer.Option(help="Fit the running sum of the actions, for delta actions (BeastConfig.integrate).")
     ] = False,
+    bounds_margin: Annotated[
+        float, typer.Option(help="Widen each control point's fitted range by this fraction a side (BeastConfig).")
+    ] = 0.1,
     compare: Annotated[
         bool, typer.Option(help="Measure it and FAST on held-out episodes (the last 20%) side by side.")
     ] = True,
@@ -265,11 +270,14 @@ def tokenizer_fit(
         n = int(num_basis)
     else:
         raise ValueError(f"`--num-basis` expected an int or 'auto', got {num_basis!r}")
-    tok = beast.BeastTokenizer(D, T, n, degree=degree, gripper_dims=grip, integrate=integrate).fit(chunks)
+    tok = beast.BeastTokenizer(
+        D, T, n, degree=degree, gripper_dims=grip, integrate=integrate, bounds_margin=bounds_margin
+    ).fit(chunks)
     decoded = tok.decode(tok.encode(chunks))
     mse = float(np.mean((tok.normalizer.normalize(decoded) - tok.normalizer.normalize(chunks)) ** 2))
     report = {"data": str(data), "chunks": len(chunks), "mse": mse, "seq_len": T, "action_dim": D, "num_basis": n,
-              "degree": degree, "integrate": integrate, "gripper_dims": list(tok.gripper_dims),
+              "degree": degree, "integrate": integrate, "bounds_margin": bounds_margin,
+              "gripper_dims": list(tok.gripper_dims),
               "action_kind": kind}  # fmt: skip
     if compare:
         report["heldout"] = _heldout_report(tok, by_episode, kind, grip)

@@ -57,6 +57,7 @@ class CompareSettings(ConfigMixin):
     seq_len: steps per chunk ``T``.
     num_basis: BEAST control points per DoF to compare (one row each, with and without init_action).
     degree: BEAST's B-spline degree.
+    bounds_margin: BEAST's control-point range margin (:class:`~beast.BeastConfig`).
     integrate: also a row per ``num_basis`` of BEAST fitting the running sum of the actions
         (``BeastConfig.integrate``); ``None``: for delta actions.
     tokenizers: the other registered tokenizers to compare (:mod:`beast.tokenizer_registry`; default
@@ -75,6 +76,7 @@ class CompareSettings(ConfigMixin):
     seq_len: int = bounded(50, ge=2)
     num_basis: list[int] = field(default_factory=lambda: [5, 10, 15])
     degree: int = bounded(4, ge=0)
+    bounds_margin: float = bounded(0.1, ge=0)
     integrate: bool | None = None
     tokenizers: list[str] | None = None
     stride: int = bounded(5, ge=1)
@@ -275,10 +277,11 @@ def run_compare(
     with console.status("fitting tokenizers"):
         integrate = s.action_kind == "delta" if s.integrate is None else s.integrate
         for n in s.num_basis:
-            tok = BeastTokenizer(D, T, n, degree=s.degree, gripper_dims=s.gripper_dims).fit(train)
+            kw = {"degree": s.degree, "gripper_dims": s.gripper_dims, "bounds_margin": s.bounds_margin}
+            tok = BeastTokenizer(D, T, n, **kw).fit(train)
             rows += [_Row(f"BEAST N={n}", tok), _Row(f"BEAST N={n} + init_action", tok, use_init=True)]
             if integrate:
-                tok = BeastTokenizer(D, T, n, degree=s.degree, gripper_dims=s.gripper_dims, integrate=True)
+                tok = BeastTokenizer(D, T, n, integrate=True, **kw)
                 rows.append(_Row(f"BEAST N={n} running sum", tok.fit(train)))
         options = {"gripper_dims": s.gripper_dims, "fast_scale": s.fast_scale, "fast_vocab_size": s.fast_vocab_size}
         for name in compared_tokenizers(s):
@@ -364,6 +367,7 @@ def heldout_errors(
     gripper_dims: tuple[int, ...] = (),
     others: tuple[str, ...] = ("fast",),
     max_fit_chunks: int = 20000,
+    seed: int = 0,
 ) -> list[dict[str, Any]]:
     """A fitted tokenizer and other registered ones (fitted on ``train``) measured on held-out chunks.
 
@@ -371,7 +375,7 @@ def heldout_errors(
 
     Parameters
     ----------
-    tokenizer : BeastTokenizer
+    tokenizer : BeastTokenizer or any fixed-length registered tokenizer
         Fitted (on any data); measured as it is.
     train, test : ndarray, shape (B, T, D)
         Raw chunks to fit the others on (at most ``max_fit_chunks`` of them, evenly spaced) and to
@@ -379,39 +383,46 @@ def heldout_errors(
     kind, gripper_dims
         As in :func:`chunk_errors` (the errors are normalised by quantiles of ``train``).
     others : tuple of str
-        Registered tokenizers to put beside it, fitted with their defaults.
+        Registered tokenizers to put beside it, fitted with their defaults (FAST: scale 10,
+        1024 BPE tokens).
+    seed : int
+        Seed of the token substitutions.
 
     Returns
     -------
     list of dict
         One per tokenizer: ``name``, ``tokens_mean``, ``decode_failures`` (share of held-out
-        chunks that do not decode) and the overall numbers of :func:`chunk_errors`.
+        chunks that do not decode), ``substitution_failures`` (share that no longer decode
+        after one token is replaced by a random id) and the overall numbers of
+        :func:`chunk_errors`.
     """
     T, D = train.shape[1:]
     norm = RangeNormalizer.fit(train.reshape(-1, D), 0.01, 0.99)
     fit_on = train[np.linspace(0, len(train) - 1, min(len(train), max_fit_chunks)).astype(int)]
-    label = f"BEAST N={tokenizer.num_basis}" + (" running sum" if tokenizer.config.integrate else "")
-    rows: list[tuple[str, Any, bool]] = [(label, tokenizer, False)]
+    name = getattr(tokenizer, "num_basis", None)
+    label = "BEAST" if name is None else f"BEAST N={name}"
+    label += " running sum" if getattr(getattr(tokenizer, "config", None), "integrate", False) else ""
+    rows = [_Row(label, tokenizer)]
     options = {"gripper_dims": gripper_dims, "fast_scale": 10.0, "fast_vocab_size": 1024}
-    for name in others:
-        spec = tokenizer_spec(name, "others")
-        rows.append((spec.display, spec.build(D, T, options).fit(fit_on), spec.variable_length))
+    for other in others:
+        spec = tokenizer_spec(other, "others")
+        rows.append(_Row(spec.display, spec.build(D, T, options).fit(fit_on), variable_length=spec.variable_length))
+    rng = np.random.default_rng(seed)
     out = []
-    for name, tok, variable in rows:
-        tokens = tok.encode(test)
-        if variable:
-            decoded, valid = tok.decode(tokens, on_error="mask")
-        else:
-            decoded, valid = tok.decode(tokens), np.ones(len(test), dtype=bool)
+    for row in rows:
+        tokens = row.encode(test)
+        decoded, valid = row.decode(tokens)
         if valid.any():
             errors = chunk_errors(test[valid], decoded[valid], norm, kind=kind, gripper_dims=gripper_dims)
         else:  # nothing decoded: no error to measure
             errors = dict.fromkeys(("mse", "mse_raw", "integrated_mse", "integrated_mse_raw", "jerk_ratio"), np.nan)
+        _, still = row.decode(row.substitute(tokens, rng))
         out.append(
             {
-                "name": name,
-                "tokens_mean": float(tok.token_lengths(tokens).mean()),
+                "name": row.name,
+                "tokens_mean": float(row.tok.token_lengths(tokens).mean()),
                 "decode_failures": float(1 - valid.mean()),
+                "substitution_failures": float(1 - still.mean()),
                 **{k: v for k, v in errors.items() if k != "per_dof"},
             }
         )
