@@ -230,3 +230,17 @@ def test_cli_compare_and_fit_on_a_robomimic_file(teleop_files, tmp_path, capsys)
     assert BeastTokenizer.from_pretrained(fit).config.integrate
     assert main(["compare", "--data", str(data), "--action-kind", "sideways", "--out", str(tmp_path / "x")]) == 2
     assert "`--action-kind` expected 'absolute' or 'delta'" in capsys.readouterr().err
+
+
+def test_a_dof_that_is_almost_always_zero_is_not_blown_up():
+    """Keystroke DoFs: zero at the 1st and 99th percentiles, a rare press of 3.75 (robosuite's Lift data)."""
+    rng = np.random.default_rng(5)
+    x = np.zeros((400, 20, 2))
+    x[..., 0] = rng.normal(size=(400, 20)) * 0.1
+    pressed = rng.random(400) < 0.005
+    x[pressed, 5:12, 1] = 3.75
+    tok = BeastTokenizer(2, 20, 10).fit(x)
+    assert np.isfinite(tok.normalizer.scale).all() and tok.normalizer.scale[1] == 1.0  # zero range: scale 1
+    decoded = tok.decode(tok.encode(x))
+    assert np.abs(decoded[~pressed, :, 1]).max() < 0.1  # the zeros stay near zero
+    assert decoded[pressed, 5:12, 1].mean() > 3  # and a press comes back (a spline rounds its edges)
