@@ -56,11 +56,14 @@ def export(tmp_path_factory) -> Path:
     return _export(tmp_path_factory.mktemp("export") / "ds")
 
 
-def _train(tmp: Path, data: Path, policy: str, *extra: str) -> Path:
+CHUNK = ("--policy.chunk_size=10", "--policy.n_action_steps=10")
+
+
+def _train(tmp: Path, data: Path, policy: str, *extra: str, chunk: tuple[str, ...] = CHUNK) -> Path:
     out = tmp / f"out_{policy}"
     cmd = [str(BIN / "lerobot-train"), "--dataset.repo_id=local/test", f"--dataset.root={data}",
-           f"--policy.type={policy}", "--policy.device=cpu", "--policy.push_to_hub=false", "--policy.chunk_size=10",
-           "--policy.n_action_steps=10", "--steps=2", "--batch_size=2", "--num_workers=0", "--save_freq=2",
+           f"--policy.type={policy}", "--policy.device=cpu", "--policy.push_to_hub=false", *chunk,
+           "--steps=2", "--batch_size=2", "--num_workers=0", "--save_freq=2",
            "--log_freq=1", f"--{TRACKER}.enable=false", f"--output_dir={out}", *extra]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -193,7 +196,7 @@ def test_beast_eval_runs_a_lerobot_checkpoint(tmp_path):
     assert result["episodes"] == 1 and len(result["per_episode"]) == 1 and result["per_episode"][0]["steps"] == 400
     bad = subprocess.run([*cmd[:-1], str(tmp_path / "eval2"), "--temporal-ensemble", "0.01"], capture_output=True,
                          text=True, env=ENV, timeout=600)  # fmt: skip
-    assert bad.returncode == 2 and "not supported for LeRobot checkpoints" in bad.stderr
+    assert bad.returncode == 2 and "not supported for the plugin's checkpoints" in bad.stderr
     assert spec["factory"] == "lerobot"  # a registered name (the plugin's entry point), never an import path
     # A processor step that names a class to import, or a config asking for remote code: refused, nothing imported
     evil = tmp_path / "evil"
@@ -207,6 +210,62 @@ def test_beast_eval_runs_a_lerobot_checkpoint(tmp_path):
                           capture_output=True, text=True, env=env, timeout=600)  # fmt: skip
     assert proc.returncode == 2 and "registry_name" in proc.stderr, proc.stderr[-2000:]
     assert not (tmp_path / "PWNED").exists() and not (tmp_path / "eval3").exists()
+
+
+TINY_ACT = ["--policy.dim_model=32", "--policy.n_heads=2", "--policy.dim_feedforward=64", "--policy.n_encoder_layers=1",
+            "--policy.n_decoder_layers=1", "--policy.n_vae_encoder_layers=1"]  # fmt: skip
+TINY_DIFFUSION = ["--policy.down_dims=[16,32]", "--policy.diffusion_step_embed_dim=16", "--policy.n_groups=4",
+                  "--policy.num_train_timesteps=4"]  # fmt: skip
+HAS_DIFFUSERS = __import__("importlib").util.find_spec("diffusers") is not None
+
+
+def _state_export(root: Path, *, episodes: int = 2, steps: int = 30, env_dim: int = 14) -> Path:
+    """ALOHA Insertion's state layout: 14 joint positions, 14 object values (peg and socket poses), no camera."""
+    rng = np.random.default_rng(3)
+    eps = []
+    for e in range(episodes):
+        action = smooth_chunks(1, steps, 14, seed=e)[0] * 0.5
+        eps.append({"action": action, "qpos": action + 0.01, "env_state": rng.normal(size=(steps, env_dim)),
+                    "task": "insert the peg"})  # fmt: skip
+    return write_lerobot_v3(root, eps, fps=50, task="insert the peg", action_space=ALOHA_LIKE)
+
+
+@pytest.mark.skipif(
+    __import__("importlib").util.find_spec("gym_aloha") is None, reason="gym-aloha is not installed here"
+)
+@pytest.mark.parametrize(
+    ("policy_type", "sizes", "chunk"),
+    [
+        ("act", TINY_ACT, CHUNK),
+        pytest.param(
+            "diffusion",
+            TINY_DIFFUSION,
+            ("--policy.horizon=8", "--policy.n_action_steps=4"),
+            marks=pytest.mark.skipif(not HAS_DIFFUSERS, reason="LeRobot's Diffusion Policy needs diffusers"),
+        ),
+    ],
+)
+def test_beast_eval_runs_lerobots_own_policies(tmp_path, policy_type, sizes, chunk):
+    """LeRobot's ACT and Diffusion Policy as lerobot-train writes them (no policy.json) in beast's harness."""
+    data = _state_export(tmp_path / "insertion")
+    ckpt = _train(tmp_path, data, policy_type, *sizes, chunk=chunk)
+    assert not (ckpt / "policy.json").exists()
+    base = [str(BIN / "beast"), "eval", "--checkpoint", str(ckpt), "--task", "aloha/insertion", "--episodes", "1"]
+    runs = {"own": []}
+    if policy_type == "act":
+        runs |= {"every5": ["--steps-per-replan", "5"], "ensemble": ["--temporal-ensemble", "0.01"]}
+    for name, extra in runs.items():
+        proc = subprocess.run([*base, *extra, "--out", str(tmp_path / name)], capture_output=True, text=True,
+                              env=ENV, timeout=900)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        result = json.loads((tmp_path / name / "eval.json").read_text())
+        assert result["episodes"] == 1 and result["per_episode"][0]["steps"] == 400
+    for extra, message in ((["--steps-per-replan", "50"], "`--steps-per-replan` expected 1.."),
+                           (["--inference-delay", "2"], "not supported for LeRobot checkpoints")):  # fmt: skip
+        bad = subprocess.run([*base, *extra, "--out", str(tmp_path / "bad")], capture_output=True, text=True,
+                             env=ENV, timeout=600)  # fmt: skip
+        assert bad.returncode == 2 and message in bad.stderr, bad.stderr[-2000:]
+        assert not (tmp_path / "bad").exists()
 
 
 def test_training_batches_start_an_episode_at_the_robot_pose(export):

@@ -14,6 +14,12 @@ software, never by a file:
   plugin declares ``lerobot``); an entry point is imported only when a folder names it;
 * :func:`register_policy_factory` in the Python code that evaluates (a user's own).
 
+A LeRobot ``pretrained_model`` folder that ``lerobot-train`` wrote (LeRobot's own ``act``,
+``diffusion``, ... : a ``config.json`` with a policy ``type`` and its ``input_features``, and no
+``policy.json``) is read as naming the ``lerobot`` factory, which the LeRobot plugin installs;
+what it observes comes from its input features. Its ``type`` then picks one of the policy classes
+LeRobot itself registers, never a module.
+
 Anything else (``"os:system"``, ``"subprocess:run"``, any ``module:callable``) is refused
 before anything is imported, with the list of the factories there are. ``kwargs`` must be
 arguments the factory declares, JSON values only, and never ``checkpoint_dir`` (the folder
@@ -158,6 +164,9 @@ def read_policy_file(checkpoint: str | Path) -> PolicyFile:
         raise ValueError(f"`checkpoint` expected a folder with a {POLICY_FILE}, got {folder} (no folder)")
     path = folder / POLICY_FILE
     if not path.is_file():
+        lerobot = _lerobot_folder(folder)
+        if lerobot is not None:
+            return lerobot
         raise ValueError(f"`checkpoint` {folder} expected a {POLICY_FILE} naming a policy factory (not found)")
     spec = read_json_file(path, "a policy description (JSON object)")
     name = spec.get("factory")
@@ -175,6 +184,39 @@ def read_policy_file(checkpoint: str | Path) -> PolicyFile:
     if "checkpoint_dir" in kwargs:
         raise ValueError(f"{path}: `kwargs` may not set checkpoint_dir (the folder itself is always passed)")
     return PolicyFile(name, dict(kwargs), _observations(spec.get("observations"), path))
+
+
+def _lerobot_folder(folder: Path) -> PolicyFile | None:
+    """A LeRobot ``pretrained_model`` folder (no ``policy.json``) as the ``lerobot`` factory's; else ``None``."""
+    from beast.policies.run_folder import read_json_file
+
+    config_path = folder / "config.json"
+    if not config_path.is_file():
+        return None
+    try:
+        config = read_json_file(config_path, "a LeRobot policy config (JSON object)")
+    except ValueError:
+        return None
+    features = config.get("input_features")
+    if not (isinstance(config.get("type"), str) and isinstance(features, dict)):
+        return None  # a beast train folder, or something else: the caller says what is missing
+    if "lerobot" not in policy_factory_names():
+        raise ValueError(f"`checkpoint` {folder} is a LeRobot {config['type']!r} checkpoint: evaluating it needs the "
+                         "LeRobot plugin in this environment (pip install -e plugins/lerobot)")  # fmt: skip
+    cameras, sizes = [], set()
+    for key, spec in features.items():
+        if isinstance(spec, dict) and spec.get("type") == "VISUAL":
+            if not key.startswith("observation.images."):
+                raise ValueError(f"{config_path}: the camera feature {key!r} expected a name observation.images.<cam>")
+            shape = spec.get("shape")
+            if not (isinstance(shape, list) and len(shape) == 3 and all(isinstance(v, int) for v in shape)):
+                raise ValueError(f"{config_path}: `input_features.{key}.shape` expected [3, H, W], got {shape!r:.60}")
+            cameras.append(key.removeprefix("observation.images."))
+            sizes.add((shape[1], shape[2]))
+    if len(sizes) > 1:
+        raise ValueError(f"{config_path}: cameras of different sizes {sorted(sizes)} are not supported by beast eval")
+    observations = {"obs": "pixels", "cameras": tuple(cameras), "image_size": sizes.pop()} if cameras else {}
+    return PolicyFile("lerobot", {}, observations)
 
 
 def load_policy(checkpoint: str | Path, **overrides: Any) -> Any:
@@ -223,8 +265,8 @@ def checkpoint_observations(checkpoint: str | Path) -> dict[str, Any]:
     from beast.policies.run_folder import CONFIG_FILE, read_json_file, read_run_config
 
     folder = Path(checkpoint)
-    if "observations" in read_json_file(folder / POLICY_FILE):
-        return dict(read_policy_file(folder).observations)
+    if not (folder / POLICY_FILE).is_file() or "observations" in read_json_file(folder / POLICY_FILE):
+        return dict(read_policy_file(folder).observations)  # a LeRobot folder, or a declared policy.json
     if not (folder / CONFIG_FILE).is_file():
         return {}  # not a beast train folder: the policy.json factory decides, state observations
     cfg = read_run_config(folder)["policy"]
