@@ -18,7 +18,8 @@ LEROBOT_PINS := "lerobot==0.4.4" "gym-aloha>=0.1.2,<0.2" "transformers>=4.50,<4.
 else
 LEROBOT_VENV := .venv-lerobot-$(LEROBOT)
 LEROBOT_PYTHON := $(PYTHON312)
-LEROBOT_PINS := "lerobot[training,transformers-dep,remote]==$(LEROBOT)" gym-aloha pillow
+# diffusers-dep: LeRobot's Diffusion Policy (0.4.4 installs diffusers itself)
+LEROBOT_PINS := "lerobot[training,transformers-dep,remote,diffusers-dep]==$(LEROBOT)" gym-aloha pillow
 endif
 # LIBERO for the plugin's LIBERO tests (beast eval of a LeRobot checkpoint, LeRobot's own --env.type=libero offline);
 # robosuite 1.4 runs on mujoco 3.3.0 (as in [sim]), not on the 3.8 that gym-aloha's dm-control would pull
@@ -49,7 +50,7 @@ test: $(VENV)/.dev
 # build, about 4 minutes and 8.6 GB; 0.7.1: torch 2.14.1, about 6 minutes and 6.2 GB; LIBERO 2.1 GB more); video decoding
 # needs FFmpeg's shared libraries. Not part of `make test` (CI): run it before every change to the
 # LeRobot code (docs/lerobot.md).
-$(LEROBOT_VENV)/.ok: pyproject.toml plugins/lerobot/pyproject.toml
+$(LEROBOT_VENV)/.ok: pyproject.toml plugins/lerobot/pyproject.toml Makefile
 	@ldconfig -p | grep -q libavcodec || { echo "test-lerobot needs FFmpeg's shared libraries: apt-get install ffmpeg"; exit 1; }
 	@"$(LEROBOT_PYTHON)" -c "import sys; sys.exit(sys.version_info < ((3, 10) if '$(LEROBOT)' < '0.6' else (3, 12)))" 2>/dev/null || \
 	  { echo "LeRobot $(LEROBOT) needs Python >= 3.12 (0.4.4: >= 3.10): set PYTHON312=/path/to/python3.12 ($(LEROBOT_PYTHON) will not do)"; exit 1; }

@@ -1,0 +1,85 @@
+"""Summarise `lerobot_baselines.sh`: success per policy, task, execution and training seed, pooled 95 % intervals.
+
+.venv/bin/python benchmarks/lerobot_baselines_table.py outputs/lerobot_baselines
+
+Prints one Markdown table (a row per policy, task and execution mode: each seed's success, the pooled
+rate over the seeds with its Wilson interval, mean policy latency per call and training minutes) and
+writes ``results.json`` beside the runs. Runs still training or evaluating are listed as missing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+from pathlib import Path
+
+from beast._io import write_json_atomic
+from beast.envs.episode import wilson_interval
+
+NAMES = {"act": "LeRobot ACT", "act-lr1e-4": "LeRobot ACT, lr 1e-4", "diffusion": "LeRobot Diffusion Policy"}
+MODES = {"whole": "whole chunks", "every50": "replan every 50"}
+
+
+def training_minutes(log: Path) -> float | None:
+    """Minutes of training from lerobot-train's log (its ``updt_s`` and ``data_s`` per logged step)."""
+    if not log.is_file():
+        return None
+    found = re.findall(r"step:(\S+) .*?updt_s:([0-9.]+) data_s:([0-9.]+)", log.read_text())
+    if not found:
+        return None
+    steps = [_count(s) for s, _, _ in found]
+    per_step = [float(u) + float(d) for _, u, d in found]
+    total, previous = 0.0, 0
+    for step, seconds in zip(steps, per_step, strict=True):
+        total += (step - previous) * seconds
+        previous = step
+    return total / 60
+
+
+def _count(text: str) -> int:
+    scale = {"K": 1_000, "M": 1_000_000}
+    return int(float(text[:-1]) * scale[text[-1]]) if text[-1] in scale else int(text)
+
+
+def main(root: Path) -> None:
+    rows = []
+    for policy in NAMES:
+        for task in ("transfer_cube", "insertion"):
+            for mode in MODES:
+                runs = sorted(root.glob(f"{policy}_{task}_seed*"))
+                evals = {}
+                for run in runs:
+                    path = run / f"eval_{mode}" / "eval.json"
+                    if path.is_file():
+                        evals[run.name.rsplit("seed", 1)[1]] = json.loads(path.read_text())
+                if not evals:
+                    continue
+                wins = sum(round(e["success_rate"] * e["episodes"]) for e in evals.values())
+                trials = sum(e["episodes"] for e in evals.values())
+                low, high = wilson_interval(wins, trials)
+                minutes = [training_minutes(root / "logs" / f"{policy}_{task}_seed{s}.train.log") for s in evals]
+                rows.append({
+                    "policy": NAMES[policy], "task": task, "mode": MODES[mode],
+                    "per_seed": {s: e["success_rate"] for s, e in evals.items()},
+                    "pooled": wins / trials, "ci95": [low, high], "episodes": trials,
+                    "latency_ms": sum(e["policy_latency_ms"] for e in evals.values()) / len(evals),
+                    "train_minutes": [m for m in minutes if m is not None],
+                })  # fmt: skip
+    print("| policy | task | execution | success per training seed | pooled | 95 % CI | latency (ms) | train (min) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        seeds = ", ".join(f"seed {s}: {v:.0%}" for s, v in sorted(r["per_seed"].items()))
+        train = ", ".join(f"{m:.0f}" for m in r["train_minutes"]) or "-"
+        print(f"| {r['policy']} | {r['task']} | {r['mode']} | {seeds} | **{r['pooled']:.0%}** | "
+              f"{r['ci95'][0]:.0%}–{r['ci95'][1]:.0%} | {r['latency_ms']:.1f} | {train} |")  # fmt: skip
+    missing = [p.name for p in sorted(root.glob("*_seed*")) if not any(p.glob("eval_*/eval.json"))]
+    if missing:
+        print(f"\nnot evaluated yet: {', '.join(missing)}")
+    write_json_atomic(root / "results.json", {"rows": rows, "missing": missing})
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("root", type=Path)
+    main(parser.parse_args().root)
