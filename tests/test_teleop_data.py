@@ -244,3 +244,17 @@ def test_a_dof_that_is_almost_always_zero_is_not_blown_up():
     decoded = tok.decode(tok.encode(x))
     assert np.abs(decoded[~pressed, :, 1]).max() < 0.1  # the zeros stay near zero
     assert decoded[pressed, 5:12, 1].mean() > 3  # and a press comes back (a spline rounds its edges)
+
+
+def test_suggest_num_basis_by_the_integrated_error_asks_for_fewer_points_on_jittery_deltas():
+    from beast import suggest_num_basis
+    from beast.data import sliding_chunks
+
+    rng = np.random.default_rng(6)
+    chunks = sliding_chunks([teleop_actions(rng, 300)[:, :6] for _ in range(4)], 20, 2)
+    per_step, table = suggest_num_basis(chunks, degree=3, threshold=1e-2)
+    integrated, drift = suggest_num_basis(chunks, degree=3, metric="integrated", integrate=True)
+    assert min(drift) == 3 and min(table) == 4  # integrate=True starts at N = degree
+    assert integrated < per_step and drift[integrated] < 1e-4
+    with pytest.raises(ValueError, match="metric"):
+        suggest_num_basis(chunks, metric="position")

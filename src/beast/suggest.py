@@ -7,7 +7,7 @@ normalised units, and take the smallest ``N`` under the threshold (1e-2 in the p
 from __future__ import annotations
 
 import warnings
-from typing import Any, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -32,9 +32,10 @@ def suggest_num_basis(
     seq_len: int | None = None,
     *,
     degree: int = 4,
-    threshold: float = 1e-2,
+    threshold: float | None = None,
     candidates: list[int] | range | None = None,
     quantized: bool = True,
+    metric: Literal["per_step", "integrated"] = "per_step",
     **tokenizer_options: Any,
 ) -> NumBasisSuggestion:
     """Smallest number of control points whose reconstruction MSE is below ``threshold``.
@@ -56,12 +57,20 @@ def suggest_num_basis(
         Steps per chunk; taken from ``actions`` when it is 3-D.
     degree : int
         B-spline degree.
-    threshold : float
-        MSE bound in normalised units (actions mapped to about ``[-1, 1]``).
+    threshold : float, optional
+        MSE bound in normalised units (actions mapped to about ``[-1, 1]``); default 1e-2 for
+        ``metric="per_step"`` (the paper's) and 1e-4 for ``"integrated"``.
     candidates : iterable of int, optional
-        Values of ``N`` to try; default every ``N`` from ``degree + 1`` to ``seq_len``.
+        Values of ``N`` to try; default every ``N`` from ``degree + 1`` (``degree`` with
+        ``integrate=True``) to ``seq_len``.
     quantized : bool
         Measure the token round trip (True) or the continuous fit alone (False).
+    metric : {"per_step", "integrated"}
+        ``"per_step"``: the MSE of every action (the paper's). ``"integrated"``, for delta actions:
+        the MSE of the running sum of the errors over the chunk divided by ``T``, over the
+        non-gripper DoFs (the drift of the reached position;
+        :func:`beast.experiments.compare.chunk_errors`), which human jitter smoothed away hardly
+        moves (docs/tokenizer.md, human teleoperation data).
     **tokenizer_options
         Passed to :class:`BeastTokenizer` (``vocab_size``, ``gripper_dims``, ``ridge``, ...).
 
@@ -87,16 +96,22 @@ def suggest_num_basis(
         chunks = np.concatenate(list(xp.iter_chunks(x, seq_len)))
     else:
         raise ValueError(f"`actions` expected shape (B, T, D) or (S, D), got {x.shape}")
+    check_arg("metric", metric, Literal["per_step", "integrated"])
+    threshold = 1e-2 if threshold is None and metric == "per_step" else (1e-4 if threshold is None else threshold)
     threshold = check_arg("threshold", threshold, float, gt=0)
-    candidates = list(range(degree + 1, seq_len + 1) if candidates is None else candidates)
+    first = degree + (0 if tokenizer_options.get("integrate") else 1)
+    candidates = list(range(first, seq_len + 1) if candidates is None else candidates)
     if not candidates:
         raise ValueError("`candidates` expected at least one value")
     mse: dict[int, float] = {}
     for n in sorted(set(candidates)):
         tok = BeastTokenizer(x.shape[-1], seq_len, n, degree=degree, **tokenizer_options).fit(chunks)
         recon = tok.decode(tok.encode(chunks)) if quantized else tok.decode_continuous(tok.encode_continuous(chunks))
-        norm = tok.normalizer
-        mse[n] = float(np.mean((norm.normalize(recon) - norm.normalize(chunks)) ** 2))
+        err = tok.normalizer.normalize(recon) - tok.normalizer.normalize(chunks)
+        if metric == "integrated":
+            joint = [d for d in range(err.shape[-1]) if d not in tok.gripper_dims]
+            err = np.cumsum(err[..., joint], axis=1) / seq_len
+        mse[n] = float(np.mean(err**2))
     good = [n for n in mse if mse[n] < threshold]
     if good:
         return NumBasisSuggestion(min(good), mse)

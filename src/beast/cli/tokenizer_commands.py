@@ -168,7 +168,15 @@ def suggest_n(
     ],
     seq_len: Annotated[int | None, typer.Option(help="Steps per chunk; required for (S, D) data.")] = None,
     degree: Annotated[int, typer.Option(help="B-spline degree.")] = 4,
-    threshold: Annotated[float, typer.Option(help="MSE bound in normalised units.")] = 1e-2,
+    threshold: Annotated[
+        float | None, typer.Option(help="MSE bound in normalised units [1e-2 per step; 1e-4 integrated].")
+    ] = None,
+    metric: Annotated[
+        str, typer.Option(help="per_step, or integrated (delta actions: the drift of the reached position).")
+    ] = "per_step",
+    integrate: Annotated[
+        bool, typer.Option(help="Fit the running sum of the actions (BeastConfig.integrate).")
+    ] = False,
     gripper_dims: Annotated[
         list[int] | None, typer.Option("--gripper-dim", help="A binary gripper DoF (repeatable).")
     ] = None,
@@ -181,10 +189,13 @@ def suggest_n(
         actions = _episode_windows(data, seq_len)
     else:
         actions = load_array(data, key)
-    n, mse = beast.suggest_num_basis(
-        actions, seq_len, degree=degree, threshold=threshold, gripper_dims=tuple(gripper_dims or ())
-    )
-    table = Table(title=f"Reconstruction MSE (normalised units) per N, threshold {threshold:g}")
+    if metric not in ("per_step", "integrated"):
+        raise ValueError(f"`--metric` expected 'per_step' or 'integrated', got {metric!r}")
+    options = {"integrate": True} if integrate else {}
+    n, mse = beast.suggest_num_basis(actions, seq_len, degree=degree, threshold=threshold, metric=metric,
+                                     gripper_dims=tuple(gripper_dims or ()), **options)  # fmt: skip
+    shown = threshold if threshold is not None else (1e-2 if metric == "per_step" else 1e-4)
+    table = Table(title=f"Reconstruction {metric.replace('_', '-')} MSE (normalised units) per N, threshold {shown:g}")
     table.add_column("N", justify="right")
     table.add_column("MSE", justify="right")
     for k, v in mse.items():
