@@ -2,7 +2,7 @@
 
 import numpy as np
 import torch
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from beast.gripper import decode_switches, encode_switches
@@ -128,3 +128,33 @@ def test_decoded_gripper_columns_are_the_unnormalised_states_bit_for_bit():
             lo, hi = (norm.unnormalize(np.full((1, 4), s, dtype=grip.dtype))[0, [1, 3]] for s in (-1.0, 1.0))
             assert np.all((grip == lo) | (grip == hi)), (B, backend)
             assert (grip == lo).any() and (grip == hi).any()
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(5, 40), st.integers(2, 12), st.integers(1, 4), st.integers(0, 2**31), st.sampled_from(["f8", "f4"]))
+def test_a_control_step_decodes_through_the_id_tables_exactly_as_the_arrays_do(T, N, B, seed, dtype):
+    """decode_switch_tokens (a few rows, plain Python) gives the same values as decode_sorted for any ids."""
+    import beast.tokenizer as tokenizer_module
+    from beast import BeastTokenizer
+
+    N = min(N, T)
+    rng = np.random.default_rng(seed)
+    grips = (0,) if seed % 2 else (1, 2)
+    if B * len(grips) > 4:
+        B = 1
+    data = rng.normal(size=(64, T, 3))
+    for g in grips:
+        data[..., g] = np.where(rng.random((64, 1)) < rng.random((1, T)), 1.0, -1.0)
+    tok = BeastTokenizer(3, T, max(N, 5) if T >= 5 else T, degree=min(4, T - 1), gripper_dims=grips).fit(data)
+    tokens = rng.integers(0, 256, (B, tok.num_tokens))
+    if seed % 3 == 0:  # real encodings: sorted switch times, unused slots at u = 1
+        tokens = tok.encode(data[:B])
+    to = (lambda a: a) if dtype == "f8" else (lambda a: torch.tensor(a))
+    fast = np.asarray(tok.decode(to(tokens)))
+    saved = tokenizer_module._ROW_LOOP
+    try:
+        tokenizer_module._ROW_LOOP = 0  # the arrays' path
+        slow = np.asarray(tok.decode(to(tokens)))
+    finally:
+        tokenizer_module._ROW_LOOP = saved
+    assert fast.dtype == slow.dtype and np.array_equal(fast, slow)

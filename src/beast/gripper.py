@@ -26,7 +26,7 @@ import torch
 from beast import _arrays as xp
 from beast._arrays import Array
 
-__all__ = ["decode_sorted", "decode_switches", "encode_switches"]
+__all__ = ["SwitchTables", "decode_sorted", "decode_switch_tokens", "decode_switches", "encode_switches"]
 
 # Up to this many (row, time, switch, gripper) comparisons, decoding compares them all directly (fewer
 # operations at batch 1); above it, a histogram and a matmul keep the cost O(B G (N + U)).
@@ -110,6 +110,54 @@ def encode_switches(signal: Array, num_values: int, midpoints: Array) -> Array:
         group, t, rank = group[keep], t[keep], rank[keep]
         out[group // G, rank, group % G] = 2 * midpoints[t] - 1
     return xp.cat([level, out], axis=1)
+
+
+class SwitchTables:
+    """What every token id of the switch slots decodes to, per gripper DoF, for :func:`decode_switch_tokens`.
+
+    Built from the switch values of every id, ``values[n, k, g]`` (N, V, G) — what dequantising
+    id ``k`` of slot ``n`` gives, in the dtype decoding computes in — and the sorted decode
+    ``times`` (U,): the first state of each id (slot 0), the switch time ``(value + 1) / 2`` and the
+    first index of ``times`` after it (slots 1..N-1), as Python lists, so that a handful of rows
+    decode in plain Python with the same comparisons as :func:`decode_sorted`.
+    """
+
+    def __init__(self, values: np.ndarray, times: np.ndarray) -> None:
+        self.U = len(times)
+        tau = (values[1:] + 1) / 2  # (N-1, V, G)
+        first = _first_index(tau.reshape(1, -1, 1), times).reshape(tau.shape) if tau.size else tau.astype(np.intp)
+        self.on = (values[0] >= 0).T.tolist()  # [g][k]
+        self.tau = tau.transpose(2, 0, 1).tolist()  # [g][n][k]
+        self.first = first.transpose(2, 0, 1).tolist()
+
+
+def decode_switch_tokens(tokens: np.ndarray, tables: SwitchTables, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """:func:`decode_sorted` of a few rows of token ids (B, N, G) through ``tables``: the same values, in plain Python.
+
+    ``low``, ``high``: (G,) the values written for the two states. For a control step (batch
+    1) this costs a fraction of the NumPy path's many small calls.
+    """
+    B, _, G = tokens.shape
+    U = tables.U
+    out = np.empty((B, G, U), dtype=low.dtype)
+    rows = tokens.transpose(0, 2, 1).tolist()  # [b][g][n]
+    levels = list(zip(low.tolist(), high.tolist(), strict=True))  # per gripper: (off, on)
+    for b in range(B):
+        for g in range(G):
+            ids = rows[b][g]
+            state = tables.on[g][ids[0]]
+            taus, firsts, level = tables.tau[g], tables.first[g], levels[g]
+            column, previous, start = [], -np.inf, 0
+            for n, k in enumerate(ids[1:]):  # the accepted switches: increasing times below 1
+                t = taus[n][k]
+                if not previous <= t < 1:
+                    break
+                previous, end = t, firsts[n][k]
+                column += [level[state]] * (end - start)
+                start, state = end, not state
+            column += [level[state]] * (U - start)
+            out[b, g] = column
+    return out.transpose(0, 2, 1)
 
 
 def _first_index(tau: Array, times: np.ndarray) -> Array:

@@ -48,7 +48,7 @@ from beast.bspline import (
     ridge_projection,
 )
 from beast.errors import NotFittedError
-from beast.gripper import decode_sorted, decode_switches, encode_switches
+from beast.gripper import _ROW_LOOP, SwitchTables, decode_sorted, decode_switch_tokens, decode_switches, encode_switches
 from beast.normalization import RangeNormalizer
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -562,6 +562,7 @@ bounds_margin, gripper_encoding, integrate
             step_centre=(1 - self._step_basis.sum(1))[:, None] * center if c.integrate else np.zeros((1, 1)),
         )
         self._converted: dict[tuple, _Constants] = {}
+        self._tables: dict[Any, SwitchTables] = {}
 
     def _constants(self, like: Array) -> _Constants:
         """The fitted constants in the backend, device and float dtype of ``like`` (converted once)."""
@@ -738,9 +739,30 @@ bounds_margin, gripper_encoding, integrate
                 Kg = self._constants(xp.numpy_view(like))
             g = self._grip_at
             step = Kg.grip_step
+            if (
+                not xp.is_tensor(view)
+                and times is None
+                and not derivative
+                and c.gripper_encoding == "switches"
+                and len(view) * len(self._grip) <= _ROW_LOOP
+            ):  # a control step: the ids decode through tables, in plain Python
+                grip_out = decode_switch_tokens(view[..., g], self._switch_tables(Kg), Kg.grip_off, Kg.grip_on)
+                return self._decode(ctrl, None, batch, init_action, init_velocity, times, derivative, duration,
+                                    init_step, grip_out=grip_out)  # fmt: skip
             product = view[..., g] * step if xp.is_tensor(view) else np.multiply(view[..., g], step, dtype=step.dtype)
             grip = xp.affine_(product, 1.0, Kg.grip_low)
         return self._decode(ctrl, grip, batch, init_action, init_velocity, times, derivative, duration, init_step)
+
+    def _switch_tables(self, K: _Constants) -> SwitchTables:
+        """What every id of the gripper slots decodes to, in ``K``'s dtype (built once per dtype)."""
+        dtype = K.grip_step.dtype
+        found = self._tables.get(dtype)
+        if found is None:
+            ids = np.arange(self.config.vocab_size)[None, :, None]
+            values = np.multiply(ids, K.grip_step[:, None, :], dtype=dtype)
+            values += K.grip_low[:, None, :]  # as decode dequantises: (N, V, G)
+            found = self._tables[dtype] = SwitchTables(values, self._times)
+        return found
 
     @_numpy_views()
     def decode_continuous(
@@ -858,12 +880,14 @@ bounds_margin, gripper_encoding, integrate
         derivative: int,
         duration: float | None,
         init_step: int = 0,
+        *,
+        grip_out: Array | None = None,
     ) -> Array:
         """Evaluate raw control points ``ctrl`` (B, N, D), a fresh array this may modify.
 
         Raw control points suffice: by the partition of unity, unnormalising the curve and
         unnormalising its control points are the same. ``grip`` holds the gripper DoFs'
-        normalised control values (B, N, G).
+        normalised control values (B, N, G), or ``grip_out`` their decoded values (B, T, G).
         """
         c = self.config
         if isinstance(derivative, bool) or not isinstance(derivative, (int, np.integer)) or derivative < 0:
@@ -894,7 +918,9 @@ bounds_margin, gripper_encoding, integrate
             out = basis @ ctrl  # (B, U, D)
             if c.integrate:
                 out += self._constants(out).step_centre
-        if grip is not None:
+        if grip_out is not None:
+            xp.numpy_view(out)[..., self._grip_at] = grip_out
+        elif grip is not None:
             # Piecewise constant: zero derivative away from the switches.
             xp.numpy_view(out)[..., self._grip_at] = 0 if derivative else self._decode_gripper(grip, u)
         return out.reshape(*batch, len(u), c.action_dim)
