@@ -274,8 +274,9 @@ def tokenizer_fit(
         if not -D <= d < D:
             raise ValueError(f"`--gripper-dim` expected a DoF of the data's {D}, got {d}")
     kind = action_kind or (declared.kind if declared else "absolute")
-    if num_basis == "auto":
-        n, table = beast.suggest_num_basis(chunks, degree=degree, gripper_dims=grip)
+    if num_basis == "auto":  # with --integrate: the running-sum tokenizer, judged by the drift it leaves
+        options = {"integrate": True, "metric": "integrated"} if integrate else {}
+        n, table = beast.suggest_num_basis(chunks, degree=degree, gripper_dims=grip, **options)
         console.print("reconstruction MSE per N: " + ", ".join(f"{k}: {v:.3g}" for k, v in table.items()))
     elif num_basis.isdigit():
         n = int(num_basis)
