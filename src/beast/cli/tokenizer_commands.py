@@ -277,7 +277,8 @@ def tokenizer_fit(
     if num_basis == "auto":  # with --integrate: the running-sum tokenizer, judged by the drift it leaves
         options = {"integrate": True, "metric": "integrated"} if integrate else {}
         n, table = beast.suggest_num_basis(chunks, degree=degree, gripper_dims=grip, **options)
-        console.print("reconstruction MSE per N: " + ", ".join(f"{k}: {v:.3g}" for k, v in table.items()))
+        label = "integrated (drift)" if integrate else "reconstruction"
+        console.print(f"{label} MSE per N: " + ", ".join(f"{k}: {v:.3g}" for k, v in table.items()))
     elif num_basis.isdigit():
         n = int(num_basis)
     else:
