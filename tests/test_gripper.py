@@ -158,3 +158,30 @@ def test_a_control_step_decodes_through_the_id_tables_exactly_as_the_arrays_do(T
     finally:
         tokenizer_module._ROW_LOOP = saved
     assert fast.dtype == slow.dtype and np.array_equal(fast, slow)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(5, 40), st.integers(5, 12), st.integers(1, 4), st.integers(0, 2**31), st.sampled_from(["f8", "f4"]))
+def test_a_control_step_encodes_through_the_bin_tables_exactly_as_the_arrays_do(T, N, B, seed, dtype):
+    """The plain-Python encode of a few rows gives the bins encode_switches + the affine map give."""
+    import beast.tokenizer as tokenizer_module
+    from beast import BeastTokenizer
+
+    N = min(N, T)
+    rng = np.random.default_rng(seed)
+    grips = (0,) if seed % 2 else (1, 2)
+    B = 1 if B * len(grips) > 4 else B
+    data = rng.normal(size=(64, T, 3))
+    for g in grips:  # few switches, or a switch at most steps (more than N - 1: the rest are dropped)
+        flips = rng.random((64, 1)) < rng.random((1, T)) if seed % 3 else rng.random((64, T)) < 0.5
+        data[..., g] = np.where(flips, 0.04, -0.02)
+    tok = BeastTokenizer(3, T, N, degree=min(4, N - 1), gripper_dims=grips).fit(data)
+    x = data[:B] if dtype == "f8" else torch.tensor(data[:B], dtype=torch.float32)
+    fast = np.asarray(tok.encode(x))
+    saved = tokenizer_module._ROW_LOOP
+    try:
+        tokenizer_module._ROW_LOOP = 0
+        slow = np.asarray(tok.encode(x))
+    finally:
+        tokenizer_module._ROW_LOOP = saved
+    assert np.array_equal(fast, slow)

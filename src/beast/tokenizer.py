@@ -667,8 +667,42 @@ bounds_margin, gripper_encoding, integrate
             ctrl, x = xp.numpy_view(ctrl), xp.numpy_view(x)
             K = self._constants(x)
             # Only the sign of the normalised signal matters, and raw - centre has the same sign.
-            values = encode_switches(x[..., at] - K.grip_center, self.config.num_basis, K.midpoints)
+            signal = x[..., at] - K.grip_center
+            if bins and not xp.is_tensor(x) and len(x) * len(self._grip) <= _ROW_LOOP:
+                self._write_switch_bins(ctrl, signal, K)  # a control step: plain Python, the same values
+                return
+            values = encode_switches(signal, self.config.num_basis, K.midpoints)
         ctrl[..., at] = xp.affine_(values, K.grip_q_scale, K.grip_q_offset) if bins else values
+
+    def _write_switch_bins(self, ctrl: np.ndarray, signal: np.ndarray, K: _Constants) -> None:
+        """The gripper columns of ``ctrl`` (a few rows) in bins, from tables of every slot's bin per switch step.
+
+        The same values, operation for operation, as :func:`~beast.gripper.encode_switches` followed by the
+        affine map to bins, which a control step would spend a dozen small array calls on.
+        """
+        key = ("switch bins", signal.dtype)
+        tables = self._tables.get(key)
+        if tables is None:
+            scale, offset = K.grip_q_scale, K.grip_q_offset  # (N, G)
+            level = np.array([-1.0, 1.0], dtype=signal.dtype)
+            first = (level[:, None] * scale[0] + offset[0]).T.tolist()  # [g][state]
+            times = 2 * K.midpoints - 1  # (T-1,) the switch values, as the codec writes them
+            switch = (times[None, :, None] * scale[:, None, :] + offset[:, None, :]).transpose(2, 0, 1).tolist()
+            unused = (np.ones((), dtype=signal.dtype) * scale + offset).T.tolist()  # [g][n]: u = 1
+            tables = self._tables[key] = (first, switch, unused)
+        first, switch, unused = tables
+        N = self.config.num_basis
+        for b, row in enumerate(signal.transpose(0, 2, 1).tolist()):
+            for g, values in enumerate(row):
+                on = [v >= 0 for v in values]
+                column, slot = [first[g][on[0]]], 1
+                for t in range(len(on) - 1):
+                    if on[t + 1] != on[t]:
+                        if slot == N:
+                            break
+                        column.append(switch[g][slot][t])
+                        slot += 1
+                ctrl[b, :, self._grip[g]] = column + unused[g][slot:]
 
     # ------------------------------------------------------------------ decoding
     @_numpy_views(integer=True, dtype=True)

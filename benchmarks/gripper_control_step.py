@@ -1,12 +1,13 @@
-"""A control step's decode with a binary gripper: the id tables against the array path, side by side.
+"""A control step's encode and decode with a binary gripper: the plain-Python tables against the array path.
 
-One chunk (B = 1), D = 7, N = 10, a gripper in DoF 6: decode without a gripper DoF, with it through
-the id tables (``beast.gripper.decode_switch_tokens``, the default for a few rows), and with it
-through the array path (``decode_sorted``, what B = 1 used before), and the encodes. The calls
+One chunk (B = 1), D = 7, N = 10, a gripper in DoF 6: encode and decode without a gripper DoF, with
+it through the tables (the default for a few rows: ``beast.gripper.decode_switch_tokens`` and the
+tokenizer's table of every slot's bin per switch step), and with it through the array path
+(``encode_switches`` / ``decode_sorted``, what B = 1 used before). The calls
 alternate in 40 rounds of 300 and each figure is the fastest round: robust to other jobs on the
 machine, which slow some rounds but not all.
 
-Run: ``.venv/bin/python benchmarks/gripper_step_decode.py [--seq-len 20]``
+Run: ``.venv/bin/python benchmarks/gripper_control_step.py [--seq-len 20]``
 """
 
 from __future__ import annotations
@@ -30,14 +31,19 @@ def main() -> None:
     t_plain, t_grip = plain.encode(x), grip.encode(x)
     rows = saved = tokenizer_module._ROW_LOOP
 
-    def arrays() -> None:
-        tokenizer_module._ROW_LOOP = 0
-        grip.decode(t_grip)
-        tokenizer_module._ROW_LOOP = rows
+    def arrays(call):  # the same call through the array path
+        def run() -> None:
+            tokenizer_module._ROW_LOOP = 0
+            call()
+            tokenizer_module._ROW_LOOP = rows
+
+        return run
 
     calls = {"decode, no gripper": lambda: plain.decode(t_plain),
-             "decode, gripper (id tables)": lambda: grip.decode(t_grip), "decode, gripper (arrays)": arrays,
-             "encode, no gripper": lambda: plain.encode(x), "encode, gripper": lambda: grip.encode(x)}  # fmt: skip
+             "decode, gripper (tables)": lambda: grip.decode(t_grip),
+             "decode, gripper (arrays)": arrays(lambda: grip.decode(t_grip)),
+             "encode, no gripper": lambda: plain.encode(x), "encode, gripper (tables)": lambda: grip.encode(x),
+             "encode, gripper (arrays)": arrays(lambda: grip.encode(x))}  # fmt: skip
     best = dict.fromkeys(calls, float("inf"))
     try:
         for _ in range(40):
