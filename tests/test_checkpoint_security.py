@@ -189,3 +189,48 @@ def test_a_processor_folder_is_read_as_json_only(tmp_path, canary):
     result = CliRunner().invoke(app, ["tokenizer", "info", str(folder)])
     assert result.exit_code == 0, result.output
     assert not canary.exists() and "evil_module" not in sys.modules
+
+
+def _lerobot_folder(tmp_path: Path, features: dict) -> Path:
+    """What lerobot-train writes for LeRobot's own policies: a config.json with a type and input features."""
+    folder = tmp_path / "pretrained_model"
+    folder.mkdir()
+    (folder / "config.json").write_text(json.dumps({"type": "act", "input_features": features, "chunk_size": 10}))
+    return folder
+
+
+STATE = {"observation.state": {"type": "STATE", "shape": [14]}, "observation.environment_state": {"type": "ENV",
+         "shape": [14]}}  # fmt: skip
+
+
+def test_a_lerobot_folder_without_policy_json_needs_the_plugin(tmp_path, monkeypatch):
+    import beast.policies.checkpoint as checkpoint
+
+    monkeypatch.setattr(checkpoint, "_entry_points", lambda: {})  # no LeRobot plugin in this environment
+    folder = _lerobot_folder(tmp_path, STATE)
+    with pytest.raises(ValueError, match="needs the LeRobot plugin"):
+        read_policy_file(folder)
+    out = tmp_path / "eval"
+    result = CliRunner().invoke(app, ["eval", "--checkpoint", str(folder), "--episodes", "1", "--out", str(out)])
+    assert result.exit_code == 2 and "needs the LeRobot plugin" in result.output and not out.exists()
+    # a folder that is neither ours nor LeRobot's still names what it lacks
+    (folder / "config.json").write_text(json.dumps({"policy": {}}))
+    with pytest.raises(ValueError, match=r"expected a policy\.json"):
+        read_policy_file(folder)
+
+
+def test_a_lerobot_folder_is_the_lerobot_factorys_and_observes_its_input_features(tmp_path, monkeypatch):
+    import beast.policies.checkpoint as checkpoint
+
+    monkeypatch.setitem(checkpoint._FACTORIES, "lerobot", lambda checkpoint_dir: None)
+    spec = read_policy_file(_lerobot_folder(tmp_path, STATE))
+    assert spec.factory == "lerobot" and spec.kwargs == {} and spec.observations == {}
+    cams = {**STATE, "observation.images.top": {"type": "VISUAL", "shape": [3, 48, 64]},
+            "observation.images.wrist": {"type": "VISUAL", "shape": [3, 48, 64]}}  # fmt: skip
+    (tmp_path / "b").mkdir()
+    spec = read_policy_file(_lerobot_folder(tmp_path / "b", cams))
+    assert spec.observations == {"obs": "pixels", "cameras": ("top", "wrist"), "image_size": (48, 64)}
+    (tmp_path / "c").mkdir()
+    bad = {"observation.image": {"type": "VISUAL", "shape": [3, 8, 8]}}
+    with pytest.raises(ValueError, match=r"observation\.images\.<cam>"):
+        read_policy_file(_lerobot_folder(tmp_path / "c", bad))
