@@ -3,7 +3,8 @@
 .venv/bin/python benchmarks/lerobot_baselines_table.py outputs/lerobot_baselines
 
 Prints one Markdown table (a row per policy, task and execution mode: each seed's success, the pooled
-rate over the seeds with its Wilson interval, mean policy latency per call and training minutes) and
+rate over the seeds with its Wilson interval, mean latency per step (the policy is called every step; a
+chunk's cost: lerobot_baselines_cost.py) and training minutes) and
 writes ``results.json`` beside the runs. Runs still training or evaluating are listed as missing.
 """
 
@@ -66,7 +67,10 @@ def main(root: Path) -> None:
                     "latency_ms": sum(e["policy_latency_ms"] for e in evals.values()) / len(evals),
                     "train_minutes": [m for m in minutes if m is not None],
                 })  # fmt: skip
-    print("| policy | task | execution | success per training seed | pooled | 95 % CI | latency (ms) | train (min) |")
+    print(
+        "| policy | task | execution | success per training seed | pooled | 95 % CI | latency per step (ms) "
+        "| train (min) |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         seeds = ", ".join(f"seed {s}: {v:.0%}" for s, v in sorted(r["per_seed"].items()))
