@@ -562,7 +562,7 @@ bounds_margin, gripper_encoding, integrate
             step_centre=(1 - self._step_basis.sum(1))[:, None] * center if c.integrate else np.zeros((1, 1)),
         )
         self._converted: dict[tuple, _Constants] = {}
-        self._tables: dict[Any, SwitchTables] = {}
+        self._tables: dict[Any, Any] = {}  # per dtype: the gripper decode and encode tables
 
     def _constants(self, like: Array) -> _Constants:
         """The fitted constants in the backend, device and float dtype of ``like`` (converted once)."""
