@@ -10,7 +10,8 @@
 # feed-forward of 512 (our preset's widths: LeRobot's 512 / 8 / 3200 make a 40 M-parameter model that takes 6 s a
 # step here, 5 hours a run); everything else LeRobot's: 4 encoder layers, 1 decoder layer, 4 VAE encoder layers,
 # dropout 0.1, KL weight 10, lr 1e-5 (backbone 1e-5), weight decay 1e-4. ACT_LR=1e-4 reruns it at our preset's lr
-# into OUT/act-lr1e-4_*. Diffusion Policy: down_dims [128,256,512] (LeRobot's [512,1024,2048] is 16x the compute
+# into OUT/act-lr1e-4_*; ACT_EXTRA="--policy.n_decoder_layers=4 --policy.dropout=0.0" ACT_NAME=act-ours adds more of
+# our preset (our decoder depth, no dropout) into OUT/act-ours_*. Diffusion Policy: down_dims [128,256,512] (LeRobot's [512,1024,2048] is 16x the compute
 # a step) and DDIM in 10 steps instead of DDPM's 100 at inference (the same training objective); every other value
 # LeRobot's (horizon 16, n_action_steps 8, n_obs_steps 2, lr 1e-4, cosine schedule, 500 warm-up steps).
 # Needs `make test-lerobot` (the LeRobot environment with the plugin) for the LeRobot side. An interrupted run
@@ -24,7 +25,7 @@ TASKS=${TASKS:-transfer_cube insertion}
 POLICIES=${POLICIES:-act diffusion}
 EPISODES=${EPISODES:-100}
 OUT=${OUT:-outputs/lerobot_baselines}
-export LR=${LEROBOT_PY:-.venv-lerobot/bin} STEPS EPISODES OUT ACT_LR=${ACT_LR:-}
+export LR=${LEROBOT_PY:-.venv-lerobot/bin} STEPS EPISODES OUT ACT_LR=${ACT_LR:-} ACT_EXTRA=${ACT_EXTRA:-} ACT_NAME=${ACT_NAME:-}
 TRACKER=$("$LR/python" -c "import lerobot; print('trackio' if tuple(map(int, lerobot.__version__.split('.')[:2])) >= (0, 7) else 'wandb')")
 export TRACKER
 mkdir -p "$OUT" data/lerobot
@@ -43,6 +44,10 @@ run() {  # policy task seed
              if [ -n "${ACT_LR:-}" ]; then
                  sizes="$sizes --policy.optimizer_lr=$ACT_LR --policy.optimizer_lr_backbone=$ACT_LR"
                  dir="$OUT/act-lr${ACT_LR}_${task}_seed$seed"
+             fi
+             if [ -n "${ACT_EXTRA:-}" ]; then  # more of our preset in LeRobot's ACT, in a run of its own
+                 sizes="$sizes $ACT_EXTRA"
+                 dir="$OUT/${ACT_NAME:?ACT_EXTRA needs ACT_NAME (the name of the run)}_${task}_seed$seed"
              fi ;;
         diffusion) sizes="--policy.down_dims=[128,256,512] --policy.noise_scheduler_type=DDIM --policy.num_inference_steps=10" ;;
     esac

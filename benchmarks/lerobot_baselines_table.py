@@ -18,29 +18,26 @@ from pathlib import Path
 from beast._io import write_json_atomic
 from beast.envs.episode import wilson_interval
 
-NAMES = {"act": "LeRobot ACT", "act-lr1e-4": "LeRobot ACT, lr 1e-4", "diffusion": "LeRobot Diffusion Policy"}
+NAMES = {
+    "act": "LeRobot ACT",
+    "act-lr1e-4": "LeRobot ACT, lr 1e-4",
+    "act-ours": "LeRobot ACT, lr 1e-4, 4 decoder layers, no dropout",
+    "diffusion": "LeRobot Diffusion Policy",
+}
 MODES = {"whole": "whole chunks", "every50": "replan every 50"}
 
 
+LOG_FREQ = 50  # lerobot_baselines.sh's --log_freq: each logged line times one window of this many steps
+
+
 def training_minutes(log: Path) -> float | None:
-    """Minutes of training from lerobot-train's log (its ``updt_s`` and ``data_s`` per logged step)."""
+    """Minutes of training from lerobot-train's log: its ``updt_s + data_s`` per step, over each logged window."""
     if not log.is_file():
         return None
-    found = re.findall(r"step:(\S+) .*?updt_s:([0-9.]+) data_s:([0-9.]+)", log.read_text())
+    found = re.findall(r"updt_s:([0-9.]+) data_s:([0-9.]+)", log.read_text())
     if not found:
         return None
-    steps = [_count(s) for s, _, _ in found]
-    per_step = [float(u) + float(d) for _, u, d in found]
-    total, previous = 0.0, 0
-    for step, seconds in zip(steps, per_step, strict=True):
-        total += (step - previous) * seconds
-        previous = step
-    return total / 60
-
-
-def _count(text: str) -> int:
-    scale = {"K": 1_000, "M": 1_000_000}
-    return int(float(text[:-1]) * scale[text[-1]]) if text[-1] in scale else int(text)
+    return sum(float(u) + float(d) for u, d in found) * LOG_FREQ / 60
 
 
 def main(root: Path) -> None:
