@@ -134,7 +134,6 @@ def test_decoded_gripper_columns_are_the_unnormalised_states_bit_for_bit():
 @given(st.integers(5, 40), st.integers(2, 12), st.integers(1, 4), st.integers(0, 2**31), st.sampled_from(["f8", "f4"]))
 def test_a_control_step_decodes_through_the_id_tables_exactly_as_the_arrays_do(T, N, B, seed, dtype):
     """decode_switch_tokens (a few rows, plain Python) gives the same values as decode_sorted for any ids."""
-    import beast.tokenizer as tokenizer_module
     from beast import BeastTokenizer
 
     N = min(N, T)
@@ -151,12 +150,7 @@ def test_a_control_step_decodes_through_the_id_tables_exactly_as_the_arrays_do(T
         tokens = tok.encode(data[:B])
     to = (lambda a: a) if dtype == "f8" else (lambda a: torch.tensor(a))
     fast = np.asarray(tok.decode(to(tokens)))
-    saved = tokenizer_module._ROW_LOOP
-    try:
-        tokenizer_module._ROW_LOOP = 0  # the arrays' path
-        slow = np.asarray(tok.decode(to(tokens)))
-    finally:
-        tokenizer_module._ROW_LOOP = saved
+    slow = np.asarray(_through_the_arrays(lambda: tok.decode(to(tokens))))
     assert fast.dtype == slow.dtype and np.array_equal(fast, slow)
 
 
@@ -164,7 +158,6 @@ def test_a_control_step_decodes_through_the_id_tables_exactly_as_the_arrays_do(T
 @given(st.integers(5, 40), st.integers(5, 12), st.integers(1, 4), st.integers(0, 2**31), st.sampled_from(["f8", "f4"]))
 def test_a_control_step_encodes_through_the_bin_tables_exactly_as_the_arrays_do(T, N, B, seed, dtype):
     """The plain-Python encode of a few rows gives the bins encode_switches + the affine map give."""
-    import beast.tokenizer as tokenizer_module
     from beast import BeastTokenizer
 
     N = min(N, T)
@@ -178,10 +171,16 @@ def test_a_control_step_encodes_through_the_bin_tables_exactly_as_the_arrays_do(
     tok = BeastTokenizer(3, T, N, degree=min(4, N - 1), gripper_dims=grips).fit(data)
     x = data[:B] if dtype == "f8" else torch.tensor(data[:B], dtype=torch.float32)
     fast = np.asarray(tok.encode(x))
+    assert np.array_equal(fast, np.asarray(_through_the_arrays(lambda: tok.encode(x))))
+
+
+def _through_the_arrays(call):
+    """``call()`` with a control step taking the array path (what the tables must reproduce)."""
+    import beast.tokenizer as tokenizer_module
+
     saved = tokenizer_module._ROW_LOOP
     try:
         tokenizer_module._ROW_LOOP = 0
-        slow = np.asarray(tok.encode(x))
+        return call()
     finally:
         tokenizer_module._ROW_LOOP = saved
-    assert np.array_equal(fast, slow)
