@@ -1,13 +1,15 @@
-"""A control step's encode and decode with a binary gripper: the plain-Python tables against the array path.
+"""What a binary gripper DoF costs BEAST's encode and decode, batch by batch: tables against the array path.
 
-One chunk (B = 1), D = 7, N = 10, a gripper in DoF 6: encode and decode without a gripper DoF, with
-it through the tables (the default for a few rows: ``beast.gripper.decode_switch_tokens`` and the
-tokenizer's table of every slot's bin per switch step), and with it through the array path
-(``encode_switches`` / ``decode_sorted``, what B = 1 used before). The calls
-alternate in 40 rounds of 300 and each figure is the fastest round: robust to other jobs on the
-machine, which slow some rounds but not all.
+D = 7, N = 10, a gripper in DoF 6, for B in 1, 2, 4, ..., 4096 chunks: encode and decode without a
+gripper DoF, with it as the tokenizer runs it (up to 16 (row, gripper) pairs in plain Python through
+tables of every id's switch time and every slot's bin per switch step; above that decode gathers
+from the same tables, vectorised: ``beast.gripper.decode_switch_tokens`` / ``decode_switch_ids``),
+and with it through the array path (``encode_switches`` / ``decode_sorted`` on dequantised values,
+what every batch used before and what model outputs in continuous values still take). The calls
+alternate in rounds and each figure is the fastest round: robust to other jobs on the machine,
+which slow some rounds but not all. The ratio is to the same call without the gripper DoF.
 
-Run: ``.venv/bin/python benchmarks/gripper_control_step.py [--seq-len 20]``
+Run: ``.venv/bin/python benchmarks/gripper_control_step.py [--seq-len 20] [--rounds 20]``
 """
 
 from __future__ import annotations
@@ -19,42 +21,56 @@ import beast.tokenizer as tokenizer_module
 from beast import BeastTokenizer
 from beast.data import smooth_chunks
 
+BATCHES = (1, 2, 4, 8, 16, 32, 64, 256, 1024, 4096)
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seq-len", type=int, default=20)
-    T = parser.parse_args().seq_len
-    D, N = 7, 10
-    data = smooth_chunks(512, T, D, seed=1, gripper_dims=(6,))
+    parser.add_argument("--rounds", type=int, default=20)
+    args = parser.parse_args()
+    T, D, N = args.seq_len, 7, 10
+    data = smooth_chunks(4096, T, D, seed=1, gripper_dims=(6,))
     plain, grip = BeastTokenizer(D, T, N).fit(data), BeastTokenizer(D, T, N, gripper_dims=(6,)).fit(data)
-    x = data[:1]
-    t_plain, t_grip = plain.encode(x), grip.encode(x)
-    rows = saved = tokenizer_module._ROW_LOOP
+    saved = tokenizer_module._ROW_LOOP, tokenizer_module._ID_TABLES
 
     def arrays(call):  # the same call through the array path
         def run() -> None:
-            tokenizer_module._ROW_LOOP = 0
-            call()
-            tokenizer_module._ROW_LOOP = rows
+            tokenizer_module._ROW_LOOP, tokenizer_module._ID_TABLES = 0, False
+            try:
+                call()
+            finally:
+                tokenizer_module._ROW_LOOP, tokenizer_module._ID_TABLES = saved
 
         return run
 
-    calls = {"decode, no gripper": lambda: plain.decode(t_plain),
-             "decode, gripper (tables)": lambda: grip.decode(t_grip),
+    print(f"T = {T}, D = 7, N = 10, microseconds per call (fastest of {args.rounds} rounds); x: over no gripper")
+    print()
+    print("| B | decode, no gripper | decode, gripper | decode, gripper (arrays) | encode, no gripper "
+          "| encode, gripper | encode, gripper (arrays) |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|")
+    for B in BATCHES:
+        best = time_batch(plain, grip, data[:B], args.rounds, arrays)
+        cells = []
+        for name, seconds in best.items():
+            base = best[name.split(",")[0] + ", no gripper"]
+            cells.append(f"{1e6 * seconds:.1f}" + ("" if seconds is base else f" ({seconds / base:.2f}x)"))
+        print(f"| {B} | " + " | ".join(cells) + " |")
+
+
+def time_batch(plain: BeastTokenizer, grip: BeastTokenizer, x, rounds: int, arrays) -> dict[str, float]:
+    """Seconds per call of each encode and decode of the chunks ``x``: the fastest of ``rounds`` alternated rounds."""
+    t_plain, t_grip = plain.encode(x), grip.encode(x)
+    calls = {"decode, no gripper": lambda: plain.decode(t_plain), "decode, gripper": lambda: grip.decode(t_grip),
              "decode, gripper (arrays)": arrays(lambda: grip.decode(t_grip)),
-             "encode, no gripper": lambda: plain.encode(x), "encode, gripper (tables)": lambda: grip.encode(x),
+             "encode, no gripper": lambda: plain.encode(x), "encode, gripper": lambda: grip.encode(x),
              "encode, gripper (arrays)": arrays(lambda: grip.encode(x))}  # fmt: skip
+    number = max(1, 3000 // len(x))
     best = dict.fromkeys(calls, float("inf"))
-    try:
-        for _ in range(40):
-            for name, fn in calls.items():
-                best[name] = min(best[name], timeit.timeit(fn, number=300) / 300)
-    finally:
-        tokenizer_module._ROW_LOOP = saved
-    base = {"decode": best["decode, no gripper"], "encode": best["encode, no gripper"]}
-    print(f"T = {T}, B = 1, D = 7, N = 10 (fastest of 40 rounds of 300 calls):")
-    for name, seconds in best.items():
-        print(f"  {name}: {1e6 * seconds:.1f} us ({seconds / base[name.split(',')[0]]:.2f}x without the gripper)")
+    for _ in range(rounds):
+        for name, fn in calls.items():
+            best[name] = min(best[name], timeit.timeit(fn, number=number) / number)
+    return best
 
 
 if __name__ == "__main__":

@@ -131,16 +131,21 @@ def test_decoded_gripper_columns_are_the_unnormalised_states_bit_for_bit():
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.integers(5, 40), st.integers(2, 12), st.integers(1, 4), st.integers(0, 2**31), st.sampled_from(["f8", "f4"]))
-def test_a_control_step_decodes_through_the_id_tables_exactly_as_the_arrays_do(T, N, B, seed, dtype):
-    """decode_switch_tokens (a few rows, plain Python) gives the same values as decode_sorted for any ids."""
+@given(
+    st.integers(5, 40),
+    st.integers(2, 12),
+    st.sampled_from([1, 2, 3, 4, 5, 17, 64]),
+    st.integers(0, 2**31),
+    st.sampled_from(["f8", "f4"]),
+)
+def test_gripper_ids_decode_through_the_id_tables_exactly_as_the_arrays_do(T, N, B, seed, dtype):
+    """decode_switch_tokens (a few rows, plain Python) and decode_switch_ids (many rows, vectorised) give
+    the same values as dequantising the ids and decode_sorted, for any ids."""
     from beast import BeastTokenizer
 
     N = min(N, T)
     rng = np.random.default_rng(seed)
     grips = (0,) if seed % 2 else (1, 2)
-    if B * len(grips) > 4:
-        B = 1
     data = rng.normal(size=(64, T, 3))
     for g in grips:
         data[..., g] = np.where(rng.random((64, 1)) < rng.random((1, T)), 1.0, -1.0)
@@ -178,9 +183,9 @@ def _through_the_arrays(call):
     """``call()`` with a control step taking the array path (what the tables must reproduce)."""
     import beast.tokenizer as tokenizer_module
 
-    saved = tokenizer_module._ROW_LOOP
+    saved = tokenizer_module._ROW_LOOP, tokenizer_module._ID_TABLES
     try:
-        tokenizer_module._ROW_LOOP = 0
+        tokenizer_module._ROW_LOOP, tokenizer_module._ID_TABLES = 0, False
         return call()
     finally:
-        tokenizer_module._ROW_LOOP = saved
+        tokenizer_module._ROW_LOOP, tokenizer_module._ID_TABLES = saved

@@ -26,7 +26,14 @@ import torch
 from beast import _arrays as xp
 from beast._arrays import Array
 
-__all__ = ["SwitchTables", "decode_sorted", "decode_switch_tokens", "decode_switches", "encode_switches"]
+__all__ = [
+    "SwitchTables",
+    "decode_sorted",
+    "decode_switch_ids",
+    "decode_switch_tokens",
+    "decode_switches",
+    "encode_switches",
+]
 
 # Up to this many (row, time, switch, gripper) comparisons, decoding compares them all directly (fewer
 # operations at batch 1); above it, a histogram and a matmul keep the cost O(B G (N + U)).
@@ -116,48 +123,94 @@ class SwitchTables:
     """What every token id of the switch slots decodes to, per gripper DoF, for :func:`decode_switch_tokens`.
 
     Built from the switch values of every id, ``values[n, k, g]`` (N, V, G) — what dequantising
-    id ``k`` of slot ``n`` gives, in the dtype decoding computes in — and the sorted decode
-    ``times`` (U,): the first state of each id (slot 0), the switch time ``(value + 1) / 2`` and the
-    first index of ``times`` after it (slots 1..N-1), as Python lists, so that a handful of rows
+    id ``k`` of slot ``n`` gives, in the dtype decoding computes in — the sorted decode ``times``
+    (U,) and the values written for the two states, ``low`` and ``high`` (G,): the first state of
+    each id (slot 0), the switch time ``(value + 1) / 2`` and the first index of ``times`` after
+    it (slots 1..N-1), as flat arrays for many rows and as Python lists, so that a handful of rows
     decode in plain Python with the same comparisons as :func:`decode_sorted`.
     """
 
-    def __init__(self, values: np.ndarray, times: np.ndarray) -> None:
+    def __init__(self, values: np.ndarray, times: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
         self.U = len(times)
+        self.low, self.high = low, high
         tau = (values[1:] + 1) / 2  # (N-1, V, G)
         first = _first_index(tau.reshape(1, -1, 1), times).reshape(tau.shape) if tau.size else tau.astype(np.intp)
-        self.on = (values[0] >= 0).T.tolist()  # [g][k]
+        V = values.shape[1]
+        self.on_flat = (values[0] >= 0).ravel()  # (V G,) flat arrays, for many rows at once
+        self.tau_flat, self.first_flat = tau.ravel(), first.astype(np.intp).ravel()  # (N-1, V, G) flattened
+        self.slot_offsets = np.arange(len(tau)) * V  # where each slot's ids start
+        self.on = (values[0] >= 0).T.tolist()  # [g][k]: lists, for a few rows in plain Python
         self.tau = tau.transpose(2, 0, 1).tolist()  # [g][n][k]
         self.first = first.transpose(2, 0, 1).tolist()
+        self.levels = list(zip(low.tolist(), high.tolist(), strict=True))  # [g]: (off, on)
 
 
-def decode_switch_tokens(tokens: np.ndarray, tables: SwitchTables, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """:func:`decode_sorted` of a few rows of token ids (B, N, G) through ``tables``: the same values, in plain Python.
+def decode_switch_tokens(tokens: np.ndarray, columns: list[int], tables: SwitchTables, out: np.ndarray) -> np.ndarray:
+    """Write the gripper DoFs ``columns`` (G,) of a few rows of token ids (B, N, D) into ``out`` (B, U, D).
 
-    ``low``, ``high``: (G,) the values written for the two states. For a control step (batch
-    1) this costs a fraction of the NumPy path's many small calls.
+    The values of :func:`decode_sorted` through ``tables`` (``tables.low`` / ``high`` for the two
+    states), in plain Python, in place: each run of constant state is one slice assignment. For
+    a control step (batch 1) this costs a fraction of the NumPy path's many small calls. Returns
+    ``out``.
     """
-    B, _, G = tokens.shape
     U = tables.U
-    out = np.empty((B, G, U), dtype=low.dtype)
-    rows = tokens.transpose(0, 2, 1).tolist()  # [b][g][n]
-    levels = list(zip(low.tolist(), high.tolist(), strict=True))  # per gripper: (off, on)
-    for b in range(B):
-        for g in range(G):
-            ids = rows[b][g]
+    for b in range(len(tokens)):
+        for g, column in enumerate(columns):
+            ids = tokens[b, :, column].tolist()
+            target = out[b, :, column]
             state = tables.on[g][ids[0]]
-            taus, firsts, level = tables.tau[g], tables.first[g], levels[g]
-            column, previous, start = [], -np.inf, 0
+            taus, firsts, level = tables.tau[g], tables.first[g], tables.levels[g]
+            previous, start = -np.inf, 0
             for n, k in enumerate(ids[1:]):  # the accepted switches: increasing times below 1
                 t = taus[n][k]
                 if not previous <= t < 1:
                     break
                 previous, end = t, firsts[n][k]
-                column += [level[state]] * (end - start)
+                if end > start:
+                    target[start:end] = level[state]
                 start, state = end, not state
-            column += [level[state]] * (U - start)
-            out[b, g] = column
-    return out.transpose(0, 2, 1)
+            if start < U:
+                target[start:] = level[state]
+    return out
+
+
+def decode_switch_ids(tokens: np.ndarray, tables: SwitchTables) -> np.ndarray:
+    """:func:`decode_sorted` of many rows of gripper token ids (B, N, G) through ``tables``, vectorised.
+
+    Each id's switch time and first index come from the tables (two gathers instead of
+    dequantising, a floor and a search); the accepted prefix ends at the first time that is not
+    below 1 or is below the one before, as in :func:`decode_sorted`. The state then flips once
+    per accepted switch whose first index is at or before the step: counted by comparing every
+    step with every switch for small batches, and written as runs of constant state by one
+    ``repeat`` for large ones. Returns (B, U, G).
+    """
+    B, N, G = tokens.shape
+    U = tables.U
+    ids = tokens.transpose(0, 2, 1).reshape(B * G, N)  # one (row, gripper) a line
+    dof = np.tile(np.arange(G), B)[:, None] if G > 1 else 0
+    on = tables.on_flat[ids[:, :1] * G + dof] if G > 1 else tables.on_flat[ids[:, :1]]  # (B G, 1) the first state
+    low, high = (np.tile(v, B)[:, None] for v in (tables.low, tables.high)) if G > 1 else (tables.low, tables.high)
+    if N == 1:
+        return np.broadcast_to(np.where(on, high, low), (B * G, U)).reshape(B, G, U).transpose(0, 2, 1)
+    at = ids[:, 1:] + tables.slot_offsets  # (B G, N-1) into the (N-1, V, G) tables
+    if G > 1:
+        at = at * G + dof
+    tau = tables.tau_flat[at]
+    ok = np.empty((B * G, N), dtype=bool)  # a last False column: argmin finds the end of the prefix
+    ok[:, -1] = False
+    np.less(tau, 1, out=ok[:, :-1])
+    ok[:, 1:-1] &= tau[:, 1:] >= tau[:, :-1]
+    accepted = ok.argmin(axis=1)[:, None]  # (B G, 1) how many leading switches count
+    first = np.where(np.arange(N - 1) < accepted, tables.first_flat[at], U)  # the others: after every step
+    if B * G * N * U <= _DIRECT_LIMIT:
+        flips = (first[:, :, None] <= np.arange(U)).sum(axis=1) & 1  # (B G, U)
+        return np.where(flips != on, high, low).reshape(B, G, U).transpose(0, 2, 1)
+    lengths = np.empty((B * G, N), dtype=first.dtype)  # the runs of constant state between the switches
+    lengths[:, 0] = first[:, 0]
+    np.subtract(first[:, 1:], first[:, :-1], out=lengths[:, 1:-1])
+    np.subtract(U, first[:, -1], out=lengths[:, -1])
+    runs = np.where((np.arange(N) % 2 == 1) != on, high, low)  # (B G, N)
+    return np.repeat(runs.ravel(), lengths.ravel()).reshape(B, G, U).transpose(0, 2, 1)
 
 
 def _first_index(tau: Array, times: np.ndarray) -> Array:

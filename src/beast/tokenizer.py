@@ -48,10 +48,24 @@ from beast.bspline import (
     ridge_projection,
 )
 from beast.errors import NotFittedError
-from beast.gripper import _ROW_LOOP, SwitchTables, decode_sorted, decode_switch_tokens, decode_switches, encode_switches
+from beast.gripper import (
+    SwitchTables,
+    decode_sorted,
+    decode_switch_ids,
+    decode_switch_tokens,
+    decode_switches,
+    encode_switches,
+)
 from beast.normalization import RangeNormalizer
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+# Gripper ids decode through tables of what every id gives (False: through their dequantised values, as
+# model outputs do; the tests compare the two).
+_ID_TABLES = True
+# Up to this many (row, gripper) pairs, the gripper DoFs encode to bins and decode from ids in plain Python
+# through tables (measured faster than the array calls up to about 16 rows; benchmarks/gripper_control_step.py).
+_ROW_LOOP = 16
 
 __all__ = ["BeastConfig", "BeastTokenizer", "GripperDataWarning"]
 
@@ -666,43 +680,46 @@ bounds_margin, gripper_encoding, integrate
         else:
             ctrl, x = xp.numpy_view(ctrl), xp.numpy_view(x)
             K = self._constants(x)
-            # Only the sign of the normalised signal matters, and raw - centre has the same sign.
-            signal = x[..., at] - K.grip_center
             if bins and not xp.is_tensor(x) and len(x) * len(self._grip) <= _ROW_LOOP:
-                self._write_switch_bins(ctrl, signal, K)  # a control step: plain Python, the same values
+                self._write_switch_bins(ctrl, x, K)  # a control step: plain Python, the same values
                 return
-            values = encode_switches(signal, self.config.num_basis, K.midpoints)
+            # Only the sign of the normalised signal matters, and raw - centre has the same sign.
+            values = encode_switches(x[..., at] - K.grip_center, self.config.num_basis, K.midpoints)
         ctrl[..., at] = xp.affine_(values, K.grip_q_scale, K.grip_q_offset) if bins else values
 
-    def _write_switch_bins(self, ctrl: np.ndarray, signal: np.ndarray, K: _Constants) -> None:
-        """The gripper columns of ``ctrl`` (a few rows) in bins, from tables of every slot's bin per switch step.
+    def _write_switch_bins(self, ctrl: np.ndarray, x: np.ndarray, K: _Constants) -> None:
+        """The gripper columns of ``ctrl`` (a few rows) in bins from raw actions ``x``, through tables of every slot's
+        bin per switch step.
 
         The same values, operation for operation, as :func:`~beast.gripper.encode_switches` followed by the
-        affine map to bins, which a control step would spend a dozen small array calls on.
+        affine map to bins, which a control step would spend a dozen small array calls on. A state is on
+        where ``raw >= centre``: the sign of ``raw - centre`` (IEEE subtraction is 0 only for equal values).
         """
-        key = ("switch bins", signal.dtype)
+        key = ("switch bins", x.dtype)
         tables = self._tables.get(key)
         if tables is None:
             scale, offset = K.grip_q_scale, K.grip_q_offset  # (N, G)
-            level = np.array([-1.0, 1.0], dtype=signal.dtype)
+            level = np.array([-1.0, 1.0], dtype=x.dtype)
             first = (level[:, None] * scale[0] + offset[0]).T.tolist()  # [g][state]
             times = 2 * K.midpoints - 1  # (T-1,) the switch values, as the codec writes them
             switch = (times[None, :, None] * scale[:, None, :] + offset[:, None, :]).transpose(2, 0, 1).tolist()
-            unused = (np.ones((), dtype=signal.dtype) * scale + offset).T.tolist()  # [g][n]: u = 1
-            tables = self._tables[key] = (first, switch, unused)
-        first, switch, unused = tables
+            unused = (np.ones((), dtype=x.dtype) * scale + offset).T.tolist()  # [g][n]: u = 1
+            centre = np.broadcast_to(K.grip_center, (len(self._grip),)).astype(x.dtype).tolist()
+            tables = self._tables[key] = (first, switch, unused, centre)
+        first, switch, unused, centre = tables
         N = self.config.num_basis
-        for b, row in enumerate(signal.transpose(0, 2, 1).tolist()):
-            for g, values in enumerate(row):
-                on = [v >= 0 for v in values]
-                column, slot = [first[g][on[0]]], 1
-                for t in range(len(on) - 1):
-                    if on[t + 1] != on[t]:
+        for b in range(len(x)):
+            for g, dof in enumerate(self._grip):
+                values, level = x[b, :, dof].tolist(), centre[g]
+                state = values[0] >= level
+                column, slot = [first[g][state]], 1
+                for t, value in enumerate(values[1:]):
+                    if (value >= level) != state:
                         if slot == N:
                             break
                         column.append(switch[g][slot][t])
-                        slot += 1
-                ctrl[b, :, self._grip[g]] = column + unused[g][slot:]
+                        slot, state = slot + 1, not state
+                ctrl[b, :, dof] = column + unused[g][slot:]
 
     # ------------------------------------------------------------------ decoding
     @_numpy_views(integer=True, dtype=True)
@@ -768,21 +785,25 @@ bounds_margin, gripper_encoding, integrate
         ctrl = xp.affine_(product, 1.0, offset)
         grip = None
         if self._grip:  # normalised gripper values, on NumPy views of CPU tensors (as in encoding)
-            view, Kg = xp.numpy_view(tokens), K
-            if not xp.is_tensor(view):
-                Kg = self._constants(xp.numpy_view(like))
+            view = xp.numpy_view(tokens)
+            on_numpy = not xp.is_tensor(view)
+            Kg = self._constants(xp.numpy_view(like)) if on_numpy and xp.is_tensor(like) else K
             g = self._grip_at
-            step = Kg.grip_step
-            if (
-                not xp.is_tensor(view)
-                and times is None
-                and not derivative
-                and c.gripper_encoding == "switches"
-                and len(view) * len(self._grip) <= _ROW_LOOP
-            ):  # a control step: the ids decode through tables, in plain Python
-                grip_out = decode_switch_tokens(view[..., g], self._switch_tables(Kg), Kg.grip_off, Kg.grip_on)
+            if _ID_TABLES and on_numpy and times is None and not derivative and c.gripper_encoding == "switches":
+                # the ids decode through tables: in plain Python for a control step, else vectorised
+                tables = self._switch_tables(Kg)
+                if len(view) * len(self._grip) <= _ROW_LOOP:
+
+                    def write(out: np.ndarray) -> None:
+                        decode_switch_tokens(view, self._grip, tables, out)
+                else:
+
+                    def write(out: np.ndarray) -> None:
+                        out[..., g] = decode_switch_ids(view[..., g], tables)
+
                 return self._decode(ctrl, None, batch, init_action, init_velocity, times, derivative, duration,
-                                    init_step, grip_out=grip_out)  # fmt: skip
+                                    init_step, write_grip=write)  # fmt: skip
+            step = Kg.grip_step
             product = view[..., g] * step if xp.is_tensor(view) else np.multiply(view[..., g], step, dtype=step.dtype)
             grip = xp.affine_(product, 1.0, Kg.grip_low)
         return self._decode(ctrl, grip, batch, init_action, init_velocity, times, derivative, duration, init_step)
@@ -795,7 +816,7 @@ bounds_margin, gripper_encoding, integrate
             ids = np.arange(self.config.vocab_size)[None, :, None]
             values = np.multiply(ids, K.grip_step[:, None, :], dtype=dtype)
             values += K.grip_low[:, None, :]  # as decode dequantises: (N, V, G)
-            found = self._tables[dtype] = SwitchTables(values, self._times)
+            found = self._tables[dtype] = SwitchTables(values, self._times, K.grip_off, K.grip_on)
         return found
 
     @_numpy_views()
@@ -915,13 +936,14 @@ bounds_margin, gripper_encoding, integrate
         duration: float | None,
         init_step: int = 0,
         *,
-        grip_out: Array | None = None,
+        write_grip: Callable[[np.ndarray], None] | None = None,
     ) -> Array:
         """Evaluate raw control points ``ctrl`` (B, N, D), a fresh array this may modify.
 
         Raw control points suffice: by the partition of unity, unnormalising the curve and
         unnormalising its control points are the same. ``grip`` holds the gripper DoFs'
-        normalised control values (B, N, G), or ``grip_out`` their decoded values (B, T, G).
+        normalised control values (B, N, G); or ``write_grip`` writes their decoded values into the NumPy view
+        of the output (B, T, D).
         """
         c = self.config
         if isinstance(derivative, bool) or not isinstance(derivative, (int, np.integer)) or derivative < 0:
@@ -952,8 +974,8 @@ bounds_margin, gripper_encoding, integrate
             out = basis @ ctrl  # (B, U, D)
             if c.integrate:
                 out += self._constants(out).step_centre
-        if grip_out is not None:
-            xp.numpy_view(out)[..., self._grip_at] = grip_out
+        if write_grip is not None:
+            write_grip(xp.numpy_view(out))
         elif grip is not None:
             # Piecewise constant: zero derivative away from the switches.
             xp.numpy_view(out)[..., self._grip_at] = 0 if derivative else self._decode_gripper(grip, u)
