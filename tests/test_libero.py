@@ -111,6 +111,47 @@ def test_camera_frames_live_and_replayed_are_the_same():
         lb.LiberoEnv(SPATIAL_TASK, obs="pixels", cameras=("agentview",))
 
 
+def test_the_expert_covers_placements_on_objects_and_fixture_surfaces_and_names_the_rest():
+    covered = {s: [t for t in names if _has_expert(t)] for s, names in lb.SUITES.items()}
+    assert covered["libero_spatial"] == list(lb.SUITES["libero_spatial"])
+    assert covered["libero_object"] == list(lb.SUITES["libero_object"])
+    assert set(covered["libero_goal"]) == {
+        "put_the_bowl_on_the_stove", "put_the_wine_bottle_on_top_of_the_cabinet", "put_the_bowl_on_top_of_the_cabinet",
+        "put_the_cream_cheese_in_the_bowl", "put_the_bowl_on_the_plate", "put_the_wine_bottle_on_the_rack"}  # fmt: skip
+    assert LiberoExpert("put_the_bowl_on_the_stove").site == "flat_stove_1_cook_region"
+    assert LiberoExpert("put_the_bowl_on_the_plate").site is None
+    for task, reason in (("open_the_middle_drawer_of_the_cabinet", "is not one pick-and-place"),
+                         ("turn_on_the_stove", "is not one pick-and-place"),
+                         ("push_the_plate_to_the_front_of_the_stove", "plate_1 is flat"),
+                         ("open_the_top_drawer_and_put_the_bowl_inside", "neither a movable object nor a fixture")):  # fmt: skip
+        with pytest.raises(ValueError, match=reason):
+            LiberoExpert(task)
+    expert = LiberoExpert("put_the_bowl_on_the_stove")
+    with pytest.raises(ValueError, match=r"needs obs\['sites'\]\['flat_stove_1_cook_region'\]"):
+        for _ in range(200):  # the carry needs the goal: an observation without its site is refused
+            expert.predict_chunk({"env_state": np.r_[0.0, 0.0, 1.0, np.pi, 0, 0, 0, 0, np.ones(7 * len(expert.objects))]})
+
+
+def _has_expert(task: str) -> bool:
+    try:
+        LiberoExpert(task)
+    except ValueError:
+        return False
+    return True
+
+
+@pytest.mark.slow
+def test_the_expert_places_on_a_fixtures_surface():
+    from beast.envs.evaluation import evaluate
+
+    env = lb.LiberoEnv("put_the_bowl_on_the_stove")
+    site = env.reset(seed=lb.INIT_STATE_SEED)["sites"]["flat_stove_1_cook_region"]
+    np.testing.assert_allclose(site[3:], [0.075, 0.075, 0.0025], atol=1e-6)  # the region's half sizes (m)
+    env.close()
+    out = evaluate(LiberoExpert, "libero/put_the_bowl_on_the_stove", episodes=2, progress=False)
+    assert out["average"] == 1.0
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("task", [OBJECT_TASK, SPATIAL_TASK])
 def test_the_expert_solves_init_states(task):

@@ -30,6 +30,8 @@ Observations
     quaternion (4, xyzw); an object absent from the task's scene is zeros. With ``obs="pixels"``,
     ``images["image"]`` (agentview) and ``images["image2"]`` (wrist), (H, W, 3) uint8, upright (the
     180-degree rotation LeRobot's LIBERO datasets and its ``LiberoProcessorStep`` apply).
+    ``sites``: for the experts only (no policy reads it), each fixture site the task's BDDL goal
+    names (the stove's cook region, the cabinet's top), its position (3, m) and half sizes (3, m).
 """
 
 from __future__ import annotations
@@ -224,6 +226,14 @@ class LiberoEnv:
         self._init_states: np.ndarray | None = None
         self._raw: dict[str, np.ndarray] | None = None
         self.steps = 0
+        # The fixture sites of the goal (privileged, for the experts): their half sizes are fixed.
+        sites = getattr(self._env.env, "object_sites_dict", {})
+        self._goal_sites = {
+            name: np.asarray(sites[name].size, dtype=np.float64)
+            for predicate in info["goal"]
+            for name in predicate[1:]
+            if name not in self.objects and name in sites
+        }
 
     # ------------------------------------------------------------ observations
     def _format(self, raw: dict[str, np.ndarray], render: bool = True) -> dict[str, Any]:
@@ -234,6 +244,8 @@ class LiberoEnv:
             for o in self.objects
         ]
         obs: dict[str, Any] = {"qpos": qpos.astype(np.float64), "env_state": np.concatenate([qpos, *poses])}
+        if self._goal_sites:
+            obs["sites"] = {name: np.concatenate([self.site_position(name), size]) for name, size in self._goal_sites.items()}
         if self.obs_type == "pixels" and render:
             obs["images"] = self.render()
         return obs

@@ -1,8 +1,10 @@
 """LIBERO's scripted experts: one pick-and-place from the privileged state for every task whose goal is one placement.
 
-Covered: every task whose BDDL goal is one object ``On`` another or ``In`` an object's region
-(all of LIBERO-Spatial and LIBERO-Object, two of LIBERO-Goal, 16 of LIBERO-90); asking for another
-task's expert is an error naming its goal. Their success per task: docs/results/libero.md.
+Covered: every task whose BDDL goal is one object ``On`` another, ``On`` a fixture's surface (the
+stove's cook region, the cabinet's top: a site the environment reports in ``obs["sites"]``) or
+``In`` an object's region (all of LIBERO-Spatial and LIBERO-Object, and of LIBERO-Goal and
+LIBERO-90 the tasks with such a goal); asking for another task's expert is an error naming its
+goal. Their success per task: docs/results/libero.md.
 """
 
 from __future__ import annotations
@@ -40,10 +42,12 @@ DOWN = np.diag([1.0, -1.0, -1.0])  # the gripper pointing down, fingers closing 
 class LiberoExpert:
     """A scripted pick-and-place from the privileged state: above the object, down, grasp, up, over the goal, release.
 
-    It reads ``obs["env_state"]`` only (the end effector and the poses of the suite's objects), so
-    it runs through the episode loop like any policy, with each object kind's collision box
-    (``libero_tasks.json``) for the geometry. The object and the goal are the task's BDDL goal
-    (``On`` an object, ``In`` an object's region). A bowl is taken by its rim, on the side with
+    It reads ``obs["env_state"]`` (the end effector and the poses of the suite's objects) and, for
+    a goal on a fixture, ``obs["sites"]``, so it runs through the episode loop like any policy,
+    with each object kind's collision box (``libero_tasks.json``) for the geometry. The object and
+    the goal are the task's BDDL goal (``On`` an object or a fixture's surface, ``In`` an object's
+    region); onto a fixture it lowers until the arm stops going down (the surface may stand above
+    its site). A bowl is taken by its rim, on the side with
     the most room, fingers across the wall; any other object at its centre, fingers across its
     narrow side. Proportional control on the end-effector position and orientation (pointing
     down, turned about the vertical for the grasp), one action per call.
@@ -51,24 +55,49 @@ class LiberoExpert:
 
     # (phase, steps at most): above the grasp point, down to it, close, lift, over the goal, lower, open.
     PHASES = (("above", 80), ("down", 40), ("close", 12), ("lift", 60), ("carry", 100), ("lower", 60), ("open", 8))
+    FLAT = 0.03  # m: objects lower than this (a plate) are not picked up: moving them is a push, not covered
 
     def __init__(self, task: str) -> None:
         self.task = _check_task(task)
         goal = TASKS[self.task]["goal"]
         if len(goal) != 1 or goal[0][0] not in ("On", "In") or len(goal[0]) != 3:
             raise ValueError(f"no scripted expert for {self.task!r} (its goal {goal} is not one pick-and-place)")
-        _, obj, target = goal[0]
+        relation, obj, target = goal[0]
         owner = target.removesuffix("_contain_region")
         self.objects = suite_objects(TASKS[self.task]["suite"])
-        if obj not in self.objects or owner not in self.objects or _kind(obj) not in BOXES or _kind(owner) not in BOXES:
-            raise ValueError(f"no scripted expert for {self.task!r}: {obj} or {owner} is not a known movable object")
+        if obj not in self.objects or _kind(obj) not in BOXES:
+            raise ValueError(f"no scripted expert for {self.task!r}: {obj} is not a known movable object")
+        # The goal: a movable object (its pose in the state), or a fixture's surface (On a site: obs["sites"]).
+        self.site = None
+        if owner not in self.objects:
+            if relation != "On" or target in TASKS[self.task]["objects"]:
+                raise ValueError(f"no scripted expert for {self.task!r}: {target} is neither a movable object nor a "
+                                 "fixture's surface")  # fmt: skip
+            self.site = target
+        elif _kind(owner) not in BOXES:
+            raise ValueError(f"no scripted expert for {self.task!r}: {owner} is not a known movable object")
         self.object, self.target = obj, owner
-        self._obj, self._goal = 8 + 7 * self.objects.index(obj), 8 + 7 * self.objects.index(owner)
+        self._obj = 8 + 7 * self.objects.index(obj)
+        self._sites: dict[str, np.ndarray] = {}
+        box = BOXES[_kind(obj)]
+        if self.site is not None and box["high"][2] - box["low"][2] < self.FLAT:
+            raise ValueError(f"no scripted expert for {self.task!r}: {obj} is flat, and pushing it is not covered")
         self.reset()
 
     def reset(self) -> None:
         self.phase, self.count, self.waypoint, self.yaw = 0, 0, None, 0.0
         self.hold = np.zeros(3)  # the object's bottom centre relative to the end effector, from the lift on
+        self.heights: list[float] = []  # the end effector's heights while lowering onto a fixture
+
+    def _goal_corners(self, state: np.ndarray) -> np.ndarray:
+        """The corners (8, 3) of the goal: the target object's box, or the fixture site's (axis-aligned)."""
+        if self.site is None:
+            return self._pose(state, self.target)[0]
+        if self.site not in self._sites:
+            raise ValueError(f"the expert of {self.task!r} needs obs['sites'][{self.site!r}] (LiberoEnv reports it)")
+        site = self._sites[self.site]
+        signs = np.array([[(-1, 1)[k >> i & 1] for i in range(3)] for k in range(8)])
+        return site[:3] + signs * site[3:6]
 
     def _pose(self, state: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
         """An object's box corners in the world (8, 3) and its position (3,)."""
@@ -144,7 +173,7 @@ class LiberoExpert:
             return np.array([grasp[0], grasp[1], max(grasp[2] + 0.07, top + 0.05)])  # the fingers clear its top
         if name in ("close", "open"):
             return eef.copy()
-        goal_corners, _ = self._pose(state, self.target)
+        goal_corners = self._goal_corners(state)
         top = goal_corners[:, 2].max()
         if name == "lift":
             corners, _ = self._pose(state, self.object)
@@ -160,6 +189,7 @@ class LiberoExpert:
 
     def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
         state = np.asarray(obs["env_state"], dtype=np.float64)
+        self._sites = obs.get("sites", {})
         if self.phase >= len(self.PHASES):  # done: rise with the gripper open
             return np.array([[0, 0, 0.5, 0, 0, 0, -1.0]])
         if self.waypoint is None:
@@ -176,6 +206,9 @@ class LiberoExpert:
         reached = reached and (name not in ("above", "down") or np.linalg.norm(turn) < 0.05)
         grip = 1.0 if name in ("close", "lift", "carry", "lower") else -1.0
         move = np.clip((self.waypoint - eef) / 0.05 * 2.0, -1.0, 1.0)
+        if name == "lower" and self.site is not None:  # a fixture's surface may stand above its site: stop on it
+            self.heights.append(float(eef[2]))
+            reached = reached or (len(self.heights) > 8 and self.heights[-8] - self.heights[-1] < 0.002)
         if self.count >= most or (reached and name not in ("close", "open")):
             self.phase, self.count, self.waypoint = self.phase + 1, 0, None
         return np.concatenate([move, np.clip(turn / 0.5 * 2.0, -1.0, 1.0), [grip]])[None]
