@@ -123,13 +123,14 @@ def test_the_expert_covers_placements_on_objects_and_fixture_surfaces_and_names_
     for task, reason in (("open_the_middle_drawer_of_the_cabinet", "is not one pick-and-place"),
                          ("turn_on_the_stove", "is not one pick-and-place"),
                          ("push_the_plate_to_the_front_of_the_stove", "plate_1 is flat"),
-                         ("open_the_top_drawer_and_put_the_bowl_inside", "neither a movable object nor a fixture")):  # fmt: skip
+                         ("open_the_top_drawer_and_put_the_bowl_inside", "neither a movable object")):  # fmt: skip
         with pytest.raises(ValueError, match=reason):
             LiberoExpert(task)
     expert = LiberoExpert("put_the_bowl_on_the_stove")
+    state = np.r_[0.0, 0.0, 1.0, np.pi, 0, 0, 0, 0, np.ones(7 * len(expert.objects))]
     with pytest.raises(ValueError, match=r"needs obs\['sites'\]\['flat_stove_1_cook_region'\]"):
         for _ in range(200):  # the carry needs the goal: an observation without its site is refused
-            expert.predict_chunk({"env_state": np.r_[0.0, 0.0, 1.0, np.pi, 0, 0, 0, 0, np.ones(7 * len(expert.objects))]})
+            expert.predict_chunk({"env_state": state})
 
 
 def _has_expert(task: str) -> bool:

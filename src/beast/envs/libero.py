@@ -245,7 +245,8 @@ class LiberoEnv:
         ]
         obs: dict[str, Any] = {"qpos": qpos.astype(np.float64), "env_state": np.concatenate([qpos, *poses])}
         if self._goal_sites:
-            obs["sites"] = {name: np.concatenate([self.site_position(name), size]) for name, size in self._goal_sites.items()}
+            sites = self._goal_sites.items()
+            obs["sites"] = {name: np.concatenate([self.site_position(name), size]) for name, size in sites}
         if self.obs_type == "pixels" and render:
             obs["images"] = self.render()
         return obs
