@@ -22,6 +22,7 @@ NAMES = {
     "act": "LeRobot ACT",
     "act-lr1e-4": "LeRobot ACT, lr 1e-4",
     "act-ours": "LeRobot ACT, lr 1e-4, 4 decoder layers, no dropout",
+    "act-env-norm": "LeRobot ACT, lr 1e-4, object pose standardised",
     "diffusion": "LeRobot Diffusion Policy",
 }
 MODES = {"whole": "whole chunks", "every50": "replan every 50"}

@@ -16,6 +16,20 @@ def test_wilson_interval():
     low, high = evaluate_mod.wilson_interval(8, 10)
     assert low == pytest.approx(0.4902, abs=1e-4) and high == pytest.approx(0.9433, abs=1e-4)
     assert evaluate_mod.wilson_interval(0, 10)[0] == 0 and evaluate_mod.wilson_interval(10, 10)[1] == 1
+    for trials in range(1, 1001):  # every end on its side of the rate: 100 of 100 once gave 1 - 1e-16 < 1
+        for wins in (0, 1, trials // 2, trials - 1, trials):
+            low, high = evaluate_mod.wilson_interval(wins, trials)
+            assert 0 <= low <= wins / trials <= high <= 1, (wins, trials)
+
+
+def test_a_perfect_evaluation_plots_its_interval(tmp_path):
+    from beast.envs.evaluation import _plot
+
+    pytest.importorskip("matplotlib")
+    low = evaluate_mod.wilson_interval(100, 100)[0]
+    result = {"tasks": ["t"], "per_task": {"t": {"success_rate": 1.0, "success_rate_95ci": [low, 1 - 1e-16]}},
+              "benchmark": "b", "episodes_per_task": 100, "average": 1.0}  # fmt: skip
+    assert _plot(result, tmp_path / "eval.png") and (tmp_path / "eval.png").stat().st_size > 0
 
 
 @pytest.mark.slow

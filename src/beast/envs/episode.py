@@ -82,7 +82,8 @@ def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float
     p = successes / trials
     centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
     half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / (1 + z * z / trials)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # The interval contains p; rounding alone must not put an end on the wrong side of it (100 of 100: 1 - 1e-16).
+    return min(p, max(0.0, centre - half)), max(p, min(1.0, centre + half))
 
 
 def smoothness(

@@ -241,7 +241,8 @@ def _plot(result: dict[str, Any], path: Path) -> bool:
     low = [100 * result["per_task"][t]["success_rate_95ci"][0] for t in names]
     high = [100 * result["per_task"][t]["success_rate_95ci"][1] for t in names]
     fig, ax = plt.subplots(figsize=(max(4, 0.28 * len(names) + 2), 4))
-    ax.bar(range(len(names)), rates, yerr=[np.subtract(rates, low), np.subtract(high, rates)], capsize=2)
+    errors = np.maximum([np.subtract(rates, low), np.subtract(high, rates)], 0.0)  # matplotlib refuses negatives
+    ax.bar(range(len(names)), rates, yerr=errors, capsize=2)
     ax.set_xticks(range(len(names)), names, rotation=90 if len(names) > 3 else 0, fontsize=7)
     ax.set_ylim(0, 105)
     ax.set_ylabel("success (%), 95 % Wilson interval")
