@@ -11,7 +11,10 @@
 # step here, 5 hours a run); everything else LeRobot's: 4 encoder layers, 1 decoder layer, 4 VAE encoder layers,
 # dropout 0.1, KL weight 10, lr 1e-5 (backbone 1e-5), weight decay 1e-4. ACT_LR=1e-4 reruns it at our preset's lr
 # into OUT/act-lr1e-4_*; ACT_EXTRA="--policy.n_decoder_layers=4 --policy.dropout=0.0" ACT_NAME=act-ours adds more of
-# our preset (our decoder depth, no dropout) into OUT/act-ours_*. Diffusion Policy: down_dims [128,256,512] (LeRobot's [512,1024,2048] is 16x the compute
+# our preset (our decoder depth, no dropout) into OUT/act-ours_*;
+# ACT_EXTRA='--policy.normalization_mapping={"VISUAL":"MEAN_STD","STATE":"MEAN_STD","ENV":"MEAN_STD","ACTION":"MEAN_STD"}'
+# ACT_NAME=act-env-norm standardises the object pose too (LeRobot's mapping has no ENV entry: it goes in raw).
+# Diffusion Policy: down_dims [128,256,512] (LeRobot's [512,1024,2048] is 16x the compute
 # a step) and DDIM in 10 steps instead of DDPM's 100 at inference (the same training objective); every other value
 # LeRobot's (horizon 16, n_action_steps 8, n_obs_steps 2, lr 1e-4, cosine schedule, 500 warm-up steps).
 # Needs `make test-lerobot` (the LeRobot environment with the plugin) for the LeRobot side. An interrupted run
