@@ -13,7 +13,9 @@
 # into OUT/act-lr1e-4_*; ACT_EXTRA="--policy.n_decoder_layers=4 --policy.dropout=0.0" ACT_NAME=act-ours adds more of
 # our preset (our decoder depth, no dropout) into OUT/act-ours_*;
 # ACT_EXTRA='--policy.normalization_mapping={"VISUAL":"MEAN_STD","STATE":"MEAN_STD","ENV":"MEAN_STD","ACTION":"MEAN_STD"}'
-# ACT_NAME=act-env-norm standardises the object pose too (LeRobot's mapping has no ENV entry: it goes in raw).
+# ACT_NAME=act-env-norm standardises the object pose too (LeRobot's mapping has no ENV entry: it goes in raw);
+# DIFFUSION_EXTRA / DIFFUSION_NAME do the same for Diffusion Policy (its mapping: VISUAL MEAN_STD, STATE and ACTION
+# MIN_MAX; add "ENV":"MIN_MAX").
 # Diffusion Policy: down_dims [128,256,512] (LeRobot's [512,1024,2048] is 16x the compute
 # a step) and DDIM in 10 steps instead of DDPM's 100 at inference (the same training objective); every other value
 # LeRobot's (horizon 16, n_action_steps 8, n_obs_steps 2, lr 1e-4, cosine schedule, 500 warm-up steps).
@@ -29,6 +31,7 @@ POLICIES=${POLICIES:-act diffusion}
 EPISODES=${EPISODES:-100}
 OUT=${OUT:-outputs/lerobot_baselines}
 export LR=${LEROBOT_PY:-.venv-lerobot/bin} STEPS EPISODES OUT ACT_LR=${ACT_LR:-} ACT_EXTRA=${ACT_EXTRA:-} ACT_NAME=${ACT_NAME:-}
+export DIFFUSION_EXTRA=${DIFFUSION_EXTRA:-} DIFFUSION_NAME=${DIFFUSION_NAME:-}
 TRACKER=$("$LR/python" -c "import lerobot; print('trackio' if tuple(map(int, lerobot.__version__.split('.')[:2])) >= (0, 7) else 'wandb')")
 export TRACKER
 mkdir -p "$OUT" data/lerobot
@@ -52,7 +55,11 @@ run() {  # policy task seed
                  sizes="$sizes $ACT_EXTRA"
                  dir="$OUT/${ACT_NAME:?ACT_EXTRA needs ACT_NAME (the name of the run)}_${task}_seed$seed"
              fi ;;
-        diffusion) sizes="--policy.down_dims=[128,256,512] --policy.noise_scheduler_type=DDIM --policy.num_inference_steps=10" ;;
+        diffusion) sizes="--policy.down_dims=[128,256,512] --policy.noise_scheduler_type=DDIM --policy.num_inference_steps=10"
+             if [ -n "${DIFFUSION_EXTRA:-}" ]; then  # a variant, in a run of its own
+                 sizes="$sizes $DIFFUSION_EXTRA"
+                 dir="$OUT/${DIFFUSION_NAME:?DIFFUSION_EXTRA needs DIFFUSION_NAME (the name of the run)}_${task}_seed$seed"
+             fi ;;
     esac
     ckpt="$dir/checkpoints/last/pretrained_model"
     if [ ! -d "$dir/checkpoints/$done_step" ]; then

@@ -24,6 +24,7 @@ NAMES = {
     "act-ours": "LeRobot ACT, lr 1e-4, 4 decoder layers, no dropout",
     "act-env-norm": "LeRobot ACT, lr 1e-4, object pose standardised",
     "diffusion": "LeRobot Diffusion Policy",
+    "diffusion-env-norm": "LeRobot Diffusion Policy, object pose normalised",
 }
 MODES = {"whole": "whole chunks", "every50": "replan every 50"}
 
