@@ -24,6 +24,7 @@ import torch
 
 from beast.data import ChunkDataset, load_demonstrations
 from beast.envs.aloha import ARM_JOINTS
+from beast.envs.builtin import load_policy
 from beast.envs.recording import record_demonstrations
 from beast.policies.pretrained import from_pretrained
 
@@ -31,11 +32,9 @@ ARM = list(ARM_JOINTS)
 RANGES = ((0, 10), (10, 40), (40, 70), (70, 100))
 
 
-def lerobot_chunks(run: Path, batch: dict) -> torch.Tensor:
+def lerobot_chunks(policy, batch: dict) -> torch.Tensor:
     """The chunks (B, 100, D) a LeRobot policy returns for each sample's observation, through its own queue."""
-    from beast.envs.builtin import load_policy
-
-    policy, out = load_policy(run), []
+    out = []
     for qpos, env_state in zip(batch["qpos"].numpy(), batch["env_state"].numpy(), strict=True):
         policy.reset()
         actions: list = []
@@ -54,12 +53,12 @@ def main(task: str, runs: list[Path], data_path: Path | None = None) -> None:
     data = ChunkDataset(load_demonstrations(path)[:10], 100)
     for run in runs:
         lerobot = not (run / "policy.json").is_file()  # a LeRobot pretrained_model folder
-        model = None if lerobot else from_pretrained(run)
+        model = load_policy(run) if lerobot else from_pretrained(run)
         starts, along = {}, {}
         for t in (0, 100, 200, 300):
             batch = data.batch(np.flatnonzero(data.index[:, 1] == t))
             if lerobot:
-                pred = lerobot_chunks(run, batch)
+                pred = lerobot_chunks(model, batch)
             else:
                 pred = model.predict_action_chunk(batch, init_action=batch["prev_action"])
             err = (pred - batch["action"]).abs()

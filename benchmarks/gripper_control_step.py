@@ -32,15 +32,15 @@ def main() -> None:
     T, D, N = args.seq_len, 7, 10
     data = smooth_chunks(4096, T, D, seed=1, gripper_dims=(6,))
     plain, grip = BeastTokenizer(D, T, N).fit(data), BeastTokenizer(D, T, N, gripper_dims=(6,)).fit(data)
-    saved = tokenizer_module._ROW_LOOP, tokenizer_module._ID_TABLES
+    saved = tokenizer_module._TABLE_ROWS, tokenizer_module._ID_TABLES
 
     def arrays(call):  # the same call through the array path
         def run() -> None:
-            tokenizer_module._ROW_LOOP, tokenizer_module._ID_TABLES = 0, False
+            tokenizer_module._TABLE_ROWS, tokenizer_module._ID_TABLES = 0, False
             try:
                 call()
             finally:
-                tokenizer_module._ROW_LOOP, tokenizer_module._ID_TABLES = saved
+                tokenizer_module._TABLE_ROWS, tokenizer_module._ID_TABLES = saved
 
         return run
 

@@ -183,9 +183,9 @@ def _through_the_arrays(call):
     """``call()`` with a control step taking the array path (what the tables must reproduce)."""
     import beast.tokenizer as tokenizer_module
 
-    saved = tokenizer_module._ROW_LOOP, tokenizer_module._ID_TABLES
+    saved = tokenizer_module._TABLE_ROWS, tokenizer_module._ID_TABLES
     try:
-        tokenizer_module._ROW_LOOP, tokenizer_module._ID_TABLES = 0, False
+        tokenizer_module._TABLE_ROWS, tokenizer_module._ID_TABLES = 0, False
         return call()
     finally:
-        tokenizer_module._ROW_LOOP, tokenizer_module._ID_TABLES = saved
+        tokenizer_module._TABLE_ROWS, tokenizer_module._ID_TABLES = saved

@@ -65,7 +65,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 _ID_TABLES = True
 # Up to this many (row, gripper) pairs, the gripper DoFs encode to bins and decode from ids in plain Python
 # through tables (measured faster than the array calls up to about 16 rows; benchmarks/gripper_control_step.py).
-_ROW_LOOP = 16
+_TABLE_ROWS = 16
 
 __all__ = ["BeastConfig", "BeastTokenizer", "GripperDataWarning"]
 
@@ -680,7 +680,7 @@ bounds_margin, gripper_encoding, integrate
         else:
             ctrl, x = xp.numpy_view(ctrl), xp.numpy_view(x)
             K = self._constants(x)
-            if bins and not xp.is_tensor(x) and len(x) * len(self._grip) <= _ROW_LOOP:
+            if bins and not xp.is_tensor(x) and len(x) * len(self._grip) <= _TABLE_ROWS:
                 self._write_switch_bins(ctrl, x, K)  # a control step: plain Python, the same values
                 return
             # Only the sign of the normalised signal matters, and raw - centre has the same sign.
@@ -792,7 +792,7 @@ bounds_margin, gripper_encoding, integrate
             if _ID_TABLES and on_numpy and times is None and not derivative and c.gripper_encoding == "switches":
                 # the ids decode through tables: in plain Python for a control step, else vectorised
                 tables = self._switch_tables(Kg)
-                if len(view) * len(self._grip) <= _ROW_LOOP:
+                if len(view) * len(self._grip) <= _TABLE_ROWS:
 
                     def write(out: np.ndarray) -> None:
                         decode_switch_tokens(view, self._grip, tables, out)
