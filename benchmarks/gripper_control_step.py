@@ -1,11 +1,12 @@
 """What a binary gripper DoF costs BEAST's encode and decode, batch by batch: tables against the array path.
 
 D = 7, N = 10, a gripper in DoF 6, for B in 1, 2, 4, ..., 4096 chunks: encode and decode without a
-gripper DoF, with it as the tokenizer runs it (up to 16 (row, gripper) pairs in plain Python through
-tables of every id's switch time and every slot's bin per switch step; above that decode gathers
-from the same tables, vectorised: ``beast.gripper.decode_switch_tokens`` / ``decode_switch_ids``),
-and with it through the array path (``encode_switches`` / ``decode_sorted`` on dequantised values,
-what every batch used before and what model outputs in continuous values still take). The calls
+gripper DoF, with it as the tokenizer runs it (decoding: up to 6 (row, gripper) pairs in plain Python
+through tables of every id's switch time, above that vectorised through bit masks of the steps each
+id flips, ``beast.gripper.decode_switch_tokens`` / ``decode_switch_ids``; encoding: up to 16 pairs
+in plain Python through tables of every slot's bin per switch step), and with it through the
+array path (``encode_switches`` / ``decode_sorted`` on dequantised values, what every batch used
+before and what model outputs in continuous values still take). The calls
 alternate in rounds and each figure is the fastest round: robust to other jobs on the machine,
 which slow some rounds but not all. The ratio is to the same call without the gripper DoF.
 

@@ -130,17 +130,17 @@ def test_decoded_gripper_columns_are_the_unnormalised_states_bit_for_bit():
             assert (grip == lo).any() and (grip == hi).any()
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(
-    st.integers(5, 40),
+    st.integers(5, 140),  # up to 139 steps: masks of one to three 64-bit words
     st.integers(2, 12),
     st.sampled_from([1, 2, 3, 4, 5, 17, 64]),
     st.integers(0, 2**31),
     st.sampled_from(["f8", "f4"]),
 )
 def test_gripper_ids_decode_through_the_id_tables_exactly_as_the_arrays_do(T, N, B, seed, dtype):
-    """decode_switch_tokens (a few rows, plain Python) and decode_switch_ids (many rows, vectorised) give
-    the same values as dequantising the ids and decode_sorted, for any ids."""
+    """decode_switch_tokens (a few rows, plain Python) and decode_switch_ids (many rows, vectorised: bit
+    masks) give the same values as dequantising the ids and decode_sorted, for any ids."""
     from beast import BeastTokenizer
 
     N = min(N, T)

@@ -126,23 +126,43 @@ class SwitchTables:
     id ``k`` of slot ``n`` gives, in the dtype decoding computes in — the sorted decode ``times``
     (U,) and the values written for the two states, ``low`` and ``high`` (G,): the first state of
     each id (slot 0), the switch time ``(value + 1) / 2`` and the first index of ``times`` after
-    it (slots 1..N-1), as flat arrays for many rows and as Python lists, so that a handful of rows
-    decode in plain Python with the same comparisons as :func:`decode_sorted`.
+    it (slots 1..N-1). As Python lists, so that a handful of rows decode in plain Python with the
+    same comparisons as :func:`decode_sorted`; and per gripper as one flat table for
+    :func:`decode_switch_ids`, ``switches[g]`` (N V, 1 + W) of 64-bit words, slot ``n``'s ids
+    from row ``n V`` (slot 0: the first state): the switch time as float64 bits (slot 0: -inf;
+    a time not below 1: NaN), then the steps the switch flips as a bit mask of ``W`` words (bit
+    ``u`` of the little-endian bytes: step ``u`` is at or after the switch; slot 0: every bit
+    for on); and ``byte_values[g]`` (256, 8), the eight values a byte of such a mask writes.
     """
 
     def __init__(self, values: np.ndarray, times: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
-        self.U = len(times)
+        self.U = U = len(times)
         self.low, self.high = low, high
         tau = (values[1:] + 1) / 2  # (N-1, V, G)
         first = _first_index(tau.reshape(1, -1, 1), times).reshape(tau.shape) if tau.size else tau.astype(np.intp)
-        V = values.shape[1]
-        self.on_flat = (values[0] >= 0).ravel()  # (V G,) flat arrays, for many rows at once
-        self.tau_flat, self.first_flat = tau.ravel(), first.astype(np.intp).ravel()  # (N-1, V, G) flattened
-        self.slot_offsets = np.arange(len(tau)) * V  # where each slot's ids start
+        N1, V, G = tau.shape
         self.on = (values[0] >= 0).T.tolist()  # [g][k]: lists, for a few rows in plain Python
         self.tau = tau.transpose(2, 0, 1).tolist()  # [g][n][k]
         self.first = first.transpose(2, 0, 1).tolist()
         self.levels = list(zip(low.tolist(), high.tolist(), strict=True))  # [g]: (off, on)
+        # The vectorised tables, slot 0 (the first state) included: a (row, gripper)'s state at step u is bit u of
+        # the XOR of the masks of its first state (every bit when on) and of its accepted switches (the steps at
+        # or after each). A switch time not below 1 is stored as NaN, slot 0's as -inf, so that one comparison
+        # of consecutive slots, ``tau[n] >= tau[n - 1]``, says whether switch n may follow: a NaN never may.
+        self.words = words = -(-U // 64)  # 64-bit words a mask takes
+        flips = np.arange(U) >= first.transpose(2, 0, 1)[..., None]  # (G, N-1, V, U)
+        packed = np.zeros((G, N1 + 1, V, 8 * words), dtype=np.uint8)
+        packed[:, 1:, :, : -(-U // 8)] = np.packbits(flips, axis=-1, bitorder="little")
+        packed[:, 0] = np.where((values[0] >= 0).T[..., None], 255, 0)  # the first state
+        rows = np.concatenate([np.full((1, V, G), -np.inf), np.where(tau < 1, tau, np.nan).astype(np.float64)])
+        table = np.empty((G, (N1 + 1) * V, 1 + words), dtype=np.uint64)  # one gather a slot: time, then mask
+        table[..., 0] = rows.transpose(2, 0, 1).reshape(G, -1).view(np.uint64)
+        table[..., 1:] = packed.reshape(G, (N1 + 1) * V, 8 * words).view(np.uint64)
+        self.switches = list(table)  # [g] (N V, 1 + W)
+        self.slot_offsets = (np.arange(N1 + 1) * V)[:, None]  # (N, 1) where each slot's ids start
+        self.slots = np.arange(N1 + 1)[:, None]
+        bits = (np.arange(256)[:, None] >> np.arange(8)) & 1 == 1  # (256, 8), little-endian bit order
+        self.byte_values = [np.where(bits, high[g], low[g]) for g in range(G)]
 
 
 def decode_switch_tokens(tokens: np.ndarray, columns: list[int], tables: SwitchTables, out: np.ndarray) -> np.ndarray:
@@ -174,43 +194,31 @@ def decode_switch_tokens(tokens: np.ndarray, columns: list[int], tables: SwitchT
     return out
 
 
-def decode_switch_ids(tokens: np.ndarray, tables: SwitchTables) -> np.ndarray:
-    """:func:`decode_sorted` of many rows of gripper token ids (B, N, G) through ``tables``, vectorised.
+def decode_switch_ids(tokens: np.ndarray, columns: list[int], tables: SwitchTables, out: np.ndarray) -> np.ndarray:
+    """:func:`decode_switch_tokens` for many rows, vectorised: the same values, written into ``out`` (B, U, D).
 
-    Each id's switch time and first index come from the tables (two gathers instead of
+    Per gripper, in the layout (slot, row) so that every operation runs along contiguous rows:
+    each id's switch time and flip mask come from the tables (two gathers instead of
     dequantising, a floor and a search); the accepted prefix ends at the first time that is not
-    below 1 or is below the one before, as in :func:`decode_sorted`. The state then flips once
-    per accepted switch whose first index is at or before the step: counted by comparing every
-    step with every switch for small batches, and written as runs of constant state by one
-    ``repeat`` for large ones. Returns (B, U, G).
+    below 1 or is below the one before, as in :func:`decode_sorted`; the state at every step is
+    one bit of the XOR of the first state's mask and the accepted switches' masks, and each byte
+    of that word writes eight steps through a table. About a dozen NumPy calls a gripper, on
+    N B ids (``take`` along axis 0: row gathers many times faster than fancy indexing). Returns ``out``.
     """
-    B, N, G = tokens.shape
-    U = tables.U
-    ids = tokens.transpose(0, 2, 1).reshape(B * G, N)  # one (row, gripper) a line
-    dof = np.tile(np.arange(G), B)[:, None] if G > 1 else 0
-    on = tables.on_flat[ids[:, :1] * G + dof] if G > 1 else tables.on_flat[ids[:, :1]]  # (B G, 1) the first state
-    low, high = (np.tile(v, B)[:, None] for v in (tables.low, tables.high)) if G > 1 else (tables.low, tables.high)
-    if N == 1:
-        return np.broadcast_to(np.where(on, high, low), (B * G, U)).reshape(B, G, U).transpose(0, 2, 1)
-    at = ids[:, 1:] + tables.slot_offsets  # (B G, N-1) into the (N-1, V, G) tables
-    if G > 1:
-        at = at * G + dof
-    tau = tables.tau_flat[at]
-    ok = np.empty((B * G, N), dtype=bool)  # a last False column: argmin finds the end of the prefix
-    ok[:, -1] = False
-    np.less(tau, 1, out=ok[:, :-1])
-    ok[:, 1:-1] &= tau[:, 1:] >= tau[:, :-1]
-    accepted = ok.argmin(axis=1)[:, None]  # (B G, 1) how many leading switches count
-    first = np.where(np.arange(N - 1) < accepted, tables.first_flat[at], U)  # the others: after every step
-    if B * G * N * U <= _DIRECT_LIMIT:
-        flips = (first[:, :, None] <= np.arange(U)).sum(axis=1) & 1  # (B G, U)
-        return np.where(flips != on, high, low).reshape(B, G, U).transpose(0, 2, 1)
-    lengths = np.empty((B * G, N), dtype=first.dtype)  # the runs of constant state between the switches
-    lengths[:, 0] = first[:, 0]
-    np.subtract(first[:, 1:], first[:, :-1], out=lengths[:, 1:-1])
-    np.subtract(U, first[:, -1], out=lengths[:, -1])
-    runs = np.where((np.arange(N) % 2 == 1) != on, high, low)  # (B G, N)
-    return np.repeat(runs.ravel(), lengths.ravel()).reshape(B, G, U).transpose(0, 2, 1)
+    B, N = tokens.shape[:2]
+    U, width = tables.U, -(-tables.U // 8)
+    follows = np.empty((N, B), dtype=bool)  # whether switch n may follow; a last False row ends every prefix
+    follows[-1] = False
+    for g, column in enumerate(columns):
+        at = np.add(tokens[:, :, column].T, tables.slot_offsets, order="C")  # (N, B) into the flat tables
+        switches = np.take(tables.switches[g], at, axis=0)  # (N, B, 1 + W): the time (float64 bits), then the mask
+        tau = switches[..., 0].view(np.float64)
+        np.greater_equal(tau[1:], tau[:-1], out=follows[:-1])
+        accepted = tables.slots <= follows.argmin(axis=0)  # (N, B): the first state and the accepted switches
+        word = np.bitwise_xor.reduce(switches[..., 1:], axis=0, where=accepted[..., None])  # (B, W)
+        steps = np.take(tables.byte_values[g], word.view(np.uint8)[:, :width], axis=0)  # (B, width, 8)
+        out[:, :, column] = steps.reshape(B, 8 * width)[:, :U]
+    return out
 
 
 def _first_index(tau: Array, times: np.ndarray) -> Array:

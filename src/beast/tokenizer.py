@@ -63,9 +63,12 @@ F = TypeVar("F", bound=Callable[..., Any])
 # Gripper ids decode through tables of what every id gives (False: through their dequantised values, as
 # model outputs do; the tests compare the two).
 _ID_TABLES = True
-# Up to this many (row, gripper) pairs, the gripper DoFs encode to bins and decode from ids in plain Python
-# through tables (measured faster than the array calls up to about 16 rows; benchmarks/gripper_control_step.py).
+# Up to this many (row, gripper) pairs, the gripper DoFs encode to bins in plain Python through tables (measured
+# faster than the array calls up to about 16 rows), and up to _DECODE_ROWS they decode from ids in plain Python
+# (above it the vectorised bit-mask decode is faster: about 3 us a row against 16 us a call;
+# benchmarks/gripper_control_step.py).
 _TABLE_ROWS = 16
+_DECODE_ROWS = 6
 
 __all__ = ["BeastConfig", "BeastTokenizer", "GripperDataWarning"]
 
@@ -792,14 +795,14 @@ bounds_margin, gripper_encoding, integrate
             if _ID_TABLES and on_numpy and times is None and not derivative and c.gripper_encoding == "switches":
                 # the ids decode through tables: in plain Python for a control step, else vectorised
                 tables = self._switch_tables(Kg)
-                if len(view) * len(self._grip) <= _TABLE_ROWS:
+                if len(view) * len(self._grip) <= _DECODE_ROWS:
 
                     def write(out: np.ndarray) -> None:
                         decode_switch_tokens(view, self._grip, tables, out)
                 else:
 
                     def write(out: np.ndarray) -> None:
-                        out[..., g] = decode_switch_ids(view[..., g], tables)
+                        decode_switch_ids(view, self._grip, tables, out)
 
                 return self._decode(ctrl, None, batch, init_action, init_velocity, times, derivative, duration,
                                     init_step, write_grip=write)  # fmt: skip
