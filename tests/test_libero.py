@@ -153,6 +153,34 @@ def test_the_expert_places_on_a_fixtures_surface():
     assert out["average"] == 1.0
 
 
+def test_the_fingers_room_inside_a_region_is_their_least_distance_to_its_sides():
+    # a region 0.2 m along x, 0.1 m along y, 0.06 m high, turned 90 degrees about z: its long side along y
+    box = np.r_[0.0, 0.0, 1.0, Rotation.from_euler("z", 90, degrees=True).as_matrix().ravel(), 0.1, 0.05, 0.03]
+    along_x, along_y = np.array([1.0, 0.0]), np.array([0.0, 1.0])
+    # fingers 0.10 m along their direction, 0.03 m across: across x the region's half width is 0.05
+    assert LiberoExpert._room_inside(box, np.zeros(2), along_y, 1.0) == pytest.approx(0.05 - 0.015)
+    assert LiberoExpert._room_inside(box, np.zeros(2), along_x, 1.0) == pytest.approx(0.0, abs=1e-9)
+    assert LiberoExpert._room_inside(box, np.array([0.0, 0.04]), along_y, 1.0) == pytest.approx(0.01)
+    assert LiberoExpert._room_inside(box, np.zeros(2), along_x, 1.06) == 0.15  # above its top: no walls
+
+
+@pytest.mark.slow
+def test_an_object_in_a_drawer_is_reported_with_the_drawers_region():
+    task = "pick_up_the_black_bowl_in_the_top_drawer_of_the_wooden_cabinet_and_place_it_on_the_plate"
+    env = lb.LiberoEnv(task)
+    obs = env.reset(seed=lb.INIT_STATE_SEED)
+    env.close()
+    box = obs["inside"]["akita_black_bowl_1"]
+    np.testing.assert_allclose(box[12:], [0.02993, 0.07561, 0.10224], atol=1e-5)  # the top region's half sizes (m)
+    rotation = box[3:12].reshape(3, 3)
+    np.testing.assert_allclose(rotation @ rotation.T, np.eye(3), atol=1e-6)
+    bowl = obs["env_state"][8 + 7 * lb.suite_objects("libero_spatial").index("akita_black_bowl_1") :][:3]
+    assert np.all(np.abs(rotation.T @ (bowl - box[:3])) < box[12:] + 0.03)  # the bowl is in it
+    env = lb.LiberoEnv(SPATIAL_TASK)  # nothing starts in a drawer: no key
+    assert "inside" not in env.reset(seed=lb.INIT_STATE_SEED)
+    env.close()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("task", [OBJECT_TASK, SPATIAL_TASK])
 def test_the_expert_solves_init_states(task):

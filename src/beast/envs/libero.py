@@ -31,7 +31,10 @@ Observations
     ``images["image"]`` (agentview) and ``images["image2"]`` (wrist), (H, W, 3) uint8, upright (the
     180-degree rotation LeRobot's LIBERO datasets and its ``LiberoProcessorStep`` apply).
     ``sites``: for the experts only (no policy reads it), each fixture site the task's BDDL goal
-    names (the stove's cook region, the cabinet's top), its position (3, m) and half sizes (3, m).
+    names (the stove's cook region, the cabinet's top), its position (3, m) and half sizes (3, m);
+    ``inside``: also for the experts, each movable object that the BDDL's initial state puts
+    inside a fixture's region (a drawer), with that region's box: its centre (3, m), rotation
+    matrix (9, row-major) and half sizes (3, m), ``{object: (15,)}``.
 """
 
 from __future__ import annotations
@@ -234,6 +237,14 @@ class LiberoEnv:
             for name in predicate[1:]
             if name not in self.objects and name in sites
         }
+        # The objects that start inside a fixture's region (a drawer): BDDL's (In object fixture_region).
+        initial = getattr(self._env.env, "parsed_problem", {}).get("initial_state", [])
+        self._inside = {
+            predicate[1]: predicate[2]
+            for predicate in initial
+            if len(predicate) == 3 and predicate[0] == "in" and predicate[1] in self.objects
+            and not any(predicate[2].startswith(o + "_") for o in self.objects)
+        }  # fmt: skip
 
     # ------------------------------------------------------------ observations
     def _format(self, raw: dict[str, np.ndarray], render: bool = True) -> dict[str, Any]:
@@ -247,6 +258,13 @@ class LiberoEnv:
         if self._goal_sites:
             sites = self._goal_sites.items()
             obs["sites"] = {name: np.concatenate([self.site_position(name), size]) for name, size in sites}
+        if self._inside:
+            sim = self._env.sim
+            boxes = {}
+            for obj, region in self._inside.items():
+                i = sim.model.site_name2id(region)
+                boxes[obj] = np.concatenate([sim.data.site_xpos[i], sim.data.site_xmat[i], sim.model.site_size[i]])
+            obs["inside"] = boxes
         if self.obs_type == "pixels" and render:
             obs["images"] = self.render()
         return obs

@@ -50,7 +50,9 @@ class LiberoExpert:
     its site). A bowl is taken by its rim, on the side with
     the most room, fingers across the wall; any other object at its centre, fingers across its
     narrow side. Proportional control on the end-effector position and orientation (pointing
-    down, turned about the vertical for the grasp), one action per call.
+    down, turned about the vertical for the grasp), one action per call; an object taken out of a
+    fixture (a drawer: ``obs["inside"]``) is lifted and carried at half speed, since a rim grasp
+    made between a drawer's walls holds it less firmly.
     """
 
     # (phase, steps at most): above the grasp point, down to it, close, lift, over the goal, lower, open.
@@ -79,6 +81,7 @@ class LiberoExpert:
         self.object, self.target = obj, owner
         self._obj = 8 + 7 * self.objects.index(obj)
         self._sites: dict[str, np.ndarray] = {}
+        self._inside: dict[str, np.ndarray] = {}
         box = BOXES[_kind(obj)]
         if self.site is not None and box["high"][2] - box["low"][2] < self.FLAT:
             raise ValueError(f"no scripted expert for {self.task!r}: {obj} is flat, and pushing it is not covered")
@@ -114,6 +117,8 @@ class LiberoExpert:
         """
         across = np.array([-direction[1], direction[0]])
         room = 0.15
+        if self.object in self._inside:  # the walls of the fixture it starts in (a drawer): stay inside its region
+            room = min(room, self._room_inside(self._inside[self.object], point, direction, z))
         for other in self.objects:
             i = 8 + 7 * self.objects.index(other)
             if other == self.object or not np.any(state[i : i + 3]):
@@ -127,6 +132,28 @@ class LiberoExpert:
                     continue
                 outside = np.maximum(np.abs([rel @ direction, rel @ across]) - [length / 2, width / 2], 0.0)
                 room = min(room, float(np.linalg.norm(outside)) - radius)
+        return room
+
+    @staticmethod
+    def _room_inside(box: np.ndarray, point: np.ndarray, direction: np.ndarray, z: float) -> float:
+        """How far (m) the fingers open at ``point`` (along ``direction``) stay inside a region's box, horizontally.
+
+        ``box``: centre (3), rotation (9, row-major), half sizes (3) of the region (a drawer's inside). The
+        fingers (0.10 m along ``direction``, 0.03 m across, reaching 0.02 m below ``z``) count when the
+        region's top is above their bottom; the margin is the least distance of a finger's end to a side.
+        """
+        centre, rotation, half = box[:3], box[3:12].reshape(3, 3), box[12:15]
+        vertical = int(np.argmax(np.abs(rotation[2])))  # the box axis closest to the world's z
+        if centre[2] + half[vertical] <= z - 0.02:
+            return 0.15
+        room = 0.15
+        for k in range(3):
+            if k == vertical:
+                continue
+            axis = rotation[:2, k] / (np.linalg.norm(rotation[:2, k]) + 1e-9)
+            for end in (point + 0.05 * direction, point - 0.05 * direction):
+                reach = abs((end - centre[:2]) @ axis) + 0.015 * abs(np.array([-direction[1], direction[0]]) @ axis)
+                room = min(room, float(half[k] - reach))
         return room
 
     def _grasp(self, state: np.ndarray) -> tuple[np.ndarray, float]:
@@ -190,6 +217,7 @@ class LiberoExpert:
     def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
         state = np.asarray(obs["env_state"], dtype=np.float64)
         self._sites = obs.get("sites", {})
+        self._inside = obs.get("inside", {})
         if self.phase >= len(self.PHASES):  # done: rise with the gripper open
             return np.array([[0, 0, 0.5, 0, 0, 0, -1.0]])
         if self.waypoint is None:
@@ -205,7 +233,8 @@ class LiberoExpert:
         reached = np.linalg.norm(self.waypoint - eef) < (0.015 if name in ("lift", "carry") else 0.01)
         reached = reached and (name not in ("above", "down") or np.linalg.norm(turn) < 0.05)
         grip = 1.0 if name in ("close", "lift", "carry", "lower") else -1.0
-        move = np.clip((self.waypoint - eef) / 0.05 * 2.0, -1.0, 1.0)
+        gain = 1.0 if name in ("lift", "carry") and self.object in self._inside else 2.0
+        move = np.clip((self.waypoint - eef) / 0.05 * gain, -gain / 2, gain / 2)
         if name == "lower" and self.site is not None:  # a fixture's surface may stand above its site: stop on it
             self.heights.append(float(eef[2]))
             reached = reached or (len(self.heights) > 8 and self.heights[-8] - self.heights[-1] < 0.002)
