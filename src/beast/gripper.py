@@ -149,7 +149,7 @@ class SwitchTables:
         # the XOR of the masks of its first state (every bit when on) and of its accepted switches (the steps at
         # or after each). A switch time not below 1 is stored as NaN, slot 0's as -inf, so that one comparison
         # of consecutive slots, ``tau[n] >= tau[n - 1]``, says whether switch n may follow: a NaN never may.
-        self.words = words = -(-U // 64)  # 64-bit words a mask takes
+        words = -(-U // 64)  # 64-bit words a mask takes
         flips = np.arange(U) >= first.transpose(2, 0, 1)[..., None]  # (G, N-1, V, U)
         packed = np.zeros((G, N1 + 1, V, 8 * words), dtype=np.uint8)
         packed[:, 1:, :, : -(-U // 8)] = np.packbits(flips, axis=-1, bitorder="little")
@@ -198,12 +198,13 @@ def decode_switch_ids(tokens: np.ndarray, columns: list[int], tables: SwitchTabl
     """:func:`decode_switch_tokens` for many rows, vectorised: the same values, written into ``out`` (B, U, D).
 
     Per gripper, in the layout (slot, row) so that every operation runs along contiguous rows:
-    each id's switch time and flip mask come from the tables (two gathers instead of
-    dequantising, a floor and a search); the accepted prefix ends at the first time that is not
-    below 1 or is below the one before, as in :func:`decode_sorted`; the state at every step is
-    one bit of the XOR of the first state's mask and the accepted switches' masks, and each byte
-    of that word writes eight steps through a table. About a dozen NumPy calls a gripper, on
-    N B ids (``take`` along axis 0: row gathers many times faster than fancy indexing). Returns ``out``.
+    each id's switch time and flip mask come from one gather of ``tables.switches`` (instead of
+    dequantising, a floor and a search; ``take`` along axis 0, many times faster than fancy
+    indexing for rows); the accepted prefix ends at the first time that is not below 1 or is
+    below the one before, as in :func:`decode_sorted`; the state at every step is one bit of the
+    XOR of the first state's mask and the accepted switches' masks (XOR acts on the bytes as they
+    are, whatever the machine's byte order), and each byte of that word writes eight steps
+    through a table. About a dozen NumPy calls a gripper, on N B ids. Returns ``out``.
     """
     B, N = tokens.shape[:2]
     U, width = tables.U, -(-tables.U // 8)
