@@ -134,7 +134,7 @@ def test_decoded_gripper_columns_are_the_unnormalised_states_bit_for_bit():
 @given(
     st.integers(5, 140),  # up to 139 steps: masks of one to three 64-bit words
     st.integers(2, 12),
-    st.sampled_from([1, 2, 3, 4, 5, 17, 64]),
+    st.sampled_from([1, 2, 3, 4, 5, 17, 21, 64]),
     st.integers(0, 2**31),
     st.sampled_from(["f8", "f4"]),
 )
