@@ -559,6 +559,12 @@ def test_configs_reject_random_types_naming_the_field():
         assert round_trip == config
 
     check()
+    from beast.policies import POLICIES
+
+    for spec in POLICIES.values():  # absolute actions beyond the state: the field that was set is named
+        for name, value in (("action_dim", 15), ("state_dim", 3)):
+            with pytest.raises(ValueError, match=f"`{name}` \\({value}\\)"):
+                spec.config_class.from_dict({name: value})
 
 
 def test_written_files_and_folders_are_readable_by_others(bad, demos_h5):

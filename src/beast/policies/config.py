@@ -67,7 +67,12 @@ class PolicyConfig(ConfigMixin):
             raise ValueError("`cameras` expected at least one camera with obs='pixels'")
         if len(set(self.cameras)) != len(self.cameras) or not all(self.cameras):
             raise ValueError(f"`cameras` expected distinct non-empty names, got {self.cameras!r}")
-        self.action_space.check(self.action_dim, self.state_dim)
+        try:
+            self.action_space.check(self.action_dim, self.state_dim)
+        except ValueError as exc:  # the three fields together: say which ones
+            raise ValueError(
+                f"`action_dim` ({self.action_dim}), `state_dim` ({self.state_dim}) and `action_space` do not fit: {exc}"
+            ) from None
         if self.replan_every is not None and self.replan_every > self.chunk_size:
             raise ValueError(f"`replan_every` expected in [1, chunk_size={self.chunk_size}], got {self.replan_every}")
 
