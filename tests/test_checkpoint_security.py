@@ -187,7 +187,13 @@ def test_a_processor_folder_is_read_as_json_only(tmp_path, canary):
     (folder / "processor_config.json").write_text(json.dumps({"auto_map": {"AutoProcessor": "evil_module.build"}}))
     assert BeastProcessor.from_pretrained(folder).num_tokens == 10
     result = CliRunner().invoke(app, ["tokenizer", "info", str(folder)])
-    assert result.exit_code == 0, result.output
+    assert result.exit_code == 2, result.output  # info says AutoProcessor would not load it, naming the file
+    assert "processor_config.json" in result.output and "auto_map" in result.output
+    (folder / "processor_config.json").write_text(
+        json.dumps({"auto_map": {"AutoProcessor": "processing_beast.BeastProcessor"}})
+    )
+    result = CliRunner().invoke(app, ["tokenizer", "info", str(folder)])
+    assert result.exit_code == 2 and "processing_beast.py: not the module beast-tokenizer writes" in result.output
     assert not canary.exists() and "evil_module" not in sys.modules
 
 

@@ -31,9 +31,24 @@ from typing import Any, Literal, TypeVar, Union
 
 import numpy as np
 
-__all__ = ["ConfigMixin", "bounded", "check_arg", "check_fields", "config_from_dict", "field_types", "parse_value"]
+__all__ = [
+    "MAX_IMAGE_SIDE",
+    "ConfigMixin",
+    "bounded",
+    "check_arg",
+    "check_fields",
+    "config_from_dict",
+    "field_types",
+    "parse_value",
+]
 
 C = TypeVar("C")
+
+# The largest camera side anything here renders or trains on. MuJoCo's offscreen framebuffer (robosuite grows it
+# to any size asked for) is bounded by the GL's renderbuffer limit and by memory: a 20000x20000 frame takes ~2 GB
+# and then fails inside MuJoCo ("Offscreen framebuffer is not complete") after a whole physics episode. 4096 is
+# far above every benchmark's camera (ALOHA 480x640, Meta-World 480x480, LIBERO 128x128).
+MAX_IMAGE_SIDE = 4096
 
 _RANGE = "beast_range"
 

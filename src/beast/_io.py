@@ -139,6 +139,20 @@ def check_output_target(path: str | os.PathLike, *, overwrite: bool, name: str =
     return path
 
 
+def resolve_path(path: str | os.PathLike, name: str | None = None) -> Path:
+    """``Path(path).resolve()``, with a symbolic link loop (or a link that cannot be followed) as ``ValueError``.
+
+    Python 3.11 raises ``RuntimeError("Symlink loop ...")`` and newer ones ``OSError(ELOOP)``;
+    either becomes one line naming the path (and the argument ``name``, if given).
+    """
+    try:
+        return Path(path).resolve()
+    except (RuntimeError, OSError) as exc:
+        label = f"`{name}` {path}" if name else str(path)
+        reason = "a symbolic link loop" if "loop" in str(exc).lower() or getattr(exc, "errno", None) == 40 else exc
+        raise ValueError(f"{label}: cannot be followed ({reason})") from None
+
+
 def check_output_apart(
     out: str | os.PathLike,
     inputs: dict[str, str | os.PathLike | None],
@@ -152,11 +166,11 @@ def check_output_apart(
     an output may sit inside (``beast eval --checkpoint RUN --out RUN/eval``). Checked before
     anything is written.
     """
-    target = Path(out).resolve()
+    target = resolve_path(out, name)
     for arg, given in inputs.items():
         if given is None:
             continue
-        source = Path(given).resolve()
+        source = resolve_path(given, arg)
         if target == source or source.is_relative_to(target):
             how = "is" if target == source else "contains"
             raise ValueError(
@@ -287,12 +301,12 @@ def check_contained(folder: str | os.PathLike, *, root: str | os.PathLike | None
     folder = Path(folder)
     if not folder.is_dir():
         return folder
-    top = Path(root if root is not None else folder).resolve()
+    top = resolve_path(root if root is not None else folder)
     for here, dirs, files in os.walk(folder, followlinks=False):
         for name in (*dirs, *files):
             path = Path(here) / name
             if path.is_symlink():
-                target = path.resolve()
+                target = resolve_path(path)
                 if target != top and top not in target.parents:
                     raise ValueError(
                         f"{path}: a link to {target}, outside {top}; a folder may only refer to its own files"

@@ -10,6 +10,7 @@ Without a network, or without a token for an upload, each ends in one ``ValueErr
 
 from __future__ import annotations
 
+import json
 import os
 import re
 from pathlib import Path
@@ -18,8 +19,10 @@ from typing import Any
 from beast.errors import require
 
 __all__ = [
+    "PROCESSOR_CLASSES",
     "PROCESSOR_CONFIG",
     "REMOTE_MODULE",
+    "check_processor_files",
     "is_repo_id",
     "push_folder",
     "resolve_folder",
@@ -59,6 +62,46 @@ def write_processor_files(folder: str | os.PathLike, processor_class: str = "Bea
         folder / PROCESSOR_CONFIG,
         {"processor_class": processor_class, "auto_map": {"AutoProcessor": f"processing_beast.{processor_class}"}},
     )
+
+
+PROCESSOR_CLASSES = ("BeastProcessor", "FastProcessor")
+
+
+def check_processor_files(folder: str | os.PathLike) -> str | None:
+    """The processor class ``AutoProcessor`` would build from ``folder``; ``None`` without ``processor_config.json``.
+
+    Checks what ``AutoProcessor.from_pretrained(folder, trust_remote_code=True)`` reads: the
+    config is a JSON object whose ``auto_map.AutoProcessor`` names ``processing_beast.<class>`` for
+    one of :data:`PROCESSOR_CLASSES`, and ``processing_beast.py`` is the module this package
+    writes (which only imports :mod:`beast.processing`). Anything else raises ``ValueError``
+    naming the damaged file. Nothing in the folder is imported.
+    """
+    folder = Path(folder)
+    config_path = folder / PROCESSOR_CONFIG
+    if not config_path.is_file():
+        return None
+    try:
+        config = json.loads(config_path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{config_path}: not a JSON object ({' '.join(str(exc).split())}), so AutoProcessor "
+                         "cannot load the folder; save the tokenizer again (save_pretrained)") from None  # fmt: skip
+    auto = config.get("auto_map") if isinstance(config, dict) else None
+    target = auto.get("AutoProcessor") if isinstance(auto, dict) else None
+    names = [f"processing_beast.{c}" for c in PROCESSOR_CLASSES]
+    if target not in names:
+        raise ValueError(f"{config_path}: `auto_map.AutoProcessor` expected one of {names}, got {target!r:.80}, "
+                         "so AutoProcessor cannot load the folder; save the tokenizer again")  # fmt: skip
+    module = folder / REMOTE_MODULE
+    if not module.is_file():
+        raise ValueError(f"{module}: not found, but {config_path} points AutoProcessor at it")
+    try:
+        same = module.read_text() == REMOTE_SOURCE
+    except (OSError, UnicodeDecodeError):
+        same = False
+    if not same:
+        raise ValueError(f"{module}: not the module beast-tokenizer writes (it would run other code under "
+                         "trust_remote_code=True); save the tokenizer again (save_pretrained)")  # fmt: skip
+    return target.removeprefix("processing_beast.")
 
 
 _REPO_ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*/[A-Za-z0-9][A-Za-z0-9._-]*$")

@@ -555,6 +555,7 @@ bounds_margin, gripper_encoding, integrate
         ops = [self._operators[k] for k in sorted(self._operators)]
         offset = tuple(-W.sum(1)[:, None] * center / half for W, _ in ops)  # (N-k, D)
         g = self._grip
+        grip_half = (state.normalizer.high[g] - state.normalizer.low[g]) / 2
         self._constants64 = _Constants(
             W=tuple(W for W, _ in ops),
             G=tuple(G for _, G in ops),
@@ -571,9 +572,11 @@ bounds_margin, gripper_encoding, integrate
             grip_q_scale=q_scale[:, g],
             grip_q_offset=q_offset[:, g],
             grip_center=center[g],
-            grip_half=half[g],
-            grip_off=center[g] - half[g],
-            grip_on=center[g] + half[g],
+            # The gripper's own half range: 0 for a DoF that never switched in the fitting data (the
+            # normaliser keeps scale 1 there), so both levels are its one value and it decodes exactly.
+            grip_half=grip_half,
+            grip_off=center[g] - grip_half,
+            grip_on=center[g] + grip_half,
             midpoints=(np.arange(1, c.seq_len) + 0.5) / c.seq_len,
             # Raw points c = h c~ + centre give S c = h S c~ + (S 1) centre; a step needs h S c~ + centre.
             step_centre=(1 - self._step_basis.sum(1))[:, None] * center if c.integrate else np.zeros((1, 1)),
@@ -995,7 +998,8 @@ bounds_margin, gripper_encoding, integrate
         """Raw gripper values (B, U, G) from normalised gripper control values (B, N, G)."""
         if self.config.gripper_encoding == "segments":
             basis = self._cache.get(("seg_basis", u.tobytes()), cg, lambda: design_matrix(u, self.num_basis, 0))
-            return self._state().normalizer.unnormalize(basis @ cg, self._grip)
+            K = self._constants(cg)
+            return basis @ cg * K.grip_half + K.grip_center  # a constant DoF (half 0) decodes to its value
         K = self._constants(cg)
         # the raw values of -1 and +1: no unnormalising pass; the default times are sorted
         decode = decode_sorted if u is self._times else decode_switches
@@ -1061,7 +1065,12 @@ def _warn_if_not_binary(samples: np.ndarray, gripper_dims: tuple[int, ...]) -> N
     """
     for d in gripper_dims:
         values = np.unique(samples[:, d])
-        if len(values) > 2:
+        if len(values) == 1:
+            message = f"gripper DoF {d} never switched in its fitting data (always {values[0]:.6g}): it decodes to " \
+                f"{values[0]:.6g} whatever the tokens say; fit on data in which the gripper opens and closes if it " \
+                "should ever switch"  # fmt: skip
+            warnings.warn(message, GripperDataWarning, stacklevel=3)
+        elif len(values) > 2:
             shown = ", ".join(f"{v:.4g}" for v in values[:4])
             message = f"gripper DoF {d} has {len(values)} distinct values in its fitting data ({shown}, ...; " \
                 f"range {values[0]:.4g} to {values[-1]:.4g}); a binary gripper DoF is two-valued and is decoded as " \

@@ -170,11 +170,13 @@ def _main(
 
 
 def _image_size(text: str) -> tuple[int, int]:
-    """``HxW`` (such as ``120x160``) as positive ints."""
+    """``HxW`` (such as ``120x160``) as positive ints no larger than the renderers hold."""
+    from beast.envs.benchmark import check_image_size
+
     parts = text.lower().split("x")
     if len(parts) != 2 or not all(p.strip().isdigit() and int(p) > 0 for p in parts):
         raise ValueError(f"`--image-size` expected HxW with positive sides such as 120x160, got {text!r}")
-    return int(parts[0]), int(parts[1])
+    return check_image_size((int(parts[0]), int(parts[1])), "--image-size")
 
 
 def _read_json_option(path: Path, option: str) -> Any:

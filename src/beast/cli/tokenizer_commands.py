@@ -356,10 +356,9 @@ def tokenizer_info(
     revision: Annotated[str | None, typer.Option(help="Hub revision (branch, tag or commit).")] = None,
 ) -> None:
     """What a tokenizer folder or Hub repo holds: settings, what it was fitted on, whether AutoProcessor loads it."""
-    import json as _json
-
-    from beast.hub import resolve_folder
-    from beast.processing import PROCESSOR_CONFIG
+    import beast.processing
+    from beast.hub import check_processor_files, resolve_folder
+    from beast.policies.run_folder import read_json_file
 
     folder = resolve_folder(source, revision=revision)
     tok = beast.BeastTokenizer.from_pretrained(folder)
@@ -369,11 +368,18 @@ def tokenizer_info(
                   f"{list(c.gripper_dims) or 'none'}, bounds {c.bounds}, fitted {tok.is_fitted}")  # fmt: skip
     report = folder / "fit_report.json"
     if report.is_file():
-        r = _json.loads(report.read_text())
-        console.print(f"fitted on {r.get('data')}: {r.get('chunks')} chunks, reconstruction MSE {r.get('mse'):.3g}")
-    loadable = (folder / PROCESSOR_CONFIG).is_file()
-    console.print("AutoProcessor.from_pretrained(..., trust_remote_code=True) loads it" if loadable else
-                  "no processor_config.json: load it with BeastTokenizer.from_pretrained")  # fmt: skip
+        r = read_json_file(report, "a fit report (JSON object)")
+        mse = r.get("mse")
+        mse = f"{mse:.3g}" if isinstance(mse, (int, float)) and not isinstance(mse, bool) else "unknown"
+        console.print(f"fitted on {r.get('data')}: {r.get('chunks')} chunks, reconstruction MSE {mse}")
+    # What AutoProcessor would build, built the same way (its remote module only imports beast.processing):
+    # a damaged processor_config.json or processing_beast.py is one error naming the file.
+    processor = check_processor_files(folder)
+    if processor is None:
+        console.print("no processor_config.json: load it with BeastTokenizer.from_pretrained")
+        return
+    getattr(beast.processing, processor).from_pretrained(folder)
+    console.print("AutoProcessor.from_pretrained(..., trust_remote_code=True) loads it")
 
 
 def declared_action_space(data: Path) -> Any:

@@ -21,6 +21,7 @@ from beast.data.frames import to_memory
 from beast.data.hdf5 import HDF5_SUFFIXES, natural_key, read_episodes
 from beast.data.robomimic import is_robomimic, read_robomimic, robomimic_cameras, robomimic_metadata
 from beast.data.synthetic import smooth_chunks
+from beast.data.validation import check_actions, check_episode, check_numbers
 
 __all__ = [
     "Episode",
@@ -94,10 +95,10 @@ def _episodes_from_array(arr: np.ndarray, source: str) -> list[np.ndarray]:
 
 
 def load_array(path: str | Path, key: str | None = None) -> np.ndarray:
-    """One array from a ``.npy`` file, or the array ``key`` (or the only one) of an ``.npz`` file.
+    """One array of actions from a ``.npy`` file, or the array ``key`` (or the only one) of an ``.npz`` file.
 
     Never unpickles: a file that holds Python objects, or is no NumPy file at all, raises
-    ``ValueError`` naming the path.
+    ``ValueError`` naming the path; so do non-numeric values and NaN / inf (naming the first).
     """
     path = Path(path)
     if not path.is_file():
@@ -119,12 +120,13 @@ def load_array(path: str | Path, key: str | None = None) -> np.ndarray:
             if key is not None and key not in names:
                 raise ValueError(f"{path}: no array {key!r}; it holds {names}")
             try:
-                return data[key or names[0]]
+                array = data[key or names[0]]
             except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
                 raise ValueError(f"{path}: the array {key or names[0]!r} is not readable ({exc})") from None
+            return check_numbers(array, f"{path}[{key or names[0]}]")
     if key is not None:
         raise ValueError(f"`key` applies to .npz files only, got key={key!r} for {path}")
-    return data
+    return check_numbers(data, str(path))
 
 
 def _episode_dicts(path: Path, cameras: Sequence[str], require_state: bool, lazy: bool = False) -> list[dict[str, Any]]:
@@ -133,7 +135,8 @@ def _episode_dicts(path: Path, cameras: Sequence[str], require_state: bool, lazy
         from beast.data.lerobot import read_lerobot_v3
 
         episodes = read_lerobot_v3(path, videos=bool(cameras), lazy=True)
-        for ep in episodes:
+        for i, ep in enumerate(episodes):
+            check_episode(ep, f"{path}: episode {ep.get('episode_index', i)}")
             if require_state and "qpos" not in ep:
                 raise ValueError(f"{path}: expected an observation.state column for the joint positions")
             missing = [c for c in cameras if c not in ep.get("images", {})]
@@ -297,9 +300,15 @@ def load_episodes(path: str | Path, key: str | None = None) -> list[NDArray[np.f
             episodes = [load_array(path, n) for n in names]
     else:
         raise ValueError(f"`path` expected .npy, .npz, .h5 or .hdf5 (or a folder), got {path.suffix!r}")
-    episodes = [np.asarray(ep, dtype=np.float64) for ep in episodes]
-    dims = {ep.shape[-1] if ep.ndim == 2 else None for ep in episodes}
-    if len(dims) != 1 or None in dims:
+    if not episodes:
+        raise ValueError(f"{path}: expected at least one episode, found none")
+    named = len(episodes) > 1
+    episodes = [
+        np.asarray(check_actions(ep, f"{path}: episode {i}" if named else str(path)), dtype=np.float64)
+        for i, ep in enumerate(episodes)
+    ]
+    dims = {ep.shape[-1] for ep in episodes}
+    if len(dims) != 1:
         shapes = sorted({ep.shape for ep in episodes})[:4]
         raise ValueError(f"{path}: expected 2-D episodes (steps, D) with one D, got shapes {shapes}")
     return episodes

@@ -15,7 +15,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from beast._io import atomic_path
+from beast.data.validation import PER_STEP_KEYS, check_actions, check_episode, steps_of
 from beast.errors import require
 
 __all__ = ["ACTION_SPACE_ATTR", "HDF5_SUFFIXES", "natural_key", "read_episodes", "read_hdf5", "write_episodes"]
@@ -108,22 +111,31 @@ def read_episodes(
         for g in groups:
             obs = g.get("observations")
             obs = obs if isinstance(obs, h5py.Group) else None
-            if require_state and (obs is None or "qpos" not in obs):
+            if require_state and (obs is None or not isinstance(obs.get("qpos"), h5py.Dataset)):
                 raise ValueError(f"{path}: expected /observations/qpos beside /action in {g.name}")
-            episode: dict[str, Any] = {"action": g["action"][()]}
-            for key in ("qpos", "qvel", "env_state", "sim_state"):
-                if obs is not None and key in obs:
-                    episode[key] = obs[key][()]
+            action = check_actions(g["action"], f"{path}: {g['action'].name}")
+            episode: dict[str, Any] = {"action": action}
+            for key in PER_STEP_KEYS:
+                if obs is not None and isinstance(obs.get(key), h5py.Dataset):
+                    episode[key] = steps_of(obs[key], len(action), f"{path}: {obs[key].name}")
             if "task_name" in g.attrs:
                 episode["task_name"] = str(g.attrs["task_name"])
-            stored = obs["images"] if obs is not None and "images" in obs else {}
+            stored = obs["images"] if obs is not None and isinstance(obs.get("images"), h5py.Group) else {}
             wanted = list(stored) if cameras is None else list(cameras)
             missing = [c for c in wanted if c not in stored]
             if missing:
                 raise ValueError(f"{path}: cameras {missing} are not in the data (it has {list(stored)})")
             for c in wanted:
-                if stored[c].ndim != 4 or stored[c].shape[-1] != 3:
-                    raise ValueError(f"{path}: expected images (S, H, W, 3) in {stored[c].name}, got {stored[c].shape}")
+                frames = stored[c]
+                if not isinstance(frames, h5py.Dataset) or frames.ndim != 4 or frames.shape[-1] != 3:
+                    got = frames.shape if isinstance(frames, h5py.Dataset) else "a group"
+                    raise ValueError(f"{path}: expected images (S, H, W, 3) in {frames.name}, got {got}")
+                if frames.dtype != "uint8":
+                    raise ValueError(f"{path}: expected uint8 images in {frames.name}, got dtype {frames.dtype}")
+                if frames.shape[0] != len(action):
+                    raise ValueError(
+                        f"{path}: {frames.name}: expected one frame per action ({len(action)}), got {frames.shape[0]}"
+                    )
             if lazy_images:
                 from beast.data.frames import HDF5Frames
 
@@ -133,7 +145,7 @@ def read_episodes(
             task = _instruction(g) or _instruction(f)
             if task:
                 episode["task"] = task
-            episodes.append(episode)
+            episodes.append(check_episode(episode, f"{path}: {g.name}"))
     return episodes
 
 
@@ -143,4 +155,20 @@ def _is_episode(node: Any, h5py: Any) -> bool:
 
 def _instruction(node: Any) -> str | None:
     value = node.attrs.get("instruction")
-    return None if value is None else (value.decode() if isinstance(value, bytes) else str(value))
+    if value is None:
+        return None
+    if isinstance(value, np.ndarray) and value.shape == ():
+        value = value[()]
+    if isinstance(value, bytes):
+        try:
+            return value.decode()
+        except UnicodeDecodeError:
+            raise ValueError(
+                f"{node.file.filename}: the attribute {node.name} `instruction` is not UTF-8 text"
+            ) from None
+    if not isinstance(value, str):
+        raise ValueError(
+            f"{node.file.filename}: the attribute {node.name} `instruction` expected a string, got "
+            f"{type(value).__name__} {value!r:.60}"
+        )
+    return value

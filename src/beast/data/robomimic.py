@@ -41,6 +41,7 @@ import numpy as np
 
 from beast.action_space import ActionSpace
 from beast.data.hdf5 import natural_key, read_hdf5
+from beast.data.validation import check_actions, check_episode, steps_of
 from beast.errors import require
 
 __all__ = ["is_robomimic", "read_robomimic", "robomimic_cameras", "robomimic_metadata"]
@@ -68,27 +69,56 @@ def _is_demo(node: Any, h5py: Any) -> bool:
     return isinstance(node, h5py.Group) and isinstance(node.get("actions"), h5py.Dataset)
 
 
+def _demos(data: Any, path: Path, h5py: Any) -> list[Any]:
+    """The demonstration groups of ``data/`` in natural order; a ``demo_*`` group without ``actions`` is an error."""
+    demos = []
+    for key in sorted(data, key=natural_key):
+        node = data[key]
+        if _is_demo(node, h5py):
+            demos.append(node)
+        elif isinstance(node, h5py.Group) and key.startswith("demo"):
+            what = "a group" if isinstance(node.get("actions"), h5py.Group) else "missing"
+            raise ValueError(f"{path}: {node.name}: expected an `actions` dataset (steps, D), got {what}")
+    return demos
+
+
 def _json_attr(group: Any, name: str, path: Path) -> dict[str, Any] | None:
+    """The JSON object stored in the attribute ``name`` of ``group``; ``None`` when absent."""
     raw = group.attrs.get(name)
     if raw is None:
         return None
+    if isinstance(raw, np.ndarray) and raw.shape == ():
+        raw = raw[()]
+    if not isinstance(raw, (str, bytes, np.bytes_, np.str_)):
+        raise ValueError(f"{path}: the attribute data/{name} expected a JSON string, got {type(raw).__name__} {raw!r}")
     try:
         value = json.loads(raw.decode() if isinstance(raw, bytes) else str(raw))
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: the attribute data/{name} is not JSON ({exc})") from None
-    return value if isinstance(value, dict) else None
+    if not isinstance(value, dict):
+        raise ValueError(f"{path}: the attribute data/{name} expected a JSON object, got {type(value).__name__}")
+    return value
+
+
+def _mapping(value: Any, path: Path, what: str) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ValueError(f"{path}: {what} expected a JSON object, got {type(value).__name__} {value!r:.60}")
+    return value
 
 
 def _environment(data: Any, path: Path) -> dict[str, Any]:
     """``env_name``, ``controller_configs``, ``control_freq``, ``robots`` from whichever metadata the file has."""
     env_args = _json_attr(data, "env_args", path)
     if env_args is not None:
-        kwargs = env_args.get("env_kwargs", {})
+        kwargs = _mapping(env_args.get("env_kwargs"), path, "the attribute data/env_args `env_kwargs`")
         return {"env_name": env_args.get("env_name"), **kwargs}
     env_info = _json_attr(data, "env_info", path)
     if env_info is not None:
         return env_info
-    return {"env_name": data.attrs.get("env")}
+    env = data.attrs.get("env")
+    return {"env_name": env.decode() if isinstance(env, bytes) else env}
 
 
 def _controller_kind(controller: Any) -> str | None:
@@ -97,7 +127,13 @@ def _controller_kind(controller: Any) -> str | None:
         return None
     if "body_parts" in controller:  # robosuite 1.5's composite controller: its arm part
         parts = controller["body_parts"]
-        controller = parts.get("right", parts.get("arms", {}).get("right")) or next(iter(parts.values()), {})
+        if not isinstance(parts, dict):
+            return None
+        arms = parts.get("arms")
+        controller = parts.get("right", arms.get("right") if isinstance(arms, dict) else None)
+        controller = controller or next(iter(parts.values()), {})
+        if not isinstance(controller, dict):
+            return None
     kind = str(controller.get("type", "")).upper()
     if not kind:
         return None
@@ -122,8 +158,12 @@ def robomimic_metadata(path: str | Path) -> dict[str, Any]:
         env = _environment(data, path)
         problem = _json_attr(data, "problem_info", path) or {}
         h5py = require("h5py", "reading HDF5")
-        demos = [data[k] for k in sorted(data, key=natural_key) if _is_demo(data[k], h5py)]
-        actions = np.concatenate([g["actions"][()] for g in demos]) if demos else np.zeros((0, 0))
+        demos = _demos(data, path, h5py)
+        parts = [check_actions(g["actions"], f"{path}: {g['actions'].name}") for g in demos]
+        if len({p.shape[1] for p in parts}) > 1:
+            dims = {g["actions"].name: p.shape[1] for g, p in zip(demos, parts, strict=True)}
+            raise ValueError(f"{path}: expected every demo's actions to have one D, got {dims}")
+        actions = np.concatenate(parts) if parts else np.zeros((0, 0))
     kind = _controller_kind(env.get("controller_configs"))
     space = None
     if kind is not None and actions.size:
@@ -131,13 +171,19 @@ def robomimic_metadata(path: str | Path) -> dict[str, Any]:
         start = tuple(-1.0 for _ in gripper) if kind == "delta" else ()
         space = ActionSpace(kind=kind, gripper_dims=gripper, gripper_start=start)
     robots = env.get("robots")
-    robot_type = "+".join(robots) if isinstance(robots, list) else (str(robots) if robots else "unknown")
+    robot_type = "+".join(map(str, robots)) if isinstance(robots, list) else (str(robots) if robots else "unknown")
     fps = env.get("control_freq")
+    task = problem.get("language_instruction")
+    if task is not None and not isinstance(task, str):
+        raise ValueError(
+            f"{path}: the attribute data/problem_info `language_instruction` expected a string, got "
+            f"{type(task).__name__} {task!r:.60}"
+        )
     return {
-        "fps": int(fps) if isinstance(fps, (int, float)) and fps > 0 else None,
+        "fps": int(fps) if isinstance(fps, (int, float)) and not isinstance(fps, bool) and 0 < fps < 1e6 else None,
         "robot_type": robot_type,
         "env_name": None if env.get("env_name") is None else str(env.get("env_name")),
-        "task": problem.get("language_instruction") or None,
+        "task": task or None,
         "action_space": space,
     }
 
@@ -188,41 +234,42 @@ def read_robomimic(
     task = robomimic_metadata(path)["task"]
     with read_hdf5(path) as f:
         data = f["data"]
-        demos = [data[k] for k in sorted(data, key=natural_key) if _is_demo(data[k], h5py)]
+        demos = _demos(data, path, h5py)
         if not demos:
             raise ValueError(f"{path}: expected robomimic's layout, data/demo_<i> groups holding `actions`")
         episodes = []
         for g in demos:
-            actions = g["actions"]
-            if actions.ndim != 2:
-                raise ValueError(f"{path}: expected {actions.name} of shape (steps, D), got {actions.shape}")
-            episode: dict[str, Any] = {"action": actions[()]}
+            where = f"{path}: {g.name}"
+            action = check_actions(g["actions"], f"{path}: {g['actions'].name}")
+            steps = len(action)
+            episode: dict[str, Any] = {"action": action}
             obs = g.get("obs")
             obs = obs if isinstance(obs, h5py.Group) else None
-            keys = list(obs) if obs is not None else []
-            proprio = _proprio_keys(keys)
+            arrays = {k: v for k, v in obs.items() if isinstance(v, h5py.Dataset)} if obs is not None else {}
+            proprio = _proprio_keys(list(arrays))
             if proprio:
-                parts = [obs[k][()].reshape(len(actions), -1) for k in proprio]
+                parts = [steps_of(arrays[k], steps, f"{path}: {arrays[k].name}") for k in proprio]
                 episode["qpos"] = np.concatenate(parts, axis=1)
             elif require_state:
                 raise ValueError(
-                    f"{path}: {g.name} has no proprioception in obs/ (expected robot0_joint_pos or joint_states; it "
-                    f"has {keys or 'no obs group'}): such data serves the tokenizer commands (fit, compare, "
-                    "suggest-n), not policy training"
+                    f"{where} has no proprioception in obs/ (expected robot0_joint_pos or joint_states; it "
+                    f"has {sorted(arrays) or 'no obs datasets'}): such data serves the tokenizer commands (fit, "
+                    "compare, suggest-n), not policy training"
                 )
-            if "object" in keys:
-                episode["env_state"] = obs["object"][()]
+            if "object" in arrays:
+                episode["env_state"] = steps_of(arrays["object"], steps, f"{path}: {arrays['object'].name}")
             if isinstance(g.get("states"), h5py.Dataset):
-                episode["sim_state"] = g["states"][()]
-            stored = {
-                _camera_name(k): obs[k]
-                for k in keys
-                if obs[k].ndim == 4 and obs[k].shape[-1] == 3 and obs[k].dtype == np.uint8
-            }
+                episode["sim_state"] = steps_of(g["states"], steps, f"{path}: {g['states'].name}")
+            stored = {_camera_name(k): v for k, v in arrays.items() if _is_camera(v)}
             wanted = list(stored) if cameras is None else list(cameras)
             missing = [c for c in wanted if c not in stored]
             if missing:
-                raise ValueError(f"{path}: cameras {missing} are not in {g.name}/obs (it has {sorted(stored)})")
+                raise ValueError(f"{where}: cameras {missing} are not in its obs (it has {sorted(stored)})")
+            for c in wanted:
+                if stored[c].shape[0] != steps:
+                    raise ValueError(
+                        f"{path}: {stored[c].name}: expected one frame per action ({steps}), got {stored[c].shape[0]}"
+                    )
             if lazy_images:
                 from beast.data.frames import HDF5Frames
 
@@ -231,7 +278,7 @@ def read_robomimic(
                 episode["images"] = {c: stored[c][()] for c in wanted}
             if task:
                 episode["task"] = task
-            episodes.append(episode)
+            episodes.append(check_episode(episode, where))
     return episodes
 
 
@@ -244,4 +291,9 @@ def robomimic_cameras(path: str | Path) -> list[str]:
         obs = first.get("obs") if first is not None else None
         if not isinstance(obs, h5py.Group):
             return []
-        return sorted(_camera_name(k) for k in obs if obs[k].ndim == 4 and obs[k].shape[-1] == 3)
+        return sorted(_camera_name(k) for k, v in obs.items() if _is_camera(v))
+
+
+def _is_camera(node: Any) -> bool:
+    """An ``obs`` dataset of images: (S, H, W, 3) uint8."""
+    return getattr(node, "ndim", 0) == 4 and node.shape[-1] == 3 and node.dtype == np.uint8

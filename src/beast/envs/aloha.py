@@ -39,6 +39,7 @@ from gymnasium import spaces
 
 from beast._config import check_arg
 from beast.action_space import ActionSpace
+from beast.envs.benchmark import check_image_size
 
 __all__ = [
     "ACTION_SPACE",
@@ -168,12 +169,7 @@ class AlohaEnv(gym.Env):
             raise ValueError(f"`obs` expected 'state' or 'pixels', got {obs!r}")
         if obs == "pixels" and not cameras:
             raise ValueError("`cameras` expected at least one camera with obs='pixels'")
-        if (
-            len(image_size) != 2
-            or not all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) for s in image_size)
-            or min(image_size) < 1
-        ):
-            raise ValueError(f"`image_size` expected (H, W) with positive sides, got {image_size}")
+        image_size = check_image_size(image_size)
         xml, task_cls, pose_dim = TASKS[task]
         self.task_name, self.obs_type = task, obs
         self._seed = seed  # used by the first reset without a seed only

@@ -29,10 +29,40 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
+from beast._config import MAX_IMAGE_SIDE
 from beast.action_space import ActionSpace
 
+
+def check_image_size(image_size: Any, name: str = "image_size") -> tuple[int, int]:
+    """``image_size`` as ``(H, W)`` ints in ``[1, MAX_IMAGE_SIDE]``; else ``ValueError`` naming ``name``.
+
+    Every benchmark's environment checks its camera size here, before any episode runs.
+    """
+    ok = (
+        isinstance(image_size, (tuple, list))
+        and len(image_size) == 2
+        and all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) for s in image_size)
+    )
+    if not ok or min(image_size) < 1:
+        raise ValueError(f"`{name}` expected (H, W) with positive sides, got {image_size}")
+    if max(image_size) > MAX_IMAGE_SIDE:
+        raise ValueError(
+            f"`{name}` expected sides of at most {MAX_IMAGE_SIDE} pixels (what the offscreen renderer holds), "
+            f"got {int(image_size[0])}x{int(image_size[1])}"
+        )
+    return int(image_size[0]), int(image_size[1])
+
+
 __all__ = [
-    "Benchmark", "BenchmarkEnv", "Policy", "benchmark_names", "canonical_name", "get_benchmark", "register_benchmark",
+    "MAX_IMAGE_SIDE",
+    "Benchmark",
+    "BenchmarkEnv",
+    "Policy",
+    "benchmark_names",
+    "canonical_name",
+    "check_image_size",
+    "get_benchmark",
+    "register_benchmark",
     "resolve",
 ]  # fmt: skip
 

@@ -47,7 +47,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from beast.action_space import ActionSpace
-from beast.envs.benchmark import Benchmark
+from beast.envs.benchmark import Benchmark, check_image_size
 from beast.envs.libero_tasks import STANDARD, SUITES, TASKS, suite_objects
 from beast.envs.libero_tasks import check_task as _check_task
 from beast.errors import MissingDependencyError
@@ -201,12 +201,7 @@ class LiberoEnv:
         unknown = [c for c in cameras if c not in CAMERAS]
         if unknown or (obs == "pixels" and not cameras):
             raise ValueError(f"`cameras` expected some of {list(CAMERAS)}, got {list(cameras)}")
-        if (
-            len(image_size) != 2
-            or not all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) for s in image_size)
-            or min(image_size) < 1
-        ):
-            raise ValueError(f"`image_size` expected (H, W) with positive sides, got {image_size}")
+        image_size = check_image_size(image_size)
         info = TASKS[self.task]
         self.suite, self.instruction = info["suite"], info["language"]
         self.max_steps = SUITE_STEPS[self.suite]
@@ -273,7 +268,7 @@ class LiberoEnv:
         self, cameras: Sequence[str] | None = None, size: tuple[int, int] | None = None
     ) -> dict[str, np.ndarray]:
         """The scene now from ``cameras`` (default the env's), ``{name: (H, W, 3) uint8}``, upright, without sites."""
-        h, w = size or self.image_size
+        h, w = self.image_size if size is None else check_image_size(size, "size")
         sim, frames = self._env.sim, {}
         # The kinematics of the current state (after a step MuJoCo's are those before its last integration):
         # live frames are then those that render_states replays.

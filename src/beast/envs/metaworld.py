@@ -27,7 +27,7 @@ import numpy as np
 
 from beast._config import check_arg
 from beast.action_space import ActionSpace
-from beast.envs.benchmark import Benchmark
+from beast.envs.benchmark import Benchmark, check_image_size
 
 __all__ = [
     "ACTION_SPACE",
@@ -96,12 +96,7 @@ class MetaWorldEnv:
         self.task = _check_task(task)
         if obs not in ("state", "pixels"):
             raise ValueError(f"`obs` expected 'state' or 'pixels', got {obs!r}")
-        if (
-            len(image_size) != 2
-            or not all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) for s in image_size)
-            or min(image_size) < 1
-        ):
-            raise ValueError(f"`image_size` expected (H, W) with positive sides, got {image_size}")
+        image_size = check_image_size(image_size)
         check_arg("seed", seed, int | None, ge=0)
         import metaworld.policies
 

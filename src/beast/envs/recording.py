@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 
 from beast._config import check_arg
-from beast._io import exclusive_output, overwrite_hint
-from beast.envs.benchmark import Benchmark, get_benchmark
+from beast._io import exclusive_output, overwrite_hint, resolve_path
+from beast.envs.benchmark import Benchmark, check_image_size, get_benchmark
 
 __all__ = ["record_demonstrations", "render_demonstrations"]
 
@@ -131,6 +131,8 @@ def render_demonstrations(
     from beast._progress import JobProgress
     from beast.data.hdf5 import read_episodes, read_hdf5, write_episodes
 
+    if image_size is not None:
+        image_size = check_image_size(image_size)  # before any episode is read or rendered
     with read_hdf5(data) as f:
         attrs = dict(f.attrs)
     name = attrs.get("benchmark")
@@ -143,7 +145,7 @@ def render_demonstrations(
         raise ValueError(
             f"`data` {data}: episodes {missing[:5]} carry no simulator states (`sim_state`, `task_name`) to render"
         )
-    if Path(out).resolve() == Path(data).resolve():
+    if resolve_path(out, "out") == resolve_path(data, "data"):
         raise ValueError(f"`out` expected a new file, got the input {data}")
     with JobProgress(f"rendering {len(episodes)} episodes", len(episodes), enabled=progress) as bar:
         for i, ep in enumerate(episodes):

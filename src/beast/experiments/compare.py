@@ -489,7 +489,7 @@ def _cells(res: dict) -> list[str]:
         elif name == "tokens mean [min, max]":
             cells.append(f"{res['tokens_mean']:.1f} [{res['tokens_min']}, {res['tokens_max']}]")
         elif name == "jump mean / max":
-            cells.append(f"{res['jump_mean']:.4f} / {res['jump_max']:.3f}")
+            cells.append(f"{_number('{:.4f}', res['jump_mean'])} / {_number('{:.3f}', res['jump_max'])}")
         elif name.startswith("gripper"):
             wrong, timing = res["gripper_switch_count_errors"], res["gripper_switch_timing_steps"]
             cells.append("-" if wrong is None or np.isnan(wrong) else f"{wrong:.1%} / {_number('{:.2f}', timing)}")

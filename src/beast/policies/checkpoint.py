@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from beast._config import MAX_IMAGE_SIDE
 from beast._io import POLICY_FILE
 
 __all__ = [
@@ -142,8 +143,8 @@ def _observations(value: Any, path: Path) -> dict[str, Any]:
     cameras, size = value.get("cameras"), value.get("image_size")
     if not (isinstance(cameras, list) and cameras and all(isinstance(c, str) and c for c in cameras)):
         raise bad
-    if not (isinstance(size, list) and len(size) == 2
-            and all(isinstance(s, int) and not isinstance(s, bool) and 0 < s <= 4096 for s in size)):  # fmt: skip
+    sides_ok = isinstance(size, list) and len(size) == 2
+    if not (sides_ok and all(isinstance(s, int) and not isinstance(s, bool) and 0 < s <= MAX_IMAGE_SIDE for s in size)):
         raise bad
     return {"obs": "pixels", "cameras": tuple(cameras), "image_size": tuple(size)}
 
@@ -176,6 +177,9 @@ def read_policy_file(checkpoint: str | Path) -> PolicyFile:
         hint = (" (an import path: a checkpoint never chooses code to run; register the factory with "
                 f"register_policy_factory or the entry-point group {POLICY_FACTORY_GROUP!r})"
                 if isinstance(name, str) and ":" in name else "")  # fmt: skip
+        if name == "lerobot":
+            hint = (" (a LeRobot policy saved by the LeRobot plugin: evaluating it needs the plugin in this "
+                    "environment, pip install -e plugins/lerobot)")  # fmt: skip
         raise ValueError(f"{path}: `factory` expected a registered policy factory ({', '.join(known)}), "
                          f"got {name!r:.80}{hint}")  # fmt: skip
     kwargs = spec.get("kwargs", {})
@@ -195,8 +199,8 @@ def _lerobot_folder(folder: Path) -> PolicyFile | None:
         return None
     try:
         config = read_json_file(config_path, "a LeRobot policy config (JSON object)")
-    except ValueError:
-        return None
+    except ValueError as exc:  # no policy.json and a damaged config.json: name the damaged file
+        raise ValueError(f"`checkpoint` {folder} has no {POLICY_FILE}, and {exc}") from None
     features = config.get("input_features")
     if not (isinstance(config.get("type"), str) and isinstance(features, dict)):
         return None  # a beast train folder, or something else: the caller says what is missing

@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal, TypeVar
 
-from beast._config import ConfigMixin, bounded, config_from_dict
+from beast._config import MAX_IMAGE_SIDE, ConfigMixin, bounded, config_from_dict
 from beast.action_space import DEFAULT_ACTION_SPACE, ActionSpace
 
 __all__ = ["PolicyConfig"]
@@ -49,7 +49,7 @@ class PolicyConfig(ConfigMixin):
     state_dim: int = bounded(14, ge=1)
     env_state_dim: int = bounded(0, ge=0)
     cameras: tuple[str, ...] = ("top",)
-    image_size: tuple[int, int] = bounded((480, 640), ge=1)
+    image_size: tuple[int, int] = bounded((480, 640), ge=1, le=MAX_IMAGE_SIDE)
     backbone_norm: Literal["group", "batch"] = "group"
     backbone_weights: str | None = None
     action_dim: int = bounded(14, ge=1)
