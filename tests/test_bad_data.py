@@ -99,6 +99,8 @@ def files(tmp_path_factory):
     f["nan_npy"] = root / "nan.npy"
     np.save(root / "one.npy", rng.uniform(-1, 1, (60, 7)))
     f["one_npy"] = root / "one.npy"
+    np.savez(root / "empty.npz")
+    f["empty_npz"] = root / "empty.npz"
     f["loop"] = root / "loop"
     os.symlink(f["loop"], f["loop"])
     # ACT layout, with 50 frames for 60 actions (pixel training)
@@ -160,6 +162,8 @@ CASES = [
         ],
         None,
     ),
+    ("compare-key-on-hdf5", ["compare", "--data", "{obs50}", "--key", "a", "--seq-len", "10", "--out", T], "`key`"),
+    ("compare-empty-npz", ["compare", "--data", "{empty_npz}", "--seq-len", "10", "--out", T], "holds none"),
     ("eval-checkpoint-link-loop", ["eval", "--checkpoint", "{loop}", "--out", T], "symbolic link loop"),
     ("suggest-link-loop", ["suggest-n", "{loop}"], "loop"),
     ("render-demos-huge", ["render-demos", "{twice}", "--out", T + ".h5", "--image-size", "20000x20000"], "4096"),

@@ -115,6 +115,8 @@ def load_array(path: str | Path, key: str | None = None) -> np.ndarray:
     if isinstance(data, np.lib.npyio.NpzFile):
         with data:
             names = sorted(data.keys(), key=natural_key)
+            if not names:
+                raise ValueError(f"{path}: expected at least one array, it holds none")
             if key is None and len(names) != 1:
                 raise ValueError(f"{path} holds the arrays {names}; choose one with `key` (--key)")
             if key is not None and key not in names:
@@ -283,6 +285,8 @@ def load_episodes(path: str | Path, key: str | None = None) -> list[NDArray[np.f
     """
     path = Path(path)
     if path.is_dir() or path.suffix in HDF5_SUFFIXES:
+        if key is not None:
+            raise ValueError(f"`key` applies to .npz files only, got key={key!r} for {path}")
         episodes = [ep["action"] for ep in _episode_dicts(path, (), require_state=False)]
     elif not path.is_file():
         raise ValueError(f"`path` expected an existing file or folder, got {path}")
