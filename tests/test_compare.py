@@ -56,7 +56,9 @@ def test_load_episodes_from_every_format(tmp_path):
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("compare")
-    settings = CompareSettings(seq_len=20, num_basis=[8], stride=4, fast_vocab_size=512, timing_repeats=2)
+    settings = CompareSettings(
+        seq_len=20, num_basis=[8], stride=4, tokenizer_settings={"fast": {"vocab_size": 512}}, timing_repeats=2
+    )
     payload = run_compare(synthetic_episodes(10, 121, 3, chunk_len=20), out, settings)
     return out, payload
 

@@ -23,9 +23,7 @@ NOT_IN_LEROBOT = {
     "replan_every": "n_action_steps executes part of a chunk",
     "temporal_ensemble_coeff": "not offered by the plugin",
     "backbone_weights": "LeRobot loads weights through --policy.path",
-    "action_tokens": "the plugin supports BEAST tokens only",
-    "fast_vocab_size": "FAST is not offered in the plugin",
-    "fast_scale": "FAST is not offered in the plugin",
+    "tokenizer": "the plugin supports BEAST tokens only; their settings are its flat num_basis, degree, ...",
     "language_model": "the plugin offers language='task' (offline) only",
     "action_id_offset": "Florence-2's <loc> ids, the default",
 }
@@ -78,10 +76,16 @@ def test_every_core_field_is_mirrored_with_its_default(policy, module, name):
     assert base == "BeastLeRobotConfig"
     fields = {**base_fields, **fields}
     mirrored = set(base_model_fields) | set(model_fields)
-    core = {f.name: f for f in dataclasses.fields(policy_spec(policy).config_class) if f.init}
+    config_class = policy_spec(policy).config_class
+    core = {f.name: f.default for f in dataclasses.fields(config_class) if f.init}
+    if "tokenizer" in core:  # the token policies: BEAST's settings, with this policy's starting values
+        from beast.tokenizer_registry import TokenizerChoice
+
+        beast = TokenizerChoice.parse("beast", defaults=config_class.tokenizer_defaults).settings
+        core |= {k: beast[k] for k in ("num_basis", "degree", "gripper_dims", "vocab_size")}
     for field_name in sorted(mirrored):
         assert field_name in core, f"{module}: {field_name} is not a field of the core {policy} config"
-        default = core[field_name].default
+        default = core[field_name]
         mine = fields[field_name]
         assert (list(mine) if isinstance(mine, tuple) else mine) == (
             list(default) if isinstance(default, tuple) else default

@@ -13,13 +13,14 @@ from beast.policies.tokens import IGNORE
 from beast.training import make_configs
 
 CHUNK = 16
-TINY = {"d_model": 32, "n_layer": 2, "n_head": 4, "chunk_size": CHUNK, "num_basis": 5, "dropout": 0.0}
+TINY = {"d_model": 32, "n_layer": 2, "n_head": 4, "chunk_size": CHUNK, "tokenizer.num_basis": 5, "dropout": 0.0}
 
 
 def _make(demos_h5, obs="state", **extra):
     cameras = ("top",) if obs == "pixels" else ()
     ds = ChunkDataset(load_demonstrations(demos_h5, cameras=cameras), CHUNK, cameras=cameras)
-    overrides = {f"policy.{k}": v for k, v in {**TINY, "obs": obs, **extra}.items()}
+    tiny = {k: v for k, v in TINY.items() if extra.get("tokenizer", "beast") == "beast" or "tokenizer." not in k}
+    overrides = {f"policy.{k}": v for k, v in {**tiny, "obs": obs, **extra}.items()}
     cfg, _ = make_configs("beast-d", overrides=overrides)
     cfg = cfg.updated(env_state_dim=ds.env_state_dim, image_size=ds.image_size or cfg.image_size)
     torch.manual_seed(0)
@@ -37,7 +38,7 @@ def _batch(ds, n=5):
 )
 @pytest.mark.parametrize("obs", ["state", "pixels"])
 def test_forward_backward_and_inference_shapes(tokens, decoding, obs, demos_h5):
-    model, ds = _make(demos_h5, obs, action_tokens=tokens, decoding=decoding)
+    model, ds = _make(demos_h5, obs, tokenizer=tokens, decoding=decoding)
     L = (5 if tokens == "beast" else CHUNK) * 14
     assert model.config.num_action_tokens == L
     batch = ds.batch(np.arange(0, len(ds), 7))  # includes padded chunks at the episode ends
@@ -83,7 +84,7 @@ def test_parallel_decoding_attends_both_ways(demos_h5):
 
 @pytest.mark.parametrize("tokens", ["beast", "binning"])
 def test_autoregressive_kv_cache_equals_no_cache(tokens, demos_h5):
-    model, ds = _make(demos_h5, action_tokens=tokens, decoding="autoregressive", num_basis=5)
+    model, ds = _make(demos_h5, tokenizer=tokens, decoding="autoregressive")
     # A trained-looking model: random logits would be near ties; sharpen them with a larger head.
     with torch.no_grad():
         model.head.weight.mul_(50)
@@ -109,7 +110,7 @@ def test_autoregressive_training_is_causal(demos_h5):
 
 
 def test_fast_targets_end_with_eos_and_generation_stops_there(demos_h5):
-    model, ds = _make(demos_h5, action_tokens="fast", decoding="autoregressive", fast_vocab_size=300)
+    model, ds = _make(demos_h5, tokenizer="fast", decoding="autoregressive", **{"tokenizer.vocab_size": 300})
     assert isinstance(model.tokenizer, FastTokenizer) and model.tokenizer.config.vocab_size == 300
     assert model.eos == model.tokenizer.vocab_size and model.num_classes == model.eos + 1
     assert model.config.num_action_tokens == CHUNK * 14 + 1
@@ -133,7 +134,7 @@ def test_fast_targets_end_with_eos_and_generation_stops_there(demos_h5):
 
 
 def test_fast_chunks_that_do_not_decode_are_reported_invalid(demos_h5):
-    model, ds = _make(demos_h5, action_tokens="fast", decoding="autoregressive")
+    model, ds = _make(demos_h5, tokenizer="fast", decoding="autoregressive")
     batch = _batch(ds, 2)
     good = torch.nn.utils.rnn.pad_sequence(model.tokenizer.encode(batch["action"]), batch_first=True, padding_value=-1)
     bad = good.clone()
@@ -199,7 +200,7 @@ def test_first_point_free_when_actions_are_not_joint_positions(demos_h5):
 
 @pytest.mark.parametrize(("tokens", "decoding"), [("beast", "parallel"), ("fast", "autoregressive")])
 def test_learns_a_small_batch(tokens, decoding, demos_h5):
-    model, ds = _make(demos_h5, action_tokens=tokens, decoding=decoding)
+    model, ds = _make(demos_h5, tokenizer=tokens, decoding=decoding)
     batch = _batch(ds, 8)
     opt = torch.optim.AdamW(model.parameters(), lr=3e-3)
     first = None
@@ -221,7 +222,7 @@ def test_targets_fix_the_first_control_point_to_the_previous_action(demos_h5):
     batch = _batch(ds)
     expected = model.tokenizer.encode(batch["action"], init_action=batch["prev_action"])
     assert torch.equal(model.target_tokens(batch), expected)
-    binning, ds = _make(demos_h5, action_tokens="binning")
+    binning, ds = _make(demos_h5, tokenizer="binning")
     assert isinstance(binning.tokenizer, BinningTokenizer)
     assert torch.equal(binning.target_tokens(batch), binning.tokenizer.encode(batch["action"]))
 
@@ -237,7 +238,9 @@ def test_film_conditions_the_image_features_on_language(demos_h5):
 
 
 def test_needs_a_matching_fitted_tokenizer():
-    cfg = BeastDConfig(env_state_dim=7, chunk_size=CHUNK, num_basis=5, d_model=32, n_head=4)
+    cfg = BeastDConfig(
+        env_state_dim=7, chunk_size=CHUNK, tokenizer={"name": "beast", "num_basis": 5}, d_model=32, n_head=4
+    )
     with pytest.raises(ValueError, match="tokenizer"):
         BeastDPolicy(cfg, None)
     with pytest.raises(ValueError, match="BeastTokenizer"):
@@ -251,12 +254,12 @@ def test_needs_a_matching_fitted_tokenizer():
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        (dict(action_tokens="fast"), "action_tokens"),
+        (dict(tokenizer="fast"), "tokenizer='fast'"),
         (dict(decoding="beam"), "decoding"),
         (dict(language="t5"), "language"),
         (dict(language="clip"), "instruction"),
         (dict(d_model=30, n_head=4), "n_head"),
-        (dict(chunk_size=10, num_basis=20), "num_basis"),
+        (dict(chunk_size=10, tokenizer={"name": "beast", "num_basis": 20}), "tokenizer.num_basis"),
         (dict(dropout=1.0), "dropout"),
         (dict(backbone_norm="layer"), "backbone_norm"),
     ],
@@ -267,7 +270,7 @@ def test_config_errors(kwargs, match):
 
 
 def test_config_round_trip_and_presets():
-    cfg = BeastDConfig(decoding="autoregressive", action_tokens="binning", cameras=("top", "angle"))
+    cfg = BeastDConfig(decoding="autoregressive", tokenizer="binning", cameras=("top", "angle"))
     assert BeastDConfig.from_dict(cfg.to_dict()) == cfg
     paper, train = make_configs("beast-d")
     assert (paper.d_model, paper.n_layer, paper.n_head, paper.dropout) == (256, 6, 8, 0.1)

@@ -16,14 +16,15 @@ TINY = {
     "vlm": "tiny",
     "vlm_image_size": [64, 64],
     "chunk_size": CHUNK,
-    "num_basis": 5,
+    "tokenizer.num_basis": 5,
     "instruction": "pick the cube",
     "max_prompt_tokens": 192,
 }
 
 
 def _overrides(**extra):
-    return {f"policy.{k}": v for k, v in {**TINY, **extra}.items()}
+    tiny = {k: v for k, v in TINY.items() if extra.get("tokenizer", "beast") == "beast" or "tokenizer." not in k}
+    return {f"policy.{k}": v for k, v in {**tiny, **extra}.items()}
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +48,7 @@ def _batch(ds, n=3):
     ("tokens", "decoding"), [("beast", "parallel"), ("beast", "autoregressive"), ("binning", "parallel")]
 )
 def test_forward_backward_and_inference(tokens, decoding, data):
-    model = _make(data, action_tokens=tokens, decoding=decoding)
+    model = _make(data, tokenizer=tokens, decoding=decoding)
     batch = _batch(data, 4)
     loss, info = model(batch)
     assert torch.isfinite(loss) and {"ce", "accuracy", "l1"} <= set(info)
@@ -90,7 +91,7 @@ def test_autoregressive_cache_equals_no_cache_and_is_causal(data):
 
 
 def test_fast_head_on_the_florence_decoder(data):
-    model = _make(data, action_tokens="fast", decoding="autoregressive", fast_vocab_size=400)
+    model = _make(data, tokenizer="fast", decoding="autoregressive", **{"tokenizer.vocab_size": 400})
     loc0 = model.action_id_offset
     eos_id = model.vlm.model.language_model.config.eos_token_id
     assert model.class_ids.tolist() == [*range(loc0, loc0 + model.tokenizer.vocab_size), eos_id]
@@ -167,7 +168,7 @@ def test_encoder_input_layout(data):
         (dict(obs="state"), "pixels"),
         (dict(vlm_image_size=(16, 64)), "vlm_image_size"),
         (dict(decoding="beam"), "decoding"),
-        (dict(chunk_size=10, num_basis=20), "num_basis"),
+        (dict(chunk_size=10, tokenizer={"name": "beast", "num_basis": 20}), "tokenizer.num_basis"),
     ],
 )
 def test_config_errors(kwargs, match):

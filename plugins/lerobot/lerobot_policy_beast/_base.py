@@ -221,7 +221,7 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
         self.action_space = dataset_action_space(config, dataset_meta)
         fields["action_space"] = self.action_space
         spec = policy_spec(self.MODEL_TYPE)
-        model_config = spec.config_class(**fields)
+        model_config = spec.config_class.from_dict(fields)  # BEAST's flat settings go to `tokenizer` there
         if config.tokenizer_json is None:
             tokenizer = spec.tokenizer(model_config)
             if not isinstance(tokenizer, BeastTokenizer):

@@ -103,8 +103,9 @@ def _one_line_warning(
     """Warnings of the package as one ``warning: ...`` line on stderr (others as Python prints them)."""
     from beast.action_space import MissingActionSpaceWarning
     from beast.tokenizer import GripperDataWarning
+    from beast.tokenizer_registry import RenamedFieldWarning
 
-    if issubclass(category, (MissingActionSpaceWarning, GripperDataWarning)):
+    if issubclass(category, (MissingActionSpaceWarning, GripperDataWarning, RenamedFieldWarning)):
         typer.echo(f"warning: {_one_line(str(message))}", err=True)
     else:
         sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
@@ -186,6 +187,63 @@ def _read_json_option(path: Path, option: str) -> Any:
         raise ValueError(f"`{option}` {path}: not found") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"`{option}` {path}: not valid JSON ({_one_line(exc)})") from None
+
+
+PrintConfig = Annotated[
+    bool, typer.Option("--print-config", help="Print the resolved configuration (JSON) and exit without running.")
+]
+KEY_VALUE_SETTINGS = {"allow_extra_args": True, "ignore_unknown_options": False}
+
+
+def parse_key_values(
+    items: Sequence[str], sections: dict[str, Any], *, default: str, command: str
+) -> dict[str, dict[str, Any]]:
+    """``KEY=VALUE`` arguments of a command as ``{section: {field: typed value}}``: one mechanism for every command.
+
+    Parameters
+    ----------
+    items : sequence of str
+        ``section.field=value`` or a bare ``field=value`` (a field of the ``default`` section).
+    sections : dict
+        Section name to its config dataclass, or to a callable ``(field) -> annotation`` that
+        raises ``ValueError`` naming an unknown field (a tokenizer's settings).
+    default : str
+        The section bare fields belong to.
+    command : str
+        The command, for the error of a malformed item.
+
+    Values are parsed as ``beast train`` parses them (:func:`beast._config.parse_value`); an
+    unknown section or field is one ``ValueError`` naming the dotted path and the known names.
+    """
+    from beast._config import field_types, parse_value
+
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"`beast {command}` expected KEY=VALUE arguments such as {default}.FIELD=1, got {item!r}")
+        section, _, name = key.rpartition(".")
+        section = section or default
+        if section not in sections:
+            raise ValueError(f"`{key}`: unknown section {section!r}; known: {sorted(sections)}")
+        owner = sections[section]
+        if isinstance(owner, type):
+            types = field_types(owner)
+            if name not in types:
+                raise ValueError(f"`{key}`: unknown field {name!r} of {section}; known: {sorted(types)}")
+            tp = types[name]
+        else:
+            tp = owner(name)
+        out.setdefault(section, {})[name] = parse_value(text, tp)
+    return out
+
+
+def print_config(config: Any) -> None:
+    """``--print-config``: the resolved configuration as indented JSON on stdout."""
+    from beast._config import _plain
+    from beast._io import strict_json
+
+    typer.echo(json.dumps(strict_json(_plain(config)), indent=2, sort_keys=True))
 
 
 def cli() -> None:

@@ -9,7 +9,16 @@ from typing import Annotated
 import typer
 
 from beast._io import check_output_apart, output_folder
-from beast.cli import Overwrite, _image_size, app, console
+from beast.cli import (
+    KEY_VALUE_SETTINGS,
+    Overwrite,
+    PrintConfig,
+    _image_size,
+    app,
+    console,
+    parse_key_values,
+    print_config,
+)
 
 
 @app.command("record-demos")
@@ -35,6 +44,7 @@ def record_demos(
     seed: Annotated[int, typer.Option(help="First episode seed; attempt k of a task uses seed + k.")] = 0,
     out: Annotated[Path | None, typer.Option(help="HDF5 file [data/<benchmark>_<name>.h5].")] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
+    show: PrintConfig = False,
 ) -> None:
     """Scripted expert demonstrations of any registered benchmark, kept when they succeed (one HDF5 file)."""
     from beast.envs.benchmark import canonical_name, resolve
@@ -50,6 +60,10 @@ def record_demos(
         raise ValueError(f"`--out` {out} already exists; choose another file or pass --overwrite to replace it")
     if noise and not bench.takes_noise:
         raise ValueError(f"`--noise` applies to ALOHA's scripted demonstrations only; {bench.name} takes none")
+    if show:
+        print_config({"benchmark": bench.name, "tasks": tasks, "episodes": episodes, "obs": obs, "cameras": cameras,
+                      "image_size": size, "noise": noise, "seed": seed, "out": str(out)})  # fmt: skip
+        return
     counts = record_demonstrations(bench, tasks, episodes, out, obs=obs, cameras=cameras, image_size=size, seed=seed,
                                    noise=noise, overwrite=overwrite, name="--out")  # fmt: skip
     kept = sum(c["kept"] for c in counts.values())
@@ -100,8 +114,9 @@ def libero_lerobot_config(
     console.print(f"wrote {config}; then: LIBERO_CONFIG_PATH={out.resolve()} lerobot-eval --env.type=libero ...")
 
 
-@app.command("eval")
+@app.command("eval", context_settings=KEY_VALUE_SETTINGS)
 def eval_policy(
+    ctx: typer.Context,
     policy: Annotated[str, typer.Option(help="Built-in policy: scripted (the experts) or mean-replay.")] = "scripted",
     checkpoint: Annotated[
         Path | None, typer.Option(help="Folder with a policy.json (trained policies); overrides --policy.")
@@ -144,11 +159,14 @@ def eval_policy(
     video: Annotated[int, typer.Option(help="Write mp4 videos of the first N episodes of each task.")] = 0,
     out: Annotated[Path, typer.Option(help="Folder for eval.json, eval.png (and videos/).")] = Path("outputs/eval"),
     overwrite: Overwrite = False,
+    show: PrintConfig = False,
 ) -> None:
     """Evaluate a policy on a task or suite of any benchmark: success per task with a 95% Wilson interval.
 
     Also the mean of each of the benchmark's groups, reward stages, smoothness and latency; on
-    Meta-World every observation carries its task's instruction.
+    Meta-World every observation carries its task's instruction. Extra KEY=VALUE arguments set the
+    execution protocol's fields (protocol.strategy=beast, inference_delay=3): what the options
+    above set, by the protocol's own names.
     """
     from functools import partial
 
@@ -157,20 +175,33 @@ def eval_policy(
     from beast.envs.evaluation import EvalProtocol, evaluate
     from beast.policies.checkpoint import check_checkpoint_fits, checkpoint_observations
 
+    given = parse_key_values(ctx.args, {"protocol": EvalProtocol}, default="protocol", command="eval")
     bench, tasks, _ = resolve(suite or task)
     check_output_apart(out, {"--checkpoint": checkpoint, "--data": data}, name="--out", may_be_inside=("--checkpoint",))
     sensing = {}
+    options = dict(steps_per_replan=steps_per_replan, inference_delay=inference_delay, latency_ms=latency_ms,
+                   strategy=strategy, temporal_ensemble=temporal_ensemble, match_velocity=match_velocity)  # fmt: skip
     try:
-        chunks = EvalProtocol(
-            steps_per_replan=steps_per_replan, inference_delay=inference_delay, latency_ms=latency_ms,
-            strategy=strategy, temporal_ensemble=temporal_ensemble, match_velocity=match_velocity,
-        )  # fmt: skip
+        chunks = EvalProtocol(**options)
     except (TypeError, ValueError) as exc:  # the options' names, as the user typed them
         raise type(exc)(re.sub(r"`(\w+)`", lambda m: f"`--{m.group(1).replace('_', '-')}`", str(exc))) from None
+    if given.get("protocol"):
+        try:
+            chunks = EvalProtocol(**{**options, **given["protocol"]})
+        except (TypeError, ValueError) as exc:
+            raise type(exc)(re.sub(r"`(\w+)`", r"`protocol.\1`", str(exc))) from None
+        steps_per_replan = chunks.steps_per_replan
     if checkpoint is None and (chunks.for_trained_policies or instruction is not None):
         raise ValueError("`--temporal-ensemble`, `--match-velocity`, `--instruction`, `--inference-delay`, "
                          "`--latency-ms` and `--strategy` apply to trained policies only (--checkpoint); the built-in "
                          "policies take none of them")  # fmt: skip
+    if show:
+        print_config({"task": f"{bench.name}/{tasks[0]}" if len(tasks) == 1 else suite or task, "tasks": tasks,
+                      "policy": None if checkpoint else policy, "checkpoint": None if checkpoint is None else
+                      str(checkpoint), "episodes": episodes, "seed": seed, "workers": workers, "video": video,
+                      "instruction": instruction, "data": None if data is None else str(data), "out": str(out),
+                      "protocol": chunks})  # fmt: skip
+        return
     protocol = chunks.record(bench.control_hz)
     if checkpoint is not None:  # the policy replans itself; the harness executes what it returns
         make_one = partial(load_policy, str(checkpoint), **chunks.policy_options(bench.control_hz))

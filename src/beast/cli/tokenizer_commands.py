@@ -10,7 +10,7 @@ from rich.table import Table
 
 import beast
 from beast._io import check_output_apart, output_folder, write_json_atomic
-from beast.cli import Overwrite, app, console
+from beast.cli import KEY_VALUE_SETTINGS, Overwrite, PrintConfig, app, console, parse_key_values, print_config
 
 
 @app.command()
@@ -28,8 +28,9 @@ def demo(
         run_demo(folder, settings, console)
 
 
-@app.command()
+@app.command(context_settings=KEY_VALUE_SETTINGS)
 def compare(
+    ctx: typer.Context,
     data: Annotated[
         Path | None,
         typer.Option(
@@ -71,16 +72,24 @@ def compare(
         "outputs/compare"
     ),
     overwrite: Overwrite = False,
+    show: PrintConfig = False,
 ) -> None:
     """Compare BEAST with every registered tokenizer (Binning+AC, FAST, ...) on the same episodes.
 
-    Tokens, error, continuity, speed and robustness, side by side.
+    Tokens, error, continuity, speed and robustness, side by side. Extra KEY=VALUE arguments set a
+    field of the settings (stride=3, test_fraction=0.3) or a compared tokenizer's own setting
+    (fast.scale=5, binning.vocab_size=64, beast.gripper_encoding=segments): the settings a policy's
+    policy.tokenizer.<setting> takes.
     """
     import numpy as np
 
     from beast.data import load_episodes
     from beast.experiments.compare import CompareSettings, compared_tokenizers, default_episodes, run_compare
+    from beast.tokenizer_registry import TOKENIZERS
 
+    sections: dict[str, Any] = {"compare": CompareSettings}
+    sections |= {n: (lambda key, n=n: TOKENIZERS[n].setting_type(key, n)) for n in TOKENIZERS}
+    given = parse_key_values(ctx.args, sections, default="compare", command="compare")
     if action_kind not in (None, "absolute", "delta"):
         raise ValueError(f"`--action-kind` expected 'absolute' or 'delta', got {action_kind!r}")
     if episodes < 1 or steps < 2:
@@ -106,7 +115,19 @@ def compare(
         action_kind=kind,
         timing_repeats=timing_repeats,
     )
+    fields = dict(given.pop("compare", {}))
+    beast_rows = {k: given["beast"].pop(k) for k in ("degree", "gripper_dims", "bounds_margin", "integrate")
+                  if k in given.get("beast", {})}  # BEAST's rows take these as the command's own options  # fmt: skip
+    if "num_basis" in given.get("beast", {}):
+        beast_rows["num_basis"] = [given["beast"].pop("num_basis")]
+    tokenizer_settings = {name: {**settings.tokenizer_settings.get(name, {}), **values}
+                          for name, values in given.items() if values}  # fmt: skip
+    settings = CompareSettings.from_dict({**settings.to_dict(), **beast_rows, **fields,
+                                          "tokenizer_settings": tokenizer_settings})  # fmt: skip
     compared_tokenizers(settings)  # an unknown name: one error listing the registered ones
+    if show:
+        print_config({"data": None if data is None else str(data), "out": str(out), "settings": settings})
+        return
     if declared is not None:
         console.print(f"{data} declares {declared.kind} actions with gripper DoFs {list(declared.gripper_dims)}; "
                       f"measuring {kind} actions with gripper DoFs {list(grip)}")  # fmt: skip

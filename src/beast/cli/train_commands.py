@@ -9,7 +9,7 @@ from typing import Annotated, Any
 import typer
 
 from beast._io import check_output_apart, exclusive_output, output_folder
-from beast.cli import Overwrite, _image_size, _read_json_option, app, console
+from beast.cli import Overwrite, PrintConfig, _image_size, _read_json_option, app, console, print_config
 
 
 @app.command("train", context_settings={"allow_extra_args": True, "ignore_unknown_options": False})
@@ -32,8 +32,9 @@ def train_policy(
     allow_data_change: Annotated[
         bool, typer.Option(help="With --resume: continue although the data differs from what the run recorded.")
     ] = False,
+    show: PrintConfig = False,
 ) -> None:
-    """Train a policy; extra KEY=VALUE arguments override config fields (train.lr=1e-4 policy.num_basis=10).
+    """Train a policy; extra KEY=VALUE arguments override config fields (train.lr=1e-4 policy.tokenizer.num_basis=10).
 
     With --resume the run's saved configuration holds; KEY=VALUE may change only fields that do not
     change what it computes (train.steps, train.log_every, train.save_every, train.num_workers, ...).
@@ -53,6 +54,9 @@ def train_policy(
         overrides = parse_overrides(policy, ctx.args)
         extra = _read_json_option(config, "--config") if config else None
         policy_cfg, train_cfg = make_configs(policy, preset=preset, config=extra, overrides=overrides)
+        if show:  # the fields set from the data (dimensions, action space, tasks) are set when training starts
+            print_config({"policy": policy_cfg, "train": train_cfg})
+            return
     else:
         if overwrite:
             raise ValueError("`--overwrite` starts a new run in place of the old one and `--resume` continues it: "
@@ -66,6 +70,9 @@ def train_policy(
             config=_read_json_option(config, "--config") if config else None,
             overrides={**parse_overrides(policy, ctx.args), **({"train.steps": steps} if steps is not None else {})},
         )  # fmt: skip
+    if show:
+        print_config({"resume": str(out), "changes": changes})
+        return
     check_output_apart(out, {"--data": data}, name="--out")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     result = train(
@@ -146,6 +153,7 @@ def bench_inference(
         "outputs/bench_inference"
     ),
     overwrite: Overwrite = False,
+    show: PrintConfig = False,
 ) -> None:
     """Latency per chunk and throughput (actions/s) of every policy, timed side by side (random weights)."""
     from beast.experiments.inference import InferenceBenchSettings, default_rows, markdown, run_inference_benchmark
@@ -156,6 +164,9 @@ def bench_inference(
         action_dim=action_dim, chunk_size=chunk_size, num_basis=num_basis, vlm=vlm, image_size=(h, w),
         batch_size=batch_size, repeats=repeats, device=device, amp=amp, threads=threads,
     )  # fmt: skip
+    if show:
+        print_config({"settings": settings, "out": str(out)})
+        return
     with output_folder(out, overwrite=overwrite, name="--out") as folder:
         result = run_inference_benchmark(settings, folder)
     typer.echo(markdown(result))

@@ -67,7 +67,10 @@ class CompareSettings(ConfigMixin):
     gripper_dims: binary gripper DoFs (BEAST's switch encoding; the baselines treat them as any DoF).
     action_kind: ``"absolute"`` (positions) or ``"delta"`` (displacements per step: the integrated
         error is measured too); the command line takes it from the data's declared action space.
-    fast_scale, fast_vocab_size: FAST's settings (the paper's 10 and 1024).
+    tokenizer_settings: each compared tokenizer's own settings by its name, over its defaults
+        (``{"fast": {"scale": 5.0}, "binning": {"vocab_size": 64}}``; FAST's are the paper's scale 10
+        and 1024 BPE tokens): the fields of its config class but ``action_dim`` and ``seq_len``, as
+        ``policy.tokenizer.<setting>`` sets them for a policy. ``beast compare fast.scale=5``.
     test_fraction: share of the episodes held out.
     timing_repeats: interleaved rounds per timing.
     seed: seed of the token substitutions.
@@ -82,8 +85,7 @@ class CompareSettings(ConfigMixin):
     stride: int = bounded(5, ge=1)
     gripper_dims: tuple[int, ...] = ()
     action_kind: Literal["absolute", "delta"] = "absolute"
-    fast_scale: float = bounded(10.0, gt=0)
-    fast_vocab_size: int = bounded(1024, ge=2)
+    tokenizer_settings: dict[str, dict[str, Any]] = field(default_factory=dict)
     test_fraction: float = bounded(0.2, gt=0, lt=1)
     timing_repeats: int = bounded(15, ge=1)
     seed: int = bounded(0, ge=0)
@@ -145,11 +147,19 @@ def _episode_back_to_back(row: _Row, episode: np.ndarray, T: int) -> np.ndarray:
     return np.concatenate(out)
 
 
+def tokenizer_options(settings: CompareSettings, name: str) -> dict[str, Any]:
+    """The checked settings of compared tokenizer ``name``: ``settings.tokenizer_settings[name]`` over its defaults."""
+    return tokenizer_spec(name, "tokenizers").check_settings(settings.tokenizer_settings.get(name, {}), name)
+
+
 def compared_tokenizers(settings: CompareSettings) -> list[str]:
     """The registered tokenizers ``beast compare`` puts beside BEAST: ``settings.tokenizers``, or all of them."""
     names = settings.tokenizers if settings.tokenizers is not None else [n for n in TOKENIZERS if n != "beast"]
     for name in names:
         tokenizer_spec(name, "tokenizers")
+    for name in settings.tokenizer_settings:
+        tokenizer_spec(name, "tokenizer_settings")
+        tokenizer_options(settings, name)  # unknown or mistyped settings fail before any fit
     return list(names)
 
 
@@ -276,17 +286,17 @@ def run_compare(
     rows: list[_Row] = []
     with console.status("fitting tokenizers"):
         integrate = s.action_kind == "delta" if s.integrate is None else s.integrate
+        extra = {k: v for k, v in s.tokenizer_settings.get("beast", {}).items() if k not in ("num_basis", "integrate")}
         for n in s.num_basis:
-            kw = {"degree": s.degree, "gripper_dims": s.gripper_dims, "bounds_margin": s.bounds_margin}
+            kw = {**extra, "degree": s.degree, "gripper_dims": s.gripper_dims, "bounds_margin": s.bounds_margin}
             tok = BeastTokenizer(D, T, n, **kw).fit(train)
             rows += [_Row(f"BEAST N={n}", tok), _Row(f"BEAST N={n} + init_action", tok, use_init=True)]
             if integrate:
                 tok = BeastTokenizer(D, T, n, integrate=True, **kw)
                 rows.append(_Row(f"BEAST N={n} running sum", tok.fit(train)))
-        options = {"gripper_dims": s.gripper_dims, "fast_scale": s.fast_scale, "fast_vocab_size": s.fast_vocab_size}
         for name in compared_tokenizers(s):
             spec = tokenizer_spec(name, "tokenizers")
-            tok = spec.build(D, T, options).fit(train)
+            tok = spec.make(D, T, tokenizer_options(s, name)).fit(train)
             rows.append(_Row(spec.display, tok, variable_length=spec.variable_length))
             if spec.continuity:
                 rows.append(_Row(f"{spec.display} + init_action", tok, use_init=True))
@@ -403,10 +413,10 @@ def heldout_errors(
     label = "BEAST" if name is None else f"BEAST N={name}"
     label += " running sum" if getattr(getattr(tokenizer, "config", None), "integrate", False) else ""
     rows = [_Row(label, tokenizer)]
-    options = {"gripper_dims": gripper_dims, "fast_scale": 10.0, "fast_vocab_size": 1024}
     for other in others:
         spec = tokenizer_spec(other, "others")
-        rows.append(_Row(spec.display, spec.build(D, T, options).fit(fit_on), variable_length=spec.variable_length))
+        tok = spec.make(D, T, spec.check_settings({}, other)).fit(fit_on)
+        rows.append(_Row(spec.display, tok, variable_length=spec.variable_length))
     rng = np.random.default_rng(seed)
     out = []
     for row in rows:
@@ -477,6 +487,11 @@ COLUMNS = [
 ]
 
 
+def _fast_note(s: dict[str, Any]) -> str:
+    fast = {"scale": 10.0, "vocab_size": 1024, **s.get("tokenizer_settings", {}).get("fast", {})}
+    return f"FAST: scale {fast['scale']:g}, BPE vocabulary {fast['vocab_size']}."
+
+
 def _number(fmt: str, value: float) -> str:
     return "-" if value is None or (isinstance(value, float) and np.isnan(value)) else fmt.format(value)
 
@@ -512,8 +527,7 @@ def _markdown(payload: dict) -> str:
         f"Data: {payload['data']}; {payload['episodes']['train']} training / {payload['episodes']['test']} held-out "
         f"episodes; {payload['chunks']['train']} / {payload['chunks']['test']} chunks of {s['seq_len']} steps "
         f"(stride {s['stride']}); {kind} actions, gripper DoFs {list(s['gripper_dims']) or 'none'}. Errors in "
-        "normalised units (1st/99th training percentiles map to -1 and +1) unless raw. "
-        f"FAST: scale {s['fast_scale']:g}, BPE vocabulary {s['fast_vocab_size']}.",
+        "normalised units (1st/99th training percentiles map to -1 and +1) unless raw. " + _fast_note(s),
         "",
         "| " + " | ".join(c[0] for c in COLUMNS) + " |",
         "|" + "---|" * len(COLUMNS),

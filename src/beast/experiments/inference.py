@@ -118,6 +118,10 @@ def _build(name: str, s: InferenceBenchSettings) -> tuple[torch.nn.Module, dict[
         fields["chunk_size"] = s.chunk_size
     if s.num_basis is not None and "num_basis" in has:
         fields["num_basis"] = s.num_basis
+    elif s.num_basis is not None and "tokenizer" in has:  # the token policies: BEAST's setting, if BEAST
+        chosen = {**overrides, **s.extra.get(name, {})}.get("tokenizer", "beast")
+        if (chosen if isinstance(chosen, str) else chosen.get("name", "beast")) == "beast":
+            fields["tokenizer.num_basis"] = s.num_basis
     if s.vlm is not None and "vlm" in has:
         fields["vlm"] = s.vlm
     fields.update(overrides)

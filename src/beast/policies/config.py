@@ -105,14 +105,26 @@ class PolicyConfig(ConfigMixin):
         if config_cls is None:
             prefix = f"{source}: " if source else ""
             raise ValueError(f"{prefix}`type` expected one of {sorted(types)}, got {kind!r}")
+        try:
+            data = config_cls.upgrade(data)
+        except (TypeError, ValueError) as exc:
+            raise type(exc)(f"{source}: {exc}" if source else str(exc)) from None
         return config_from_dict(config_cls, data, source=source)
 
-    def check_num_basis(self) -> None:
+    @classmethod
+    def upgrade(cls, data: dict[str, Any], *, warn: bool = False) -> dict[str, Any]:
+        """``data`` (a config's fields) with the fields of older layouts moved to where they are now, in place.
+
+        The base moves nothing; configs whose fields moved override it (``warn``: say each new name).
+        """
+        return data
+
+    def check_num_basis(self, name: str = "num_basis") -> None:
         """For configs with BEAST's ``num_basis`` and ``degree``: ``degree + 1 <= num_basis <= chunk_size``."""
         num_basis, degree = self.num_basis, self.degree  # type: ignore[attr-defined]
         if not degree + 1 <= num_basis <= self.chunk_size:
             raise ValueError(
-                f"`num_basis` expected in [degree + 1 = {degree + 1}, chunk_size = {self.chunk_size}], got {num_basis}"
+                f"`{name}` expected in [degree + 1 = {degree + 1}, chunk_size = {self.chunk_size}], got {num_basis}"
             )
 
     def language_from_data(self, tasks: tuple[str, ...]) -> dict[str, Any]:

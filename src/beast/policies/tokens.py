@@ -12,75 +12,128 @@ with ``-1`` after their ``eos``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, fields
-from typing import Any, Literal
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar, Literal
 
 import torch
 import torch.nn.functional as F
 
-from beast._config import bounded
 from beast.policies.base import ChunkPolicy
 from beast.policies.config import PolicyConfig
-from beast.tokenizer_registry import TokenizerSpec, tokenizer_spec
+from beast.tokenizer_registry import TokenizerChoice, TokenizerSpec, renamed
 
-__all__ = ["IGNORE", "ActionTokensConfig", "DiscreteTokenizer", "TokenPolicy", "make_tokenizer", "token_outputs"]
+__all__ = ["IGNORE", "ActionTokensConfig", "DiscreteTokenizer", "TokenPolicy", "make_tokenizer", "token_outputs",
+           "upgrade_token_fields"]  # fmt: skip
 
 IGNORE = -100  # target of padded variable-length positions (cross-entropy's ignore_index)
 DiscreteTokenizer = Any  # what a TokenPolicy classifies: any registered tokenizer (beast.tokenizer_registry)
 
 
+# The flat fields of configs saved before the tokenizer had its own config, and where each went.
+LEGACY_TOKEN_FIELDS = ("action_tokens", "num_basis", "degree", "gripper_dims", "vocab_size", "fast_vocab_size",
+                       "fast_scale")  # fmt: skip
+
+
+def upgrade_token_fields(data: dict[str, Any], defaults: Mapping[str, Mapping[str, Any]], *, warn: bool) -> None:
+    """Move the flat tokenizer fields of an older config (``action_tokens``, ``num_basis``, ...) into ``tokenizer``.
+
+    In place. ``action_tokens`` becomes ``tokenizer.name``; ``num_basis``, ``degree``,
+    ``gripper_dims`` and ``vocab_size`` BEAST's settings (``vocab_size`` binning's too);
+    ``fast_vocab_size`` and ``fast_scale`` FAST's ``vocab_size`` and ``scale``; what does not
+    apply to the chosen tokenizer is dropped, as it was never used. ``warn``: say each new name
+    (a user's override or file; saved runs load silently).
+    """
+    old = {k: data.pop(k) for k in LEGACY_TOKEN_FIELDS if k in data}
+    if not old:
+        return
+    if "tokenizer" in data:
+        raise ValueError(f"`tokenizer` and the old fields {sorted(old)} given together; give `tokenizer` only")
+    name = old.pop("action_tokens", "beast")
+    moved = {"beast": {"num_basis": "num_basis", "degree": "degree", "gripper_dims": "gripper_dims",
+                       "vocab_size": "vocab_size"},
+             "binning": {"vocab_size": "vocab_size"},
+             "fast": {"fast_vocab_size": "vocab_size", "fast_scale": "scale"}}.get(name, {})  # fmt: skip
+    settings = dict(defaults.get(name, {}))
+    for key, value in old.items():
+        if key in moved:
+            settings[moved[key]] = value
+            if warn:
+                renamed(key, f"tokenizer.{moved[key]}")
+    if warn and name != "beast":
+        renamed("action_tokens", "tokenizer")
+    data["tokenizer"] = {"name": name, **settings}
+
+
 @dataclass
 class ActionTokensConfig(PolicyConfig):
     """Action tokens
-    action_tokens: a registered tokenizer (:mod:`beast.tokenizer_registry`): ``"beast"`` (N·D
-        BEAST tokens), ``"binning"`` (T·D tokens of :class:`~beast.baselines.BinningTokenizer`,
-        the paper's Binning baseline), ``"fast"`` (variable-length DCT + BPE tokens of
-        :class:`~beast.baselines.FastTokenizer`, ended by an ``eos`` class; autoregressive only),
-        or one registered since.
+    tokenizer: the action tokenizer, a registered one (:mod:`beast.tokenizer_registry`) with its
+        own settings (:class:`~beast.tokenizer_registry.TokenizerChoice`): ``"beast"`` (N·D BEAST
+        tokens; its settings are :class:`~beast.BeastConfig`'s: ``num_basis``, ``degree``,
+        ``gripper_dims``, ``vocab_size``, ...), ``"binning"`` (T·D tokens of
+        :class:`~beast.baselines.BinningTokenizer`, the paper's Binning baseline; ``vocab_size``),
+        ``"fast"`` (variable-length DCT + BPE tokens of :class:`~beast.baselines.FastTokenizer`,
+        ended by an ``eos`` class, autoregressive only; ``vocab_size``, ``scale``), or one registered
+        since. ``policy.tokenizer=fast`` picks one, ``policy.tokenizer.num_basis=6`` sets a setting.
+        This policy starts BEAST at ``num_basis`` 15 (:attr:`tokenizer_defaults`); no
+        ``gripper_dims`` by default: ALOHA's grippers move in ramps (docs/tokenizer.md, grippers).
     decoding: ``"parallel"`` (one pass over learned action queries, bidirectional attention)
         or ``"autoregressive"`` (causal, teacher forcing, greedy decoding with a KV cache).
-    num_basis, degree, gripper_dims: the BEAST tokenizer. No ``gripper_dims`` by default:
-        ALOHA's grippers move in ramps (docs/tokenizer.md, grippers).
     fix_first_point: BEAST only: fix the first control point to the last executed action
         (targets are encoded with it, predictions decoded with it), so chunks join without a
         jump. The first chunk of an episode starts from the action space's start action (the
         pose for absolute actions, zero motion for deltas); off is the official LIBERO setting.
-    vocab_size: bins per value (256), beast and binning.
-    fast_vocab_size, fast_scale: FAST's largest BPE vocabulary and DCT quantisation scale.
     Language
     instruction: what the policy is told when a batch carries no ``task`` strings (single-task
         data; BEAST-F's prompt, BEAST-D's ``clip``/``sentence`` embedding).
     """
 
-    action_tokens: str = "beast"
+    # This policy's starting values for each tokenizer's settings, where they differ from the tokenizer's own.
+    tokenizer_defaults: ClassVar[Mapping[str, Mapping[str, Any]]] = {"beast": {"num_basis": 15}}
+
+    tokenizer: TokenizerChoice = "beast"  # type: ignore[assignment]  # a name or mapping, made a choice
     decoding: Literal["parallel", "autoregressive"] = "parallel"
-    num_basis: int = bounded(15, ge=1)
-    degree: int = bounded(4, ge=0)
-    gripper_dims: tuple[int, ...] = ()
     fix_first_point: bool = True
-    vocab_size: int = bounded(256, ge=2)
-    fast_vocab_size: int = bounded(1024, ge=2)
-    fast_scale: float = bounded(10.0, gt=0)
     instruction: str = ""
 
     def __post_init__(self) -> None:
+        self.tokenizer = TokenizerChoice.parse(self.tokenizer, defaults=self.tokenizer_defaults)
         super().__post_init__()
-        spec = tokenizer_spec(self.action_tokens, "action_tokens")
+        spec = self.tokenizer.spec
         if spec.variable_length and self.decoding != "autoregressive":
-            raise ValueError(f"`decoding` expected 'autoregressive' with action_tokens={self.action_tokens!r} "
+            raise ValueError(f"`decoding` expected 'autoregressive' with tokenizer={self.tokenizer.name!r} "
                              "(its length varies)")  # fmt: skip
-        if spec.continuity and hasattr(self, "num_basis"):
-            self.check_num_basis()
+        if spec.continuity and "num_basis" in self.tokenizer.settings:
+            self.check_num_basis("tokenizer.num_basis")
+
+    @classmethod
+    def upgrade(cls, data: dict[str, Any], *, warn: bool = False) -> dict[str, Any]:
+        upgrade_token_fields(data, cls.tokenizer_defaults, warn=warn)
+        return data
 
     @property
     def tokens_spec(self) -> TokenizerSpec:
-        """The registered tokenizer ``action_tokens`` names."""
-        return tokenizer_spec(self.action_tokens, "action_tokens")
+        """The registered tokenizer :attr:`tokenizer` names."""
+        return self.tokenizer.spec
 
-    def tokenizer_settings(self) -> dict[str, Any]:
-        """What :attr:`TokenizerSpec.build` reads: every field of this config."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+    @property
+    def action_tokens(self) -> str:
+        """The tokenizer's registered name (the field was called so before it had its own config)."""
+        return self.tokenizer.name
+
+    @property
+    def num_basis(self) -> int:
+        """BEAST's control points per DoF (a setting of :attr:`tokenizer`)."""
+        return self.tokenizer.settings["num_basis"]
+
+    @property
+    def degree(self) -> int:
+        return self.tokenizer.settings["degree"]
+
+    @property
+    def gripper_dims(self) -> tuple[int, ...]:
+        return tuple(self.tokenizer.settings.get("gripper_dims", ()))
 
     def language_from_data(self, tasks: tuple[str, ...]) -> dict[str, Any]:
         """``instruction`` from single-task data (see :meth:`PolicyConfig.language_from_data`)."""
@@ -93,7 +146,7 @@ class ActionTokensConfig(PolicyConfig):
     def slots(self) -> int:
         """Token groups of D values (token ``k * D + d``: slot ``k``, DoF ``d``): N control points (BEAST), T
         steps (binning); for variable-length tokens, their bound over D."""
-        return self.tokens_spec.num_tokens(self.action_dim, self.chunk_size, self.tokenizer_settings()) // \
+        return self.tokens_spec.num_tokens(self.action_dim, self.chunk_size, self.tokenizer.settings) // \
             self.action_dim  # fmt: skip
 
     @property
@@ -101,12 +154,12 @@ class ActionTokensConfig(PolicyConfig):
         """Decoder positions per chunk: N·D (BEAST), T·D (binning), or a variable-length tokenizer's bound
         + 1 (``eos``; FAST: T·D + 1, since BPE never lengthens the T·D coefficients)."""
         spec = self.tokens_spec
-        return spec.num_tokens(self.action_dim, self.chunk_size, self.tokenizer_settings()) + spec.variable_length
+        return spec.num_tokens(self.action_dim, self.chunk_size, self.tokenizer.settings) + spec.variable_length
 
 
 def make_tokenizer(config: ActionTokensConfig) -> Any:
-    """The (unfitted) tokenizer of a config: the registered one ``action_tokens`` names, built from its fields."""
-    return config.tokens_spec.build(config.action_dim, config.chunk_size, config.tokenizer_settings())
+    """The (unfitted) tokenizer of a config: the registered one :attr:`~ActionTokensConfig.tokenizer` names."""
+    return config.tokenizer.build(config.action_dim, config.chunk_size)
 
 
 class TokenPolicy(ChunkPolicy):

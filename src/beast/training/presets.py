@@ -12,6 +12,7 @@ from typing import Any
 
 from beast._config import field_types, parse_value
 from beast.policies.registry import POLICIES, policy_spec
+from beast.tokenizer_registry import TokenizerChoice, renamed, tokenizer_spec
 from beast.training.config import TrainConfig
 
 __all__ = ["PRESETS", "make_configs", "override_field", "parse_overrides", "resume_changes"]
@@ -34,32 +35,87 @@ PRESETS: Mapping[str, Mapping[str, Mapping[str, Mapping[str, Any]]]] = _Presets(
 """``PRESETS[policy][preset]`` is ``{"train": {...}, "policy": {...}}``: what each policy folder declares."""
 
 
+def _choice_field(tp: Any) -> bool:
+    """Whether annotation ``tp`` is a registered component with its own settings (``policy.tokenizer``)."""
+    return isinstance(tp, type) and issubclass(tp, TokenizerChoice)
+
+
 def override_field(policy: str, key: str) -> tuple[str, str, Any]:
     """Where an override ``key`` goes: ``(section, field, annotation)``.
 
     ``key`` is ``train.<field>``, ``policy.<field>`` or a bare field name that only one of the
-    two configs of ``policy`` has. Unknown names raise ``ValueError`` listing the known ones.
+    two configs of ``policy`` has; ``policy.tokenizer.<setting>`` is a setting of the chosen
+    tokenizer (``field`` is then ``"tokenizer.<setting>"`` and the annotation ``None``: it depends on
+    which tokenizer, known once the overrides are merged). An old field name (``policy.num_basis``)
+    is taken with a :class:`~beast.tokenizer_registry.RenamedFieldWarning` naming the new one.
+    Unknown names raise ``ValueError`` listing the known ones.
     """
     spec = policy_spec(policy)
     types = {"train": field_types(TrainConfig), "policy": field_types(spec.config_class)}
     if not isinstance(key, str):
         raise TypeError(f"override keys expected strings such as 'train.lr', got {type(key).__name__} {key!r}")
-    section, _, name = key.rpartition(".")
+    head, _, rest = key.partition(".")
+    if head in types and rest:
+        section, name = head, rest
+    else:
+        section, name = "", key
     if not section:
-        owners = [s for s, names in types.items() if name in names]
+        owners = [s for s, names in types.items() if name.split(".")[0] in names]
+        if len(owners) != 1 and name in RENAMED_POLICY_FIELDS and "tokenizer" in types["policy"]:
+            owners = ["policy"]
         if len(owners) != 1:
             raise ValueError(
                 f"override {key!r} expected a field of the train or the {policy} config"
                 + (" (it is in both: write train.NAME or policy.NAME)" if owners else "")
             )
         section = owners[0]
-    if section not in types:
-        raise ValueError(f"override {key!r} expected the prefix 'train.' or 'policy.'")
-    if name not in types[section]:
+    if section == "policy" and name in RENAMED_POLICY_FIELDS and "tokenizer" in types["policy"]:
+        new = RENAMED_POLICY_FIELDS[name]
+        renamed(name, new)
+        name = new
+    field_name, _, setting = name.partition(".")
+    if field_name not in types[section]:
         raise ValueError(
-            f"override {key!r}: unknown field {name!r} of the {section} config; known: {sorted(types[section])}"
+            f"override {key!r}: unknown field {field_name!r} of the {section} config; known: {sorted(types[section])}"
         )
-    return section, name, types[section][name]
+    tp = types[section][field_name]
+    if setting:
+        if not _choice_field(tp) or "." in setting:
+            raise ValueError(f"override {key!r}: the {section} field {field_name!r} has no settings of its own")
+        return section, name, None
+    return section, name, tp
+
+
+# Old flat names of the token policies' tokenizer settings -> their place in ``policy.tokenizer``.
+RENAMED_POLICY_FIELDS = {"action_tokens": "tokenizer", "num_basis": "tokenizer.num_basis",
+                         "degree": "tokenizer.degree", "gripper_dims": "tokenizer.gripper_dims",
+                         "vocab_size": "tokenizer.vocab_size", "fast_vocab_size": "tokenizer.vocab_size",
+                         "fast_scale": "tokenizer.scale"}  # fmt: skip
+
+
+# Where each old flat name applied (the others were ignored by that tokenizer, and still are).
+LEGACY_APPLIES = {"beast": ("num_basis", "degree", "gripper_dims", "vocab_size"), "binning": ("vocab_size",),
+                  "fast": ("fast_vocab_size", "fast_scale")}  # fmt: skip
+
+
+class RawValue(str):
+    """An override's text whose type is known only once the overrides are merged (a tokenizer's setting)."""
+
+
+def _set_setting(values: dict[str, Any], field_name: str, setting: str, value: Any, default: Any, where: str) -> None:
+    """Set ``setting`` of the choice field ``field_name`` in ``values`` (a section's fields), in place."""
+    current = values.get(field_name, default)
+    if isinstance(current, TokenizerChoice):
+        choice = current.to_dict()
+    elif isinstance(current, str):
+        choice = {"name": current}
+    elif isinstance(current, Mapping):
+        choice = dict(current)
+    else:
+        raise TypeError(f"`{where}` expected a tokenizer name or mapping, got {type(current).__name__}")
+    tp = tokenizer_spec(choice.get("name", "beast"), where).setting_type(setting, where)
+    choice[setting] = parse_value(value, tp) if isinstance(value, RawValue) else value
+    values[field_name] = choice
 
 
 def make_configs(
@@ -72,8 +128,10 @@ def make_configs(
     """Policy and training configs: the preset, then ``config`` (``{"train": ..., "policy": ...}``), then ``overrides``.
 
     ``overrides`` map ``train.<field>``, ``policy.<field>`` or a bare field name (when only one
-    of the two configs has it) to a typed value (``beast train key=value`` parses the text).
-    Every value is checked against its field's type and range; errors name the section and field.
+    of the two configs has it) to a typed value (``beast train key=value`` parses the text);
+    ``policy.tokenizer.<setting>`` sets one setting of the chosen tokenizer (after any
+    ``policy.tokenizer=NAME``, whatever the order). Every value is checked against its field's
+    type and range; errors name the section and field.
     """
     spec = policy_spec(policy)
     presets = spec.presets
@@ -89,10 +147,31 @@ def make_configs(
             raise ValueError(f"`config` expected sections 'train' and 'policy', got {section!r}")
         if not isinstance(values, Mapping):
             raise TypeError(f"`config[{section!r}]` expected a mapping of fields, got {type(values).__name__}")
+        values = dict(values)
+        if section == "policy":  # a config file in the older, flat layout
+            values = spec.config_class.upgrade(values, warn=True)
         parts.setdefault(section, {}).update(values)
+    settings = []
     for key, value in (overrides or {}).items():
         section, name, _ = override_field(policy, key)
-        parts.setdefault(section, {})[name] = value
+        old = key.rpartition(".")[2]
+        if section == "policy" and old in RENAMED_POLICY_FIELDS and "tokenizer." not in key and "." in name:
+            settings.append((section, name, value, old))  # an old flat name: applies where it applied
+        elif "." in name:
+            settings.append((section, name, value, None))
+        else:
+            parts.setdefault(section, {})[name] = value
+    for section, name, value, old in settings:  # after the choices they belong to
+        field_name, _, setting = name.partition(".")
+        if old is not None:
+            chosen = parts.get(section, {}).get(field_name, spec.config_class.__dataclass_fields__[field_name].default)
+            chosen = chosen.name if isinstance(chosen, TokenizerChoice) else chosen
+            chosen = chosen.get("name", "beast") if isinstance(chosen, Mapping) else chosen
+            if old not in LEGACY_APPLIES.get(chosen, ()):
+                continue
+        config_class = spec.config_class if section == "policy" else TrainConfig
+        default = config_class.__dataclass_fields__[field_name].default
+        _set_setting(parts.setdefault(section, {}), field_name, setting, value, default, f"{section}.{field_name}")
     policy_cfg = spec.config_class.from_dict({"type": policy, **parts.get("policy", {})}, source="policy config")
     return policy_cfg, TrainConfig.from_dict(parts.get("train", {}), source="train config")
 
@@ -134,9 +213,11 @@ def resume_changes(
             raise ValueError(f"`preset` expected one of {sorted(policy_spec(policy).presets)}, got {preset!r}")
         given |= {(section, name) for section, values in policy_spec(policy).presets[preset].items() for name in values}
     given |= {(section, name) for section, values in (config or {}).items() for name in values}
-    given |= {override_field(policy, key)[:2] for key in overrides or {}}
+    given |= {(s, n.split(".")[0]) for s, n, _ in (override_field(policy, key) for key in overrides or {})}
     policy_cfg, train_cfg = make_configs(policy, preset=preset or "default", config=config, overrides=overrides)
     new = {"policy": strict_json(policy_cfg.to_dict()), "train": strict_json(train_cfg.to_dict())}
+    # a run saved in an older layout, in today's (its flat tokenizer fields as `tokenizer`)
+    saved = {**saved, "policy": strict_json(policy_spec(policy).config_class.from_dict(saved["policy"]).to_dict())}
     changes: dict[str, Any] = {}
     refused = []
     for section, name in sorted(given):
@@ -164,5 +245,5 @@ def parse_overrides(policy: str, items: Sequence[str]) -> dict[str, Any]:
         if not sep or not key:
             raise ValueError(f"overrides expected KEY=VALUE such as train.lr=1e-4, got {item!r}")
         _, _, tp = override_field(policy, key)
-        overrides[key] = parse_value(text, tp)
+        overrides[key] = RawValue(text) if tp is None else parse_value(text, tp)
     return overrides

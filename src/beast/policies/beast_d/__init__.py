@@ -15,7 +15,7 @@ register_policy(
         variants={
             "beast-d": ({}, "BEAST-D (PD)"),
             "beast-d-ar": ({"decoding": "autoregressive"}, "BEAST-D (AR)"),
-            "binning-ar": ({"action_tokens": "binning", "decoding": "autoregressive"}, "Binning-AR"),
+            "binning-ar": ({"tokenizer": "binning", "decoding": "autoregressive"}, "Binning-AR"),
         },
         outputs=token_outputs, bench_by_default=True,
         speedups={

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, ClassVar, Literal
 
 from beast._config import bounded
 from beast.policies.tokens import ActionTokensConfig
@@ -42,8 +43,13 @@ class BeastFConfig(ActionTokensConfig):
             for the action tokens; default the id of ``<loc_0>``, so the bins are Florence-2's
             ``<loc_0>``..``<loc_255>`` location tokens (docs/policies.md, BEAST-F). Logits are restricted
             to these ids (and ``</s>`` for FAST's ``eos``).
-        fast_vocab_size: 1000 here, so that FAST's BPE ids fit Florence-2's 1000 ``<loc>`` tokens.
+        tokenizer: FAST starts at ``vocab_size`` 1000 here (:attr:`tokenizer_defaults`), so that
+            its BPE ids fit Florence-2's 1000 ``<loc>`` tokens; more is refused.
     """
+
+    tokenizer_defaults: ClassVar[Mapping[str, Mapping[str, Any]]] = {
+        "beast": {"num_basis": 15}, "fast": {"vocab_size": 1000}
+    }  # fmt: skip
 
     obs: Literal["state", "pixels"] = "pixels"
     vlm: str = "florence-community/Florence-2-base"
@@ -53,7 +59,6 @@ class BeastFConfig(ActionTokensConfig):
     agent: str = "2-arm ALOHA"
     prompt_action_space: str = "Joint Position"
     max_prompt_tokens: int = bounded(77, ge=1)
-    fast_vocab_size: int = bounded(1000, ge=2)
     action_id_offset: int | None = bounded(None, ge=0)
 
     type: str = field(default="beast-f", init=False)
@@ -62,6 +67,9 @@ class BeastFConfig(ActionTokensConfig):
         super().__post_init__()
         if self.obs != "pixels":
             raise ValueError(f"`obs` expected 'pixels' (BEAST-F reads camera images), got {self.obs!r}")
+        if self.tokenizer.name == "fast" and self.tokenizer.settings["vocab_size"] > 1000:
+            raise ValueError("`tokenizer.vocab_size` expected <= 1000 with FAST (Florence-2 has 1000 <loc> tokens), "
+                             f"got {self.tokenizer.settings['vocab_size']}")  # fmt: skip
 
     def prompt(self, instruction: str) -> str:
         """The encoder's text for one instruction (the official code's format)."""

@@ -73,7 +73,7 @@ class BeastFPolicy(TokenPolicy):
             self.proprio = nn.Linear(cfg.state_dim, H)
         self.camera_embed = nn.Parameter(torch.zeros(len(cfg.cameras), H))
         if cfg.decoding == "parallel":
-            middle = lm.decoder.embed_tokens(torch.tensor([offset + cfg.vocab_size // 2]))  # (1, H)
+            middle = lm.decoder.embed_tokens(torch.tensor([offset + self.tokenizer.vocab_size // 2]))  # (1, H)
             self.action_queries = nn.Parameter(middle.detach().repeat(cfg.num_action_tokens, 1))
         if cfg.freeze_vision:
             self.vlm.model.vision_tower.requires_grad_(False)

@@ -32,7 +32,7 @@ BEAST_F_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
             "final_lr_fraction": 0.5,
             "ema_decay": 0.999,
         },
-        "policy": {"chunk_size": 20, "num_basis": 10},
+        "policy": {"chunk_size": 20, "tokenizer": {"name": "beast", "num_basis": 10}},
     },
     # The tiny random Florence-2 from scratch on 2 CPU cores, small images. The learning rate 1e-3 was
     # chosen by benchmarks/token_heads.py (docs/results/beast-f.md).
