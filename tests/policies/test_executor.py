@@ -9,6 +9,7 @@ from torch import nn
 
 from beast.action_space import DEFAULT_ACTION_SPACE, ActionSpace
 from beast.policies import ChunkExecutor
+from beast.policies.base import ChunkCapabilities
 
 
 class _Recorder(nn.Module):
@@ -233,6 +234,7 @@ class _Spline(nn.Module):
         self.config = SimpleNamespace(chunk_size=20, obs="state", state_dim=4, env_state_dim=2, action_dim=4,
                                       action_space=DEFAULT_ACTION_SPACE, control_hz=50.0)  # fmt: skip
         self.w, self.tokenizer, self.ctrl, self.calls = nn.Parameter(torch.zeros(1)), tokenizer, ctrl, 0
+        self.capabilities = ChunkCapabilities(continuation=True)  # declared, as ChunkPolicy declares its own
 
     def predict_action_chunk(self, batch, init_action=None, *, return_valid=False):
         ctrl = torch.as_tensor(self.ctrl[self.calls % len(self.ctrl)][None], dtype=torch.float32)
@@ -272,6 +274,10 @@ def test_asynchronous_execution_checks_its_settings(tokenizer):
         ChunkExecutor(model, strategy="blend")
     with pytest.raises(ValueError, match="strategy 'beast' needs a policy that decodes BEAST splines"):
         ChunkExecutor(model, replan_every=4, strategy="beast")
+    model.tokenizer = tokenizer  # a BEAST tokenizer it does not declare it continues: still refused (no probing)
+    with pytest.raises(ValueError, match="strategy 'beast' needs a policy that decodes BEAST splines"):
+        ChunkExecutor(model, replan_every=4, strategy="beast")
+    del model.tokenizer
     with pytest.raises(ValueError, match="strategy 'rtc' needs a flow policy"):
         ChunkExecutor(model, replan_every=4, strategy="rtc")
     with pytest.raises(ValueError, match="does not combine"):
@@ -289,7 +295,7 @@ def test_a_policy_trained_for_delay_is_given_the_committed_actions():
             return super().predict_action_chunk(batch, init_action, return_valid=return_valid)
 
     model = Trained(chunk_size=10)
-    model.config.max_delay, model.committed = 3, []
+    model.capabilities, model.committed = ChunkCapabilities(max_delay=3), []
     ex = ChunkExecutor(model, replan_every=4, inference_delay=2)
     actions = _run(ex, 8)[:, 0]
     assert model.committed[0] is None  # the first chunk is waited for: nothing committed
@@ -297,3 +303,29 @@ def test_a_policy_trained_for_delay_is_given_the_committed_actions():
     np.testing.assert_array_equal(model.committed[1][0, :, 0], actions[2:4])  # what ran while it was computed
     with pytest.raises(ValueError, match=r"`inference_delay` expected <= the policy's max_delay = 3"):
         ChunkExecutor(model, replan_every=8, inference_delay=4)
+
+
+def test_policies_declare_their_capabilities(demos_h5):
+    from beast.policies import build_policy, fit_tokenizer
+    from beast.training import make_configs
+
+    small = {"policy.chunk_size": 10, "policy.env_state_dim": 7}
+    found = {}
+    for name, extra in [("act", {"policy.max_delay": 2}), ("beast-act", {}), ("beast-d", {}),
+                        ("beast-d", {"policy.tokenizer": "binning"}), ("flow", {}), ("beast-flow", {})]:  # fmt: skip
+        overrides = {**small, **extra}
+        if name in ("beast-act", "beast-flow"):
+            overrides["policy.num_basis"] = 6
+        elif name == "beast-d" and "policy.tokenizer" not in extra:
+            overrides["policy.tokenizer.num_basis"] = 6
+        cfg, _ = make_configs(name, preset="cpu", overrides=overrides)
+        from beast.data import ChunkDataset, load_demonstrations
+
+        model = build_policy(cfg, fit_tokenizer(cfg, ChunkDataset(load_demonstrations(demos_h5), 10)))
+        found[name + str(extra)] = model.capabilities
+    caps = list(found.values())
+    assert caps[0] == ChunkCapabilities(max_delay=2)  # ACT trained for delay
+    assert caps[1] == ChunkCapabilities(continuation=True)  # BEAST-ACT
+    assert caps[2] == ChunkCapabilities(continuation=True) and caps[3] == ChunkCapabilities()  # BEAST-D, binning
+    assert caps[4] == ChunkCapabilities(guidance=True)  # Flow
+    assert caps[5] == ChunkCapabilities(continuation=True, guidance=True)  # BEAST-Flow

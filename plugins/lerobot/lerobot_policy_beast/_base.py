@@ -269,7 +269,7 @@ class BeastLeRobotPolicy(PreTrainedPolicy):
         """The actions computed and not yet served, where LeRobot 0.7's ``drop_queued_actions`` and
         ``count_queued_actions`` look (``_action_queue_attrs``). Dropping them keeps the chunk chain: the next chunk
         still starts at the last executed action."""
-        return self.executor._queue
+        return self.executor.queued_actions
 
     def supports_rtc(self) -> bool:
         """True: ``predict_action_chunk`` takes real-time chunking's ``inference_delay`` and ``prev_chunk_left_over``.

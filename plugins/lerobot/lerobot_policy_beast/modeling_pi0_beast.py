@@ -40,6 +40,7 @@ from transformers import AutoTokenizer
 
 from beast import BeastTokenizer
 from beast.policies import ChunkExecutor
+from beast.policies.base import ChunkCapabilities
 from beast.policies.executor import request_chunk
 from beast.processing import BeastProcessor
 from lerobot_policy_beast._base import (
@@ -138,7 +139,7 @@ class PI0BeastPolicy(PI0FastPolicy):
     @property
     def _action_queue(self) -> Any:
         """The actions computed and not yet served (the core executor's), where LeRobot 0.7's queue tools look."""
-        return self.executor._queue
+        return self.executor.queued_actions
 
     @_action_queue.setter
     def _action_queue(self, value: Any) -> None:  # pi0-FAST's reset sets its own; the executor keeps the queue
@@ -281,8 +282,10 @@ class _DecodedChunks:
         self.tokenizer = policy.action_tokenizer.tokenizer
         self.config = SimpleNamespace(
             chunk_size=policy.config.chunk_size, control_hz=1.0, action_space=policy.action_space,
-            action_dim=policy.action_tokenizer.action_dim, max_delay=0,
+            action_dim=policy.action_tokenizer.action_dim,
         )  # fmt: skip
+        # BEAST splines: the executor's `beast` correction continues them; no guidance, not trained for delay
+        self.capabilities = ChunkCapabilities(continuation=True)
 
     def eval(self) -> _DecodedChunks:
         return self

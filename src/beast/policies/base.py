@@ -8,7 +8,8 @@ and turns camera images into floats (:func:`images_to_float`).
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import torch
 from torch import nn
@@ -69,6 +70,38 @@ def decoded_action_l1(
     return (err * valid).sum() / (valid.sum() * control_points.shape[-1])
 
 
+@dataclass(frozen=True)
+class ChunkCapabilities:
+    """What a chunk-predicting model can do beyond predicting a chunk (what the ChunkExecutor reads).
+
+    Attributes
+    ----------
+    continuation : bool
+        Its chunks are BEAST splines (``model.tokenizer`` has ``continue_actions``): the ``beast``
+        strategy corrects them to continue the committed actions.
+    guidance : bool
+        ``predict_action_chunk`` takes ``guide=(leftover, steps)`` (guided flow sampling): the
+        ``rtc`` strategy.
+    max_delay : int
+        The inference delay (control steps) it was trained for: it reads the committed actions
+        (``predict_action_chunk(..., committed=)``), and a longer delay is refused. 0: none.
+    """
+
+    continuation: bool = False
+    guidance: bool = False
+    max_delay: int = 0
+
+
+def capabilities_of(model: Any) -> ChunkCapabilities:
+    """What ``model`` declares (:attr:`ChunkPolicy.capabilities`); a model that declares nothing can do none."""
+    declared = getattr(model, "capabilities", None)
+    if declared is None:
+        return ChunkCapabilities()
+    if not isinstance(declared, ChunkCapabilities):
+        raise TypeError(f"`{type(model).__name__}.capabilities` expected ChunkCapabilities, got {declared!r:.60}")
+    return declared
+
+
 class ChunkPolicy(nn.Module):
     """Base of the policy modules: ``config``, ``qpos_norm``, ``action_norm`` and, with ``obs="state"``, ``env_norm``.
 
@@ -81,8 +114,26 @@ class ChunkPolicy(nn.Module):
     * ``__init__(config, tokenizer)``: ``tokenizer`` is what the policy's registry entry makes,
       fitted (``None`` for policies without one), checked by :meth:`check_tokenizer`;
     * ``forward(batch) -> (loss, {name: float})`` on a batch of :class:`~beast.data.ChunkDataset`;
-    * :meth:`predict_action_chunk`.
+    * :meth:`predict_action_chunk`;
+    * :attr:`capabilities`: what it supports beyond that (a subclass that samples with guidance sets
+      ``guided_sampling``; BEAST continuation follows from its tokenizer's registration, the delay it
+      was trained for from its config's ``trained_delay``).
     """
+
+    guided_sampling: ClassVar[bool] = False  # predict_action_chunk takes guide= (flow policies)
+
+    @property
+    def capabilities(self) -> ChunkCapabilities:
+        """What :class:`~beast.policies.ChunkExecutor` may ask of this policy (declared, never probed)."""
+        from beast.tokenizer_registry import TOKENIZERS
+
+        tokenizer = getattr(self, "tokenizer", None)
+        spec = None if tokenizer is None else TOKENIZERS.for_class(type(tokenizer).__name__)
+        return ChunkCapabilities(
+            continuation=bool(spec is not None and spec.continuity),
+            guidance=self.guided_sampling,
+            max_delay=self.config.trained_delay,
+        )
 
     def predict_action_chunk(
         self,

@@ -127,6 +127,11 @@ class PolicyConfig(ConfigMixin):
                 f"`{name}` expected in [degree + 1 = {degree + 1}, chunk_size = {self.chunk_size}], got {num_basis}"
             )
 
+    @property
+    def trained_delay(self) -> int:
+        """The inference delay (control steps) the network was trained for; 0 unless a config says otherwise."""
+        return 0
+
     def language_from_data(self, tasks: tuple[str, ...]) -> dict[str, Any]:
         """The language fields ``beast train`` sets from the data's instructions (``tasks``, sorted).
 

@@ -13,7 +13,6 @@ Time convention: velocities are in action units per second (``control_hz``), and
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
 from collections import deque
@@ -26,7 +25,7 @@ from torch import nn
 
 from beast.action_space import hold_action, start_action
 from beast.data.chunks import move_batch
-from beast.tokenizer import BeastTokenizer
+from beast.policies.base import capabilities_of
 
 __all__ = ["STRATEGIES", "ChunkExecutor", "request_chunk"]
 
@@ -50,9 +49,10 @@ def request_chunk(
     Parameters
     ----------
     model
-        Has ``config`` (``chunk_size``, ``control_hz``, ``action_space``, optionally ``max_delay``)
-        and ``predict_action_chunk(batch, init_action=, return_valid=True, ...)``; ``tokenizer``
-        for ``strategy="beast"``.
+        Has ``config`` (``chunk_size``, ``control_hz``, ``action_space``), ``predict_action_chunk(batch,
+        init_action=, return_valid=True, ...)`` and, optionally, ``capabilities``
+        (:class:`~beast.policies.base.ChunkCapabilities`: a ``tokenizer`` that continues chunks for
+        ``strategy="beast"``, guidance for ``"rtc"``, the delay it reads committed actions for).
     batch : dict
         The observations, in the model's input format.
     init_action : (B, D)
@@ -85,7 +85,7 @@ def request_chunk(
     kwargs: dict[str, Any] = {"init_action": init_action.float()}
     if init_velocity is not None:
         kwargs["init_velocity"] = init_velocity.float()
-    if getattr(cfg, "max_delay", 0) and committed is not None:  # trained for delay: it reads what is committed
+    if capabilities_of(model).max_delay and committed is not None:  # trained for delay: reads what is committed
         kwargs["committed"] = committed.float()
     if strategy == "rtc" and steps and leftover is not None:
         kwargs["guide"] = (leftover.float(), steps)  # the leftover, its first `steps` committed
@@ -224,16 +224,25 @@ class ChunkExecutor:
                 f"`inference_delay` expected < replan_every = {K} and < chunk_size / 2 = {T / 2:g} (a chunk must "
                 f"have actions left after the delay), got {delay}"
             )
-        if strategy == "beast" and not isinstance(getattr(self.model, "tokenizer", None), BeastTokenizer):
+        can = capabilities_of(self.model)  # what the policy declares (ChunkPolicy.capabilities)
+        if strategy == "beast" and not can.continuation:
             name = type(self.model).__name__
             raise ValueError("strategy 'beast' needs a policy that decodes BEAST splines (BEAST-ACT, BEAST-D, "
                              f"BEAST-Flow, BEAST-F), got {name} without a BEAST tokenizer")  # fmt: skip
-        trained_for = getattr(cfg, "max_delay", 0)
-        if trained_for and delay > trained_for:
-            raise ValueError(f"`inference_delay` expected <= the policy's max_delay = {trained_for} (the delay it was "
-                             f"trained for), got {delay}")  # fmt: skip
-        if strategy == "rtc" and "guide" not in inspect.signature(self.model.predict_action_chunk).parameters:
+        if can.max_delay and delay > can.max_delay:
+            raise ValueError(f"`inference_delay` expected <= the policy's max_delay = {can.max_delay} (the delay it "
+                             f"was trained for), got {delay}")  # fmt: skip
+        if strategy == "rtc" and not can.guidance:
             raise ValueError(f"strategy 'rtc' needs a flow policy (Flow, BEAST-Flow), got {type(self.model).__name__}")
+
+    @property
+    def queued_actions(self) -> deque[torch.Tensor]:
+        """The actions computed and not yet served, (B, D) each, oldest first (what LeRobot's queue tools read).
+
+        The executor's own queue: a caller may clear it (LeRobot drops what is left at a reset), and
+        the next :meth:`select_action` then plans from what was served last.
+        """
+        return self._queue
 
     @property
     def device(self) -> torch.device:

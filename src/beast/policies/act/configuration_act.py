@@ -76,6 +76,11 @@ class ACTConfig(PolicyConfig):
             raise ValueError(f"`max_delay` expected < chunk_size = {self.chunk_size}, got {self.max_delay}")
 
     @property
+    def trained_delay(self) -> int:
+        """``max_delay``: the network reads up to that many committed actions."""
+        return self.max_delay
+
+    @property
     def output_len(self) -> int:
         """Query tokens of the decoder: one per predicted action."""
         return self.chunk_size

@@ -49,6 +49,8 @@ class FlowPolicy(ChunkPolicy, ObservationTokens):
     :meth:`predict_action_chunk` integrates the learned field from Gaussian noise.
     """
 
+    guided_sampling = True  # predict_action_chunk(..., guide=): real-time chunking's inpainting
+
     def __init__(self, config: FlowConfig, tokenizer: BeastTokenizer | None = None) -> None:
         super().__init__(config)
         cfg = config
