@@ -18,9 +18,9 @@ from __future__ import annotations
 import argparse
 import timeit
 
-import beast.tokenizer as tokenizer_module
 from beast import BeastTokenizer
 from beast.data import smooth_chunks
+from beast.gripper import GripperColumns
 
 BATCHES = (1, 2, 4, 8, 16, 32, 64, 256, 1024, 4096)
 
@@ -33,15 +33,15 @@ def main() -> None:
     T, D, N = args.seq_len, 7, 10
     data = smooth_chunks(4096, T, D, seed=1, gripper_dims=(6,))
     plain, grip = BeastTokenizer(D, T, N).fit(data), BeastTokenizer(D, T, N, gripper_dims=(6,)).fit(data)
-    saved = tokenizer_module._TABLE_ROWS, tokenizer_module._ID_TABLES
+    saved = GripperColumns.TABLE_ROWS
 
-    def arrays(call):  # the same call through the array path
+    def arrays(call):  # the same call through the array path: no encoding tables, decoding at given times
         def run() -> None:
-            tokenizer_module._TABLE_ROWS, tokenizer_module._ID_TABLES = 0, False
+            GripperColumns.TABLE_ROWS = 0
             try:
                 call()
             finally:
-                tokenizer_module._TABLE_ROWS, tokenizer_module._ID_TABLES = saved
+                GripperColumns.TABLE_ROWS = saved
 
         return run
 
@@ -62,8 +62,9 @@ def main() -> None:
 def time_batch(plain: BeastTokenizer, grip: BeastTokenizer, x, rounds: int, arrays) -> dict[str, float]:
     """Seconds per call of each encode and decode of the chunks ``x``: the fastest of ``rounds`` alternated rounds."""
     t_plain, t_grip = plain.encode(x), grip.encode(x)
+    times = grip.times.copy()  # times given: the dequantised values' path (the same values)
     calls = {"decode, no gripper": lambda: plain.decode(t_plain), "decode, gripper": lambda: grip.decode(t_grip),
-             "decode, gripper (arrays)": arrays(lambda: grip.decode(t_grip)),
+             "decode, gripper (arrays)": lambda: grip.decode(t_grip, times=times),
              "encode, no gripper": lambda: plain.encode(x), "encode, gripper": lambda: grip.encode(x),
              "encode, gripper (arrays)": arrays(lambda: grip.encode(x))}  # fmt: skip
     number = max(1, 3000 // len(x))

@@ -180,12 +180,21 @@ def test_a_control_step_encodes_through_the_bin_tables_exactly_as_the_arrays_do(
 
 
 def _through_the_arrays(call):
-    """``call()`` with a control step taking the array path (what the tables must reproduce)."""
-    import beast.tokenizer as tokenizer_module
+    """``call()`` with a control step taking the array path (what the tables must reproduce).
 
-    saved = tokenizer_module._TABLE_ROWS, tokenizer_module._ID_TABLES
+    The tokenizer's own thresholds set to 0 (encoding), and decoding as at other times than the
+    default ones (``times=`` given, the same values: the path of the dequantised gripper values).
+    """
+    import beast.tokenizer as tokenizer_module
+    from beast.gripper import GripperColumns
+
+    saved, decode = GripperColumns.TABLE_ROWS, tokenizer_module.BeastTokenizer.decode
+
+    def through_values(self, tokens, *args, times=None, **kwargs):
+        return decode(self, tokens, *args, times=self.times.copy() if times is None else times, **kwargs)
+
     try:
-        tokenizer_module._TABLE_ROWS, tokenizer_module._ID_TABLES = 0, False
+        GripperColumns.TABLE_ROWS, tokenizer_module.BeastTokenizer.decode = 0, through_values
         return call()
     finally:
-        tokenizer_module._TABLE_ROWS, tokenizer_module._ID_TABLES = saved
+        GripperColumns.TABLE_ROWS, tokenizer_module.BeastTokenizer.decode = saved, decode

@@ -21,6 +21,7 @@ CORE = (
     "bspline",
     "normalization",
     "tokenizer",
+    "tokenizer_config",
     "gripper",
     "suggest",
     "baselines",

@@ -34,6 +34,7 @@ __all__ = [
     "continue_control_points",
     "design_matrix",
     "fit_control_points",
+    "fit_operators",
     "ridge_projection",
 ]
 
@@ -243,6 +244,35 @@ def fit_control_points(
     True
     """
     return ridge_projection(design_matrix(u, num_basis, degree), ridge) @ np.asarray(samples, dtype=np.float64)
+
+
+def fit_operators(
+    times: NDArray[np.float64], num_basis: int, degree: int, ridge: float, *, integrate: bool = False
+) -> tuple[dict[int, tuple[NDArray[np.float64], NDArray[np.float64]]], NDArray[np.float64] | None]:
+    """The closed-form fits of a chunk sampled at ``times`` (T,): ``({k: (W, G)}, step_basis)``.
+
+    ``W`` (N-k, T) and ``G`` (N-k, k) fit the free control points with ``k`` leading ones fixed:
+    ``free = W @ x - G @ fixed``, for ``k`` = 0, 1 (position) and 2 (position and velocity,
+    ``degree >= 1``). With ``integrate`` the chunk is a sequence of steps whose running sum (the
+    path, 0 at ``u = 0``) is the spline of ``N + 1`` points, the first fixed at 0: only ``k = 0``,
+    and ``step_basis`` (T, N) maps the points back to the steps (else ``None``). With ``ridge`` 0
+    the Schoenberg-Whitney condition is checked.
+    """
+    T, N, P = len(times), num_basis, degree
+    basis = design_matrix(times, N + integrate, P)[:, int(integrate) :]  # (T, N)
+    if ridge == 0:
+        check_schoenberg_whitney(times, N + integrate, P)
+    operators: dict[int, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+    if integrate:
+        # The path y_t = x_1 + ... + x_t at u_t is a spline of N + 1 points whose first is 0;
+        # a step is the difference of the path at u_t and u_(t-1).
+        path = design_matrix(np.concatenate([[0.0], times]), N + 1, P)[:, 1:]  # (T+1, N); row 0 is 0
+        W = ridge_projection(path[1:], ridge) @ np.tril(np.ones((T, T)))  # (N, T): steps -> points
+        return {0: (W, np.zeros((N, 0)))}, path[1:] - path[:-1]
+    for k in range(min(2 if P >= 1 else 1, N) + 1):
+        W = ridge_projection(basis[:, k:], ridge) if k < N else np.zeros((0, T))
+        operators[k] = (W, W @ basis[:, :k])
+    return operators, None
 
 
 def continuation_operator(

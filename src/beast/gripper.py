@@ -20,19 +20,27 @@ O(B G T N).
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 import torch
 
 from beast import _arrays as xp
 from beast._arrays import Array
+from beast.bspline import design_matrix
 
 __all__ = [
+    "GripperColumns",
+    "GripperDataWarning",
     "SwitchTables",
     "decode_sorted",
     "decode_switch_ids",
     "decode_switch_tokens",
     "decode_switches",
     "encode_switches",
+    "warn_if_not_binary",
 ]
 
 # Up to this many (row, time, switch, gripper) comparisons, decoding compares them all directly (fewer
@@ -327,3 +335,165 @@ def decode_sorted(values: Array, times: np.ndarray, low: Array | float = -1.0, h
     runs = np.where((np.arange(N)[None, :, None] % 2 == 1) != on, high, low)  # (B, N, G)
     flat = np.repeat(runs.transpose(0, 2, 1).ravel(), lengths.transpose(0, 2, 1).ravel())
     return flat.reshape(B, G, U).transpose(0, 2, 1)
+
+
+class GripperDataWarning(UserWarning):
+    """A DoF declared a binary gripper (``gripper_dims``) whose fitting data take more than two values."""
+
+
+def warn_if_not_binary(samples: np.ndarray, gripper_dims: tuple[int, ...]) -> None:
+    """Warn, with the values seen, for each gripper DoF of ``samples`` (S, D) that is not two-valued.
+
+    The switch codec keeps two levels (the DoF's minimum and maximum): a continuous DoF declared
+    a gripper decodes as a step function, and its reconstruction error grows by orders of magnitude.
+    """
+    for d in gripper_dims:
+        values = np.unique(samples[:, d])
+        if len(values) == 1:
+            message = f"gripper DoF {d} never switched in its fitting data (always {values[0]:.6g}): it decodes to " \
+                f"{values[0]:.6g} whatever the tokens say; fit on data in which the gripper opens and closes if it " \
+                "should ever switch"  # fmt: skip
+            warnings.warn(message, GripperDataWarning, stacklevel=3)
+        elif len(values) > 2:
+            shown = ", ".join(f"{v:.4g}" for v in values[:4])
+            message = f"gripper DoF {d} has {len(values)} distinct values in its fitting data ({shown}, ...; " \
+                f"range {values[0]:.4g} to {values[-1]:.4g}); a binary gripper DoF is two-valued and is decoded as " \
+                "its minimum or maximum: leave it out of `gripper_dims` if it moves continuously"  # fmt: skip
+            warnings.warn(message, GripperDataWarning, stacklevel=3)
+
+
+class GripperColumns:
+    """The gripper DoFs of a BEAST tokenizer: their columns of the control points, written and read by the codec.
+
+    One object per tokenizer holds what the gripper columns need (which DoFs, ``N``, the encoding,
+    the chunk's times) and the tables of the switch codec's fast paths: a control step (a few
+    rows) encodes to bins and decodes from ids in plain Python through tables of what every switch
+    step and every id gives; larger batches go through the vectorised codec above. The values are
+    the same either way (tests/test_gripper.py compares them). The fitted constants ``K`` (the
+    tokenizer's, in one backend and dtype) are passed in; :meth:`clear` drops the tables when they
+    change.
+
+    Attributes
+    ----------
+    TABLE_ROWS : int
+        Up to this many (row, gripper) pairs encode to bins in plain Python (measured faster than
+        the array calls up to about 16 rows; benchmarks/gripper_control_step.py).
+    DECODE_ROWS : int
+        Up to this many decode from ids in plain Python (above it the vectorised bit-mask decode is
+        faster: about 3 us a row against 16 us a call).
+    """
+
+    TABLE_ROWS = 16
+    DECODE_ROWS = 6
+
+    def __init__(
+        self, dims: list[int], at: slice | list[int], num_basis: int, vocab_size: int, times: np.ndarray,
+        encoding: str, segment_operator: np.ndarray,
+    ) -> None:  # fmt: skip
+        self.dims, self.at, self.num_basis, self.vocab_size = list(dims), at, num_basis, vocab_size
+        self.times, self.encoding, self.segment_operator = times, encoding, segment_operator
+        self._tables: dict[Any, Any] = {}
+
+    def clear(self) -> None:
+        """Forget the tables (the fitted constants changed)."""
+        self._tables = {}
+
+    # ------------------------------------------------------------------ encoding
+    def write(self, ctrl: Array, x: Array, K: Any, normalized: Callable[[], Array], cache: Any, *, bins: bool) -> None:
+        """Overwrite the gripper columns of ``ctrl`` (B, N, D) with the encoding of raw actions ``x`` (B, T, D).
+
+        Normalised values, or with ``bins`` fractional bin indices. ``normalized()`` gives the
+        gripper columns of ``x`` normalised (the segments encoding reads them); ``K`` holds the
+        constants in the dtype of ``x``. The switch codec works on NumPy views of CPU tensors: the
+        same elementwise operations at a fraction of torch's per-call cost, which dominates at batch 1.
+        """
+        at = self.at
+        if self.encoding == "segments":
+            g = normalized()
+            values = cache.get(("segments",), g, lambda: self.segment_operator) @ g
+        else:
+            ctrl, x = xp.numpy_view(ctrl), xp.numpy_view(x)
+            if bins and not xp.is_tensor(x) and len(x) * len(self.dims) <= self.TABLE_ROWS:
+                self._write_bins(ctrl, x, K)  # a control step: plain Python, the same values
+                return
+            # Only the sign of the normalised signal matters, and raw - centre has the same sign.
+            values = encode_switches(x[..., at] - K.grip_center, self.num_basis, K.midpoints)
+        ctrl[..., at] = xp.affine_(values, K.grip_q_scale, K.grip_q_offset) if bins else values
+
+    def _write_bins(self, ctrl: np.ndarray, x: np.ndarray, K: Any) -> None:
+        """The gripper columns of ``ctrl`` (a few rows) in bins from raw actions ``x``, through tables of every
+        slot's bin per switch step.
+
+        The same values, operation for operation, as :func:`encode_switches` followed by the affine
+        map to bins, which a control step would spend a dozen small array calls on. A state is on
+        where ``raw >= centre``: the sign of ``raw - centre`` (IEEE subtraction is 0 only for equal values).
+        """
+        key = ("switch bins", x.dtype)
+        tables = self._tables.get(key)
+        if tables is None:
+            scale, offset = K.grip_q_scale, K.grip_q_offset  # (N, G)
+            level = np.array([-1.0, 1.0], dtype=x.dtype)
+            first = (level[:, None] * scale[0] + offset[0]).T.tolist()  # [g][state]
+            times = 2 * K.midpoints - 1  # (T-1,) the switch values, as the codec writes them
+            switch = (times[None, :, None] * scale[:, None, :] + offset[:, None, :]).transpose(2, 0, 1).tolist()
+            unused = (np.ones((), dtype=x.dtype) * scale + offset).T.tolist()  # [g][n]: u = 1
+            centre = np.broadcast_to(K.grip_center, (len(self.dims),)).astype(x.dtype).tolist()
+            tables = self._tables[key] = (first, switch, unused, centre)
+        first, switch, unused, centre = tables
+        N = self.num_basis
+        for b in range(len(x)):
+            for g, dof in enumerate(self.dims):
+                values, level = x[b, :, dof].tolist(), centre[g]
+                state = values[0] >= level
+                column, slot = [first[g][state]], 1
+                for t, value in enumerate(values[1:]):
+                    if (value >= level) != state:
+                        if slot == N:
+                            break
+                        column.append(switch[g][slot][t])
+                        slot, state = slot + 1, not state
+                ctrl[b, :, dof] = column + unused[g][slot:]
+
+    # ------------------------------------------------------------------ decoding
+    def from_tokens(
+        self, view: Array, K: Any, *, default_times: bool
+    ) -> tuple[Array | None, Callable[[np.ndarray], None] | None]:
+        """The gripper slots of token ids ``view`` (B, N, D): ``(values, None)`` or ``(None, write)``.
+
+        ``values`` are the normalised control values (B, N, G) for :meth:`decode`; ``write(out)``
+        instead writes the decoded gripper values into ``out`` (B, T, D) through the id tables (NumPy
+        ids decoded at the default times, positions only: a control step's case). ``K`` holds the
+        constants in the output's dtype.
+        """
+        if default_times and not xp.is_tensor(view) and self.encoding == "switches":
+            tables = self._switch_tables(K)
+            decode = decode_switch_tokens if len(view) * len(self.dims) <= self.DECODE_ROWS else decode_switch_ids
+
+            def write(out: np.ndarray) -> None:
+                decode(view, self.dims, tables, out)
+
+            return None, write
+        step = K.grip_step
+        g = self.at
+        product = view[..., g] * step if xp.is_tensor(view) else np.multiply(view[..., g], step, dtype=step.dtype)
+        return xp.affine_(product, 1.0, K.grip_low), None
+
+    def _switch_tables(self, K: Any) -> SwitchTables:
+        """What every id of the gripper slots decodes to, in ``K``'s dtype (built once per dtype)."""
+        dtype = K.grip_step.dtype
+        found = self._tables.get(dtype)
+        if found is None:
+            ids = np.arange(self.vocab_size)[None, :, None]
+            values = np.multiply(ids, K.grip_step[:, None, :], dtype=dtype)
+            values += K.grip_low[:, None, :]  # as decode dequantises: (N, V, G)
+            found = self._tables[dtype] = SwitchTables(values, self.times, K.grip_off, K.grip_on)
+        return found
+
+    def decode(self, cg: Array, u: np.ndarray, K: Any, cache: Any) -> Array:
+        """Raw gripper values (B, U, G) from normalised gripper control values ``cg`` (B, N, G) at times ``u``."""
+        if self.encoding == "segments":
+            basis = cache.get(("seg_basis", u.tobytes()), cg, lambda: design_matrix(u, self.num_basis, 0))
+            return basis @ cg * K.grip_half + K.grip_center  # a constant DoF (half 0) decodes to its value
+        # the raw values of -1 and +1: no unnormalising pass; the default times are sorted
+        decode = decode_sorted if u is self.times else decode_switches
+        return decode(cg, u, K.grip_off, K.grip_on)
