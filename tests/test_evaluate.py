@@ -8,17 +8,20 @@ import pytest
 from typer.testing import CliRunner
 
 pytest.importorskip("gym_aloha", reason="needs the [sim] extra")
-evaluate_mod = pytest.importorskip("beast.envs.benchmark")
-from beast.cli import app  # noqa: E402
+pytest.importorskip("beast.envs.benchmark")
+from beast.cli import app
+from beast.envs.builtin import builtin_policy, load_policy, same_policy
+from beast.envs.episode import smoothness, wilson_interval
+from beast.envs.evaluation import evaluate
 
 
 def test_wilson_interval():
-    low, high = evaluate_mod.wilson_interval(8, 10)
+    low, high = wilson_interval(8, 10)
     assert low == pytest.approx(0.4902, abs=1e-4) and high == pytest.approx(0.9433, abs=1e-4)
-    assert evaluate_mod.wilson_interval(0, 10)[0] == 0 and evaluate_mod.wilson_interval(10, 10)[1] == 1
+    assert wilson_interval(0, 10)[0] == 0 and wilson_interval(10, 10)[1] == 1
     for trials in range(1, 1001):  # every end on its side of the rate: 100 of 100 once gave 1 - 1e-16 < 1
         for wins in (0, 1, trials // 2, trials - 1, trials):
-            low, high = evaluate_mod.wilson_interval(wins, trials)
+            low, high = wilson_interval(wins, trials)
             assert 0 <= low <= wins / trials <= high <= 1, (wins, trials)
 
 
@@ -26,7 +29,7 @@ def test_a_perfect_evaluation_plots_its_interval(tmp_path):
     from beast.envs.evaluation import _plot
 
     pytest.importorskip("matplotlib")
-    low = evaluate_mod.wilson_interval(100, 100)[0]
+    low = wilson_interval(100, 100)[0]
     result = {"tasks": ["t"], "per_task": {"t": {"success_rate": 1.0, "success_rate_95ci": [low, 1 - 1e-16]}},
               "benchmark": "b", "episodes_per_task": 100, "average": 1.0}  # fmt: skip
     assert _plot(result, tmp_path / "eval.png") and (tmp_path / "eval.png").stat().st_size > 0
@@ -34,9 +37,9 @@ def test_a_perfect_evaluation_plots_its_interval(tmp_path):
 
 @pytest.mark.slow
 def test_oracle_succeeds_and_workers_do_not_change_results(tmp_path):
-    make = partial(evaluate_mod.builtin_policy, "scripted", benchmark="aloha", steps_per_replan=50)
-    one = evaluate_mod.evaluate(make, "transfer_cube", episodes=2, seed=1000, steps_per_replan=50)
-    two = evaluate_mod.evaluate(make, "transfer_cube", episodes=2, seed=1000, steps_per_replan=50, workers=2)
+    make = partial(builtin_policy, "scripted", benchmark="aloha", steps_per_replan=50)
+    one = evaluate(make, "transfer_cube", episodes=2, seed=1000, steps_per_replan=50)
+    two = evaluate(make, "transfer_cube", episodes=2, seed=1000, steps_per_replan=50, workers=2)
     assert one["success_rate"] == 1.0 and one["reward_stages_reached"]["4"] == 1.0
     strip = lambda r: [{k: v for k, v in e.items() if k != "latency_ms"} for e in r["per_episode"]]  # noqa: E731
     assert strip(one) == strip(two)
@@ -64,7 +67,7 @@ def test_mean_replay_scores_low(tmp_path):
 
 def test_bad_policy_and_bad_chunks():
     with pytest.raises(ValueError, match="policy"):
-        evaluate_mod.builtin_policy("ppo", "transfer_cube", "aloha")
+        builtin_policy("ppo", "transfer_cube", "aloha")
 
     class Broken:
         def reset(self):
@@ -74,7 +77,7 @@ def test_bad_policy_and_bad_chunks():
             return np.zeros(14)
 
     with pytest.raises(ValueError, match=r"shape \(T, 14\)"):
-        evaluate_mod.evaluate(lambda task: Broken(), "transfer_cube", episodes=1)
+        evaluate(lambda task: Broken(), "transfer_cube", episodes=1)
 
 
 def test_instruction_reaches_the_policy_as_obs_task():
@@ -88,7 +91,7 @@ def test_instruction_reaches_the_policy_as_obs_task():
             seen.append(obs.get("task"))
             return np.repeat(obs["qpos"][None], 200, axis=0)
 
-    result = evaluate_mod.evaluate(lambda task: Holds(), "transfer_cube", episodes=1, instruction="pick up the cube")
+    result = evaluate(lambda task: Holds(), "transfer_cube", episodes=1, instruction="pick up the cube")
     assert seen == ["pick up the cube"] * 2 and result["instruction"] == "pick up the cube"
 
 
@@ -106,9 +109,9 @@ def test_sampling_policies_draw_from_the_episode_seed():
             draws.append(float(torch.rand(())))
             return np.repeat(obs["qpos"][None], 400, axis=0)
 
-    evaluate_mod.evaluate(lambda task: Samples(), "transfer_cube", episodes=2, seed=7)
+    evaluate(lambda task: Samples(), "transfer_cube", episodes=2, seed=7)
     torch.manual_seed(123)
-    evaluate_mod.evaluate(lambda task: Samples(), "transfer_cube", episodes=1, seed=8)
+    evaluate(lambda task: Samples(), "transfer_cube", episodes=1, seed=8)
     expected = [float(torch.rand((), generator=torch.Generator().manual_seed(s))) for s in (7, 8, 8)]
     assert draws == expected
 
@@ -117,16 +120,14 @@ def test_sampling_policies_draw_from_the_episode_seed():
 def test_videos_of_the_first_episodes(tmp_path):
     import av
 
-    make = partial(evaluate_mod.builtin_policy, "scripted", benchmark="aloha")
-    result = evaluate_mod.evaluate(
-        make, "transfer_cube", episodes=2, seed=1000, out_dir=tmp_path, videos=1, video_size=(48, 64)
-    )
+    make = partial(builtin_policy, "scripted", benchmark="aloha")
+    result = evaluate(make, "transfer_cube", episodes=2, seed=1000, out_dir=tmp_path, videos=1, video_size=(48, 64))
     assert sorted(p.name for p in (tmp_path / "videos").iterdir()) == ["episode_1000.mp4"]
     with av.open(str(tmp_path / "videos" / "episode_1000.mp4")) as container:
         frames = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
     assert len(frames) == result["per_episode"][0]["steps"] + 1 and frames[0].shape == (48, 64, 3)
     with pytest.raises(ValueError, match="out_dir"):
-        evaluate_mod.evaluate(make, "transfer_cube", episodes=1, videos=1)
+        evaluate(make, "transfer_cube", episodes=1, videos=1)
 
 
 def test_eval_loads_a_checkpoint_folder(tmp_path):
@@ -161,15 +162,15 @@ def test_eval_loads_a_checkpoint_folder(tmp_path):
 def test_smoothness_metrics():
     t = np.arange(20)[:, None] * np.ones((1, 14))
     linear = 0.01 * t
-    m = evaluate_mod.smoothness(linear, [10], 50.0, (6, 13))
+    m = smoothness(linear, [10], 50.0, (6, 13))
     assert m["mean_squared_jerk"] == pytest.approx(0, abs=1e-6) and m["step_change"] == pytest.approx(0.01)
     jumped = linear.copy()
     jumped[10:, :6] += 0.5  # a jump into the second chunk on the left arm
-    m = evaluate_mod.smoothness(jumped, [10], 50.0, (6, 13))
+    m = smoothness(jumped, [10], 50.0, (6, 13))
     assert m["boundary_jump"] == pytest.approx(0.01 + 0.5 * 6 / 12) and m["mean_squared_jerk"] > 1e6
     gripper_only = linear.copy()
     gripper_only[10:, 6] += 0.5  # grippers are excluded
-    assert evaluate_mod.smoothness(gripper_only, [10], 50.0, (6, 13))["boundary_jump"] == pytest.approx(0.01)
+    assert smoothness(gripper_only, [10], 50.0, (6, 13))["boundary_jump"] == pytest.approx(0.01)
 
 
 TINY_RUNS = {
@@ -240,6 +241,6 @@ def test_workers_after_torch_has_run(demos_h5, tmp_path):
                  "policy.n_heads": 4, "policy.dim_feedforward": 64}  # fmt: skip
     pcfg, tcfg = make_configs("beast-act", preset="cpu", overrides=overrides)
     train("beast-act", demos_h5, tmp_path / "run", policy_config=pcfg, train_config=tcfg, progress=False)
-    make = partial(evaluate_mod.same_policy, partial(evaluate_mod.load_policy, str(tmp_path / "run")))
-    result = evaluate_mod.evaluate(make, "transfer_cube", episodes=2, workers=2)
+    make = partial(same_policy, partial(load_policy, str(tmp_path / "run")))
+    result = evaluate(make, "transfer_cube", episodes=2, workers=2)
     assert result["episodes"] == 2

@@ -1,13 +1,27 @@
-"""A name -> entry mapping whose built-in entries are registered on first access (the package's registries)."""
+"""The package's one registry mechanism: a name -> entry mapping, and the one lazy ``"module:attribute"`` loader.
+
+Policies, tokenizers, benchmarks and checkpoint policy factories are each a :class:`LazyRegistry`;
+an entry may be ``"module:attribute"`` text written in this package's code (never read from a
+file), imported by :func:`load_attribute` when the entry is first used.
+"""
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable, Iterator, Mapping
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 T = TypeVar("T")
 
-__all__ = ["LazyRegistry"]
+__all__ = ["LazyRegistry", "load_attribute"]
+
+
+def load_attribute(path: str) -> Any:
+    """The object ``"module:attribute"`` names (for registry entries the package's code writes, imported on use)."""
+    module, sep, attr = path.partition(":")
+    if not sep or not module or not attr:
+        raise ValueError(f"expected 'module:attribute', got {path!r}")
+    return getattr(importlib.import_module(module), attr)
 
 
 class LazyRegistry(Mapping[str, T], Generic[T]):
@@ -30,6 +44,12 @@ class LazyRegistry(Mapping[str, T], Generic[T]):
         self._load()
         self._entries[name] = entry
 
+    __setitem__ = add
+
+    def __delitem__(self, name: str) -> None:
+        self._load()
+        del self._entries[name]
+
     def __getitem__(self, name: str) -> T:
         self._load()
         return self._entries[name]
@@ -41,6 +61,15 @@ class LazyRegistry(Mapping[str, T], Generic[T]):
     def __len__(self) -> int:
         self._load()
         return len(self._entries)
+
+    def resolve(self, name: str, build: Callable[[Any], T] | None = None) -> T:
+        """The entry ``name``, a ``"module:attribute"`` entry imported (then ``build`` applied) and kept."""
+        entry = self[name]
+        if isinstance(entry, str):
+            entry = load_attribute(entry)
+            entry = build(entry) if build is not None else entry
+            self._entries[name] = entry
+        return entry
 
     def __repr__(self) -> str:
         return f"{self._label}({sorted(self)})"

@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from beast._io import check_output_apart, output_folder
-from beast.cli import (
+from beast.cli._app import (
     KEY_VALUE_SETTINGS,
     Overwrite,
     PrintConfig,

@@ -10,7 +10,7 @@ from rich.table import Table
 
 import beast
 from beast._io import check_output_apart, output_folder, write_json_atomic
-from beast.cli import KEY_VALUE_SETTINGS, Overwrite, PrintConfig, app, console, parse_key_values, print_config
+from beast.cli._app import KEY_VALUE_SETTINGS, Overwrite, PrintConfig, app, console, parse_key_values, print_config
 
 
 @app.command()

@@ -9,7 +9,7 @@ from typing import Annotated, Any
 import typer
 
 from beast._io import check_output_apart, exclusive_output, output_folder
-from beast.cli import Overwrite, PrintConfig, _image_size, _read_json_option, app, console, print_config
+from beast.cli._app import Overwrite, PrintConfig, _image_size, _read_json_option, app, console, print_config
 
 
 @app.command("train", context_settings={"allow_extra_args": True, "ignore_unknown_options": False})

@@ -21,7 +21,6 @@ evaluated.
 
 from __future__ import annotations
 
-import importlib
 import inspect
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
@@ -30,6 +29,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 
 from beast._config import MAX_IMAGE_SIDE
+from beast._registry import LazyRegistry
 from beast.action_space import ActionSpace
 
 
@@ -228,7 +228,7 @@ class Benchmark(ABC):
 
 
 # ---------------------------------------------------------------- registry
-_REGISTRY: dict[str, Benchmark | str] = {}
+BENCHMARKS: LazyRegistry[Benchmark | str] = LazyRegistry("BENCHMARKS", lambda: None)  # the built-ins: below
 _ALIASES: dict[str, str] = {}
 
 
@@ -242,7 +242,7 @@ def register_benchmark(name: str, benchmark: Benchmark | str, *, aliases: Mappin
         raise ValueError(f"`name` expected a non-empty name without '/', got {name!r}")
     if not isinstance(benchmark, (Benchmark, str)):
         raise TypeError(f"`benchmark` expected a Benchmark or 'module:attribute', got {type(benchmark).__name__}")
-    _REGISTRY[name] = benchmark
+    BENCHMARKS.add(name, benchmark)
     for alias, full in (aliases or {}).items():
         if not full.startswith(f"{name}/"):
             raise ValueError(f"`aliases` expected full names '{name}/...', got {alias!r}: {full!r}")
@@ -251,21 +251,14 @@ def register_benchmark(name: str, benchmark: Benchmark | str, *, aliases: Mappin
 
 def benchmark_names() -> list[str]:
     """The registered benchmarks, sorted."""
-    return sorted(_REGISTRY)
+    return sorted(BENCHMARKS)
 
 
 def get_benchmark(name: str) -> Benchmark:
     """The registered benchmark ``name`` (imported on first use)."""
-    if name not in _REGISTRY:
+    if name not in BENCHMARKS:
         raise ValueError(f"`benchmark` expected one of {benchmark_names()}, got {name!r}")
-    entry = _REGISTRY[name]
-    if isinstance(entry, str):
-        module, _, attr = entry.partition(":")
-        entry = getattr(importlib.import_module(module), attr)
-        if inspect.isclass(entry):
-            entry = entry()
-        _REGISTRY[name] = entry
-    return entry
+    return BENCHMARKS.resolve(name, lambda entry: entry() if inspect.isclass(entry) else entry)
 
 
 def canonical_name(name: str) -> str:
@@ -283,7 +276,7 @@ def resolve(name: str) -> tuple[Benchmark, tuple[str, ...], bool]:
         raise TypeError(f"`task` expected a string such as 'aloha/transfer_cube', got {type(name).__name__}")
     full = _ALIASES.get(name, name)
     prefix, _, rest = full.partition("/")
-    if prefix not in _REGISTRY or not rest:
+    if prefix not in BENCHMARKS or not rest:
         known = ", ".join(f"{b}/..." for b in benchmark_names())
         raise ValueError(f"`task` expected '<benchmark>/<task or suite>' ({known}) or an alias, got {name!r}")
     bench = get_benchmark(prefix)
@@ -315,17 +308,3 @@ register_benchmark(
     "beast.envs.libero:LiberoBenchmark",
     aliases={s: f"libero/{s}" for s in ("libero_spatial", "libero_object", "libero_goal", "libero_10", "libero_90")},
 )
-
-
-# Names that lived here before the split (one module per concern); kept importable from here.
-_MOVED = {
-    "MeanReplayPolicy": "builtin", "builtin_policy": "builtin", "load_policy": "builtin", "same_policy": "builtin",
-    "evaluate": "evaluation", "record_demonstrations": "recording", "run_episode": "episode",
-    "run_episodes": "episode", "smoothness": "episode", "wilson_interval": "episode",
-}  # fmt: skip
-
-
-def __getattr__(name: str) -> Any:
-    if name in _MOVED:
-        return getattr(importlib.import_module(f"beast.envs.{_MOVED[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -31,7 +31,6 @@ string comparison, not by import.
 
 from __future__ import annotations
 
-import importlib
 import importlib.metadata as md
 import inspect
 import math
@@ -42,6 +41,7 @@ from typing import Any
 
 from beast._config import MAX_IMAGE_SIDE
 from beast._io import POLICY_FILE
+from beast._registry import LazyRegistry
 
 __all__ = [
     "POLICY_FACTORY_GROUP",
@@ -57,7 +57,9 @@ __all__ = [
 POLICY_FACTORY_GROUP = "beast.policy_factories"
 
 # Factories registered in code: name -> callable, or "module:attribute" of this package (imported when used).
-_FACTORIES: dict[str, Callable[..., Any] | str] = {"beast": "beast.policies.pretrained:load_trained_policy"}
+_FACTORIES: LazyRegistry[Callable[..., Any] | str] = LazyRegistry(
+    "POLICY_FACTORIES", lambda: _FACTORIES.add("beast", "beast.policies.pretrained:load_trained_policy")
+)
 # What folders written before the registry name (compared as strings, never imported).
 _LEGACY_NAMES = {"beast.policies:load_trained_policy": "beast", "lerobot_policy_beast.beast_eval:load": "lerobot"}
 _NAME_CHARS = set("abcdefghijklmnopqrstuvwxyz0123456789_-.")
@@ -76,7 +78,7 @@ def register_policy_factory(name: str, factory: Callable[..., Any]) -> None:
         raise ValueError(f"`name` expected a lower-case name (letters, digits, '_', '-', '.'), got {name!r}")
     if not callable(factory):
         raise TypeError(f"`factory` expected a callable, got {type(factory).__name__}")
-    _FACTORIES[name] = factory
+    _FACTORIES.add(name, factory)
 
 
 def _entry_points() -> dict[str, md.EntryPoint]:
@@ -90,13 +92,9 @@ def policy_factory_names() -> list[str]:
 
 def _factory(name: str) -> Callable[..., Any]:
     """The callable registered as ``name`` (already checked to be a known name)."""
-    entry = _FACTORIES.get(name)
-    if entry is None:
+    if name not in _FACTORIES:
         return _entry_points()[name].load()
-    if isinstance(entry, str):  # this package's own, named in the code above
-        module, _, attr = entry.partition(":")
-        return getattr(importlib.import_module(module), attr)
-    return entry
+    return _FACTORIES.resolve(name)  # this package's own "module:attribute" is imported on first use
 
 
 @dataclass(frozen=True)
