@@ -16,9 +16,11 @@ the core :class:`~beast.policies.ChunkExecutor`.
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 import json
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
@@ -46,9 +48,38 @@ from beast.data.lerobot import read_lerobot_v3
 from beast.policies import ChunkExecutor
 from beast.policies.base import backbone_split
 from beast.policies.executor import request_chunk
+from beast.policies.plugin_fields import core_values, mirrored_fields
 from beast.policies.registry import build_policy, policy_spec
 
 STATE, ENV_STATE, ACTION = "observation.state", "observation.environment_state", "action"
+
+
+def mirror_core_fields(policy: str) -> Any:
+    """Class decorator (under ``@dataclass``): every field of the core ``policy`` config that LeRobot carries.
+
+    The fields, their defaults and their order come from :func:`beast.policies.plugin_fields.mirrored_fields`;
+    a field the class (or :class:`BeastLeRobotConfig`) declares itself keeps its declaration. Sets
+    ``MODEL_FIELDS`` (what :meth:`BeastLeRobotConfig.model_fields` passes on) and ``MODEL_TYPE``.
+    """
+
+    def mirror(cls: type) -> type:
+        own = dict(inspect.get_annotations(cls))  # this class's own annotations (not its bases')
+        declared = set(own) | {f.name for f in dataclasses.fields(BeastLeRobotConfig)}
+        names = []
+        for m in mirrored_fields(policy):
+            names.append(m.name)
+            if m.name in declared:
+                continue
+            own[m.name] = m.annotation
+            default = m.default
+            setattr(
+                cls, m.name, field(default_factory=lambda v=default: list(v)) if isinstance(default, list) else default
+            )
+        cls.__annotations__ = own  # what @dataclass reads next
+        cls.MODEL_FIELDS, cls.MODEL_TYPE = tuple(names), policy
+        return cls
+
+    return mirror
 
 
 @dataclass
@@ -65,18 +96,15 @@ class BeastLeRobotConfig(PreTrainedConfig):
             "ACTION": NormalizationMode.MEAN_STD,
         }
     )
-    num_basis: int = 15
-    degree: int = 4
-    gripper_dims: tuple[int, ...] = ()
-    backbone_norm: str = "group"
-    control_hz: float = 50.0
     optimizer_lr: float = 1e-4
     optimizer_lr_backbone: float = 1e-4
     optimizer_weight_decay: float = 1e-4
     tokenizer_json: str | None = None  # the fitted tokenizer; set when the policy is first built
     action_space_json: str | None = None  # the dataset's ActionSpace; set when the policy is first built
 
-    MODEL_FIELDS = ("chunk_size", "num_basis", "degree", "gripper_dims", "backbone_norm", "control_hz")
+    # The core config's fields each subclass carries, set by mirror_core_fields (never listed by hand).
+    MODEL_FIELDS: ClassVar[tuple[str, ...]] = ()
+    MODEL_TYPE: ClassVar[str] = ""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -88,8 +116,8 @@ class BeastLeRobotConfig(PreTrainedConfig):
             )
 
     def model_fields(self) -> dict[str, Any]:
-        """The fields of this repository's policy config that this config sets."""
-        return {k: getattr(self, k) for k in self.MODEL_FIELDS}
+        """The fields of the core policy config that this config sets (BEAST's settings under ``tokenizer``)."""
+        return core_values(self.MODEL_TYPE, {k: getattr(self, k) for k in self.MODEL_FIELDS})
 
     def get_optimizer_preset(self) -> AdamWConfig:
         return AdamWConfig(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)

@@ -6,13 +6,14 @@ from dataclasses import dataclass
 
 from lerobot.configs.policies import PreTrainedConfig
 
-from lerobot_policy_beast._base import BeastLeRobotConfig
+from lerobot_policy_beast._base import BeastLeRobotConfig, mirror_core_fields
 
 __all__ = ["BeastACTConfig"]
 
 
 @PreTrainedConfig.register_subclass("beast_act")
 @dataclass
+@mirror_core_fields("beast-act")
 class BeastACTConfig(BeastLeRobotConfig):
     """BEAST-ACT for LeRobot. Inputs: ``observation.state`` and either camera images
     (``observation.images.*``) or ``observation.environment_state``; output: ``action``.
@@ -29,26 +30,5 @@ class BeastACTConfig(BeastLeRobotConfig):
     more, each sample's ``task`` selects a learned task token (ACT reads no language).
     """
 
-    beast_loss: str = "actions"
-    beast_loss_units: str = "tokenizer"
-    tail_weight: float = 2.0
-    hidden_dim: int = 512
-    n_heads: int = 8
-    dim_feedforward: int = 3200
-    n_encoder_layers: int = 4
-    n_decoder_layers: int = 7
-    n_vae_encoder_layers: int = 4
-    pre_norm: bool = False
-    use_vae: bool = True
-    latent_dim: int = 32
-    kl_weight: float = 10.0
-    dropout: float = 0.1
-    max_delay: int = 0
-    tasks: tuple[str, ...] = ()
     optimizer_lr: float = 1e-5
     optimizer_lr_backbone: float = 1e-5
-
-    MODEL_FIELDS = (*BeastLeRobotConfig.MODEL_FIELDS, "beast_loss", "beast_loss_units", "tail_weight",
-                    "hidden_dim", "n_heads", "dim_feedforward",
-                    "n_encoder_layers", "n_decoder_layers", "n_vae_encoder_layers", "pre_norm", "use_vae",
-                    "latent_dim", "kl_weight", "dropout", "max_delay", "tasks")  # fmt: skip

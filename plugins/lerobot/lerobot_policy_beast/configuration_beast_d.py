@@ -6,13 +6,14 @@ from dataclasses import dataclass
 
 from lerobot.configs.policies import PreTrainedConfig
 
-from lerobot_policy_beast._base import BeastLeRobotConfig
+from lerobot_policy_beast._base import BeastLeRobotConfig, mirror_core_fields
 
 __all__ = ["BeastDConfig"]
 
 
 @PreTrainedConfig.register_subclass("beast_d")
 @dataclass
+@mirror_core_fields("beast-d")
 class BeastDConfig(BeastLeRobotConfig):
     """BEAST-D for LeRobot: discrete BEAST tokens decoded in parallel (or autoregressively).
 
@@ -20,18 +21,3 @@ class BeastDConfig(BeastLeRobotConfig):
     ``language="task"`` learns one embedding per instruction of the dataset (its tasks, stored in
     ``tasks`` when the policy is first built), read from each sample's ``task``.
     """
-
-    decoding: str = "parallel"
-    fix_first_point: bool = True
-    vocab_size: int = 256
-    language: str = "task"
-    tasks: tuple[str, ...] = ()
-    instruction: str = ""
-    d_model: int = 256
-    n_layer: int = 6
-    n_head: int = 8
-    mlp_ratio: int = 4
-    dropout: float = 0.1
-
-    MODEL_FIELDS = (*BeastLeRobotConfig.MODEL_FIELDS, "decoding", "fix_first_point", "vocab_size", "language",
-                    "tasks", "instruction", "d_model", "n_layer", "n_head", "mlp_ratio", "dropout")  # fmt: skip

@@ -6,13 +6,14 @@ from dataclasses import dataclass
 
 from lerobot.configs.policies import PreTrainedConfig
 
-from lerobot_policy_beast._base import BeastLeRobotConfig
+from lerobot_policy_beast._base import BeastLeRobotConfig, mirror_core_fields
 
 __all__ = ["BeastFConfig"]
 
 
 @PreTrainedConfig.register_subclass("beast_f")
 @dataclass
+@mirror_core_fields("beast-f")
 class BeastFConfig(BeastLeRobotConfig):
     """BEAST-F for LeRobot: camera images and the instruction into Florence-2, BEAST tokens out.
 
@@ -21,22 +22,6 @@ class BeastFConfig(BeastLeRobotConfig):
     each sample's ``task`` is the instruction of the prompt (``instruction`` when a batch has none).
     Needs camera features (``observation.images.<name>``).
     """
-
-    decoding: str = "parallel"
-    fix_first_point: bool = True
-    vocab_size: int = 256
-    instruction: str = ""
-    vlm: str = "florence-community/Florence-2-base"
-    vlm_image_size: tuple[int, int] = (224, 224)
-    freeze_vision: bool = False
-    use_proprio: bool = True
-    agent: str = "2-arm ALOHA"
-    prompt_action_space: str = "Joint Position"
-    max_prompt_tokens: int = 77
-
-    MODEL_FIELDS = (*BeastLeRobotConfig.MODEL_FIELDS, "decoding", "fix_first_point", "vocab_size", "instruction",
-                    "vlm", "vlm_image_size", "freeze_vision", "use_proprio", "agent", "prompt_action_space",
-                    "max_prompt_tokens")  # fmt: skip
 
     def validate_features(self) -> None:
         super().validate_features()
