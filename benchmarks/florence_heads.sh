@@ -26,7 +26,7 @@ for v in "${VARIANTS[@]}"; do
   [ -f "$OUT/$v/config.json" ] && continue
   # shellcheck disable=SC2086  # the head's overrides are separate words
   "$BEAST" train --policy beast-f --data "$DATA" --out "$OUT/$v" --preset cpu --steps "$STEPS" train.num_threads=1 \
-    train.lr="$LR" train.lr_backbone="$LR" policy.chunk_size=20 policy.num_basis=10 policy.max_prompt_tokens=77 ${HEAD[$v]} \
+    train.lr="$LR" train.lr_backbone="$LR" policy.chunk_size=20 policy.tokenizer.num_basis=10 policy.max_prompt_tokens=77 ${HEAD[$v]} \
     'policy.instruction="pick up the cube and hand it to the other arm"' > "$OUT/$v.train.log" 2>&1
 done
 # Evaluated once all four are trained (two lanes may train them side by side).

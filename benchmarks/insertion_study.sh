@@ -29,8 +29,8 @@ row_args() {  # row -> policy, steps, overrides (every BEAST-ACT row but tail2 w
   case $1 in
     act) echo "act $STEPS" ;;
     beast-act) echo "beast-act $STEPS $u" ;;
-    n[0-9]*) echo "beast-act $STEPS $u policy.num_basis=${1#n}" ;;
-    degree3) echo "beast-act $STEPS $u policy.degree=3" ;;
+    n[0-9]*) echo "beast-act $STEPS $u policy.tokenizer.num_basis=${1#n}" ;;
+    degree3) echo "beast-act $STEPS $u policy.tokenizer.degree=3" ;;
     cp) echo "beast-act $STEPS $u policy.beast_loss=control_points" ;;
     both) echo "beast-act $STEPS $u policy.beast_loss=both" ;;
     std) echo "beast-act $STEPS $u policy.beast_loss_units=std" ;;

@@ -26,7 +26,7 @@ if [ -f "$run/config.json" ]; then  # an interrupted (or finished) run: continue
 else
   # shellcheck disable=SC2086  # the overrides are separate words
   "$BEAST" train --policy beast-d --data "$DATA" --out "$run" --preset cpu --steps "$STEPS" train.num_threads=1 \
-    train.seed="$SEED" policy.obs=pixels 'policy.cameras=["corner2"]' policy.chunk_size=20 policy.num_basis=10 \
+    train.seed="$SEED" policy.obs=pixels 'policy.cameras=["corner2"]' policy.chunk_size=20 policy.tokenizer.num_basis=10 \
     $extra > "$run.train.log" 2>&1
 fi
 "$BEAST" eval --checkpoint "$run" --suite metaworld-mt50 --episodes 10 --out "$run/eval" --overwrite > "$run.eval.log" 2>&1

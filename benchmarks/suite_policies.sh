@@ -31,7 +31,7 @@ lane() {  # run name
   esac
   case $policy in
     act | flow) chunking="policy.chunk_size=20" ;;
-    *) chunking="policy.chunk_size=20 policy.num_basis=10" ;;
+    *) chunking="policy.chunk_size=20 policy.tokenizer.num_basis=10" ;;
   esac
   if [ -f "$run/config.json" ]; then  # an interrupted (or finished) run: continue it
     "$BEAST" train --policy "$policy" --data "$DATA" --out "$run" --resume --steps "$STEPS" > "$run.train.log" 2>&1

@@ -66,14 +66,16 @@ def test_an_absolute_space_must_fit_the_state():
     with pytest.raises(ValueError, match="the state has 3 values: declare"):
         DEFAULT_ACTION_SPACE.check(action_dim=4, state_dim=3)
     with pytest.raises(ValueError, match="the state has 3 values"):
-        BeastACTConfig(state_dim=3, action_dim=4, chunk_size=10, num_basis=5, env_state_dim=2)
-    BeastACTConfig(state_dim=3, action_dim=4, chunk_size=10, num_basis=5, env_state_dim=2,
-                   action_space=ActionSpace(kind="delta"))  # fmt: skip
+        BeastACTConfig(
+            state_dim=3, action_dim=4, chunk_size=10, tokenizer={"name": "beast", "num_basis": 5}, env_state_dim=2
+        )
+    BeastACTConfig(state_dim=3, action_dim=4, chunk_size=10, tokenizer={"name": "beast", "num_basis": 5},
+                   env_state_dim=2, action_space=ActionSpace(kind="delta"))  # fmt: skip
 
 
 def test_policy_configs_store_the_action_space_and_read_old_ones_as_absolute():
-    cfg = BeastACTConfig(state_dim=4, action_dim=4, chunk_size=10, num_basis=5, env_state_dim=2,
-                         action_space=METAWORLD_LIKE)  # fmt: skip
+    cfg = BeastACTConfig(state_dim=4, action_dim=4, chunk_size=10, tokenizer={"name": "beast", "num_basis": 5},
+                         env_state_dim=2, action_space=METAWORLD_LIKE)  # fmt: skip
     data = json.loads(json.dumps(cfg.to_dict()))
     assert data["action_space"]["kind"] == "delta"
     assert BeastACTConfig.from_dict(data) == cfg

@@ -138,7 +138,7 @@ CASES = [
     ),
     (
         "train-num-basis-text",
-        ["train", "--policy", "beast-act", "--data", "{demos}", "--out", T, "policy.num_basis=abc"],
+        ["train", "--policy", "beast-act", "--data", "{demos}", "--out", T, "policy.tokenizer.num_basis=abc"],
         "num_basis",
         T,
     ),

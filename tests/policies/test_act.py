@@ -138,7 +138,7 @@ def test_beast_act_chunk_starts_at_init_action(demos_h5):
 
 
 def test_beast_act_needs_a_matching_tokenizer():
-    cfg = BeastACTConfig(env_state_dim=7, chunk_size=CHUNK, num_basis=6, **TINY)
+    cfg = BeastACTConfig(env_state_dim=7, chunk_size=CHUNK, tokenizer={"name": "beast", "num_basis": 6}, **TINY)
     with pytest.raises(ValueError, match="tokenizer"):
         ACTPolicy(cfg)
     wrong = BeastTokenizer(action_dim=14, seq_len=CHUNK, num_basis=7)
@@ -164,14 +164,16 @@ def test_config_errors(kwargs, match):
 
 def test_beast_config_errors_and_round_trip():
     with pytest.raises(ValueError, match="num_basis"):
-        BeastACTConfig(chunk_size=10, num_basis=20)
+        BeastACTConfig(chunk_size=10, tokenizer={"name": "beast", "num_basis": 20})
     with pytest.raises(ValueError, match="beast_loss"):
         BeastACTConfig(beast_loss="mse")
     with pytest.raises(ValueError, match="beast_loss_units"):
         BeastACTConfig(beast_loss_units="range")
     with pytest.raises(ValueError, match="tail_weight"):
         BeastACTConfig(tail_weight=0.0)
-    cfg = BeastACTConfig(num_basis=10, gripper_dims=(6, 13), cameras=("top", "angle"))
+    cfg = BeastACTConfig(
+        tokenizer={"name": "beast", "num_basis": 10, "gripper_dims": (6, 13)}, cameras=("top", "angle")
+    )
     assert ACTConfig.from_dict(cfg.to_dict()) == cfg
     with pytest.raises(ValueError, match="unknown"):
         ACTConfig.from_dict({"type": "act", "hiden_dim": 3})

@@ -206,7 +206,9 @@ def test_the_first_chunk_starts_from_the_action_space_start_action(demos_h5):
 
 
 def test_needs_a_matching_fitted_tokenizer():
-    cfg = BeastFlowConfig(chunk_size=CHUNK, num_basis=6, env_state_dim=7, d_model=32, n_layer=1, n_head=4)
+    cfg = BeastFlowConfig(
+        chunk_size=CHUNK, tokenizer={"name": "beast", "num_basis": 6}, env_state_dim=7, d_model=32, n_layer=1, n_head=4
+    )
     with pytest.raises(ValueError, match="`tokenizer` expected a fitted BeastTokenizer"):
         FlowPolicy(cfg, None)
     with pytest.raises(ValueError, match="`tokenizer` expected a fitted BeastTokenizer"):
@@ -232,8 +234,8 @@ def test_config_errors(kwargs, match):
 
 
 def test_config_errors_of_beast_flow():
-    with pytest.raises(ValueError, match="`num_basis` expected in"):
-        BeastFlowConfig(chunk_size=10, num_basis=12)
+    with pytest.raises(ValueError, match=r"`tokenizer\.num_basis` expected in"):
+        BeastFlowConfig(chunk_size=10, tokenizer={"name": "beast", "num_basis": 12})
     with pytest.raises(ValueError, match="action_loss_weight"):
         BeastFlowConfig(action_loss_weight=-1.0)
 

@@ -41,9 +41,7 @@ def backbone_split(
 
 def continuous_tokenizer(config: Any) -> BeastTokenizer:
     """The BEAST tokenizer of a policy that predicts continuous control points (BEAST-ACT, BEAST-Flow)."""
-    return BeastTokenizer(
-        config.action_dim, config.chunk_size, config.num_basis, degree=config.degree, gripper_dims=config.gripper_dims
-    )
+    return config.tokenizer.build(config.action_dim, config.chunk_size)
 
 
 def images_to_float(images: torch.Tensor) -> torch.Tensor:

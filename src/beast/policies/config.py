@@ -9,12 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any, Literal, TypeVar
+from typing import Any, ClassVar, Literal, TypeVar
 
 from beast._config import MAX_IMAGE_SIDE, ConfigMixin, bounded, config_from_dict
 from beast.action_space import DEFAULT_ACTION_SPACE, ActionSpace
+from beast.tokenizer_registry import TokenizerChoice, renamed
 
-__all__ = ["PolicyConfig"]
+__all__ = ["PolicyConfig", "TokenizerFields", "check_continuous", "upgrade_token_fields"]
 
 C = TypeVar("C", bound="PolicyConfig")
 
@@ -142,3 +143,88 @@ class PolicyConfig(ConfigMixin):
 
     def updated(self: C, **changes: Any) -> C:
         return replace(self, **changes)
+
+
+# The flat fields of configs saved before the tokenizer had its own config, and where each went.
+LEGACY_TOKEN_FIELDS = ("action_tokens", "num_basis", "degree", "gripper_dims", "vocab_size", "fast_vocab_size",
+                       "fast_scale")  # fmt: skip
+
+
+def upgrade_token_fields(data: dict[str, Any], defaults: Mapping[str, Mapping[str, Any]], *, warn: bool) -> None:
+    """Move the flat tokenizer fields of an older config (``action_tokens``, ``num_basis``, ...) into ``tokenizer``.
+
+    In place. ``action_tokens`` becomes ``tokenizer.name``; ``num_basis``, ``degree``,
+    ``gripper_dims`` and ``vocab_size`` BEAST's settings (``vocab_size`` binning's too);
+    ``fast_vocab_size`` and ``fast_scale`` FAST's ``vocab_size`` and ``scale``; what does not
+    apply to the chosen tokenizer is dropped, as it was never used. ``warn``: say each new name
+    (a user's override or file; saved runs load silently).
+    """
+    old = {k: data.pop(k) for k in LEGACY_TOKEN_FIELDS if k in data}
+    if not old:
+        return
+    if "tokenizer" in data:
+        raise ValueError(f"`tokenizer` and the old fields {sorted(old)} given together; give `tokenizer` only")
+    name = old.pop("action_tokens", "beast")
+    moved = {"beast": {"num_basis": "num_basis", "degree": "degree", "gripper_dims": "gripper_dims",
+                       "vocab_size": "vocab_size"},
+             "binning": {"vocab_size": "vocab_size"},
+             "fast": {"fast_vocab_size": "vocab_size", "fast_scale": "scale"}}.get(name, {})  # fmt: skip
+    settings = dict(defaults.get(name, {}))
+    for key, value in old.items():
+        if key in moved:
+            settings[moved[key]] = value
+            if warn:
+                renamed(key, f"tokenizer.{moved[key]}")
+    if warn and name != "beast":
+        renamed("action_tokens", "tokenizer")
+    data["tokenizer"] = {"name": name, **settings}
+
+
+class TokenizerFields:
+    """What a policy config with a ``tokenizer`` field (a :class:`~beast.tokenizer_registry.TokenizerChoice`) shares.
+
+    The config declares ``tokenizer: TokenizerChoice = "beast"`` and calls :meth:`choose_tokenizer`
+    first in ``__post_init__``; :attr:`tokenizer_defaults` are this policy's starting values for a
+    tokenizer's settings where they differ from the tokenizer's own (BEAST's ``num_basis`` 15 here).
+    ``num_basis``, ``degree`` and ``gripper_dims`` read BEAST's settings; configs saved with them as
+    flat fields (before the tokenizer had its own config) load through :meth:`upgrade`.
+    """
+
+    tokenizer_defaults: ClassVar[Mapping[str, Mapping[str, Any]]] = {"beast": {"num_basis": 15}}
+    tokenizer: TokenizerChoice
+
+    def choose_tokenizer(self) -> None:
+        """``tokenizer`` (a name, a mapping or a choice) as a checked choice with this policy's starting values."""
+        self.tokenizer = TokenizerChoice.parse(self.tokenizer, defaults=self.tokenizer_defaults)
+
+    @classmethod
+    def upgrade(cls, data: dict[str, Any], *, warn: bool = False) -> dict[str, Any]:
+        upgrade_token_fields(data, cls.tokenizer_defaults, warn=warn)
+        return data
+
+    @property
+    def action_tokens(self) -> str:
+        """The tokenizer's registered name (the field was called so before it had its own config)."""
+        return self.tokenizer.name
+
+    @property
+    def num_basis(self) -> int:
+        """BEAST's control points per DoF (a setting of :attr:`tokenizer`)."""
+        return self.tokenizer.settings["num_basis"]
+
+    @property
+    def degree(self) -> int:
+        return self.tokenizer.settings["degree"]
+
+    @property
+    def gripper_dims(self) -> tuple[int, ...]:
+        return tuple(self.tokenizer.settings.get("gripper_dims", ()))
+
+
+def check_continuous(choice: TokenizerChoice) -> None:
+    """Refuse a tokenizer other than BEAST for a policy that predicts continuous control points (BEAST-ACT, -Flow)."""
+    from beast.tokenizer import BeastTokenizer
+
+    if not issubclass(choice.spec.tokenizer_class, BeastTokenizer):
+        raise ValueError(f"`tokenizer` expected 'beast' (this policy predicts continuous control points), got "
+                         f"{choice.name!r}; the token policies (beast-d, beast-f) take any registered one")  # fmt: skip

@@ -12,61 +12,25 @@ with ``-1`` after their ``eos``.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
+from typing import Any, Literal
 
 import torch
 import torch.nn.functional as F
 
 from beast.policies.base import ChunkPolicy
-from beast.policies.config import PolicyConfig
-from beast.tokenizer_registry import TokenizerChoice, TokenizerSpec, renamed
+from beast.policies.config import PolicyConfig, TokenizerFields
+from beast.tokenizer_registry import TokenizerChoice, TokenizerSpec
 
-__all__ = ["IGNORE", "ActionTokensConfig", "DiscreteTokenizer", "TokenPolicy", "make_tokenizer", "token_outputs",
-           "upgrade_token_fields"]  # fmt: skip
+__all__ = ["IGNORE", "ActionTokensConfig", "DiscreteTokenizer", "TokenPolicy", "make_tokenizer", "token_outputs"]
 
 IGNORE = -100  # target of padded variable-length positions (cross-entropy's ignore_index)
 DiscreteTokenizer = Any  # what a TokenPolicy classifies: any registered tokenizer (beast.tokenizer_registry)
 
 
-# The flat fields of configs saved before the tokenizer had its own config, and where each went.
-LEGACY_TOKEN_FIELDS = ("action_tokens", "num_basis", "degree", "gripper_dims", "vocab_size", "fast_vocab_size",
-                       "fast_scale")  # fmt: skip
-
-
-def upgrade_token_fields(data: dict[str, Any], defaults: Mapping[str, Mapping[str, Any]], *, warn: bool) -> None:
-    """Move the flat tokenizer fields of an older config (``action_tokens``, ``num_basis``, ...) into ``tokenizer``.
-
-    In place. ``action_tokens`` becomes ``tokenizer.name``; ``num_basis``, ``degree``,
-    ``gripper_dims`` and ``vocab_size`` BEAST's settings (``vocab_size`` binning's too);
-    ``fast_vocab_size`` and ``fast_scale`` FAST's ``vocab_size`` and ``scale``; what does not
-    apply to the chosen tokenizer is dropped, as it was never used. ``warn``: say each new name
-    (a user's override or file; saved runs load silently).
-    """
-    old = {k: data.pop(k) for k in LEGACY_TOKEN_FIELDS if k in data}
-    if not old:
-        return
-    if "tokenizer" in data:
-        raise ValueError(f"`tokenizer` and the old fields {sorted(old)} given together; give `tokenizer` only")
-    name = old.pop("action_tokens", "beast")
-    moved = {"beast": {"num_basis": "num_basis", "degree": "degree", "gripper_dims": "gripper_dims",
-                       "vocab_size": "vocab_size"},
-             "binning": {"vocab_size": "vocab_size"},
-             "fast": {"fast_vocab_size": "vocab_size", "fast_scale": "scale"}}.get(name, {})  # fmt: skip
-    settings = dict(defaults.get(name, {}))
-    for key, value in old.items():
-        if key in moved:
-            settings[moved[key]] = value
-            if warn:
-                renamed(key, f"tokenizer.{moved[key]}")
-    if warn and name != "beast":
-        renamed("action_tokens", "tokenizer")
-    data["tokenizer"] = {"name": name, **settings}
-
-
 @dataclass
-class ActionTokensConfig(PolicyConfig):
+class ActionTokensConfig(TokenizerFields, PolicyConfig):
     """Action tokens
     tokenizer: the action tokenizer, a registered one (:mod:`beast.tokenizer_registry`) with its
         own settings (:class:`~beast.tokenizer_registry.TokenizerChoice`): ``"beast"`` (N·D BEAST
@@ -89,16 +53,13 @@ class ActionTokensConfig(PolicyConfig):
         data; BEAST-F's prompt, BEAST-D's ``clip``/``sentence`` embedding).
     """
 
-    # This policy's starting values for each tokenizer's settings, where they differ from the tokenizer's own.
-    tokenizer_defaults: ClassVar[Mapping[str, Mapping[str, Any]]] = {"beast": {"num_basis": 15}}
-
     tokenizer: TokenizerChoice = "beast"  # type: ignore[assignment]  # a name or mapping, made a choice
     decoding: Literal["parallel", "autoregressive"] = "parallel"
     fix_first_point: bool = True
     instruction: str = ""
 
     def __post_init__(self) -> None:
-        self.tokenizer = TokenizerChoice.parse(self.tokenizer, defaults=self.tokenizer_defaults)
+        self.choose_tokenizer()
         super().__post_init__()
         spec = self.tokenizer.spec
         if spec.variable_length and self.decoding != "autoregressive":
@@ -107,33 +68,10 @@ class ActionTokensConfig(PolicyConfig):
         if spec.continuity and "num_basis" in self.tokenizer.settings:
             self.check_num_basis("tokenizer.num_basis")
 
-    @classmethod
-    def upgrade(cls, data: dict[str, Any], *, warn: bool = False) -> dict[str, Any]:
-        upgrade_token_fields(data, cls.tokenizer_defaults, warn=warn)
-        return data
-
     @property
     def tokens_spec(self) -> TokenizerSpec:
         """The registered tokenizer :attr:`tokenizer` names."""
         return self.tokenizer.spec
-
-    @property
-    def action_tokens(self) -> str:
-        """The tokenizer's registered name (the field was called so before it had its own config)."""
-        return self.tokenizer.name
-
-    @property
-    def num_basis(self) -> int:
-        """BEAST's control points per DoF (a setting of :attr:`tokenizer`)."""
-        return self.tokenizer.settings["num_basis"]
-
-    @property
-    def degree(self) -> int:
-        return self.tokenizer.settings["degree"]
-
-    @property
-    def gripper_dims(self) -> tuple[int, ...]:
-        return tuple(self.tokenizer.settings.get("gripper_dims", ()))
 
     def language_from_data(self, tasks: tuple[str, ...]) -> dict[str, Any]:
         """``instruction`` from single-task data (see :meth:`PolicyConfig.language_from_data`)."""

@@ -40,7 +40,7 @@ def _choice_field(tp: Any) -> bool:
     return isinstance(tp, type) and issubclass(tp, TokenizerChoice)
 
 
-def override_field(policy: str, key: str) -> tuple[str, str, Any]:
+def override_field(policy: str, key: str, *, warn: bool = True) -> tuple[str, str, Any]:
     """Where an override ``key`` goes: ``(section, field, annotation)``.
 
     ``key`` is ``train.<field>``, ``policy.<field>`` or a bare field name that only one of the
@@ -71,7 +71,8 @@ def override_field(policy: str, key: str) -> tuple[str, str, Any]:
         section = owners[0]
     if section == "policy" and name in RENAMED_POLICY_FIELDS and "tokenizer" in types["policy"]:
         new = RENAMED_POLICY_FIELDS[name]
-        renamed(name, new)
+        if warn:
+            renamed(name, new)
         name = new
     field_name, _, setting = name.partition(".")
     if field_name not in types[section]:
@@ -114,7 +115,7 @@ def _set_setting(values: dict[str, Any], field_name: str, setting: str, value: A
     else:
         raise TypeError(f"`{where}` expected a tokenizer name or mapping, got {type(current).__name__}")
     tp = tokenizer_spec(choice.get("name", "beast"), where).setting_type(setting, where)
-    choice[setting] = parse_value(value, tp) if isinstance(value, RawValue) else value
+    choice[setting] = parse_value(str(value), tp) if isinstance(value, RawValue) else value
     values[field_name] = choice
 
 
@@ -213,7 +214,7 @@ def resume_changes(
             raise ValueError(f"`preset` expected one of {sorted(policy_spec(policy).presets)}, got {preset!r}")
         given |= {(section, name) for section, values in policy_spec(policy).presets[preset].items() for name in values}
     given |= {(section, name) for section, values in (config or {}).items() for name in values}
-    given |= {(s, n.split(".")[0]) for s, n, _ in (override_field(policy, key) for key in overrides or {})}
+    given |= {(s, n.split(".")[0]) for s, n, _ in (override_field(policy, key, warn=False) for key in overrides or {})}
     policy_cfg, train_cfg = make_configs(policy, preset=preset or "default", config=config, overrides=overrides)
     new = {"policy": strict_json(policy_cfg.to_dict()), "train": strict_json(train_cfg.to_dict())}
     # a run saved in an older layout, in today's (its flat tokenizer fields as `tokenizer`)
@@ -244,6 +245,6 @@ def parse_overrides(policy: str, items: Sequence[str]) -> dict[str, Any]:
         key, sep, text = item.partition("=")
         if not sep or not key:
             raise ValueError(f"overrides expected KEY=VALUE such as train.lr=1e-4, got {item!r}")
-        _, _, tp = override_field(policy, key)
+        _, _, tp = override_field(policy, key, warn=False)  # make_configs says the new name of an old one
         overrides[key] = RawValue(text) if tp is None else parse_value(text, tp)
     return overrides

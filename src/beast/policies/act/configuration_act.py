@@ -6,7 +6,8 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from beast._config import bounded
-from beast.policies.config import PolicyConfig
+from beast.policies.config import PolicyConfig, TokenizerFields, check_continuous
+from beast.tokenizer_registry import TokenizerChoice
 
 __all__ = ["ACTConfig", "BeastACTConfig"]
 
@@ -87,7 +88,7 @@ class ACTConfig(PolicyConfig):
 
 
 @dataclass
-class BeastACTConfig(ACTConfig):
+class BeastACTConfig(TokenizerFields, ACTConfig):
     """BEAST-ACT: the ACT network with ``num_basis`` decoder queries that output continuous BEAST tokens.
 
     Each query predicts one control point of every DoF (normalised units, shape (N, D));
@@ -95,10 +96,11 @@ class BeastACTConfig(ACTConfig):
     first control point fixed to the last executed action.
 
     Tokenizer
-        num_basis: N control points per DoF (the paper: 15, 6.67x fewer outputs than T=100).
-        degree: B-spline degree.
-        gripper_dims: DoFs encoded as binary grippers. Empty by default: ALOHA's grippers
-            move in ramps, which the binary encoding loses (docs/tokenizer.md, grippers).
+        tokenizer: BEAST (``"beast"``, the one continuous-token tokenizer) with its own settings
+            (:class:`~beast.BeastConfig`'s): ``policy.tokenizer.num_basis`` N control points per DoF
+            (15 here, the paper's: 6.67x fewer outputs than T=100), ``degree``, ``gripper_dims``
+            (DoFs encoded as binary grippers; empty by default: ALOHA's grippers move in ramps,
+            which the binary encoding loses, docs/tokenizer.md, grippers), ...
     Loss
         beast_loss: ``"actions"`` (L1 between the decoded chunk and the demonstration,
             tokenizer-normalised units, padded steps masked), ``"control_points"`` (L1 on the
@@ -114,9 +116,7 @@ class BeastACTConfig(ACTConfig):
             where the uniform weight does better are in docs/results/aloha.md (Insertion study).
     """
 
-    num_basis: int = bounded(15, ge=1)
-    degree: int = bounded(4, ge=0)
-    gripper_dims: tuple[int, ...] = ()
+    tokenizer: TokenizerChoice = "beast"  # type: ignore[assignment]  # a name or mapping, made a choice
     beast_loss: Literal["actions", "control_points", "both"] = "actions"
     beast_loss_units: Literal["tokenizer", "std"] = "tokenizer"
     tail_weight: float = bounded(2.0, gt=0)
@@ -124,8 +124,10 @@ class BeastACTConfig(ACTConfig):
     type: str = field(default="beast-act", init=False)
 
     def __post_init__(self) -> None:
+        self.choose_tokenizer()
         super().__post_init__()
-        self.check_num_basis()
+        check_continuous(self.tokenizer)
+        self.check_num_basis("tokenizer.num_basis")
 
     @property
     def output_len(self) -> int:

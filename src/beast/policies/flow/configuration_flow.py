@@ -7,8 +7,9 @@ from typing import Any, Literal
 
 from beast._config import bounded
 from beast.models.flow_matching import FLOW_TIME_SAMPLINGS
-from beast.policies.config import PolicyConfig
+from beast.policies.config import PolicyConfig, TokenizerFields, check_continuous
 from beast.policies.observation import check_language_fields
+from beast.tokenizer_registry import TokenizerChoice
 
 __all__ = ["BeastFlowConfig", "FlowConfig"]
 
@@ -75,7 +76,7 @@ class FlowConfig(PolicyConfig):
 
 
 @dataclass
-class BeastFlowConfig(FlowConfig):
+class BeastFlowConfig(TokenizerFields, FlowConfig):
     """BEAST-Flow: the Flow network generating the continuous BEAST control points instead of the actions.
 
     The first control point of every joint is the last executed action (fixed, not generated),
@@ -86,23 +87,23 @@ class BeastFlowConfig(FlowConfig):
     executor's ``match_velocity`` (``beast eval --c1``) also fixes the second point (C1).
 
     Tokenizer
-        num_basis, degree, gripper_dims: as for BEAST-ACT.
+        tokenizer: BEAST with its own settings (``policy.tokenizer.num_basis`` ...), as for BEAST-ACT.
     Loss
         action_loss_weight: weight of an L1 on the chunk decoded from the one-step estimate of
             the control points (``x_t + (1 - t) v``), tokenizer-normalised units, added to the
             flow loss on the control points; 0 (off) by default.
     """
 
-    num_basis: int = bounded(15, ge=1)
-    degree: int = bounded(4, ge=0)
-    gripper_dims: tuple[int, ...] = ()
+    tokenizer: TokenizerChoice = "beast"  # type: ignore[assignment]  # a name or mapping, made a choice
     action_loss_weight: float = bounded(0.0, ge=0)
 
     type: str = field(default="beast-flow", init=False)
 
     def __post_init__(self) -> None:
+        self.choose_tokenizer()
         super().__post_init__()
-        self.check_num_basis()
+        check_continuous(self.tokenizer)
+        self.check_num_basis("tokenizer.num_basis")
 
     @property
     def num_generated_tokens(self) -> int:
