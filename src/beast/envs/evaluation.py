@@ -7,13 +7,14 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
 from beast._config import ConfigMixin, bounded, check_arg
 from beast.envs.benchmark import Benchmark, Policy, get_benchmark, resolve
 from beast.envs.episode import _Episode, run_episode, run_episodes, wilson_interval
+from beast.policies.executor import Strategy
 
 __all__ = ["EvalProtocol", "evaluate", "summarise"]
 
@@ -36,7 +37,7 @@ class EvalProtocol(ConfigMixin):
     steps_per_replan: int | None = bounded(None, ge=1)
     inference_delay: int = bounded(0, ge=0)
     latency_ms: float | None = bounded(None, ge=0)
-    strategy: Literal["naive", "ensemble", "beast", "rtc"] = "naive"
+    strategy: Strategy = "naive"
     temporal_ensemble: float | None = None
     match_velocity: bool = False
 

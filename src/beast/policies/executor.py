@@ -17,7 +17,7 @@ import math
 import time
 from collections import deque
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 import torch
@@ -27,9 +27,10 @@ from beast.action_space import hold_action, start_action
 from beast.data.chunks import move_batch
 from beast.policies.base import capabilities_of
 
-__all__ = ["STRATEGIES", "ChunkExecutor", "request_chunk"]
+__all__ = ["STRATEGIES", "ChunkExecutor", "Strategy", "request_chunk"]
 
-STRATEGIES = ("naive", "ensemble", "beast", "rtc")
+Strategy = Literal["naive", "ensemble", "beast", "rtc"]  # what happens at the switch to a new chunk (the one list)
+STRATEGIES: tuple[str, ...] = get_args(Strategy)
 
 
 def request_chunk(
