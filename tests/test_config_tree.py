@@ -100,9 +100,18 @@ def test_compare_and_eval_take_key_values_and_print_their_config(capsys):
         ["eval", "--episodes", "2"],
         ["compare", "--seq-len", "20"],
         ["record-demos", "--episodes", "2"],
-        ["bench-inference", "--policies", "act"],
+        ["bench-inference", "--policies", "act", "repeats=3"],
+        ["demo"],
+        ["toy"],
+        ["suggest-n", "x.npy"],
+        ["tokenizer", "fit", "x.npy", "--out", "tok"],
+        ["tokenizer", "info", "tok"],
+        ["render-demos", "x.h5", "--out", "y.h5"],
+        ["libero-lerobot-config", "cfg"],
+        ["to-lerobot", "x.h5", "y"],
+        ["pipeline"],
     ],
-    ids=lambda a: a[0],
+    ids=lambda a: " ".join(a[:2]) if a[0] == "tokenizer" else a[0],
 )
 def test_every_command_prints_its_config(argv, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)

@@ -241,11 +241,16 @@ def parse_key_values(
 
 
 def print_config(config: Any) -> None:
-    """``--print-config``: the resolved configuration as indented JSON on stdout."""
+    """``--print-config``: the resolved configuration as indented JSON on stdout (paths as text)."""
     from beast._config import _plain
     from beast._io import strict_json
 
-    typer.echo(json.dumps(strict_json(_plain(config)), indent=2, sort_keys=True))
+    typer.echo(json.dumps(strict_json(_plain(config)), indent=2, sort_keys=True, default=str))
+
+
+def command_params(params: dict[str, Any]) -> dict[str, Any]:
+    """A command's options for ``--print-config`` (its ``locals()`` at the top): the Typer context and the flag out."""
+    return {k: v for k, v in params.items() if k not in ("ctx", "show")}
 
 
 def cli() -> None:

@@ -15,6 +15,7 @@ from beast.cli._app import (
     PrintConfig,
     _image_size,
     app,
+    command_params,
     console,
     parse_key_values,
     print_config,
@@ -87,8 +88,12 @@ def render_demos(
         list[str] | None, typer.Option("--camera", help="Camera to render (repeatable) [libero image, image2].")
     ] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
+    show: PrintConfig = False,
 ) -> None:
     """Camera images for a state recording, rendered from its recorded simulator states (no physics is run)."""
+    if show:
+        print_config(command_params(locals()))
+        return
     from beast.envs.recording import render_demonstrations
 
     if out.is_dir():
@@ -104,8 +109,12 @@ def render_demos(
 def libero_lerobot_config(
     out: Annotated[Path, typer.Argument(help="Folder to write (init_states/ and config.yaml).")],
     suites: Annotated[list[str] | None, typer.Option("--suite", help="Suite to write (repeatable) [all five].")] = None,
+    show: PrintConfig = False,
 ) -> None:
     """A LIBERO path configuration under which LeRobot's --env.type=libero runs on the offline assets."""
+    if show:
+        print_config(command_params(locals()))
+        return
     from beast.envs.libero import write_lerobot_config
 
     if out.exists() and not out.is_dir():
@@ -243,8 +252,12 @@ def to_lerobot(
     data: Annotated[Path, typer.Argument(help="HDF5 file written by beast record-demos.")],
     out: Annotated[Path, typer.Argument(help="Empty folder for the LeRobot v3 dataset.")],
     overwrite: Overwrite = False,
+    show: PrintConfig = False,
 ) -> None:
     """Convert recorded demonstrations to a LeRobot v3 folder (parquet + mp4 per camera)."""
+    if show:
+        print_config(command_params(locals()))
+        return
     from beast.data.lerobot import hdf5_to_lerobot_v3
 
     if data.is_dir():

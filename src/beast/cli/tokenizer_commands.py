@@ -10,7 +10,16 @@ from rich.table import Table
 
 import beast
 from beast._io import check_output_apart, output_folder, write_json_atomic
-from beast.cli._app import KEY_VALUE_SETTINGS, Overwrite, PrintConfig, app, console, parse_key_values, print_config
+from beast.cli._app import (
+    KEY_VALUE_SETTINGS,
+    Overwrite,
+    PrintConfig,
+    app,
+    command_params,
+    console,
+    parse_key_values,
+    print_config,
+)
 
 
 @app.command()
@@ -19,8 +28,12 @@ def demo(
     num_basis: Annotated[int, typer.Option(help="Control points per DoF for the plots.")] = 10,
     seed: Annotated[int, typer.Option(help="Seed of the data and the simulated token noise.")] = 0,
     overwrite: Overwrite = False,
+    show: PrintConfig = False,
 ) -> None:
     """Fit BEAST on built-in smooth chunks; print tokens and errors; plot continuity."""
+    if show:
+        print_config(command_params(locals()))
+        return
     from beast.experiments.demo import DemoSettings, run_demo
 
     settings = DemoSettings(num_basis=num_basis, seed=seed)
@@ -153,8 +166,12 @@ def toy(
     dropout: Annotated[float | None, typer.Option(help="Dropout [0].")] = None,
     threads: Annotated[int | None, typer.Option(help="torch CPU threads [2].")] = None,
     overwrite: Overwrite = False,
+    show: PrintConfig = False,
 ) -> None:
     """The paper's toy task (§5.1): BEAST, BEAST (PD), Binning+AC and Binning with one transformer."""
+    if show:
+        print_config(command_params(locals()))
+        return
     from dataclasses import replace
 
     from beast.experiments.toy import ToySettings, run_toy
@@ -202,8 +219,12 @@ def suggest_n(
         list[int] | None, typer.Option("--gripper-dim", help="A binary gripper DoF (repeatable).")
     ] = None,
     key: Annotated[str | None, typer.Option(help="Array name inside an .npz file.")] = None,
+    show: PrintConfig = False,
 ) -> None:
     """Smallest number of control points with reconstruction MSE under the threshold (paper appendix)."""
+    if show:
+        print_config(command_params(locals()))
+        return
     from beast.data.episodes import load_array
 
     if data.is_dir() or data.suffix.lower() in (".h5", ".hdf5"):
@@ -266,8 +287,12 @@ def tokenizer_fit(
     private: Annotated[bool, typer.Option(help="With --push-to-hub: a private repo.")] = False,
     key: Annotated[str | None, typer.Option(help="Array name inside an .npz file.")] = None,
     overwrite: Overwrite = False,
+    show: PrintConfig = False,
 ) -> None:
     """Fit a BEAST tokenizer on data; print its error beside FAST's on held-out episodes; write a processor folder."""
+    if show:
+        print_config(command_params(locals()))
+        return
     import numpy as np
 
     from beast.data.episodes import load_array
@@ -375,8 +400,12 @@ def _heldout_report(tok: Any, by_episode: list[Any], kind: str, grip: tuple[int,
 def tokenizer_info(
     source: Annotated[str, typer.Argument(help="A folder written by `beast tokenizer fit`, or a Hub repo id.")],
     revision: Annotated[str | None, typer.Option(help="Hub revision (branch, tag or commit).")] = None,
+    show: PrintConfig = False,
 ) -> None:
     """What a tokenizer folder or Hub repo holds: settings, what it was fitted on, whether AutoProcessor loads it."""
+    if show:
+        print_config(command_params(locals()))
+        return
     import beast.processing
     from beast.hub import check_processor_files, resolve_folder
     from beast.policies.run_folder import read_json_file

@@ -9,7 +9,18 @@ from typing import Annotated, Any
 import typer
 
 from beast._io import check_output_apart, exclusive_output, output_folder
-from beast.cli._app import Overwrite, PrintConfig, _image_size, _read_json_option, app, console, print_config
+from beast.cli._app import (
+    KEY_VALUE_SETTINGS,
+    Overwrite,
+    PrintConfig,
+    _image_size,
+    _read_json_option,
+    app,
+    command_params,
+    console,
+    parse_key_values,
+    print_config,
+)
 
 
 @app.command("train", context_settings={"allow_extra_args": True, "ignore_unknown_options": False})
@@ -100,8 +111,12 @@ def pipeline(
     steps: Annotated[int, typer.Option(help="BEAST-ACT training steps.")] = 2000,
     eval_episodes: Annotated[int, typer.Option(help="Evaluation episodes.")] = 10,
     workers: Annotated[int, typer.Option(help="Evaluation processes.")] = 2,
+    show: PrintConfig = False,
 ) -> None:
     """Record demonstrations, train BEAST-ACT (CPU preset), evaluate it, write a video: the whole loop."""
+    if show:
+        print_config(command_params(locals()))
+        return
     from beast.experiments.pipeline import PipelineSettings, run_pipeline
 
     settings = PipelineSettings(
@@ -128,8 +143,9 @@ def list_policies() -> None:
                   f"{', '.join(policy_factory_names())}")  # fmt: skip
 
 
-@app.command("bench-inference")
+@app.command("bench-inference", context_settings=KEY_VALUE_SETTINGS)
 def bench_inference(
+    ctx: typer.Context,
     policies: Annotated[
         str,
         typer.Option(
@@ -155,7 +171,10 @@ def bench_inference(
     overwrite: Overwrite = False,
     show: PrintConfig = False,
 ) -> None:
-    """Latency per chunk and throughput (actions/s) of every policy, timed side by side (random weights)."""
+    """Latency per chunk and throughput (actions/s) of every policy, timed side by side (random weights).
+
+    Extra KEY=VALUE arguments set any field of the benchmark's settings (repeats=5, batch_size=8).
+    """
     from beast.experiments.inference import InferenceBenchSettings, default_rows, markdown, run_inference_benchmark
 
     h, w = _image_size(image_size)
@@ -164,6 +183,9 @@ def bench_inference(
         action_dim=action_dim, chunk_size=chunk_size, num_basis=num_basis, vlm=vlm, image_size=(h, w),
         batch_size=batch_size, repeats=repeats, device=device, amp=amp, threads=threads,
     )  # fmt: skip
+    given = parse_key_values(ctx.args, {"bench": InferenceBenchSettings}, default="bench", command="bench-inference")
+    if given.get("bench"):
+        settings = InferenceBenchSettings.from_dict({**settings.to_dict(), **given["bench"]})
     if show:
         print_config({"settings": settings, "out": str(out)})
         return
