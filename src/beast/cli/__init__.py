@@ -17,6 +17,12 @@ from beast.cli import sim_commands  # noqa: F401
 from beast.cli import train_commands  # noqa: F401
 
 # isort: on
+from beast._registry import load_attribute
 from beast.cli._app import app, cli, console, main, parse_key_values, print_config, user_error_message
+from beast.envs.benchmark import benchmark_commands
+
+for _path in benchmark_commands():  # each benchmark's own commands (LIBERO's libero-lerobot-config), after the rest
+    _command = load_attribute(_path)
+    app.command(_command.__name__.replace("_", "-"))(_command)
 
 __all__ = ["app", "cli", "console", "main", "parse_key_values", "print_config", "user_error_message"]

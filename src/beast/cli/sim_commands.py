@@ -105,24 +105,6 @@ def render_demos(
     console.print(f"rendered {count} episodes of {data}; wrote {out}")
 
 
-@app.command("libero-lerobot-config")
-def libero_lerobot_config(
-    out: Annotated[Path, typer.Argument(help="Folder to write (init_states/ and config.yaml).")],
-    suites: Annotated[list[str] | None, typer.Option("--suite", help="Suite to write (repeatable) [all five].")] = None,
-    show: PrintConfig = False,
-) -> None:
-    """A LIBERO path configuration under which LeRobot's --env.type=libero runs on the offline assets."""
-    if show:
-        print_config(command_params(locals()))
-        return
-    from beast.envs.libero import write_lerobot_config
-
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"`OUT` expected a folder, got the file {out}")
-    config = write_lerobot_config(out, suites) if suites else write_lerobot_config(out)
-    console.print(f"wrote {config}; then: LIBERO_CONFIG_PATH={out.resolve()} lerobot-eval --env.type=libero ...")
-
-
 @app.command("eval", context_settings=KEY_VALUE_SETTINGS)
 def eval_policy(
     ctx: typer.Context,

@@ -230,23 +230,39 @@ class Benchmark(ABC):
 # ---------------------------------------------------------------- registry
 BENCHMARKS: LazyRegistry[Benchmark | str] = LazyRegistry("BENCHMARKS", lambda: None)  # the built-ins: below
 _ALIASES: dict[str, str] = {}
+_COMMANDS: dict[str, tuple[str, ...]] = {}
 
 
-def register_benchmark(name: str, benchmark: Benchmark | str, *, aliases: Mapping[str, str] | None = None) -> None:
+def register_benchmark(
+    name: str,
+    benchmark: Benchmark | str,
+    *,
+    aliases: Mapping[str, str] | None = None,
+    commands: Sequence[str] = (),
+) -> None:
     """Make a benchmark known by ``name``: an instance, or ``"module:attribute"`` imported on first use.
 
     ``aliases`` maps other names to full names (``{"transfer_cube": "aloha/transfer_cube"}``).
-    Registering a name again replaces it.
+    ``commands``: ``"module:function"`` of the benchmark's own ``beast`` commands (typer
+    functions; the command is the function's name with ``-`` for ``_``), imported when the
+    command line starts, so their modules must import nothing heavy. Registering a name again
+    replaces it.
     """
     if not isinstance(name, str) or not name or "/" in name:
         raise ValueError(f"`name` expected a non-empty name without '/', got {name!r}")
     if not isinstance(benchmark, (Benchmark, str)):
         raise TypeError(f"`benchmark` expected a Benchmark or 'module:attribute', got {type(benchmark).__name__}")
     BENCHMARKS.add(name, benchmark)
+    _COMMANDS[name] = tuple(commands)
     for alias, full in (aliases or {}).items():
         if not full.startswith(f"{name}/"):
             raise ValueError(f"`aliases` expected full names '{name}/...', got {alias!r}: {full!r}")
         _ALIASES[alias] = full
+
+
+def benchmark_commands() -> list[str]:
+    """``"module:function"`` of every registered benchmark's own commands (what the command line adds)."""
+    return [path for name in sorted(_COMMANDS) for path in _COMMANDS[name]]
 
 
 def benchmark_names() -> list[str]:
@@ -307,4 +323,5 @@ register_benchmark(
     "libero",
     "beast.envs.libero:LiberoBenchmark",
     aliases={s: f"libero/{s}" for s in ("libero_spatial", "libero_object", "libero_goal", "libero_10", "libero_90")},
+    commands=("beast.envs.libero_commands:libero_lerobot_config",),
 )

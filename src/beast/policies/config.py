@@ -98,8 +98,6 @@ class PolicyConfig(ConfigMixin):
             prefix = f"{source}: " if source else ""
             raise TypeError(f"{prefix}policy config expected a mapping (JSON object), got {type(data).__name__}")
         data = dict(data)
-        if isinstance(data.get("action_space"), str):  # BEAST-F configs saved before the field was renamed
-            data["prompt_action_space"] = data.pop("action_space")
         types = cls._types()
         kind = data.pop("type", cls.__dataclass_fields__["type"].default)
         config_cls = types.get(kind) if isinstance(kind, str) else None

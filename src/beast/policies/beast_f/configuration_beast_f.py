@@ -71,6 +71,13 @@ class BeastFConfig(ActionTokensConfig):
             raise ValueError("`tokenizer.vocab_size` expected <= 1000 with FAST (Florence-2 has 1000 <loc> tokens), "
                              f"got {self.tokenizer.settings['vocab_size']}")  # fmt: skip
 
+    @classmethod
+    def upgrade(cls, data: dict[str, Any], *, warn: bool = False) -> dict[str, Any]:
+        """Also BEAST-F's configs saved when ``prompt_action_space`` was called ``action_space`` (a string)."""
+        if isinstance(data.get("action_space"), str):
+            data["prompt_action_space"] = data.pop("action_space")
+        return super().upgrade(data, warn=warn)
+
     def prompt(self, instruction: str) -> str:
         """The encoder's text for one instruction (the official code's format)."""
         return f"Agent Type: {self.agent}, Action Space: {self.prompt_action_space},  Task Instruction: {instruction}"
