@@ -20,6 +20,6 @@ else
     'policy.instruction="pick up the cube and hand it to the other arm"' > "$RUN.train.log" 2>&1
 fi
 for replan in 100 50; do
-  OMP_NUM_THREADS=1 "$BEAST" eval --checkpoint "$RUN" --task transfer_cube --episodes 100 --steps-per-replan "$replan" \
+  OMP_NUM_THREADS=1 "$BEAST" eval --checkpoint "$RUN" --task transfer_cube --episodes 100 --replan-every "$replan" \
     --out "$RUN/eval_replan$replan" --video 1 > "$RUN.eval_replan$replan.log" 2>&1
 done

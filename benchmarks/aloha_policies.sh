@@ -45,10 +45,10 @@ lane() {  # run name
         train.num_threads=1 train.seed="$SEED" $overrides > "$run.train.log" 2>&1
     fi
     evaluate "$1" "$task" eval --video 2                      # execute whole chunks (100 actions)
-    evaluate "$1" "$task" eval_replan50 --steps-per-replan 50  # replan every 50 actions
+    evaluate "$1" "$task" eval_replan50 --replan-every 50  # replan every 50 actions
     if [ "$1" = beast-act ] || [ "$1" = beast-d ] || [ "$1" = beast-flow ]; then  # C1 at replanning (beyond the paper)
       evaluate "$1" "$task" eval_c1 --match-velocity
-      evaluate "$1" "$task" eval_replan50_c1 --steps-per-replan 50 --match-velocity
+      evaluate "$1" "$task" eval_replan50_c1 --replan-every 50 --match-velocity
     fi
   done
 }
@@ -56,7 +56,7 @@ for name in "${LANES[@]}"; do lane "$name" & done
 wait
 if [[ " ${LANES[*]} " == *" act "* ]]; then
   for task in transfer_cube insertion; do  # ACT's temporal ensembling: a prediction every step
-    evaluate act "$task" eval_te --temporal-ensemble 0.01 --workers 2
+    evaluate act "$task" eval_te --temporal-ensemble-coeff 0.01 --workers 2
   done
 fi
 .venv/bin/python benchmarks/aloha_table.py "$OUT"

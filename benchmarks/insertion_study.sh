@@ -55,9 +55,9 @@ for row in "$@"; do
     for protocol in $PROTOCOLS; do
       case $protocol in
         whole) options=() ;;
-        replan50) options=(--steps-per-replan 50) ;;
+        replan50) options=(--replan-every 50) ;;
         c1) options=(--match-velocity) ;;
-        replan50_c1) options=(--steps-per-replan 50 --match-velocity) ;;
+        replan50_c1) options=(--replan-every 50 --match-velocity) ;;
         *) echo "unknown protocol: $protocol" >&2; exit 2 ;;
       esac
       [ "$policy" = act ] && [[ $protocol == *c1 ]] && continue

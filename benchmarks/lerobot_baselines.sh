@@ -81,7 +81,7 @@ run() {  # policy task seed
     [ "$policy" = act ] && modes="whole every50"
     for mode in $modes; do
         local extra=() eval_dir="$dir/eval_$mode"
-        [ "$mode" = every50 ] && extra=(--steps-per-replan 50)
+        [ "$mode" = every50 ] && extra=(--replan-every 50)
         [ -f "$eval_dir/eval.json" ] && continue
         OMP_NUM_THREADS=1 MUJOCO_GL=egl "$LR/beast" eval --checkpoint "$ckpt" --task "aloha/$task" --episodes "$EPISODES" \
             --seed "$first" "${extra[@]}" --out "$eval_dir" --overwrite > "$OUT/logs/$(basename "$dir")_$mode.eval.log" 2>&1

@@ -6,7 +6,7 @@
 # POLICY: a registered policy, beast-act-uniform (BEAST-ACT with the paper's uniform loss weight, tail_weight=1.0) or
 # beast-act-delay (BEAST-ACT trained for inference delays up to 20 steps, policy.max_delay=20: it reads the committed actions).
 # Trains RUNS/TASK_POLICY_sSEED when it is missing (beast train ... train.seed=SEED, one thread; an interrupted run
-# resumes), then evaluates it with `beast eval --inference-delay D --strategy S --steps-per-replan REPLAN` on
+# resumes), then evaluates it with `beast eval --inference-delay D --strategy S --replan-every REPLAN` on
 # EPISODES episodes from EVAL_SEED (50000-50049 by default: no table, no demonstration, no earlier study used them)
 # into OUT/TASK_POLICY_sSEED/dD_S. Strategies: naive and ensemble for every policy, beast for BEAST policies, rtc for
 # flow and beast-flow (at D = 0 the committed prefix is empty: rtc is naive there and is not run); ensemble only at the
@@ -56,13 +56,13 @@ for policy in "$@"; do
     fi
     if [ "$HEADLINE" = 1 ]; then
       evaluate "$run" "$name" whole --episodes 100 --seed "$EVAL_SEED"
-      evaluate "$run" "$name" every50 --episodes 100 --seed "$EVAL_SEED" --steps-per-replan 50
+      evaluate "$run" "$name" every50 --episodes 100 --seed "$EVAL_SEED" --replan-every 50
     fi
     for d in $DELAYS; do
       for s in $strategies; do
         [ "$d" = 0 ] && [ "$s" = rtc ] && continue
         [ "$s" = ensemble ] && [[ " $ENSEMBLE_DELAYS " != *" $d "* ]] && continue
-        evaluate "$run" "$name" "d${d}_$s" --episodes "$EPISODES" --seed "$EVAL_SEED" --steps-per-replan "$REPLAN" \
+        evaluate "$run" "$name" "d${d}_$s" --episodes "$EPISODES" --seed "$EVAL_SEED" --replan-every "$REPLAN" \
           --inference-delay "$d" --strategy "$s"
       done
     done

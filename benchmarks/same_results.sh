@@ -21,7 +21,7 @@ for P in beast-act beast-d act; do
   for S in naive beast ensemble; do
     [ $P = act ] && [ $S = beast ] && continue
     ARGS="--episodes 2 --task aloha/transfer_cube"
-    [ $S != naive ] && ARGS="$ARGS --strategy $S --inference-delay 2 --steps-per-replan 10"
+    [ $S != naive ] && ARGS="$ARGS --strategy $S --inference-delay 2 --replan-every 10"
     PYTHONPATH=$OLD_SRC $PY -m beast.cli eval --checkpoint old_$P $ARGS --out ev_old_${P}_$S > /dev/null 2>&1
     PYTHONPATH=$NEW_SRC $PY -m beast.cli eval --checkpoint old_$P $ARGS --out ev_new_${P}_$S > /dev/null 2>&1
     PYTHONPATH=$NEW_SRC $PY -m beast.cli eval --checkpoint new_$P $ARGS --out ev_newrun_${P}_$S > /dev/null 2>&1

@@ -9,9 +9,10 @@ import pytest
 
 pytest.importorskip("h5py")
 
+from beast._config import RenamedFieldWarning
 from beast.cli import main
 from beast.policies.config import PolicyConfig
-from beast.tokenizer_registry import RenamedFieldWarning, TokenizerChoice
+from beast.tokenizer_registry import TokenizerChoice
 from beast.training import make_configs
 
 TINY = ["policy.d_model=32", "policy.n_layer=1", "policy.n_head=4", "policy.chunk_size=10", "train.steps=2",
@@ -88,9 +89,9 @@ def test_compare_and_eval_take_key_values_and_print_their_config(capsys):
                         (["eval", "bogus=1"], "unknown field 'bogus' of protocol")):  # fmt: skip
         assert main(argv) == 2
         assert words in capsys.readouterr().err
-    assert main(["eval", "--print-config", "--episodes", "3", "protocol.steps_per_replan=10"]) == 0
+    assert main(["eval", "--print-config", "--episodes", "3", "protocol.replan_every=10"]) == 0
     shown = json.loads(capsys.readouterr().out)
-    assert shown["episodes"] == 3 and shown["protocol"]["steps_per_replan"] == 10
+    assert shown["episodes"] == 3 and shown["protocol"]["replan_every"] == 10
 
 
 @pytest.mark.parametrize(
@@ -121,3 +122,16 @@ def test_every_command_prints_its_config(argv, tmp_path, capsys, monkeypatch):
     assert list(tmp_path.iterdir()) == []  # nothing run, nothing written
     if argv[0] == "train":
         assert tree["policy"]["tokenizer"]["num_basis"] == 6 and "lr" in tree["train"]
+
+
+def test_old_eval_names_still_work_with_a_warning(capsys):
+    assert main(["eval", "--print-config", "--steps-per-replan", "7", "protocol.steps_per_replan=6"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["protocol"]["replan_every"] == 6  # KEY=VALUE over the option
+    assert "`--steps-per-replan` is now `--replan-every`" in captured.err
+    assert "`protocol.steps_per_replan` is now `protocol.replan_every`" in captured.err
+    assert main(["eval", "protocol.temporal_ensemble=0.5"]) == 2  # a trained policy's setting: refused, renamed
+    err = capsys.readouterr().err
+    assert "`protocol.temporal_ensemble` is now `protocol.temporal_ensemble_coeff`" in err and "--checkpoint" in err
+    assert main(["eval", "--steps-per-replan", "7", "--replan-every", "7"]) == 2
+    assert "give `--replan-every` only" in capsys.readouterr().err

@@ -119,7 +119,7 @@ CASES = [
     ("suggest-on-truncated-hdf5", ["suggest-n", "{truncated_h5}", "--seq-len", "10"], "HDF5", None),
     ("suggest-on-hdf5-without-seq-len", ["suggest-n", "{demos}"], "--seq-len", None),
     ("suggest-on-hdf5-too-long", ["suggest-n", "{demos}", "--seq-len", "100000"], "longest episode", None),
-    ("eval-ensemble-without-checkpoint", ["eval", "--temporal-ensemble", "0.01", "--out", T], "--checkpoint", T),
+    ("eval-ensemble-without-checkpoint", ["eval", "--temporal-ensemble-coeff", "0.01", "--out", T], "--checkpoint", T),
     ("suggest-missing", ["suggest-n", "{tmp}/missing.npy"], "not found", None),
     ("suggest-npz-needs-key", ["suggest-n", "{two_npz}"], "--key", None),
     ("suggest-npz-unknown-key", ["suggest-n", "{two_npz}", "--key", "c"], "no array", None),

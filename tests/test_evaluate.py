@@ -37,9 +37,9 @@ def test_a_perfect_evaluation_plots_its_interval(tmp_path):
 
 @pytest.mark.slow
 def test_oracle_succeeds_and_workers_do_not_change_results(tmp_path):
-    make = partial(builtin_policy, "scripted", benchmark="aloha", steps_per_replan=50)
-    one = evaluate(make, "transfer_cube", episodes=2, seed=1000, steps_per_replan=50)
-    two = evaluate(make, "transfer_cube", episodes=2, seed=1000, steps_per_replan=50, workers=2)
+    make = partial(builtin_policy, "scripted", benchmark="aloha", replan_every=50)
+    one = evaluate(make, "transfer_cube", episodes=2, seed=1000, replan_every=50)
+    two = evaluate(make, "transfer_cube", episodes=2, seed=1000, replan_every=50, workers=2)
     assert one["success_rate"] == 1.0 and one["reward_stages_reached"]["4"] == 1.0
     strip = lambda r: [{k: v for k, v in e.items() if k != "latency_ms"} for e in r["per_episode"]]  # noqa: E731
     assert strip(one) == strip(two)
@@ -205,7 +205,7 @@ def test_trained_checkpoint_through_beast_train_and_eval(policy, demos_h5, tmp_p
                                      "--resume", "--steps", "2"])  # fmt: skip
     assert again.exit_code == 0 and "already at step 2: nothing to train" in " ".join(again.output.split())
     out = tmp_path / "eval"
-    args = ["eval", "--checkpoint", str(run), "--episodes", "1", "--steps-per-replan", "10", "--out", str(out)]
+    args = ["eval", "--checkpoint", str(run), "--episodes", "1", "--replan-every", "10", "--out", str(out)]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     ev = json.loads((out / "eval.json").read_text())
@@ -216,15 +216,15 @@ def test_trained_checkpoint_through_beast_train_and_eval(policy, demos_h5, tmp_p
     for strategy in ("naive", "ensemble", *(("beast",) if policy.startswith("beast") else ()),
                      *(("rtc",) if policy.endswith("flow") else ())):  # fmt: skip
         out = tmp_path / f"eval_{strategy}"
-        args = ["eval", "--checkpoint", str(run), "--episodes", "1", "--steps-per-replan", "10", "--latency-ms", "70",
+        args = ["eval", "--checkpoint", str(run), "--episodes", "1", "--replan-every", "10", "--latency-ms", "70",
                 "--strategy", strategy, "--out", str(out)]  # fmt: skip
         result = CliRunner().invoke(app, args)
         assert result.exit_code == 0, result.output
         ev = json.loads((out / "eval.json").read_text())
-        assert ev["protocol"] == {"inference_delay": 4, "strategy": strategy, "steps_per_replan": 10}
+        assert ev["protocol"] == {"inference_delay": 4, "strategy": strategy, "replan_every": 10}
         assert ev["per_episode"][0]["steps"] > 10 and np.isfinite(ev["boundary_jump"])
     if not policy.startswith("beast"):
-        bad = CliRunner().invoke(app, ["eval", "--checkpoint", str(run), "--episodes", "1", "--steps-per-replan",
+        bad = CliRunner().invoke(app, ["eval", "--checkpoint", str(run), "--episodes", "1", "--replan-every",
                                        "10", "--strategy", "beast", "--out", str(tmp_path / "bad")])  # fmt: skip
         assert bad.exit_code == 2 and "needs a policy that decodes BEAST splines" in " ".join(bad.output.split())
 

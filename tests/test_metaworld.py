@@ -126,14 +126,14 @@ def test_command_line_records_trains_and_evaluates(tmp_path):
                               "--steps", "2", "train.batch_size=4", "policy.num_flow_steps=2", *fields])  # fmt: skip
     assert result.exit_code == 0, result.output
     args = ["eval", "--checkpoint", str(tmp_path / "run"), "--task", "metaworld/reach-v3", "--episodes", "1",
-            "--steps-per-replan", "5", "--out", str(tmp_path / "ev2")]  # fmt: skip
+            "--replan-every", "5", "--out", str(tmp_path / "ev2")]  # fmt: skip
     result = run.invoke(app, args)
     assert result.exit_code == 0, result.output
     assert json.loads((tmp_path / "ev2" / "eval.json").read_text())["per_episode"][0]["steps"] >= 1
     # inference that takes time, on Meta-World's control rate too; BEAST's correction on delta actions
     for strategy in ("beast", "rtc"):
         args = ["eval", "--checkpoint", str(tmp_path / "run"), "--task", "metaworld/reach-v3", "--episodes", "1",
-                "--steps-per-replan", "5", "--inference-delay", "2", "--strategy", strategy,
+                "--replan-every", "5", "--inference-delay", "2", "--strategy", strategy,
                 "--out", str(tmp_path / f"ev_{strategy}")]  # fmt: skip
         result = run.invoke(app, args)
         assert result.exit_code == 0, result.output

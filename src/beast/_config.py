@@ -25,6 +25,7 @@ import math
 import numbers
 import types
 import typing
+import warnings
 from collections.abc import Mapping
 from functools import cache
 from typing import Any, Literal, TypeVar, Union
@@ -51,6 +52,27 @@ C = TypeVar("C")
 MAX_IMAGE_SIDE = 4096
 
 _RANGE = "beast_range"
+
+
+class RenamedFieldWarning(FutureWarning):
+    """A field, option or argument given by its old name; the message names the new one (old ones go in a release)."""
+
+
+def renamed(old: str, new: str, where: str = "policy") -> None:
+    """Warn that ``where.old`` is now ``where.new`` (``where=""``: plain names such as ``--option``)."""
+    prefix = f"{where}." if where else ""
+    warnings.warn(f"`{prefix}{old}` is now `{prefix}{new}`; the old name goes in the next release",
+                  RenamedFieldWarning, stacklevel=3)  # fmt: skip
+
+
+def renamed_value(old: str, old_value: Any, new: str, new_value: Any) -> Any:
+    """The value of an option or argument given by its old name (with a warning naming the new one) or its new one."""
+    if old_value is None:
+        return new_value
+    if new_value is not None:
+        raise ValueError(f"`{old}` is the old name of `{new}`: give `{new}` only")
+    renamed(old, new, "")
+    return old_value
 
 
 def bounded(

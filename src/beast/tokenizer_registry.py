@@ -15,12 +15,11 @@ the paper's Binning+AC) and ``fast`` (:class:`~beast.baselines.FastTokenizer`).
 from __future__ import annotations
 
 import dataclasses
-import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from beast._config import _RANGE, ConfigMixin, _plain, check_value, field_types
+from beast._config import _RANGE, ConfigMixin, RenamedFieldWarning, _plain, check_value, field_types
 from beast._registry import LazyRegistry
 
 __all__ = ["TOKENIZERS", "RenamedFieldWarning", "TokenizerChoice", "TokenizerSpec", "register_tokenizer",
@@ -30,10 +29,6 @@ Settings = Mapping[str, Any]
 
 # The config fields a policy (or command) gives every tokenizer itself; the rest are the tokenizer's settings.
 SHAPE_FIELDS = ("action_dim", "seq_len")
-
-
-class RenamedFieldWarning(FutureWarning):
-    """A config field given by its old name; the message names the new one (old names go after one release)."""
 
 
 @dataclass(frozen=True)
@@ -236,12 +231,6 @@ class TokenizerChoice(ConfigMixin):
     def build(self, action_dim: int, seq_len: int) -> Any:
         """The unfitted tokenizer for chunks of ``seq_len`` x ``action_dim``."""
         return self.spec.make(action_dim, seq_len, self.settings)
-
-
-def renamed(old: str, new: str, where: str = "policy") -> None:
-    """Warn that ``where.old`` is now ``where.new`` (accepted for one more release)."""
-    warnings.warn(f"`{where}.{old}` is now `{where}.{new}`; the old name goes in the next release",
-                  RenamedFieldWarning, stacklevel=3)  # fmt: skip
 
 
 class _Registry(LazyRegistry[TokenizerSpec]):

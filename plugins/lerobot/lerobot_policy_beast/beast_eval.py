@@ -8,7 +8,7 @@ LeRobot's own policies (``act``, ``diffusion``, ``vqbet``, ... as ``lerobot-trai
 ``policy.json``) is read the same way (``beast.policies.checkpoint``): the policy runs step by
 step through its own ``select_action``, so it executes its chunks as LeRobot does
 (``n_action_steps`` of each, or ACT's temporal ensembling), on the same episodes and seeds as
-ours. ``--steps-per-replan k`` sets ``n_action_steps = k``.
+ours. ``--replan-every k`` sets ``n_action_steps = k``.
 
 A folder is data here too: LeRobot would import any ``"class"`` a processor file names and
 honour a ``trust_remote_code`` in the config, so :func:`check_lerobot_folder` refuses both
@@ -90,7 +90,7 @@ class LeRobotController:
             _set_execution(config, kind, replan_every, temporal_ensemble_coeff)
             self.policy = policy_class.from_pretrained(str(checkpoint_dir), config=config)  # rebuilt with them
         elif temporal_ensemble_coeff is not None:
-            raise ValueError("`--temporal-ensemble` is not supported for the plugin's checkpoints")
+            raise ValueError("`--temporal-ensemble-coeff` is not supported for the plugin's checkpoints")
         self.policy.to(device)
         self.pre, self.post = make_pre_post_processors(self.policy.config, pretrained_path=str(checkpoint_dir))
         self.image_keys = sorted(getattr(self.policy.config, "image_features", None) or {})
@@ -130,7 +130,7 @@ def _set_execution(config: Any, kind: str, replan_every: int | None, temporal_en
     """``n_action_steps`` (and ACT's ``temporal_ensemble_coeff``) of a LeRobot policy config, checked."""
     if temporal_ensemble_coeff is not None:
         if not hasattr(config, "temporal_ensemble_coeff"):
-            raise ValueError(f"`--temporal-ensemble` needs a policy with temporal ensembling (ACT), not {kind!r}")
+            raise ValueError(f"`--temporal-ensemble-coeff` needs a policy with temporal ensembling (ACT), not {kind!r}")
         config.temporal_ensemble_coeff, config.n_action_steps = float(temporal_ensemble_coeff), 1
         return
     if replan_every is None:
@@ -139,7 +139,7 @@ def _set_execution(config: Any, kind: str, replan_every: int | None, temporal_en
     if kind == "diffusion":
         limit = config.horizon - config.n_obs_steps + 1
     if limit is not None and not 1 <= replan_every <= limit:
-        raise ValueError(f"`--steps-per-replan` expected 1..{limit} for this {kind!r} checkpoint, got {replan_every}")
+        raise ValueError(f"`--replan-every` expected 1..{limit} for this {kind!r} checkpoint, got {replan_every}")
     config.n_action_steps = int(replan_every)
 
 

@@ -194,7 +194,7 @@ def test_beast_eval_runs_a_lerobot_checkpoint(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = json.loads((tmp_path / "eval" / "eval.json").read_text())
     assert result["episodes"] == 1 and len(result["per_episode"]) == 1 and result["per_episode"][0]["steps"] == 400
-    bad = subprocess.run([*cmd[:-1], str(tmp_path / "eval2"), "--temporal-ensemble", "0.01"], capture_output=True,
+    bad = subprocess.run([*cmd[:-1], str(tmp_path / "eval2"), "--temporal-ensemble-coeff", "0.01"], capture_output=True,
                          text=True, env=ENV, timeout=600)  # fmt: skip
     assert bad.returncode == 2 and "not supported for the plugin's checkpoints" in bad.stderr
     assert spec["factory"] == "lerobot"  # a registered name (the plugin's entry point), never an import path
@@ -253,14 +253,14 @@ def test_beast_eval_runs_lerobots_own_policies(tmp_path, policy_type, sizes, chu
     base = [str(BIN / "beast"), "eval", "--checkpoint", str(ckpt), "--task", "aloha/insertion", "--episodes", "1"]
     runs = {"own": []}
     if policy_type == "act":
-        runs |= {"every5": ["--steps-per-replan", "5"], "ensemble": ["--temporal-ensemble", "0.01"]}
+        runs |= {"every5": ["--replan-every", "5"], "ensemble": ["--temporal-ensemble-coeff", "0.01"]}
     for name, extra in runs.items():
         proc = subprocess.run([*base, *extra, "--out", str(tmp_path / name)], capture_output=True, text=True,
                               env=ENV, timeout=900)  # fmt: skip
         assert proc.returncode == 0, proc.stderr[-3000:]
         result = json.loads((tmp_path / name / "eval.json").read_text())
         assert result["episodes"] == 1 and result["per_episode"][0]["steps"] == 400
-    for extra, message in ((["--steps-per-replan", "50"], "`--steps-per-replan` expected 1.."),
+    for extra, message in ((["--replan-every", "50"], "`--replan-every` expected 1.."),
                            (["--inference-delay", "2"], "not supported for LeRobot checkpoints")):  # fmt: skip
         bad = subprocess.run([*base, *extra, "--out", str(tmp_path / "bad")], capture_output=True, text=True,
                              env=ENV, timeout=600)  # fmt: skip

@@ -103,9 +103,9 @@ def _one_line_warning(
     message: Warning | str, category: type[Warning], filename: str, lineno: int, file: Any = None, line: Any = None
 ) -> None:
     """Warnings of the package as one ``warning: ...`` line on stderr (others as Python prints them)."""
+    from beast._config import RenamedFieldWarning
     from beast.action_space import MissingActionSpaceWarning
     from beast.tokenizer import GripperDataWarning
-    from beast.tokenizer_registry import RenamedFieldWarning
 
     if issubclass(category, (MissingActionSpaceWarning, GripperDataWarning, RenamedFieldWarning)):
         typer.echo(f"warning: {_one_line(str(message))}", err=True)
@@ -230,6 +230,12 @@ def parse_key_values(
             raise ValueError(f"`{key}`: unknown section {section!r}; known: {sorted(sections)}")
         owner = sections[section]
         if isinstance(owner, type):
+            new = getattr(owner, "renamed_fields", {}).get(name)
+            if new is not None:  # an old name, read for one release
+                from beast._config import renamed
+
+                renamed(name, new, section)
+                name = new
             types = field_types(owner)
             if name not in types:
                 raise ValueError(f"`{key}`: unknown field {name!r} of {section}; known: {sorted(types)}")

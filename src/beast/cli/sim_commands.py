@@ -8,6 +8,7 @@ from typing import Annotated
 
 import typer
 
+from beast._config import renamed_value
 from beast._io import check_output_apart, output_folder
 from beast.cli._app import (
     KEY_VALUE_SETTINGS,
@@ -118,9 +119,13 @@ def eval_policy(
     suite: Annotated[str | None, typer.Option(help="The same as --task (kept for metaworld-mt10 ...).")] = None,
     episodes: Annotated[int, typer.Option(help="Episodes to run per task.")] = 50,
     seed: Annotated[int, typer.Option(help="First evaluation seed (demonstrations use 0, 1, ...).")] = 1000,
-    steps_per_replan: Annotated[int | None, typer.Option(help="Actions executed per chunk [whole chunk].")] = None,
-    temporal_ensemble: Annotated[
+    replan_every: Annotated[int | None, typer.Option(help="Actions executed per chunk [whole chunk].")] = None,
+    temporal_ensemble_coeff: Annotated[
         float | None, typer.Option(help="Trained policies: ACT's temporal ensembling with this coefficient (0.01).")
+    ] = None,
+    steps_per_replan: Annotated[int | None, typer.Option(hidden=True, help="The old name of --replan-every.")] = None,
+    temporal_ensemble: Annotated[
+        float | None, typer.Option(hidden=True, help="The old name of --temporal-ensemble-coeff.")
     ] = None,
     match_velocity: Annotated[
         bool, typer.Option(help="Trained BEAST policies: continuous velocity at replanning too (C1).")
@@ -167,11 +172,14 @@ def eval_policy(
     from beast.policies.checkpoint import check_checkpoint_fits, checkpoint_observations
 
     given = parse_key_values(ctx.args, {"protocol": EvalProtocol}, default="protocol", command="eval")
+    replan_every = renamed_value("--steps-per-replan", steps_per_replan, "--replan-every", replan_every)
+    temporal_ensemble_coeff = renamed_value("--temporal-ensemble", temporal_ensemble, "--temporal-ensemble-coeff",
+                                            temporal_ensemble_coeff)  # fmt: skip
     bench, tasks, _ = resolve(suite or task)
     check_output_apart(out, {"--checkpoint": checkpoint, "--data": data}, name="--out", may_be_inside=("--checkpoint",))
     sensing = {}
-    options = dict(steps_per_replan=steps_per_replan, inference_delay=inference_delay, latency_ms=latency_ms,
-                   strategy=strategy, temporal_ensemble=temporal_ensemble, match_velocity=match_velocity)  # fmt: skip
+    options = dict(replan_every=replan_every, inference_delay=inference_delay, latency_ms=latency_ms, strategy=strategy,
+                   temporal_ensemble_coeff=temporal_ensemble_coeff, match_velocity=match_velocity)  # fmt: skip
     try:
         chunks = EvalProtocol(**options)
     except (TypeError, ValueError) as exc:  # the options' names, as the user typed them
@@ -181,9 +189,9 @@ def eval_policy(
             chunks = EvalProtocol(**{**options, **given["protocol"]})
         except (TypeError, ValueError) as exc:
             raise type(exc)(re.sub(r"`(\w+)`", r"`protocol.\1`", str(exc))) from None
-        steps_per_replan = chunks.steps_per_replan
+        replan_every = chunks.replan_every
     if checkpoint is None and (chunks.for_trained_policies or instruction is not None):
-        raise ValueError("`--temporal-ensemble`, `--match-velocity`, `--instruction`, `--inference-delay`, "
+        raise ValueError("`--temporal-ensemble-coeff`, `--match-velocity`, `--instruction`, `--inference-delay`, "
                          "`--latency-ms` and `--strategy` apply to trained policies only (--checkpoint); the built-in "
                          "policies take none of them")  # fmt: skip
     if show:
@@ -198,18 +206,18 @@ def eval_policy(
         make_one = partial(load_policy, str(checkpoint), **chunks.policy_options(bench.control_hz))
         check_checkpoint_fits(checkpoint, bench.action_dim, bench.action_space.kind, bench.name)
         make_one()  # fail early on a bad checkpoint, before any worker starts or any file is written
-        make, label, steps_per_replan = partial(same_policy, make_one), str(checkpoint), None
+        make, label, replan_every = partial(same_policy, make_one), str(checkpoint), None
         sensing = checkpoint_observations(checkpoint)
     else:
         if policy == "mean-replay" and data is None:
             raise ValueError("`--data` (demonstrations file) is required for the mean-replay policy")
         make = partial(builtin_policy, policy, benchmark=bench.name, data=str(data) if data else None,
-                       steps_per_replan=steps_per_replan)  # fmt: skip
+                       replan_every=replan_every)  # fmt: skip
         make(tasks[0])  # fail early on bad arguments
         label = policy
     with output_folder(out, overwrite=overwrite, name="--out") as folder:
         result = evaluate(
-            make, tasks, benchmark=bench.name, episodes=episodes, seed=seed, steps_per_replan=steps_per_replan,
+            make, tasks, benchmark=bench.name, episodes=episodes, seed=seed, replan_every=replan_every,
             workers=workers, out_dir=folder, videos=video, instruction=instruction,
             protocol=protocol,
             **sensing,

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from beast._config import renamed_value
 from beast.envs.benchmark import Policy, get_benchmark
 
 __all__ = ["MeanReplayPolicy", "builtin_policy", "load_policy", "same_policy"]
@@ -23,12 +24,12 @@ class _OpenLoop:
     """Plays a fixed (S, D) plan made from the first observation: one action per step, past its end its last.
 
     ``select_action(obs)`` serves the next action (what the episode loop calls); ``predict_chunk(obs)``
-    the next ``steps_per_replan`` (default ``chunk_size``) of them, for callers of the ``Policy``
+    the next ``replan_every`` (default ``chunk_size``) of them, for callers of the ``Policy``
     protocol. Either way the plan advances by what was returned.
     """
 
-    def __init__(self, chunk_size: int, steps_per_replan: int | None = None) -> None:
-        self.chunk_size = steps_per_replan or chunk_size
+    def __init__(self, chunk_size: int, replan_every: int | None = None) -> None:
+        self.chunk_size = replan_every or chunk_size
         self.reset()
 
     def reset(self) -> None:
@@ -67,10 +68,10 @@ class _OpenLoop:
 class MeanReplayPolicy(_OpenLoop):
     """Sanity check: the mean action sequence of the demonstrations, ignoring the scene (scores low)."""
 
-    def __init__(self, data: str | Path, chunk_size: int = 100, steps_per_replan: int | None = None) -> None:
+    def __init__(self, data: str | Path, chunk_size: int = 100, replan_every: int | None = None) -> None:
         from beast.data import load_episodes
 
-        super().__init__(chunk_size, steps_per_replan)
+        super().__init__(chunk_size, replan_every)
         episodes = load_episodes(data)
         length = min(len(e) for e in episodes)
         self.mean = np.mean([e[:length] for e in episodes], axis=0)
@@ -80,13 +81,21 @@ class MeanReplayPolicy(_OpenLoop):
 
 
 def builtin_policy(
-    name: str, task: str, benchmark: str, data: str | None = None, steps_per_replan: int | None = None
+    name: str,
+    task: str,
+    benchmark: str,
+    data: str | None = None,
+    replan_every: int | None = None,
+    *,
+    steps_per_replan: int | None = None,
 ) -> Policy:
     """A built-in policy for ``task`` of ``benchmark``: ``scripted`` (its expert) or ``mean-replay`` (of ``data``).
 
-    ``steps_per_replan``: how many actions of each chunk the policy's ``predict_chunk`` returns
+    ``replan_every``: how many actions of each chunk the policy's ``predict_chunk`` returns
     (an expert that replans from each observation replans that often; an open-loop plan is the same).
+    ``steps_per_replan``: its old name, read for one release with a warning.
     """
+    replan_every = renamed_value("steps_per_replan", steps_per_replan, "replan_every", replan_every)
     if name == "scripted":
         policy = get_benchmark(benchmark).expert(task)
     elif name == "mean-replay":
@@ -95,8 +104,8 @@ def builtin_policy(
         policy = MeanReplayPolicy(data)
     else:
         raise ValueError(f"`policy` expected 'scripted' or 'mean-replay', got {name!r}")
-    if isinstance(policy, _OpenLoop) and steps_per_replan is not None:
-        policy.chunk_size = steps_per_replan
+    if isinstance(policy, _OpenLoop) and replan_every is not None:
+        policy.chunk_size = replan_every
     return policy
 
 

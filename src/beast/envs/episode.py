@@ -3,7 +3,7 @@
 :func:`run_episode` steps a policy one action at a time: a policy that steps itself
 (:class:`~beast.policies.ChunkExecutor`, open-loop plans: ``select_action`` and
 ``wants_observation``) as it is, any other :class:`~beast.envs.benchmark.Policy` through
-:class:`_ChunkQueue` (``steps_per_replan`` actions of each chunk). Only observations that are read
+:class:`_ChunkQueue` (``replan_every`` actions of each chunk). Only observations that are read
 are rendered.
 """
 
@@ -29,13 +29,13 @@ __all__ = ["run_episode", "run_episodes", "smoothness", "stepped", "wilson_inter
 class _ChunkQueue:
     """A :class:`Policy` (chunks from ``predict_chunk``) as the episode loop steps it: one action per step.
 
-    ``steps_per_replan`` actions of each chunk run (default all), then the next chunk is asked for,
+    ``replan_every`` actions of each chunk run (default all), then the next chunk is asked for,
     from the observation after them. Policies that step themselves (``select_action`` and
     ``wants_observation``: :class:`~beast.policies.ChunkExecutor`, open-loop plans) are run as they are.
     """
 
-    def __init__(self, policy: Policy, steps_per_replan: int | None, action_dim: int) -> None:
-        self.policy, self.steps, self.action_dim = policy, steps_per_replan, action_dim
+    def __init__(self, policy: Policy, replan_every: int | None, action_dim: int) -> None:
+        self.policy, self.steps, self.action_dim = policy, replan_every, action_dim
         self.reset()
 
     def reset(self) -> None:
@@ -64,15 +64,15 @@ class _ChunkQueue:
         return not self._queue
 
 
-def stepped(policy: Policy, steps_per_replan: int | None, action_dim: int) -> Any:
+def stepped(policy: Policy, replan_every: int | None, action_dim: int) -> Any:
     """``policy`` as the episode loop runs it: itself when it steps itself, else in a :class:`_ChunkQueue`."""
     if callable(getattr(policy, "select_action", None)) and callable(getattr(policy, "wants_observation", None)):
         own = getattr(policy, "replan_every", None)
-        if steps_per_replan is not None and own is not None and own != steps_per_replan:
-            raise ValueError(f"`steps_per_replan` {steps_per_replan} differs from the policy's own replan_every = "
+        if replan_every is not None and own is not None and own != replan_every:
+            raise ValueError(f"`replan_every` {replan_every} differs from the policy's own replan_every = "
                              f"{own}: give it to the policy (beast eval --steps-per-replan does)")  # fmt: skip
         return policy
-    return _ChunkQueue(policy, steps_per_replan, action_dim)
+    return _ChunkQueue(policy, replan_every, action_dim)
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
@@ -120,7 +120,7 @@ class _Episode:
     make: Callable[[str], Policy]
     task: str
     seed: int
-    steps_per_replan: int | None
+    replan_every: int | None
     obs: str
     cameras: tuple[str, ...] | None
     image_size: tuple[int, int] | None
@@ -134,7 +134,7 @@ def run_episode(job: _Episode) -> dict[str, Any]:
     import torch
 
     bench = get_benchmark(job.benchmark)
-    policy = stepped(job.make(job.task), job.steps_per_replan, bench.action_dim)
+    policy = stepped(job.make(job.task), job.replan_every, bench.action_dim)
     env = bench.make_env(job.task, obs=job.obs, cameras=job.cameras, image_size=job.image_size)
     try:
         obs = env.reset(seed=job.seed)

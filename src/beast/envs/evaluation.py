@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
-from beast._config import ConfigMixin, bounded, check_arg
+from beast._config import ConfigMixin, bounded, check_arg, renamed, renamed_value
 from beast.envs.benchmark import Benchmark, Policy, get_benchmark, resolve
 from beast.envs.episode import _Episode, run_episode, run_episodes, wilson_interval
 from beast.policies.executor import Strategy
@@ -24,34 +24,50 @@ class EvalProtocol(ConfigMixin):
     """How a trained policy's chunks are executed during an evaluation (``beast eval``'s options, typed).
 
     Args:
-    steps_per_replan: actions executed of each chunk (default the whole chunk).
+    replan_every: actions executed of each chunk (default the whole chunk).
     inference_delay: control steps an inference takes (0: instant; see
         :class:`~beast.policies.ChunkExecutor`).
     latency_ms: the delay as a measured latency, converted with the benchmark's control rate
         (``ceil(latency_ms * control_hz / 1000)`` steps); give it or ``inference_delay``.
     strategy: what happens at the switch to a new chunk: ``naive``, ``ensemble``, ``beast``, ``rtc``.
-    temporal_ensemble: ACT's temporal ensembling with this coefficient (a prediction every step).
+    temporal_ensemble_coeff: ACT's temporal ensembling with this coefficient (a prediction every step).
     match_velocity: BEAST policies: continuous velocity at replanning too (C1).
     """
 
-    steps_per_replan: int | None = bounded(None, ge=1)
+    replan_every: int | None = bounded(None, ge=1)
     inference_delay: int = bounded(0, ge=0)
     latency_ms: float | None = bounded(None, ge=0)
     strategy: Strategy = "naive"
-    temporal_ensemble: float | None = None
+    temporal_ensemble_coeff: float | None = None
     match_velocity: bool = False
+
+    # Old names read for one release (with a warning naming the new one): from_dict, protocol.<old>=...
+    renamed_fields: ClassVar[dict[str, str]] = {"steps_per_replan": "replan_every",
+                                                "temporal_ensemble": "temporal_ensemble_coeff"}  # fmt: skip
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, source: str | None = None) -> EvalProtocol:
+        data = dict(data) if isinstance(data, Mapping) else data
+        if isinstance(data, dict):
+            for old, new in cls.renamed_fields.items():
+                if old in data:
+                    renamed(old, new, "protocol")
+                    data[new] = data.pop(old)
+        return super().from_dict(data, source=source)
 
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.latency_ms is not None and self.inference_delay:
             raise ValueError("`latency_ms` and `inference_delay` say the same: give one")
-        if self.temporal_ensemble is not None and not math.isfinite(self.temporal_ensemble):
-            raise ValueError(f"`temporal_ensemble` expected a finite coefficient, got {self.temporal_ensemble}")
+        if self.temporal_ensemble_coeff is not None and not math.isfinite(self.temporal_ensemble_coeff):
+            raise ValueError(
+                f"`temporal_ensemble_coeff` expected a finite coefficient, got {self.temporal_ensemble_coeff}"
+            )
 
     @property
     def for_trained_policies(self) -> bool:
-        """Whether it sets anything only a trained policy takes (all but ``steps_per_replan``)."""
-        return (self.temporal_ensemble is not None or self.match_velocity or bool(self.inference_delay)
+        """Whether it sets anything only a trained policy takes (all but ``replan_every``)."""
+        return (self.temporal_ensemble_coeff is not None or self.match_velocity or bool(self.inference_delay)
                 or self.latency_ms is not None or self.strategy != "naive")  # fmt: skip
 
     def delay_steps(self, control_hz: float) -> int:
@@ -64,8 +80,8 @@ class EvalProtocol(ConfigMixin):
         """The options a checkpoint's policy factory takes (``None``: the policy's own setting)."""
         delay = self.delay_steps(control_hz)
         return {
-            "replan_every": self.steps_per_replan,
-            "temporal_ensemble_coeff": self.temporal_ensemble,
+            "replan_every": self.replan_every,
+            "temporal_ensemble_coeff": self.temporal_ensemble_coeff,
             "match_velocity": self.match_velocity or None,
             "inference_delay": delay or None,
             "strategy": None if self.strategy == "naive" else self.strategy,
@@ -74,7 +90,7 @@ class EvalProtocol(ConfigMixin):
     def record(self, control_hz: float) -> dict[str, Any]:
         """What ``eval.json`` records of it (``protocol``)."""
         return {"inference_delay": self.delay_steps(control_hz), "strategy": self.strategy,
-                "steps_per_replan": self.steps_per_replan}  # fmt: skip
+                "replan_every": self.replan_every}  # fmt: skip
 
 
 def evaluate(
@@ -84,7 +100,7 @@ def evaluate(
     benchmark: str | None = None,
     episodes: int = 50,
     seed: int = 1000,
-    steps_per_replan: int | None = None,
+    replan_every: int | None = None,
     obs: str = "state",
     cameras: Sequence[str] | None = None,
     image_size: tuple[int, int] | None = None,
@@ -95,6 +111,7 @@ def evaluate(
     instruction: str | None = None,
     progress: bool = True,
     protocol: dict[str, Any] | None = None,
+    steps_per_replan: int | None = None,
 ) -> dict[str, Any]:
     """Run ``episodes`` episodes of every task (seeds ``seed, seed + 1, ...``); return and optionally write the result.
 
@@ -105,7 +122,7 @@ def evaluate(
         it must be picklable, e.g. a ``functools.partial``). Results do not depend on ``workers``.
     task : str or sequence of str
         A name :func:`resolve` knows (a task or a suite), or the tasks of ``benchmark``.
-    steps_per_replan : int, optional
+    replan_every : int, optional
         Actions executed of each chunk (default: all of it).
     obs, cameras, image_size
         What the environment observes (``None``: the benchmark's defaults).
@@ -128,6 +145,7 @@ def evaluate(
         over all episodes with its interval, ``reward_stages_reached``, smoothness and latency
         means, and every episode; ``task`` when one task ran.
     """
+    replan_every = renamed_value("steps_per_replan", steps_per_replan, "replan_every", replan_every)
     if isinstance(task, str):
         if benchmark is not None:
             bench, tasks = get_benchmark(benchmark), (get_benchmark(benchmark).check_task(task),)
@@ -143,8 +161,8 @@ def evaluate(
     for name, value, least in (("episodes", episodes, 1), ("workers", workers, 1), ("videos", videos, 0)):
         check_arg(name, value, int, ge=least)
     check_arg("seed", seed, int, ge=0)
-    if steps_per_replan is not None:
-        check_arg("steps_per_replan", steps_per_replan, int, ge=1)
+    if replan_every is not None:
+        check_arg("replan_every", replan_every, int, ge=1)
     if videos and out_dir is None:
         raise ValueError("`videos` needs `out_dir` to write them to")
     bench.make_env(tasks[0], obs=obs, cameras=cameras, image_size=image_size).close()  # bad options fail here
@@ -158,12 +176,12 @@ def evaluate(
                 name = f"episode_{seed + i}.mp4" if len(tasks) == 1 else f"{t}_{seed + i}.mp4"
                 video = Path(out_dir) / "videos" / name
             said = instruction if instruction is not None or not bench.instructs else bench.instruction(t)
-            jobs.append(_Episode(bench.name, make, t, seed + i, steps_per_replan, obs, cams, size, said, video,
+            jobs.append(_Episode(bench.name, make, t, seed + i, replan_every, obs, cams, size, said, video,
                                  tuple(video_size)))  # fmt: skip
     start = time.perf_counter()
     label = tasks[0] if len(tasks) == 1 else f"{len(tasks)} {bench.name} tasks"
     rows = run_episodes(run_episode, jobs, workers, f"eval {label}", progress)
-    result = summarise(rows, bench, tasks, episodes, seed, steps_per_replan)
+    result = summarise(rows, bench, tasks, episodes, seed, replan_every)
     result.update(wall_seconds=time.perf_counter() - start, instruction=instruction)
     if protocol is not None:
         result["protocol"] = dict(protocol)
@@ -183,7 +201,7 @@ def summarise(
     tasks: Sequence[str],
     episodes: int,
     seed: int,
-    steps_per_replan: int | None,
+    replan_every: int | None,
 ) -> dict[str, Any]:
     """The result :func:`evaluate` returns, from its episodes' rows."""
     per_task = {}
@@ -217,7 +235,7 @@ def summarise(
         policy_latency_ms=float(np.mean([r["latency_ms"] for r in rows])),
         **{k: _nanmean([r[k] for r in rows]) for k in smooth},
         seeds=[seed, seed + episodes - 1],
-        steps_per_replan=steps_per_replan,
+        replan_every=replan_every,
         per_episode=rows,
     )
     return result

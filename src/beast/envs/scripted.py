@@ -281,8 +281,8 @@ def record_episode(
 class ScriptedPolicy(_OpenLoop):
     """Oracle: the scripted joint trajectory for the object pose seen at reset (scores like the demos)."""
 
-    def __init__(self, task: str, chunk_size: int = 100, steps_per_replan: int | None = None) -> None:
-        super().__init__(chunk_size, steps_per_replan)
+    def __init__(self, task: str, chunk_size: int = 100, replan_every: int | None = None) -> None:
+        super().__init__(chunk_size, replan_every)
         self.task = task
 
     def _make_plan(self, obs: dict[str, Any]) -> np.ndarray:

@@ -11,9 +11,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar, Literal, TypeVar
 
-from beast._config import MAX_IMAGE_SIDE, ConfigMixin, bounded, config_from_dict
+from beast._config import MAX_IMAGE_SIDE, ConfigMixin, bounded, config_from_dict, renamed
 from beast.action_space import DEFAULT_ACTION_SPACE, ActionSpace
-from beast.tokenizer_registry import TokenizerChoice, renamed
+from beast.tokenizer_registry import TokenizerChoice
 
 __all__ = ["PolicyConfig", "TokenizerFields", "check_continuous", "upgrade_token_fields"]
 

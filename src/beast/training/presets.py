@@ -10,9 +10,9 @@ from __future__ import annotations
 from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
-from beast._config import field_types, parse_value
+from beast._config import field_types, parse_value, renamed
 from beast.policies.registry import POLICIES, policy_spec
-from beast.tokenizer_registry import TokenizerChoice, renamed, tokenizer_spec
+from beast.tokenizer_registry import TokenizerChoice, tokenizer_spec
 from beast.training.config import TrainConfig
 
 __all__ = ["PRESETS", "make_configs", "override_field", "parse_overrides", "resume_changes"]
