@@ -234,7 +234,7 @@ def test_config_errors(kwargs, match):
 
 
 def test_config_errors_of_beast_flow():
-    with pytest.raises(ValueError, match=r"`tokenizer\.num_basis` expected in"):
+    with pytest.raises(ValueError, match=r"`tokenizer\.num_basis` expected <="):
         BeastFlowConfig(chunk_size=10, tokenizer={"name": "beast", "num_basis": 12})
     with pytest.raises(ValueError, match="action_loss_weight"):
         BeastFlowConfig(action_loss_weight=-1.0)

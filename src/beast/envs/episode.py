@@ -70,7 +70,7 @@ def stepped(policy: Policy, replan_every: int | None, action_dim: int) -> Any:
         own = getattr(policy, "replan_every", None)
         if replan_every is not None and own is not None and own != replan_every:
             raise ValueError(f"`replan_every` {replan_every} differs from the policy's own replan_every = "
-                             f"{own}: give it to the policy (beast eval --steps-per-replan does)")  # fmt: skip
+                             f"{own}: give it to the policy (beast eval --replan-every does)")  # fmt: skip
         return policy
     return _ChunkQueue(policy, replan_every, action_dim)
 

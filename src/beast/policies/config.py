@@ -7,6 +7,7 @@ Policy configs (``ACTConfig``, ``BeastDConfig``, ...) are dataclasses that exten
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar, Literal, TypeVar
@@ -118,14 +119,6 @@ class PolicyConfig(ConfigMixin):
         """
         return data
 
-    def check_num_basis(self, name: str = "num_basis") -> None:
-        """For configs with BEAST's ``num_basis`` and ``degree``: ``degree + 1 <= num_basis <= chunk_size``."""
-        num_basis, degree = self.num_basis, self.degree  # type: ignore[attr-defined]
-        if not degree + 1 <= num_basis <= self.chunk_size:
-            raise ValueError(
-                f"`{name}` expected in [degree + 1 = {degree + 1}, chunk_size = {self.chunk_size}], got {num_basis}"
-            )
-
     @property
     def trained_delay(self) -> int:
         """The inference delay (control steps) the network was trained for; 0 unless a config says otherwise."""
@@ -190,6 +183,18 @@ class TokenizerFields:
 
     tokenizer_defaults: ClassVar[Mapping[str, Mapping[str, Any]]] = {"beast": {"num_basis": 15}}
     tokenizer: TokenizerChoice
+
+    def check_tokenizer(self) -> None:
+        """The tokenizer's own config built for this policy's chunks (``action_dim``, ``chunk_size``): its checks
+        (BEAST's ``degree + 1 <= num_basis <= T``, ...) are the only ones, and name ``tokenizer.<field>``."""
+        config_class = getattr(self.tokenizer.spec.tokenizer_class, "config_class", None)
+        if config_class is None:
+            return
+        try:
+            config_class(action_dim=self.action_dim, seq_len=self.chunk_size, **self.tokenizer.settings)
+        except (TypeError, ValueError) as exc:
+            message = re.sub(r"`(\w+)`", r"`tokenizer.\1`", str(exc)).replace("seq_len", "chunk_size")
+            raise type(exc)(message) from None
 
     def choose_tokenizer(self) -> None:
         """``tokenizer`` (a name, a mapping or a choice) as a checked choice with this policy's starting values."""

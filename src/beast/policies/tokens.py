@@ -65,8 +65,7 @@ class ActionTokensConfig(TokenizerFields, PolicyConfig):
         if spec.variable_length and self.decoding != "autoregressive":
             raise ValueError(f"`decoding` expected 'autoregressive' with tokenizer={self.tokenizer.name!r} "
                              "(its length varies)")  # fmt: skip
-        if spec.continuity and "num_basis" in self.tokenizer.settings:
-            self.check_num_basis("tokenizer.num_basis")
+        self.check_tokenizer()
 
     @property
     def tokens_spec(self) -> TokenizerSpec:

@@ -127,7 +127,7 @@ class BeastACTConfig(TokenizerFields, ACTConfig):
         self.choose_tokenizer()
         super().__post_init__()
         check_continuous(self.tokenizer)
-        self.check_num_basis("tokenizer.num_basis")
+        self.check_tokenizer()
 
     @property
     def output_len(self) -> int:

@@ -103,7 +103,7 @@ class BeastFlowConfig(TokenizerFields, FlowConfig):
         self.choose_tokenizer()
         super().__post_init__()
         check_continuous(self.tokenizer)
-        self.check_num_basis("tokenizer.num_basis")
+        self.check_tokenizer()
 
     @property
     def num_generated_tokens(self) -> int:
