@@ -19,10 +19,10 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from beast._config import _RANGE, ConfigMixin, RenamedFieldWarning, _plain, check_value, field_types
+from beast._config import _RANGE, ConfigMixin, _plain, check_value, field_types
 from beast._registry import LazyRegistry
 
-__all__ = ["TOKENIZERS", "RenamedFieldWarning", "TokenizerChoice", "TokenizerSpec", "register_tokenizer",
+__all__ = ["TOKENIZERS", "TokenizerChoice", "TokenizerSpec", "register_tokenizer",
            "tokenizer_spec"]  # fmt: skip
 
 Settings = Mapping[str, Any]

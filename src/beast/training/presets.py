@@ -47,7 +47,7 @@ def override_field(policy: str, key: str, *, warn: bool = True) -> tuple[str, st
     two configs of ``policy`` has; ``policy.tokenizer.<setting>`` is a setting of the chosen
     tokenizer (``field`` is then ``"tokenizer.<setting>"`` and the annotation ``None``: it depends on
     which tokenizer, known once the overrides are merged). An old field name (``policy.num_basis``)
-    is taken with a :class:`~beast.tokenizer_registry.RenamedFieldWarning` naming the new one.
+    is taken with a :class:`~beast._config.RenamedFieldWarning` naming the new one.
     Unknown names raise ``ValueError`` listing the known ones.
     """
     spec = policy_spec(policy)
