@@ -1,14 +1,8 @@
 """The ``beast`` app and what every command shares: the error boundary, KEY=VALUE, --print-config, options.
 
 The command modules (:mod:`beast.cli.tokenizer_commands`, ...) import from here and register
-their commands on :data:`app`; :mod:`beast.cli` imports them. Nothing here imports a command module.
-
-Every argument, input file and config is checked before the first output is written. A user
-error (a bad value, a missing or corrupt file, a missing optional extra) ends the command with
-one line ``error: ...`` on stderr and exit code 2, without a traceback; ``beast --debug ...`` or
-``BEAST_DEBUG=1`` shows the traceback too. Any other exception is a bug and keeps its traceback.
-Commands that write a folder of results refuse a non-empty one unless ``--overwrite``, and a
-failed command leaves nothing at its target.
+their commands on :data:`app`; :mod:`beast.cli` imports them (and says what the error boundary
+guarantees). Nothing here imports a command module.
 """
 
 from __future__ import annotations
