@@ -85,6 +85,7 @@ def test_compare_and_eval_take_key_values_and_print_their_config(capsys):
     assert shown["stride"] == 3 and shown["tokenizer_settings"] == {"fast": {"scale": 5}, "binning": {"vocab_size": 64}}
     for argv, words in ((["compare", "fast.bogus=1"], "`fast.bogus`"), (["compare", "bogus=1"], "`bogus`"),
                         (["compare", "binning.vocab_size=x"], "`binning.vocab_size`"),
+                        (["compare", "--tokenizer", "fast", "binning.vocab_size=64"], "not compared"),
                         (["eval", "protocol.strategy=wild"], "`protocol.strategy`"),
                         (["eval", "bogus=1"], "unknown field 'bogus' of protocol")):  # fmt: skip
         assert main(argv) == 2

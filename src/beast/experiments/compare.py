@@ -159,6 +159,9 @@ def compared_tokenizers(settings: CompareSettings) -> list[str]:
         tokenizer_spec(name, "tokenizers")
     for name in settings.tokenizer_settings:
         tokenizer_spec(name, "tokenizer_settings")
+        if name != "beast" and name not in names:
+            raise ValueError(f"`tokenizer_settings` has settings for {name!r}, which is not compared ({list(names)}); "
+                             f"add it (--tokenizer {name}) or leave its settings out")  # fmt: skip
         tokenizer_options(settings, name)  # unknown or mistyped settings fail before any fit
     return list(names)
 
