@@ -172,6 +172,9 @@ CASES = [
         ["record-demos", "--obs", "pixels", "--image-size", "20000x20000", "--out", T + ".h5"],
         "4096",
     ),
+    ("eval-episodes-huge", ["eval", "--episodes", "100000000000000000000", "--out", T], "episodes"),
+    ("eval-seed-too-large", ["eval", "--seed", "4294967290", "--episodes", "3", "--out", T], "seed"),
+    ("record-episodes-huge", ["record-demos", "--episodes", "100000000000000000000", "--out", T + ".h5"], "episodes"),
     ("train-pixels-huge", [*TRAIN, "--data", "{twice}", "policy.obs=pixels", "policy.image_size=[9000,9000]"], "4096"),
 ]
 

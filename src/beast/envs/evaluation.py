@@ -93,6 +93,9 @@ class EvalProtocol(ConfigMixin):
                 "replan_every": self.replan_every}  # fmt: skip
 
 
+MAX_EPISODES = 1_000_000  # per task: far beyond any evaluation (a LIBERO episode takes seconds)
+
+
 def evaluate(
     make: Callable[[str], Policy],
     task: str | Sequence[str],
@@ -160,7 +163,8 @@ def evaluate(
             raise ValueError(f"`task` expected distinct {bench.name} tasks, got {list(task)!r}")
     for name, value, least in (("episodes", episodes, 1), ("workers", workers, 1), ("videos", videos, 0)):
         check_arg(name, value, int, ge=least)
-    check_arg("seed", seed, int, ge=0)
+    check_arg("episodes", episodes, int, le=MAX_EPISODES)  # a typo's 10**20 would fill memory with jobs first
+    check_arg("seed", seed, int, ge=0, lt=2**31 - episodes)  # every episode's seed below 2**31, as recording's
     if replan_every is not None:
         check_arg("replan_every", replan_every, int, ge=1)
     if videos and out_dir is None:

@@ -47,7 +47,7 @@ def record_demonstrations(
     names = [bench.check_task(t) for t in tasks]
     if not names or len(set(names)) != len(names):
         raise ValueError(f"`tasks` expected distinct {bench.name} tasks, got {list(tasks)!r}")
-    check_arg("episodes", episodes, int, ge=1)
+    check_arg("episodes", episodes, int, ge=1, le=1_000_000)  # successful episodes per task to keep
     check_arg("seed", seed, int, ge=0, lt=2**31 - 3 * episodes - 10)  # every attempt's seed below 2**31
     check_arg("noise", noise, float, ge=0)
     if noise and not bench.takes_noise:
