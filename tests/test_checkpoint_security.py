@@ -240,3 +240,20 @@ def test_a_lerobot_folder_is_the_lerobot_factorys_and_observes_its_input_feature
     bad = {"observation.image": {"type": "VISUAL", "shape": [3, 8, 8]}}
     with pytest.raises(ValueError, match=r"observation\.images\.<cam>"):
         read_policy_file(_lerobot_folder(tmp_path / "c", bad))
+
+
+def test_a_config_file_naming_code_as_its_tokenizer_imports_nothing(tmp_path):
+    """A run's config.json or a --config file chooses a tokenizer by registered name only, never by import path."""
+    from beast.policies.config import PolicyConfig
+    from beast.training import make_configs
+
+    for name in ("os:system", "evil_module:build", "beast.cli:main", "../beast"):
+        with pytest.raises(ValueError, match="registered tokenizer"):
+            PolicyConfig.from_dict({"type": "beast-d", "tokenizer": {"name": name}}, source="config.json")
+        with pytest.raises(ValueError, match="registered tokenizer"):
+            make_configs("beast-d", config={"policy": {"tokenizer": name}})
+        with pytest.raises(ValueError, match="registered tokenizer"):  # the old flat name too
+            PolicyConfig.from_dict({"type": "beast-d", "action_tokens": name})
+    assert "evil_module" not in sys.modules
+    with pytest.raises(ValueError, match="has no setting"):  # settings are typed values of a known class
+        make_configs("beast-d", overrides={"policy.tokenizer.tokenizer_class": "os:system"})

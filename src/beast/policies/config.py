@@ -16,7 +16,7 @@ from beast._config import MAX_IMAGE_SIDE, ConfigMixin, bounded, config_from_dict
 from beast.action_space import DEFAULT_ACTION_SPACE, ActionSpace
 from beast.tokenizer_registry import TokenizerChoice
 
-__all__ = ["PolicyConfig", "TokenizerFields", "check_continuous", "upgrade_token_fields"]
+__all__ = ["LEGACY_SETTINGS", "PolicyConfig", "TokenizerFields", "check_continuous", "upgrade_token_fields"]
 
 C = TypeVar("C", bound="PolicyConfig")
 
@@ -137,8 +137,13 @@ class PolicyConfig(ConfigMixin):
 
 
 # The flat fields of configs saved before the tokenizer had its own config, and where each went.
-LEGACY_TOKEN_FIELDS = ("action_tokens", "num_basis", "degree", "gripper_dims", "vocab_size", "fast_vocab_size",
-                       "fast_scale")  # fmt: skip
+# For each tokenizer, its old flat field names and the setting each is now; ``action_tokens`` was its name.
+LEGACY_SETTINGS: dict[str, dict[str, str]] = {
+    "beast": {"num_basis": "num_basis", "degree": "degree", "gripper_dims": "gripper_dims", "vocab_size": "vocab_size"},
+    "binning": {"vocab_size": "vocab_size"},
+    "fast": {"fast_vocab_size": "vocab_size", "fast_scale": "scale"},
+}
+LEGACY_TOKEN_FIELDS = ("action_tokens", *dict.fromkeys(k for m in LEGACY_SETTINGS.values() for k in m))
 
 
 def upgrade_token_fields(data: dict[str, Any], defaults: Mapping[str, Mapping[str, Any]], *, warn: bool) -> None:
@@ -156,10 +161,7 @@ def upgrade_token_fields(data: dict[str, Any], defaults: Mapping[str, Mapping[st
     if "tokenizer" in data:
         raise ValueError(f"`tokenizer` and the old fields {sorted(old)} given together; give `tokenizer` only")
     name = old.pop("action_tokens", "beast")
-    moved = {"beast": {"num_basis": "num_basis", "degree": "degree", "gripper_dims": "gripper_dims",
-                       "vocab_size": "vocab_size"},
-             "binning": {"vocab_size": "vocab_size"},
-             "fast": {"fast_vocab_size": "vocab_size", "fast_scale": "scale"}}.get(name, {})  # fmt: skip
+    moved = LEGACY_SETTINGS.get(name, {})
     settings = dict(defaults.get(name, {}))
     for key, value in old.items():
         if key in moved:

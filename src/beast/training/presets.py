@@ -11,6 +11,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 from beast._config import field_types, parse_value, renamed
+from beast.policies.config import LEGACY_SETTINGS
 from beast.policies.registry import POLICIES, policy_spec
 from beast.tokenizer_registry import TokenizerChoice, tokenizer_spec
 from beast.training.config import TrainConfig
@@ -88,15 +89,9 @@ def override_field(policy: str, key: str, *, warn: bool = True) -> tuple[str, st
 
 
 # Old flat names of the token policies' tokenizer settings -> their place in ``policy.tokenizer``.
-RENAMED_POLICY_FIELDS = {"action_tokens": "tokenizer", "num_basis": "tokenizer.num_basis",
-                         "degree": "tokenizer.degree", "gripper_dims": "tokenizer.gripper_dims",
-                         "vocab_size": "tokenizer.vocab_size", "fast_vocab_size": "tokenizer.vocab_size",
-                         "fast_scale": "tokenizer.scale"}  # fmt: skip
-
-
-# Where each old flat name applied (the others were ignored by that tokenizer, and still are).
-LEGACY_APPLIES = {"beast": ("num_basis", "degree", "gripper_dims", "vocab_size"), "binning": ("vocab_size",),
-                  "fast": ("fast_vocab_size", "fast_scale")}  # fmt: skip
+RENAMED_POLICY_FIELDS = {"action_tokens": "tokenizer"} | {
+    old: f"tokenizer.{new}" for moved in LEGACY_SETTINGS.values() for old, new in moved.items()
+}
 
 
 class RawValue(str):
@@ -168,7 +163,7 @@ def make_configs(
             chosen = parts.get(section, {}).get(field_name, spec.config_class.__dataclass_fields__[field_name].default)
             chosen = chosen.name if isinstance(chosen, TokenizerChoice) else chosen
             chosen = chosen.get("name", "beast") if isinstance(chosen, Mapping) else chosen
-            if old not in LEGACY_APPLIES.get(chosen, ()):
+            if old not in LEGACY_SETTINGS.get(chosen, {}):  # where it did not apply, it never did
                 continue
         config_class = spec.config_class if section == "policy" else TrainConfig
         default = config_class.__dataclass_fields__[field_name].default
