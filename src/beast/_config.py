@@ -20,9 +20,11 @@ Checks that involve several fields stay in each class's ``__post_init__``, after
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import json
 import math
 import numbers
+import re
 import types
 import typing
 import warnings
@@ -39,7 +41,9 @@ __all__ = [
     "check_arg",
     "check_fields",
     "config_from_dict",
+    "field_docs",
     "field_types",
+    "fields_help",
     "parse_value",
 ]
 
@@ -102,6 +106,92 @@ def field_types(cls: type) -> dict[str, Any]:
     """The resolved annotations of a config dataclass's init fields, by name."""
     hints = typing.get_type_hints(cls)
     return {f.name: hints[f.name] for f in dataclasses.fields(cls) if f.init}
+
+
+_DOC_ENTRY = re.compile(r"^(\s*)([A-Za-z_][\w]*(?:\s*,\s*[A-Za-z_][\w]*)*)\s*:\s+(\S.*)$")
+
+
+@cache
+def field_docs(cls: type) -> dict[str, str]:
+    """Each init field's description from the class docstring (``name: text`` entries), by name.
+
+    The docstrings of the config classes list their fields as ``name: text`` (or ``a, b: text``
+    for fields described together) with continuation lines indented further; those entries are
+    the one place a field is documented, and ``--help`` shows them. A field without an entry
+    has ``""``. A subclass's entry comes before its bases' (the docstrings are read along the MRO).
+    """
+    names = set(field_types(cls))
+    docs: dict[str, list[str]] = {}
+    text = "\n".join(inspect.cleandoc(c.__doc__) for c in cls.__mro__ if c.__dict__.get("__doc__"))
+    lines: list[str] = []
+    for line in text.splitlines():  # names listed over two lines ("a, b,\n  c: text") as one
+        if lines and re.fullmatch(r"\s*[A-Za-z_][\w]*(\s*,\s*[A-Za-z_][\w]*)*\s*,", lines[-1]):
+            lines[-1] = f"{lines[-1]} {line.strip()}"
+        else:
+            lines.append(line)
+    current: list[str] | None = None
+    indent = 0
+    for line in lines:
+        match = _DOC_ENTRY.match(line)
+        keys = [k.strip() for k in match.group(2).split(",")] if match else []
+        if keys and all(k in names for k in keys):
+            current, indent = [match.group(3).strip()], len(match.group(1))
+            for key in keys:
+                docs.setdefault(key, current)
+        elif current is not None and line.strip() and len(line) - len(line.lstrip()) > indent:
+            current.append(line.strip())
+        else:
+            current = None
+    return {name: " ".join(docs.get(name, [])) for name in field_types(cls)}
+
+
+def _default_text(f: dataclasses.Field) -> str:
+    if f.default is not dataclasses.MISSING:
+        value = f.default
+    elif f.default_factory is not dataclasses.MISSING:
+        value = f.default_factory()
+    else:
+        return "required"
+    plain = _plain(value)
+    return json.dumps(plain, default=str) if not isinstance(plain, str) else plain
+
+
+def fields_help(
+    sections: Mapping[str, type],
+    *,
+    exclude: tuple[str, ...] = (),
+    defaults: Mapping[str, Any] | None = None,
+    width: int = 100,
+) -> list[str]:
+    """``--help`` lines for the KEY=VALUE fields of config classes: ``section.field = default  doc``.
+
+    Parameters
+    ----------
+    sections : mapping
+        Dotted prefix (``"train"``, ``"policy.tokenizer"``) to its config dataclass.
+    exclude : tuple of str
+        Field names left out (a tokenizer's ``action_dim`` and ``seq_len``, set from the data).
+    defaults : mapping, optional
+        Field name to the default its owner starts from, shown instead of the class's (a
+        tokenizer's registered defaults, such as BEAST's ``num_basis``).
+    width : int
+        Lines longer than this are cut with ``...`` (the docstring says the rest).
+    """
+    lines: list[str] = []
+    for prefix, cls in sections.items():
+        docs = field_docs(cls)
+        for f in dataclasses.fields(cls):
+            if not f.init or f.name not in docs or f.name in exclude:
+                continue
+            doc = docs[f.name].replace("``", "").split(". ")[0].rstrip(".")
+            if defaults is not None and f.name in defaults:
+                shown = _plain(defaults[f.name])
+                default = shown if isinstance(shown, str) else json.dumps(shown, default=str)
+            else:
+                default = _default_text(f)
+            text = f"  {prefix}.{f.name} = {default}" + (f"  {doc}" if doc else "")
+            lines.append(text if len(text) <= width else text[: width - 3] + "...")
+    return lines
 
 
 def _is_union(tp: Any) -> bool:

@@ -18,7 +18,7 @@ from typing import Annotated, Any
 
 import typer
 from rich.console import Console
-from typer.core import TyperGroup
+from typer.core import TyperCommand, TyperGroup
 
 import beast
 from beast.errors import OPTIONAL_DEPENDENCIES, MissingDependencyError
@@ -189,6 +189,60 @@ PrintConfig = Annotated[
     bool, typer.Option("--print-config", help="Print the resolved configuration (JSON) and exit without running.")
 ]
 KEY_VALUE_SETTINGS = {"allow_extra_args": True, "ignore_unknown_options": False}
+
+
+def fields_command(sections: Any, note: str = "") -> type[TyperCommand]:
+    """A command class whose ``--help`` ends with its KEY=VALUE fields, made from the config classes.
+
+    ``sections()`` returns ``[(heading, {prefix: config class}, defaults), ...]`` (``defaults``:
+    ``{field: value}`` shown instead of the class's, or ``None``); each field is listed as
+    ``prefix.field = default  doc`` with the doc of the class docstring
+    (:func:`beast._config.field_docs`). It runs only when help is shown, so the configs' imports
+    do not slow the command down.
+    """
+
+    class _FieldsCommand(TyperCommand):
+        @property  # type: ignore[override]
+        def epilog(self) -> str:
+            from beast._config import fields_help
+
+            lines = ["KEY=VALUE fields (FIELD = default  what it is):", "", "\b"]
+            from beast.tokenizer_registry import SHAPE_FIELDS
+
+            for heading, classes, defaults in sections():
+                exclude = SHAPE_FIELDS if defaults is not None else ()
+                body = fields_help(classes, exclude=exclude, defaults=defaults)
+                if body:
+                    lines += [heading, *body]
+            if note:
+                lines += ["", note]
+            return "\n".join(lines)
+
+        @epilog.setter
+        def epilog(self, value: Any) -> None:  # click sets it in __init__; the property makes it
+            pass
+
+    return _FieldsCommand
+
+
+def tokenizer_sections(
+    prefix: str, defaults: dict[str, dict[str, Any]] | None = None
+) -> list[tuple[str, dict[str, type], dict[str, Any]]]:
+    """Each registered tokenizer's settings under ``prefix`` (``policy.tokenizer``; ``{name}`` for its name).
+
+    ``defaults`` (``{tokenizer: {setting: value}}``) are an owner's starting values over the
+    registered ones (a policy's ``tokenizer_defaults``).
+    """
+    from beast.tokenizer_registry import TOKENIZERS
+
+    out = []
+    for name in TOKENIZERS:
+        config_class = getattr(TOKENIZERS[name].tokenizer_class, "config_class", None)
+        if config_class is not None:
+            where = prefix.replace("{name}", name)
+            shown = {**TOKENIZERS[name].defaults, **(defaults or {}).get(name, {})}
+            out.append((f" {where}.* with tokenizer {name}:", {where: config_class}, shown))
+    return out
 
 
 def parse_key_values(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -18,6 +18,7 @@ from beast.cli._app import (
     app,
     command_params,
     console,
+    fields_command,
     parse_key_values,
     print_config,
 )
@@ -106,7 +107,13 @@ def render_demos(
     console.print(f"rendered {count} episodes of {data}; wrote {out}")
 
 
-@app.command("eval", context_settings=KEY_VALUE_SETTINGS)
+def _eval_fields() -> list[tuple[str, dict[str, type], Any]]:
+    from beast.envs.evaluation import EvalProtocol
+
+    return [(" protocol.* (or bare):", {"protocol": EvalProtocol}, None)]
+
+
+@app.command("eval", context_settings=KEY_VALUE_SETTINGS, cls=fields_command(_eval_fields))
 def eval_policy(
     ctx: typer.Context,
     policy: Annotated[str, typer.Option(help="Built-in policy: scripted (the experts) or mean-replay.")] = "scripted",

@@ -17,8 +17,10 @@ from beast.cli._app import (
     app,
     command_params,
     console,
+    fields_command,
     parse_key_values,
     print_config,
+    tokenizer_sections,
 )
 
 
@@ -41,7 +43,13 @@ def demo(
         run_demo(folder, settings, console)
 
 
-@app.command(context_settings=KEY_VALUE_SETTINGS)
+def _compare_fields() -> list[tuple[str, dict[str, type], Any]]:
+    from beast.experiments.compare import CompareSettings
+
+    return [(" compare.* (or bare):", {"compare": CompareSettings}, None), *tokenizer_sections("{name}")]
+
+
+@app.command(context_settings=KEY_VALUE_SETTINGS, cls=fields_command(_compare_fields))
 def compare(
     ctx: typer.Context,
     data: Annotated[

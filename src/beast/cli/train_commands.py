@@ -18,12 +18,29 @@ from beast.cli._app import (
     app,
     command_params,
     console,
+    fields_command,
     parse_key_values,
     print_config,
+    tokenizer_sections,
 )
 
 
-@app.command("train", context_settings={"allow_extra_args": True, "ignore_unknown_options": False})
+def _train_fields() -> list[tuple[str, dict[str, type], Any]]:
+    from beast.policies.config import PolicyConfig
+    from beast.training.config import TrainConfig
+
+    every_policy = " policy.* (of every policy; `beast policies --fields NAME` lists one policy's):"
+    return [(" train.*:", {"train": TrainConfig}, None), (every_policy, {"policy": PolicyConfig}, None),
+            *tokenizer_sections("policy.tokenizer")]  # fmt: skip
+
+
+def _bench_fields() -> list[tuple[str, dict[str, type], Any]]:
+    from beast.experiments.inference import InferenceBenchSettings
+
+    return [(" bench.* (or bare):", {"bench": InferenceBenchSettings}, None)]
+
+
+@app.command("train", context_settings=KEY_VALUE_SETTINGS, cls=fields_command(_train_fields))
 def train_policy(
     ctx: typer.Context,
     policy: Annotated[
@@ -127,12 +144,36 @@ def pipeline(
 
 
 @app.command("policies")
-def list_policies() -> None:
+def list_policies(
+    fields: Annotated[
+        str | None,
+        typer.Option(help="A policy: list its config's fields (policy.FIELD=...), defaults and docs instead."),
+    ] = None,
+) -> None:
     """The registered policies (name, what it predicts, presets, `bench-inference` rows) and checkpoint factories."""
     from rich.markup import escape
 
     from beast.policies import POLICIES
     from beast.policies.checkpoint import POLICY_FACTORY_GROUP, policy_factory_names
+
+    if fields is not None:
+        from beast._config import field_types, fields_help
+        from beast.policies.registry import policy_spec
+        from beast.tokenizer_registry import SHAPE_FIELDS, TOKENIZERS
+
+        if fields not in POLICIES:
+            raise ValueError(f"`--fields` expected one of {sorted(POLICIES)}, got {fields!r}")
+        config_class = policy_spec(fields).config_class
+        typer.echo(f"policy.* of {fields} (FIELD = default  what it is):")
+        typer.echo("\n".join(fields_help({"policy": config_class}, exclude=("tokenizer",))))
+        if "tokenizer" in field_types(config_class):
+            typer.echo(f"  policy.tokenizer = {config_class().tokenizer.name}  a registered tokenizer: "
+                       f"{', '.join(sorted(TOKENIZERS))} (policy.tokenizer=NAME), with its settings:")  # fmt: skip
+            own = getattr(config_class, "tokenizer_defaults", None)
+            for heading, classes, defaults in tokenizer_sections("policy.tokenizer", own):
+                typer.echo(heading)
+                typer.echo("\n".join(fields_help(classes, exclude=SHAPE_FIELDS, defaults=defaults)))
+        return
 
     for name, spec in sorted(POLICIES.items()):
         console.print(f"[bold]{name}[/bold]: {escape(spec.summary)}")
@@ -143,7 +184,7 @@ def list_policies() -> None:
                   f"{', '.join(policy_factory_names())}")  # fmt: skip
 
 
-@app.command("bench-inference", context_settings=KEY_VALUE_SETTINGS)
+@app.command("bench-inference", context_settings=KEY_VALUE_SETTINGS, cls=fields_command(_bench_fields))
 def bench_inference(
     ctx: typer.Context,
     policies: Annotated[

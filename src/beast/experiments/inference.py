@@ -55,13 +55,17 @@ def speedups() -> dict[str, tuple[str, str, str]]:
 
 @dataclass
 class InferenceBenchSettings(ConfigMixin):
-    """Args:
+    """What ``beast bench-inference`` times.
+
+    Args:
     policies: rows of :func:`inference_variants` (what each policy folder declares).
     preset: the policies' size preset (``"cpu"``, ``"default"``: the papers' sizes, or ``"paper"``;
         a policy without it uses its ``"default"``).
     obs: ``"state"`` (joints + 7-D object pose) or ``"pixels"`` (``cameras`` at ``image_size``);
         BEAST-F always reads the cameras.
-    action_dim: D (and the joint dimension); chunk_size, num_basis: override the presets' T and N.
+    cameras, image_size: camera names and (H, W) with ``obs="pixels"``.
+    action_dim: D (and the joint dimension).
+    chunk_size, num_basis: override the presets' T and N.
     vlm: BEAST-F's Florence-2 (``"tiny"``, ``"random-base"``, ``"random-large"``: random weights,
         the real architectures; or a hub id / folder); default the preset's.
     batch_size: observations per call (1: a robot's control loop).
@@ -69,6 +73,7 @@ class InferenceBenchSettings(ConfigMixin):
     device: ``"cpu"``, ``"cuda"``, ...
     amp: ``"none"`` or ``"bf16"`` (autocast).
     threads: CPU threads (``None``: torch's default).
+    extra: ``{row: {policy field: value}}`` set on one row's config over its preset.
     """
 
     policies: tuple[str, ...] = field(default_factory=default_rows)

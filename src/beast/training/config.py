@@ -22,6 +22,7 @@ class TrainConfig(ConfigMixin):
         lr, lr_backbone: AdamW learning rates of the policy and of its image backbone.
         betas, weight_decay: AdamW.
         warmup_steps: linear warm-up from 0, then a cosine decay to ``final_lr_fraction * lr``.
+        final_lr_fraction: where the cosine decay ends, as a fraction of ``lr``.
         hold_steps: steps at the full rate between warm-up and decay (BEAST-F's schedule).
         grad_clip: maximum global gradient norm (``0`` disables clipping).
         ema_decay: keep an exponential moving average of the weights (used for evaluation);

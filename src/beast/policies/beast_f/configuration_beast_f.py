@@ -31,6 +31,7 @@ class BeastFConfig(ActionTokensConfig):
         {instruction}"`` (``prompt_action_space``: the words of the prompt; the actions themselves
         are described by ``action_space``), with the sample's ``task`` from the batch as the instruction when it
         has one, else ``instruction``.
+        agent, prompt_action_space: the words of the prompt's agent type and action space.
         max_prompt_tokens: longer prompts are cut (77 as the official code, for Florence-2's BPE;
             the tiny model's byte-level tokenizer spends one token per character).
         use_proprio: add the joint positions as one token (a linear map of the standardised
