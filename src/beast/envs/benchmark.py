@@ -69,7 +69,11 @@ __all__ = [
 
 @runtime_checkable
 class Policy(Protocol):
-    """What the episode loop runs: ``reset()`` per episode, ``predict_chunk(obs) -> (n, D)`` raw actions."""
+    """What the episode loop runs: ``reset()`` per episode, ``predict_chunk(obs) -> (n, D)`` raw actions.
+
+    A class may declare ``open_loop = True``: its chunks come from a plan made from the first
+    observation of the episode, and it is given ``None`` for the later ones (not rendered).
+    """
 
     def reset(self) -> None: ...
 

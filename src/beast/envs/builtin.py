@@ -7,7 +7,6 @@ demonstration, a sanity check) come from :func:`builtin_policy`; ``--checkpoint 
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -21,12 +20,15 @@ __all__ = ["MeanReplayPolicy", "builtin_policy", "load_policy", "same_policy"]
 
 
 class _OpenLoop:
-    """Plays a fixed (S, D) plan made from the first observation: one action per step, past its end its last.
+    """Plays a fixed (S, D) plan made from the first observation, a chunk at a time; past its end its last action.
 
-    ``select_action(obs)`` serves the next action (what the episode loop calls); ``predict_chunk(obs)``
-    the next ``replan_every`` (default ``chunk_size``) of them, for callers of the ``Policy``
-    protocol. Either way the plan advances by what was returned.
+    ``predict_chunk(obs)`` returns the next ``replan_every`` (default ``chunk_size``) actions of
+    the plan and advances it by them; the episode loop steps it as any chunk policy, and
+    ``open_loop = True`` tells it that only the first observation of an episode is read (so no
+    later one is rendered).
     """
+
+    open_loop = True
 
     def __init__(self, chunk_size: int, replan_every: int | None = None) -> None:
         self.chunk_size = replan_every or chunk_size
@@ -35,34 +37,23 @@ class _OpenLoop:
     def reset(self) -> None:
         self._plan: np.ndarray | None = None
         self._t = 0
-        self.request_seconds: list[float] = []
-        self.switch_steps: list[int] = []
 
     def _make_plan(self, obs: dict[str, Any]) -> np.ndarray:
         raise NotImplementedError
 
-    def _next(self, obs: dict[str, Any], n: int) -> np.ndarray:
+    def _next(self, obs: dict[str, Any] | None, n: int) -> np.ndarray:
         if self._plan is None:
-            start = time.perf_counter()
+            if obs is None:
+                raise ValueError("an open-loop plan is made from the episode's first observation; got None")
             self._plan = self._make_plan(obs)
-            self.request_seconds.append(time.perf_counter() - start)
         chunk = self._plan[self._t : self._t + n]
         if len(chunk) < n:  # past the plan's end: hold its last action
             chunk = np.concatenate([chunk, np.repeat(self._plan[-1:], n - len(chunk), 0)])
         self._t += n
         return chunk
 
-    def predict_chunk(self, obs: dict[str, Any]) -> np.ndarray:
+    def predict_chunk(self, obs: dict[str, Any] | None) -> np.ndarray:
         return self._next(obs, self.chunk_size)
-
-    def select_action(self, obs: dict[str, Any]) -> np.ndarray:
-        if self._t and self._t % self.chunk_size == 0:  # where its chunks would start (the smoothness boundaries)
-            self.switch_steps.append(self._t)
-        return self._next(obs, 1)[0]
-
-    def wants_observation(self) -> bool:
-        """Whether the next call reads its observation: only the first of an episode (the plan is fixed then)."""
-        return self._plan is None
 
 
 class MeanReplayPolicy(_OpenLoop):

@@ -1,10 +1,10 @@
 """One episode of a policy on any registered benchmark, and the measures of an episode.
 
 :func:`run_episode` steps a policy one action at a time: a policy that steps itself
-(:class:`~beast.policies.ChunkExecutor`, open-loop plans: ``select_action`` and
-``wants_observation``) as it is, any other :class:`~beast.envs.benchmark.Policy` through
-:class:`_ChunkQueue` (``replan_every`` actions of each chunk). Only observations that are read
-are rendered.
+(:class:`~beast.policies.ChunkExecutor`: ``select_action`` and ``wants_observation``) as it is,
+any other :class:`~beast.envs.benchmark.Policy` (a closed-loop expert, an open-loop plan)
+through :class:`_ChunkQueue` (``replan_every`` actions of each chunk). Only observations that
+are read are rendered.
 """
 
 from __future__ import annotations
@@ -30,12 +30,15 @@ class _ChunkQueue:
     """A :class:`Policy` (chunks from ``predict_chunk``) as the episode loop steps it: one action per step.
 
     ``replan_every`` actions of each chunk run (default all), then the next chunk is asked for,
-    from the observation after them. Policies that step themselves (``select_action`` and
-    ``wants_observation``: :class:`~beast.policies.ChunkExecutor`, open-loop plans) are run as they are.
+    from the observation after them. A policy that declares ``open_loop = True`` (a plan made
+    from the episode's first observation) is given ``None`` for the later ones, which are then
+    not rendered. Policies that step themselves (``select_action`` and ``wants_observation``:
+    :class:`~beast.policies.ChunkExecutor`) are run as they are.
     """
 
     def __init__(self, policy: Policy, replan_every: int | None, action_dim: int) -> None:
         self.policy, self.steps, self.action_dim = policy, replan_every, action_dim
+        self.open_loop = getattr(type(policy), "open_loop", False) is True  # declared on the class
         self.reset()
 
     def reset(self) -> None:
@@ -48,7 +51,7 @@ class _ChunkQueue:
     def select_action(self, obs: dict[str, Any]) -> np.ndarray:
         if not self._queue:
             start = time.perf_counter()
-            chunk = np.asarray(self.policy.predict_chunk(obs), dtype=np.float64)
+            chunk = np.asarray(self.policy.predict_chunk(None if self.open_loop and self._t else obs), dtype=np.float64)
             self.request_seconds.append(time.perf_counter() - start)
             if chunk.ndim != 2 or chunk.shape[1] != self.action_dim or len(chunk) == 0:
                 raise ValueError(
@@ -61,7 +64,7 @@ class _ChunkQueue:
         return self._queue.pop()
 
     def wants_observation(self) -> bool:
-        return not self._queue
+        return not self._queue and not (self.open_loop and self._t)
 
 
 def stepped(policy: Policy, replan_every: int | None, action_dim: int) -> Any:
