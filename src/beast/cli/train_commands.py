@@ -234,3 +234,53 @@ def bench_inference(
         result = run_inference_benchmark(settings, folder)
     typer.echo(markdown(result))
     console.print(f"wrote {out}/inference.json and inference.png")
+
+
+def _train_bench_fields() -> list[tuple[str, dict[str, type], Any]]:
+    from beast.experiments.train_bench import TrainBenchSettings
+
+    return [(" bench.* (or bare):", {"bench": TrainBenchSettings}, None)]
+
+
+@app.command("bench-train", context_settings=KEY_VALUE_SETTINGS, cls=fields_command(_train_bench_fields))
+def bench_train(
+    ctx: typer.Context,
+    data: Annotated[Path, typer.Option(help="Demonstrations to train on (as beast train --data).")],
+    policies: Annotated[str, typer.Option(help="Comma-separated policies.")] = "act,beast-act,beast-d,flow",
+    preset: Annotated[str, typer.Option(help="The policies' preset.")] = "cpu",
+    steps: Annotated[int, typer.Option(help="Timed steps per candidate and round.")] = 20,
+    rounds: Annotated[int, typer.Option(help="Rounds (each candidate's median is reported).")] = 3,
+    threads: Annotated[int, typer.Option(help="torch CPU threads.")] = 1,
+    out: Annotated[Path, typer.Option(help="Folder for train_bench.json and train_bench.png.")] = Path(
+        "outputs/bench_train"
+    ),
+    overwrite: Overwrite = False,
+    show: PrintConfig = False,
+) -> None:
+    """Training steps per second of each policy on DATA, with each speed-up (bf16, fused AdamW) on and off.
+
+    The candidates take turns round by round in one process. Extra KEY=VALUE arguments set any
+    field of the benchmark's settings (warmup=5; variants as JSON) or, as policy.FIELD=... and
+    train.FIELD=..., a field of every candidate's configs.
+    """
+    from beast.experiments.train_bench import TrainBenchSettings, markdown, run_train_benchmark
+
+    config_items = [a for a in ctx.args if a.split("=", 1)[0].startswith(("policy.", "train."))]
+    from beast.training.presets import parse_overrides
+
+    overrides = {}
+    for name in (p.strip() for p in policies.split(",") if p.strip()):
+        overrides.update(parse_overrides(name, config_items))
+    given = parse_key_values([a for a in ctx.args if a not in config_items], {"bench": TrainBenchSettings},
+                             default="bench", command="bench-train")  # fmt: skip
+    settings = TrainBenchSettings.from_dict({
+        "data": str(data), "policies": [p.strip() for p in policies.split(",") if p.strip()], "preset": preset,
+        "steps": steps, "rounds": rounds, "threads": threads, "overrides": overrides, **given.get("bench", {}),
+    })  # fmt: skip
+    if show:
+        print_config({"settings": settings, "out": str(out)})
+        return
+    with output_folder(out, overwrite=overwrite, name="--out") as folder:
+        result = run_train_benchmark(settings, folder)
+    typer.echo(markdown(result))
+    console.print(f"wrote {out}/train_bench.json and train_bench.png")

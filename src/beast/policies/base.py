@@ -63,9 +63,13 @@ def decoded_action_l1(
     is divided by ``scale`` (D,) (default: the tokenizer's half range, its normalised units) and
     averaged over the steps weighted by ``valid`` (B, T, 1) (1 where real, 0 at padding).
     """
-    decoded = tokenizer.decode_continuous(control_points, init_action=batch["prev_action"])  # (B, T, D) raw
-    err = (decoded - batch["action"]).abs() / (tokenizer.normalizer.scale_like(decoded) if scale is None else scale)
-    return (err * valid).sum() / (valid.sum() * control_points.shape[-1])
+    # Decoded in float32 even under a bf16 autocast (the spline's basis would lose the 1/255 steps).
+    with torch.autocast(control_points.device.type, enabled=False):
+        if control_points.dtype in (torch.bfloat16, torch.float16):
+            control_points = control_points.float()
+        decoded = tokenizer.decode_continuous(control_points, init_action=batch["prev_action"])  # (B, T, D) raw
+        err = (decoded - batch["action"]).abs() / (tokenizer.normalizer.scale_like(decoded) if scale is None else scale)
+        return (err * valid.float()).sum() / (valid.sum() * control_points.shape[-1])
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,12 @@ class TrainConfig(ConfigMixin):
         ema_decay: keep an exponential moving average of the weights (used for evaluation);
             ``None`` disables it.
         amp: ``"auto"`` (bf16 autocast on a GPU that supports it, none on CPU), ``"bf16"``,
-            ``"fp16"`` (with loss scaling) or ``"none"``.
+            ``"fp16"`` (with loss scaling) or ``"none"``. On a CPU with native bf16 (AVX-512
+            BF16 or AMX) ``"bf16"`` trains ACT about 2.8 times as fast (attention then runs on
+            PyTorch's math kernel; docs/results/inference.md); opt-in: the published results say
+            which runs used it.
+        fused_adamw: AdamW's fused kernel (one pass over all parameters, on CPU too) instead of
+            the per-tensor loop: the same update up to rounding, 3 to 4 times faster.
         seed: seeds the initialisation, the batches and dropout; a run is reproducible on CPU.
         device: ``"auto"``, ``"cpu"``, ``"cuda"``, ...
         num_threads: torch CPU threads (``None``: torch's default).
@@ -62,6 +67,7 @@ class TrainConfig(ConfigMixin):
     grad_clip: float = bounded(10.0, ge=0)
     ema_decay: float | None = bounded(None, gt=0, lt=1)
     amp: Literal["auto", "bf16", "fp16", "none"] = "auto"
+    fused_adamw: bool = False
     seed: int = bounded(0, ge=0)
     device: str = "auto"
     num_threads: int | None = bounded(None, ge=1)

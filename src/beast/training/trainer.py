@@ -26,7 +26,7 @@ import os
 import shutil
 import time
 from collections.abc import Iterator, Mapping
-from contextlib import contextmanager, nullcontext
+from contextlib import ExitStack, contextmanager, nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -92,14 +92,41 @@ class TrainResult:
     history: list[dict[str, float]] = field(default_factory=list)
 
 
+class _CpuBf16:
+    """bf16 autocast on a CPU, with attention on PyTorch's math kernel (reusable as ``with`` many times).
+
+    On CPU, bf16 matrix products run at about four times the fp32 rate where the CPU has
+    native bf16 (AVX-512 BF16, AMX), but the fused flash-attention kernel's backward in bf16 is
+    about three times *slower* than in fp32; the math kernel in bf16 is not
+    (docs/results/inference.md, training table, measures both).
+    """
+
+    def __enter__(self) -> None:
+        from torch.nn.attention import SDPBackend, sdpa_kernel
+
+        self._stack = ExitStack()
+        self._stack.enter_context(torch.autocast("cpu", dtype=torch.bfloat16))
+        self._stack.enter_context(sdpa_kernel(SDPBackend.MATH))
+
+    def __exit__(self, *exc: Any) -> None:
+        self._stack.close()
+
+
 def _autocast(amp: str, device: torch.device) -> tuple[Any, bool]:
     """The autocast context and whether to scale the loss (fp16)."""
     if amp == "auto":
         amp = "bf16" if device.type == "cuda" and torch.cuda.is_bf16_supported() else "none"
     if amp == "none":
         return nullcontext(), False
+    if amp == "bf16" and device.type == "cpu":
+        return _CpuBf16(), False
     dtype = torch.bfloat16 if amp == "bf16" else torch.float16
     return torch.autocast(device.type, dtype=dtype), amp == "fp16"
+
+
+def _adamw_options(cfg: TrainConfig) -> dict[str, Any]:
+    """``fused=True`` with ``train.fused_adamw`` (else PyTorch's default implementation)."""
+    return {"fused": True} if cfg.fused_adamw else {}
 
 
 def _param_groups(model: nn.Module, cfg: TrainConfig, *, legacy: bool = False) -> list[dict[str, Any]]:
@@ -403,7 +430,9 @@ def _build_state(run: _Data, cfg: TrainConfig, out: Path, resume: bool, device: 
         from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
         ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema_decay), use_buffers=True)
-    optimizer = torch.optim.AdamW(_param_groups(model, cfg), betas=cfg.betas, weight_decay=cfg.weight_decay)
+    optimizer = torch.optim.AdamW(
+        _param_groups(model, cfg), betas=cfg.betas, weight_decay=cfg.weight_decay, **_adamw_options(cfg)
+    )
     autocast, scale_loss = _autocast(cfg.amp, device)
     scaler = torch.amp.GradScaler(device.type, enabled=scale_loss)
     state = _State(model, tokenizer, stats, optimizer, scaler, autocast, scale_loss, ema)
@@ -415,7 +444,9 @@ def _build_state(run: _Data, cfg: TrainConfig, out: Path, resume: bool, device: 
         if saved != [len(g["params"]) for g in optimizer.param_groups]:  # a run made with the older grouping
             legacy = _param_groups(model, cfg, legacy=True)
             if saved == [len(g["params"]) for g in legacy]:
-                optimizer = torch.optim.AdamW(legacy, betas=cfg.betas, weight_decay=cfg.weight_decay)
+                optimizer = torch.optim.AdamW(
+                    legacy, betas=cfg.betas, weight_decay=cfg.weight_decay, **_adamw_options(cfg)
+                )
                 state.optimizer = optimizer
         optimizer.load_state_dict(opt_state["optimizer"])
         if opt_state.get("scaler"):
@@ -478,24 +509,8 @@ def _loop(
     loss_value = float("nan")
     with _discard_unless_checkpointed(out, enabled=fresh and rank == 0), _worker_errors_unwrapped():
         for step, batch in zip(range(start, cfg.steps), loader, strict=True):
-            net.train()
-            torch.manual_seed(int(np.random.default_rng([cfg.seed, step, rank]).integers(2**62)))
-            batch = move_batch(batch, device)
+            loss, info, grad_norm = train_step(state, net, move_batch(batch, device), cfg, step, rank)
             factor = lr_factor(step, cfg)
-            for group in optimizer.param_groups:
-                group["lr"] = group["base_lr"] * factor
-            with state.autocast:
-                loss, info = net(batch)
-            optimizer.zero_grad(set_to_none=True)
-            scaler.scale(loss).backward()
-            scaler.unscale_(optimizer)
-            grad_norm = torch.nn.utils.clip_grad_norm_(
-                model.parameters(), cfg.grad_clip if cfg.grad_clip > 0 else math.inf
-            )
-            scaler.step(optimizer)
-            scaler.update()
-            if ema is not None:
-                ema.update_parameters(model)
             loss_value = float(loss.detach())
             if not math.isfinite(loss_value):
                 raise FloatingPointError(f"loss became {loss_value} at step {step + 1}; the last checkpoint is intact")
@@ -527,6 +542,48 @@ def _loop(
     if world > 1:
         dist.barrier()
     return TrainResult(out, cfg.steps, loss_value, wall, history)
+
+
+def train_step(
+    state: _State,
+    net: nn.Module,
+    batch: dict[str, Any],
+    cfg: TrainConfig,
+    step: int,
+    rank: int = 0,
+    marks: list[float] | None = None,
+) -> tuple[torch.Tensor, dict[str, float], torch.Tensor]:
+    """One optimiser step of ``state`` on ``batch`` (already on the device): loss, metrics, gradient norm.
+
+    The step's randomness (dropout, the CVAE's noise) is seeded by ``(seed, step, rank)``, so a
+    run resumes exactly. ``marks``, when given, gets the ``time.perf_counter()`` after the
+    forward pass, the backward pass, the clipping and the optimiser (``beast bench-train``).
+    """
+    model, optimizer, scaler = state.model, state.optimizer, state.scaler
+    net.train()
+    torch.manual_seed(int(np.random.default_rng([cfg.seed, step, rank]).integers(2**62)))
+    factor = lr_factor(step, cfg)
+    for group in optimizer.param_groups:
+        group["lr"] = group["base_lr"] * factor
+    with state.autocast:
+        loss, info = net(batch)
+    if marks is not None:
+        marks.append(time.perf_counter())
+    optimizer.zero_grad(set_to_none=True)
+    scaler.scale(loss).backward()
+    if marks is not None:
+        marks.append(time.perf_counter())
+    scaler.unscale_(optimizer)
+    grad_norm = torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip if cfg.grad_clip > 0 else math.inf)
+    if marks is not None:
+        marks.append(time.perf_counter())
+    scaler.step(optimizer)
+    scaler.update()
+    if state.ema is not None:
+        state.ema.update_parameters(model)
+    if marks is not None:
+        marks.append(time.perf_counter())
+    return loss, info, grad_norm
 
 
 def _check_cameras(data: str | Path, cameras: tuple[str, ...]) -> None:
