@@ -265,3 +265,19 @@ def test_multi_task_data_gives_a_task_token_chosen_by_the_instruction(policy, de
         model.predict_action_chunk(batch)
     with pytest.raises(ValueError, match=r"'open the drawer'.*expected one of"):
         model.predict_action_chunk({**batch, "task": ["open the drawer", tasks[0]]})
+
+
+@pytest.mark.parametrize("gripper_dims", [[6, 13], [6, -1]])
+def test_beast_act_learns_declared_grippers(gripper_dims, demos_h5):
+    """A declared gripper decodes through a threshold: its outputs learn from an L1 on their encoding.
+
+    Before this term the decoded-action loss gave the gripper's outputs no gradient at all, and
+    BEAST-ACT with ``gripper_dims=[6]`` scored 0 % on LIBERO-Object (its gripper never learned).
+    """
+    model, ds = _make("beast-act", demos_h5, num_basis=6, gripper_dims=gripper_dims)
+    loss, info = model(ds.batch(np.arange(0, len(ds), 5)))
+    loss.backward()
+    rows = model.head.weight.grad.abs().sum(1)  # (D,): the gradient reaching each DoF's output
+    assert rows[6] > 0 and rows[13] > 0 and info["l1_gripper_points"] > 0
+    none, _ = _make("beast-act", demos_h5, num_basis=6)
+    assert "l1_gripper_points" not in none(ds.batch(np.arange(8)))[1]

@@ -216,15 +216,16 @@ class ACTPolicy(ChunkPolicy):
             recon = pred.new_zeros(())
             # Per-DoF divisor of the errors: the tokenizer's half range, or ACT's action std.
             scale = self.action_norm.std.to(pred.dtype) if cfg.beast_loss_units == "std" else None
+            grippers = sorted({d % cfg.action_dim for d in cfg.gripper_dims})
             if cfg.beast_loss in ("control_points", "both"):
                 # The first point of every non-gripper DoF is fixed by init_action: no loss there.
                 weight = torch.ones_like(pred)
-                joints = [d for d in range(cfg.action_dim) if d not in cfg.gripper_dims]
+                joints = [d for d in range(cfg.action_dim) if d not in grippers]
                 weight[:, 0, joints] = 0.0
                 err = F.l1_loss(pred, target, reduction="none")
                 if scale is not None:  # joint points are in half-range units; decoding is linear in them
                     factor = self.tokenizer.normalizer.scale_like(pred) / scale
-                    err = err * factor.index_fill(0, torch.tensor(list(cfg.gripper_dims), dtype=torch.long,
+                    err = err * factor.index_fill(0, torch.tensor(grippers, dtype=torch.long,
                                                                   device=factor.device), 1.0)  # fmt: skip
                 info["l1_control_points"] = (err * weight).sum() / weight.sum()
                 recon = recon + info["l1_control_points"]
@@ -236,6 +237,13 @@ class ACTPolicy(ChunkPolicy):
                 info["l1_actions"] = decoded_action_l1(self.tokenizer, pred, batch, valid, scale)
             if uses_actions:
                 recon = recon + info["l1_actions"]
+            if grippers and cfg.beast_loss == "actions":
+                # A declared gripper decodes through a threshold (its state and switch times): the
+                # decoded actions give its outputs no gradient, so it learns from its encoding, an
+                # L1 on its control points weighted as one DoF of the decoded loss.
+                err = F.l1_loss(pred[..., grippers], target[..., grippers])
+                info["l1_gripper_points"] = err
+                recon = recon + err * len(grippers) / cfg.action_dim
         loss = recon + cfg.kl_weight * kl
         info.update(l1=recon, kl=kl)
         return loss, {k: float(v.detach()) for k, v in info.items()}
