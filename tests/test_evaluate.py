@@ -244,3 +244,31 @@ def test_workers_after_torch_has_run(demos_h5, tmp_path):
     make = partial(same_policy, partial(load_policy, str(tmp_path / "run")))
     result = evaluate(make, "transfer_cube", episodes=2, workers=2)
     assert result["episodes"] == 2
+
+
+@pytest.mark.slow
+def test_reused_environments_and_policies_give_the_results_of_fresh_ones(demos_h5, tmp_path, monkeypatch):
+    """Each process keeps one environment and policy per task between episodes: the same episodes as fresh ones."""
+    from beast.envs import episode as episode_module
+    from beast.training import make_configs, train
+
+    overrides = {"steps": 2, "policy.chunk_size": 20, "policy.num_basis": 6, "policy.hidden_dim": 32,
+                 "policy.n_heads": 4, "policy.dim_feedforward": 64}  # fmt: skip
+    pcfg, tcfg = make_configs("beast-act", preset="cpu", overrides=overrides)
+    train("beast-act", demos_h5, tmp_path / "run", policy_config=pcfg, train_config=tcfg, progress=False)
+    make = partial(same_policy, partial(load_policy, str(tmp_path / "run"), temporal_ensemble_coeff=0.01))
+    strip = lambda r: json.dumps([{k: v for k, v in e.items() if k != "latency_ms"} for e in r["per_episode"]])  # noqa: E731
+    reused = evaluate(make, "transfer_cube", episodes=3, seed=7)
+    two = evaluate(make, "transfer_cube", episodes=3, seed=7, workers=2)
+    made = []
+    real_env_for = episode_module._env_for
+
+    def fresh_env(job, bench):  # what evaluation did before: a new environment (and policy) per episode
+        episode_module.close_reused()
+        made.append(job.seed)
+        return real_env_for(job, bench)
+
+    monkeypatch.setattr(episode_module, "_pickled", lambda value: None)  # never the same policy twice
+    monkeypatch.setattr(episode_module, "_env_for", fresh_env)
+    fresh = evaluate(make, "transfer_cube", episodes=3, seed=7)
+    assert len(made) == 3 and strip(reused) == strip(fresh) == strip(two)

@@ -158,7 +158,10 @@ def eval_policy(
             "else the policy's]."
         ),
     ] = None,
-    workers: Annotated[int, typer.Option(help="Parallel worker processes.")] = 1,
+    workers: Annotated[
+        int | None,
+        typer.Option(help="Parallel episode processes, each reusing its environment [the cores available]."),
+    ] = None,
     video: Annotated[int, typer.Option(help="Write mp4 videos of the first N episodes of each task.")] = 0,
     out: Annotated[Path, typer.Option(help="Folder for eval.json, eval.png (and videos/).")] = Path("outputs/eval"),
     overwrite: Overwrite = False,
@@ -175,6 +178,7 @@ def eval_policy(
 
     from beast.envs.benchmark import resolve
     from beast.envs.builtin import builtin_policy, load_policy, same_policy
+    from beast.envs.episode import available_cores
     from beast.envs.evaluation import EvalProtocol, evaluate
     from beast.policies.checkpoint import check_checkpoint_fits, checkpoint_observations
 
@@ -183,6 +187,8 @@ def eval_policy(
     temporal_ensemble_coeff = renamed_value("--temporal-ensemble", temporal_ensemble, "--temporal-ensemble-coeff",
                                             temporal_ensemble_coeff)  # fmt: skip
     bench, tasks, _ = resolve(suite or task)
+    if workers is None:  # the cores, but never more processes than episodes
+        workers = max(1, min(available_cores(), len(tasks) * max(episodes, 1)))
     check_output_apart(out, {"--checkpoint": checkpoint, "--data": data}, name="--out", may_be_inside=("--checkpoint",))
     sensing = {}
     options = dict(replan_every=replan_every, inference_delay=inference_delay, latency_ms=latency_ms, strategy=strategy,

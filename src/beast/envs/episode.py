@@ -23,7 +23,7 @@ import numpy as np
 
 from beast.envs.benchmark import Policy, get_benchmark
 
-__all__ = ["run_episode", "run_episodes", "smoothness", "stepped", "wilson_interval"]
+__all__ = ["available_cores", "run_episode", "run_episodes", "smoothness", "stepped", "wilson_interval"]
 
 
 class _ChunkQueue:
@@ -132,13 +132,59 @@ class _Episode:
     video_size: tuple[int, int] = (240, 320)
 
 
+# One environment and one policy per (task, options) in each process, reused episode after episode:
+# a fresh LIBERO environment costs about 3 s, a policy read from its checkpoint again each episode
+# more. Every episode starts from ``env.reset(seed=...)`` and ``policy.reset()``, which set all of
+# their state (tested: an evaluation's results are the same with fresh objects, reused ones and any
+# number of workers).
+_REUSED: dict[str, Any] = {"env_key": None, "env": None, "policy_key": None, "policy": None}
+
+
+def _pickled(value: Any) -> bytes | None:
+    import pickle
+
+    try:
+        return pickle.dumps(value)
+    except Exception:  # an unpicklable factory (a lambda in the serial case): never reused
+        return None
+
+
+def _env_for(job: _Episode, bench: Any) -> Any:
+    key = (job.benchmark, job.task, job.obs, job.cameras, job.image_size)
+    if _REUSED["env_key"] != key or _REUSED["env"] is None:
+        close_reused()
+        _REUSED["env"] = bench.make_env(job.task, obs=job.obs, cameras=job.cameras, image_size=job.image_size)
+        _REUSED["env_key"] = key
+    return _REUSED["env"]
+
+
+def _policy_for(job: _Episode, bench: Any) -> Any:
+    made = _pickled(job.make)
+    key = None if made is None else (made, job.task, job.replan_every)
+    if key is None or _REUSED["policy_key"] != key:
+        _REUSED["policy"] = stepped(job.make(job.task), job.replan_every, bench.action_dim)
+        _REUSED["policy_key"] = key
+    return _REUSED["policy"]
+
+
+def close_reused() -> None:
+    """Close the environment kept for the next episode (an evaluation calls it when it ends)."""
+    env, _REUSED["env"], _REUSED["env_key"] = _REUSED["env"], None, None
+    _REUSED["policy"], _REUSED["policy_key"] = None, None
+    if env is not None:
+        env.close()
+
+
 def run_episode(job: _Episode) -> dict[str, Any]:
-    """Run one episode; return its seed, task, success, best reward, steps, latency and smoothness."""
+    """Run one episode; return its seed, task, success, best reward, steps, latency and smoothness.
+
+    The process's environment and policy for the same task and options are reused (reset).
+    """
     import torch
 
     bench = get_benchmark(job.benchmark)
-    policy = stepped(job.make(job.task), job.replan_every, bench.action_dim)
-    env = bench.make_env(job.task, obs=job.obs, cameras=job.cameras, image_size=job.image_size)
+    policy = _policy_for(job, bench)
+    env = _env_for(job, bench)
     try:
         obs = env.reset(seed=job.seed)
         policy.reset()
@@ -155,8 +201,9 @@ def run_episode(job: _Episode) -> dict[str, Any]:
                 frames.append(env.video_frame(job.video_size))
         latencies, starts = list(policy.request_seconds), [0, *policy.switch_steps]
         max_reward = env.max_reward
-    finally:
-        env.close()
+    except BaseException:
+        close_reused()  # an environment left in the middle of an episode is not reused
+        raise
     if job.video:
         from beast.data.video import write_video
 
@@ -172,6 +219,31 @@ def run_episode(job: _Episode) -> dict[str, Any]:
     }
 
 
+# torch threads of every episode, serial or in a worker: the same count for any number of workers, so
+# the policies' matrix products round alike and the results do not depend on ``workers`` (a product
+# split over two threads sums in another order). One: the cores go to the workers.
+EPISODE_THREADS = 1
+
+
+def _episode_threads() -> None:
+    import torch
+
+    torch.set_num_threads(EPISODE_THREADS)
+
+
+def available_cores() -> int:
+    """CPU cores this process may run on (its affinity mask where the OS has one)."""
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def _chunksize(jobs: list[Any], workers: int) -> int:
+    """Jobs handed to a worker at a time: a task's episodes split evenly, at most a few per worker."""
+    per_task = max(1, len(jobs) // max(1, len({getattr(j, "task", None) for j in jobs})))
+    return max(1, min(per_task, math.ceil(len(jobs) / (4 * workers))))
+
+
 def run_episodes(
     run: Callable[[Any], dict[str, Any]], jobs: list[Any], workers: int, description: str, progress: bool = True
 ) -> list[dict[str, Any]]:
@@ -185,9 +257,16 @@ def run_episodes(
     with JobProgress(description, len(jobs), enabled=progress) as bar, ExitStack() as stack:
         if workers > 1:
             # Fresh interpreters: forking a process whose torch/OpenMP threads have run can deadlock.
-            pool = stack.enter_context(ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")))
-            results = pool.map(run, jobs)
+            spawn = multiprocessing.get_context("spawn")
+            pool = stack.enter_context(ProcessPoolExecutor(workers, mp_context=spawn, initializer=_episode_threads))
+            # Jobs in runs of one task per worker, so each worker keeps its environment between episodes.
+            results = pool.map(run, jobs, chunksize=_chunksize(jobs, workers))
         else:
+            import torch
+
+            stack.callback(torch.set_num_threads, torch.get_num_threads())
+            stack.callback(close_reused)
+            _episode_threads()
             results = map(run, jobs)
         wins = 0
         for row in results:

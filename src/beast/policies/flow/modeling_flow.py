@@ -99,7 +99,9 @@ class FlowPolicy(ChunkPolicy, ObservationTokens):
         if not cfg.gripper_dims:
             return ctrl[:, 1:], torch.ones_like(ctrl[:, 1:])
         weight = torch.ones_like(ctrl)
-        weight[:, 0, [d for d in range(cfg.action_dim) if d not in {g % cfg.action_dim for g in cfg.gripper_dims}]] = 0.0  # fixed: no loss
+        weight[:, 0, [d for d in range(cfg.action_dim) if d not in {g % cfg.action_dim for g in cfg.gripper_dims}]] = (
+            0.0  # fixed: no loss
+        )
         return ctrl, weight
 
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
