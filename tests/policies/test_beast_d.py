@@ -348,3 +348,43 @@ def test_text_encoders_and_language_conditioned_policy(kind, dim, demos_h5, tmp_
     loss, _ = model(_batch(ds, 2))
     loss.backward()
     assert model.language_proj.weight.grad.abs().sum() > 0
+
+
+@pytest.mark.parametrize("tokens", ["beast", "binning"])
+def test_regression_head_on_the_same_network(tokens, demos_h5):
+    """decoding="regression": the parallel network with one real value per query (the study's continuous arms)."""
+    model, ds = _make(demos_h5, tokenizer=tokens, decoding="regression")
+    tokens_model, _ = _make(demos_h5, tokenizer=tokens)
+    n = lambda m: sum(p.numel() for p in m.parameters())  # noqa: E731
+    assert (
+        model.head.out_features == 1 and n(tokens_model) - n(model) == 33 * 255
+    )  # only the head differs (weights and biases)
+    batch = _batch(ds, 9)
+    loss, info = model(batch)
+    loss.backward()
+    assert torch.isfinite(loss) and {"l1", "l1_actions"} <= set(info)
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in model.head.parameters())
+    model.eval()
+    chunk = model.predict_action_chunk(batch)
+    assert chunk.shape == (9, CHUNK, 14) and chunk.dtype == torch.float32 and torch.isfinite(chunk).all()
+    # training on one batch fits it: the loss goes down
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    model.train()
+    first = float(model(batch)[0])
+    for _ in range(80):
+        opt.zero_grad()
+        model(batch)[0].backward()
+        opt.step()
+    assert float(model(batch)[0]) < 0.85 * first
+    if tokens == "beast":  # the first control point sits at the last executed action
+        init = batch["prev_action"]
+        assert torch.allclose(model.eval().predict_action_chunk(batch, init_action=init)[:, 0], init, atol=0.2)
+
+
+def test_regression_learns_declared_grippers_and_refuses_fast(demos_h5):
+    model, ds = _make(demos_h5, decoding="regression", **{"tokenizer.gripper_dims": [6, 13]})
+    loss, info = model(_batch(ds, 9))
+    loss.backward()
+    assert info["l1_gripper_points"] > 0
+    with pytest.raises(ValueError, match="`decoding` expected 'autoregressive' with tokenizer='fast'"):
+        make_configs("beast-d", overrides={"policy.tokenizer": "fast", "policy.decoding": "regression"})

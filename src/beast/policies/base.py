@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from beast.action_space import start_action
@@ -70,6 +71,21 @@ def decoded_action_l1(
         decoded = tokenizer.decode_continuous(control_points, init_action=batch["prev_action"])  # (B, T, D) raw
         err = (decoded - batch["action"]).abs() / (tokenizer.normalizer.scale_like(decoded) if scale is None else scale)
         return (err * valid.float()).sum() / (valid.sum() * control_points.shape[-1])
+
+
+def gripper_points_l1(
+    pred: torch.Tensor, target: torch.Tensor, gripper_dims: Sequence[int], action_dim: int
+) -> torch.Tensor | None:
+    """L1 on the control points of declared grippers (B, N, D), weighted as their share of the D DoFs; or ``None``.
+
+    A declared gripper decodes through a threshold (its state and switch times), so a loss on
+    decoded actions gives its outputs no gradient: a policy that regresses continuous BEAST
+    control points learns its grippers from their encoding instead.
+    """
+    grippers = sorted({d % action_dim for d in gripper_dims})
+    if not grippers:
+        return None
+    return F.l1_loss(pred[..., grippers].float(), target[..., grippers].float()) * len(grippers) / action_dim
 
 
 @dataclass(frozen=True)

@@ -271,5 +271,6 @@ class TokenPolicy(ChunkPolicy):
 
 def token_outputs(config: ActionTokensConfig) -> tuple[str, int]:
     """What a token policy outputs per chunk, and its forward passes (1 parallel, one per token autoregressive)."""
-    passes = 1 if config.decoding == "parallel" else config.num_action_tokens
-    return f"{config.num_action_tokens} tokens", passes
+    passes = config.num_action_tokens if config.decoding == "autoregressive" else 1
+    what = "values" if config.decoding == "regression" else "tokens"
+    return f"{config.num_action_tokens} {what}", passes

@@ -29,7 +29,13 @@ from torch import nn
 
 from beast.models.resnet import ResNet18, load_resnet_weights
 from beast.policies.act.configuration_act import ACTConfig, BeastACTConfig
-from beast.policies.base import ChunkPolicy, continuous_tokenizer, decoded_action_l1, images_to_float
+from beast.policies.base import (
+    ChunkPolicy,
+    continuous_tokenizer,
+    decoded_action_l1,
+    gripper_points_l1,
+    images_to_float,
+)
 from beast.tokenizer import BeastTokenizer
 
 __all__ = ["ACTPolicy"]
@@ -237,13 +243,10 @@ class ACTPolicy(ChunkPolicy):
                 info["l1_actions"] = decoded_action_l1(self.tokenizer, pred, batch, valid, scale)
             if uses_actions:
                 recon = recon + info["l1_actions"]
-            if grippers and cfg.beast_loss == "actions":
-                # A declared gripper decodes through a threshold (its state and switch times): the
-                # decoded actions give its outputs no gradient, so it learns from its encoding, an
-                # L1 on its control points weighted as one DoF of the decoded loss.
-                err = F.l1_loss(pred[..., grippers], target[..., grippers])
-                info["l1_gripper_points"] = err
-                recon = recon + err * len(grippers) / cfg.action_dim
+            gripper_loss = gripper_points_l1(pred, target, grippers, cfg.action_dim)
+            if gripper_loss is not None and cfg.beast_loss == "actions":  # no gradient through decoding
+                info["l1_gripper_points"] = gripper_loss
+                recon = recon + gripper_loss
         loss = recon + cfg.kl_weight * kl
         info.update(l1=recon, kl=kl)
         return loss, {k: float(v.detach()) for k, v in info.items()}

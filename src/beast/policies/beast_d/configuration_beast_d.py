@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 from beast._config import bounded
 from beast.policies.observation import check_language_fields
@@ -36,7 +36,18 @@ class BeastDConfig(ActionTokensConfig):
     Network
         d_model, n_layer, n_head, mlp_ratio, dropout: the transformer (the paper: 256, 6, 8,
             4, 0.1 on attention, residual and MLP).
+    Continuous outputs (the action-representation study: the same network, another head)
+        decoding: also ``"regression"``: the same queries as ``"parallel"``, each read off as
+            one real value (a ``Linear(d_model, 1)`` head) instead of 256 logits: the
+            tokenizer's continuous representation. With ``tokenizer="beast"`` the N·D
+            normalised control points (decoded with the first point fixed as ``fix_first_point``
+            says), trained with an L1 on the decoded chunk in the tokenizer's units plus, for
+            declared grippers, an L1 on their encoding; with ``"binning"`` the T·D per-step
+            actions normalised as binning normalises them (quantiles to [-1, 1]), trained with an
+            L1 on them: per-step regression.
     """
+
+    decoding: Literal["parallel", "autoregressive", "regression"] = "parallel"  # type: ignore[assignment]
 
     language: str = "task"
     language_model: str | None = None
@@ -59,5 +70,8 @@ class BeastDConfig(ActionTokensConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         check_language_fields(self)
+        if self.decoding == "regression" and self.tokenizer.name not in ("beast", "binning"):
+            raise ValueError(f"`decoding` 'regression' expected tokenizer 'beast' or 'binning' (a continuous "
+                             f"representation), got {self.tokenizer.name!r}")  # fmt: skip
         if self.d_model % self.n_head:
             raise ValueError(f"`d_model` ({self.d_model}) expected a multiple of `n_head` ({self.n_head})")
