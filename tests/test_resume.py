@@ -142,3 +142,22 @@ def test_the_command_that_made_a_run_resumes_it_with_resume_appended(demos_h5, t
     assert "policy.hidden_dim (saved 16, given 32)" in err and "Traceback" not in err
     assert main([*command[:5], "--policy", "beast-act", "--resume"]) == 2
     assert "not the run's policy 'act'" in capsys.readouterr().err
+
+
+def test_stop_at_then_resume_is_the_run_that_never_stopped(demos_h5, tmp_path):
+    """train.stop_at=K ends with a checkpoint at K on the schedule of train.steps; --resume then goes on exactly."""
+    from safetensors.torch import load_file
+
+    from beast.policies.run_folder import latest_checkpoint
+
+    whole, parts = tmp_path / "whole", tmp_path / "parts"
+    assert main(["train", "--data", str(demos_h5), "--out", str(whole), "--steps", "6", *TINY]) == 0
+    assert main(["train", "--data", str(demos_h5), "--out", str(parts), "--steps", "6", "train.stop_at=3", *TINY]) == 0
+    assert latest_checkpoint(parts).name == "step_0000003"
+    assert (
+        main(["train", "--policy", "act", "--data", str(demos_h5), "--out", str(parts), "--resume", "train.stop_at=6"])
+        == 0
+    )
+    a = load_file(latest_checkpoint(whole) / "model.safetensors")
+    b = load_file(latest_checkpoint(parts) / "model.safetensors")
+    assert latest_checkpoint(parts).name == "step_0000006" and all(torch.equal(a[k], b[k]) for k in a)

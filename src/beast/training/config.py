@@ -23,6 +23,9 @@ class TrainConfig(ConfigMixin):
         betas, weight_decay: AdamW.
         warmup_steps: linear warm-up from 0, then a cosine decay to ``final_lr_fraction * lr``.
         final_lr_fraction: where the cosine decay ends, as a fraction of ``lr``.
+        stop_at: stop (with a checkpoint) after this many steps although the schedule spans
+            ``steps``; ``--resume`` with a later ``stop_at`` (or none) continues exactly as one run
+            would (a study evaluates its checkpoints along the way). ``None``: train to ``steps``.
         hold_steps: steps at the full rate between warm-up and decay (BEAST-F's schedule).
         grad_clip: maximum global gradient norm (``0`` disables clipping).
         ema_decay: keep an exponential moving average of the weights (used for evaluation);
@@ -62,6 +65,7 @@ class TrainConfig(ConfigMixin):
     betas: tuple[float, float] = bounded((0.9, 0.999), ge=0, lt=1)
     weight_decay: float = bounded(1e-4, ge=0)
     warmup_steps: int = bounded(500, ge=0)
+    stop_at: int | None = bounded(None, ge=1)
     hold_steps: int = bounded(0, ge=0)
     final_lr_fraction: float = bounded(0.1, ge=0, le=1)
     grad_clip: float = bounded(10.0, ge=0)

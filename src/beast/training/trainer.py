@@ -232,8 +232,8 @@ def train(
 
 # Training-config fields a resumed run may change: none of them changes what the run computes.
 RESUMABLE_FIELDS = frozenset(
-    {"steps", "log_every", "save_every", "val_every", "keep_checkpoints", "num_workers", "prefetch_factor",
-     "num_threads", "image_cache", "image_cache_gb"}
+    {"steps", "stop_at", "log_every", "save_every", "val_every", "keep_checkpoints", "num_workers",
+     "prefetch_factor", "num_threads", "image_cache", "image_cache_gb"}
 )  # fmt: skip
 
 
@@ -495,8 +495,9 @@ def _loop(
             scaler_state=scaler.state_dict() if state.scale_loss else None, keep=cfg.keep_checkpoints,
         )  # fmt: skip
 
+    end = cfg.steps if cfg.stop_at is None else min(cfg.stop_at, cfg.steps)  # the schedule still spans cfg.steps
     sampler = StepBatchSampler(
-        len(train_set), cfg.batch_size, cfg.seed, start, cfg.steps, rank=rank, world_size=world
+        len(train_set), cfg.batch_size, cfg.seed, start, end, rank=rank, world_size=world
     )  # fmt: skip
     workers = cfg.num_workers if cfg.num_workers is not None else default_workers(train_set)
     loader = make_loader(
@@ -508,7 +509,7 @@ def _loop(
     t0, last_log_time, last_log_step = time.perf_counter(), time.perf_counter(), start
     loss_value = float("nan")
     with _discard_unless_checkpointed(out, enabled=fresh and rank == 0), _worker_errors_unwrapped():
-        for step, batch in zip(range(start, cfg.steps), loader, strict=True):
+        for step, batch in zip(range(start, end), loader, strict=True):
             loss, info, grad_norm = train_step(state, net, move_batch(batch, device), cfg, step, rank)
             factor = lr_factor(step, cfg)
             loss_value = float(loss.detach())
@@ -517,7 +518,7 @@ def _loop(
             for k, v in {"loss": loss_value, **info, "grad_norm": float(grad_norm)}.items():
                 window.setdefault(k, []).append(v)
             done = step + 1
-            if done % cfg.log_every == 0 or done == cfg.steps:
+            if done % cfg.log_every == 0 or done == end:
                 row = {k: float(np.mean(v)) for k, v in window.items()}
                 if world > 1:
                     means = torch.tensor(list(row.values()), dtype=torch.float64, device=device)
@@ -526,14 +527,14 @@ def _loop(
                 now = time.perf_counter()
                 row.update(step=done, lr=cfg.lr * factor, steps_per_s=(done - last_log_step) / (now - last_log_time))
                 last_log_time, last_log_step, window = now, done, {}
-                if val_set is not None and (done % cfg.val_every == 0 or done == cfg.steps):
+                if val_set is not None and (done % cfg.val_every == 0 or done == end):
                     row["val_l1"] = _validate(model, val_set, device, state.autocast, cfg.seed)
                 history.append(row)
                 if rank == 0:
                     write_metrics(out, history)
                 info = f"loss {row['loss']:.4f}  {row['steps_per_s']:.1f} steps/s"
                 bar.update(done, info + (f"  val_l1 {row['val_l1']:.4f}" if "val_l1" in row else ""))
-            if done % cfg.save_every == 0 or done == cfg.steps:
+            if done % cfg.save_every == 0 or done == end:
                 save(done)
     bar.close()
     wall = time.perf_counter() - t0
@@ -541,7 +542,7 @@ def _loop(
         plot_losses(history, out / LOSS_PLOT)
     if world > 1:
         dist.barrier()
-    return TrainResult(out, cfg.steps, loss_value, wall, history)
+    return TrainResult(out, end, loss_value, wall, history)
 
 
 def train_step(
