@@ -284,3 +284,27 @@ def bench_train(
         result = run_train_benchmark(settings, folder)
     typer.echo(markdown(result))
     console.print(f"wrote {out}/train_bench.json and train_bench.png")
+
+
+@app.command("study")
+def study(
+    file: Annotated[Path, typer.Argument(help="The study file (JSON): arms, seeds, suite, budget, evaluation sets.")],
+    arms: Annotated[str | None, typer.Option(help="Comma-separated arms to run (default: all).")] = None,
+    show: PrintConfig = False,
+) -> None:
+    """Train and evaluate every arm x seed of a study, resuming from its results file; see beast.experiments.study."""
+    import logging
+
+    from beast.experiments.study import StudySettings, run_study, summary
+
+    settings = StudySettings.from_file(file)
+    if show:
+        print_config({"settings": settings, "curve_steps": settings.curve_steps})
+        return
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    chosen = [a.strip() for a in arms.split(",") if a.strip()] if arms else None
+    result = run_study(settings, arms=chosen)
+    for row in summary(result["runs"]):
+        interval = "" if row["seed_ci95"] is None else " ({:.0%}-{:.0%} across seeds)".format(*row["seed_ci95"])
+        console.print(f"{row['arm']}: {row['mean']:.1%}{interval}, {row['seeds']} seed(s)")
+    console.print(f"wrote {settings.results}")
