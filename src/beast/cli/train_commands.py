@@ -266,11 +266,14 @@ def bench_train(
     from beast.experiments.train_bench import TrainBenchSettings, markdown, run_train_benchmark
 
     config_items = [a for a in ctx.args if a.split("=", 1)[0].startswith(("policy.", "train."))]
+    from beast.experiments.train_bench import policy_has_field
     from beast.training.presets import parse_overrides
 
+    names = [p.strip() for p in policies.split(",") if p.strip()]
     overrides = {}
-    for name in (p.strip() for p in policies.split(",") if p.strip()):
-        overrides.update(parse_overrides(name, config_items))
+    for item in config_items:  # typed by the first policy that has the field (bench-train checks the rest)
+        owner = next((n for n in names if policy_has_field(n, item.split("=", 1)[0])), names[0] if names else "act")
+        overrides.update(parse_overrides(owner, [item]))
     given = parse_key_values([a for a in ctx.args if a not in config_items], {"bench": TrainBenchSettings},
                              default="bench", command="bench-train")  # fmt: skip
     settings = TrainBenchSettings.from_dict({

@@ -47,8 +47,9 @@ class TrainBenchSettings(ConfigMixin):
     preset: their preset (``"cpu"``: the sizes the published CPU runs use).
     variants: ``{name: {train field: value}}`` applied over the preset, one candidate each; the
         first is the reference of the ratios.
-    overrides: ``{"train.<field>" or "policy.<field>": value}`` for every candidate (``beast
-        train``'s KEY=VALUE, such as ``policy.chunk_size``).
+    overrides: ``{"train.<field>" or "policy.<field>": value}`` for every candidate whose policy
+        has that field (``beast train``'s KEY=VALUE, such as ``policy.chunk_size``); a field no
+        policy of the benchmark has is refused.
     steps: timed optimiser steps per candidate and round.
     warmup: untimed steps per candidate before the first round.
     rounds: rounds; each candidate's steps per second is the median over them.
@@ -79,10 +80,26 @@ class TrainBenchSettings(ConfigMixin):
             raise ValueError(f"`policies` expected names of {sorted(POLICIES)}, got {list(self.policies)}")
         if not self.variants:
             raise ValueError("`variants` expected at least one variant, got none")
+        from beast.training.presets import override_field
+
+        for key in self.overrides:
+            if not any(policy_has_field(p, key) for p in self.policies):
+                override_field(self.policies[0], key, warn=False)  # raises, naming the known fields
         for name, changes in self.variants.items():
             if not isinstance(changes, dict):
                 raise TypeError(f"`variants.{name}` expected a mapping of train fields, got {type(changes).__name__}")
             TrainConfig.from_dict({**TrainConfig().to_dict(), **changes}, source=f"variants.{name}")
+
+
+def policy_has_field(policy: str, key: str) -> bool:
+    """Whether override ``key`` (``policy.chunk_size``, ``train.lr``) names a field of ``policy``'s configs."""
+    from beast.training.presets import override_field
+
+    try:
+        override_field(policy, key, warn=False)
+    except ValueError:
+        return False
+    return True
 
 
 @dataclass
@@ -101,7 +118,8 @@ def _candidate(settings: TrainBenchSettings, policy: str, variant: str, runs: di
     from beast.training import make_configs
     from beast.training.trainer import _build_state, _prepare_data
 
-    changes = {**settings.overrides, **{f"train.{k}": v for k, v in settings.variants[variant].items()}}
+    own = {k: v for k, v in settings.overrides.items() if policy_has_field(policy, k)}
+    changes = {**own, **{f"train.{k}": v for k, v in settings.variants[variant].items()}}
     policy_config, cfg = make_configs(policy, preset=settings.preset, overrides=changes)
     if policy not in runs:  # the data once per policy (its chunk size and cameras decide the samples)
         runs[policy] = _prepare_data(settings.data, policy_config, cfg, resume=False)
