@@ -83,6 +83,33 @@ def test_demonstrations_keep_successes_with_their_instructions(tmp_path):
         np.testing.assert_array_equal(again["env_state"].astype(np.float32), demos[k].env_state)
 
 
+def test_recording_in_worker_processes_writes_the_same_file(tmp_path):
+    import h5py
+
+    serial, parallel = tmp_path / "serial.h5", tmp_path / "parallel.h5"
+    tasks = ["reach-v3", "push-v3", "drawer-close-v3"]
+    assert record_demonstrations("metaworld", tasks, 2, serial, progress=False) == record_demonstrations(
+        "metaworld", tasks, 2, parallel, progress=False, workers=2
+    )
+
+    def contents(path):
+        out = {}
+        with h5py.File(path) as f:
+            f.visititems(lambda name, obj: out.update({name: obj[()]}) if isinstance(obj, h5py.Dataset) else None)
+            out["attrs"] = {k: v for k, v in f.attrs.items()}
+        return out
+
+    a, b = contents(serial), contents(parallel)
+    assert a.keys() == b.keys()
+    for key in a:
+        if key == "attrs":
+            assert a[key].keys() == b[key].keys()
+            for k in a[key]:
+                np.testing.assert_array_equal(a[key][k], b[key][k])
+        else:
+            np.testing.assert_array_equal(a[key], b[key])
+
+
 def test_the_oracle_on_a_suite_and_what_it_writes(tmp_path, capsys):
     result = evaluate(mw.ExpertPolicy, ["reach-v3", "drawer-close-v3"], benchmark="metaworld", episodes=2,
                       out_dir=tmp_path)  # fmt: skip

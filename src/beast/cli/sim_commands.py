@@ -47,10 +47,17 @@ def record_demos(
     seed: Annotated[int, typer.Option(help="First episode seed; attempt k of a task uses seed + k.")] = 0,
     out: Annotated[Path | None, typer.Option(help="HDF5 file [data/<benchmark>_<name>.h5].")] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
+    workers: Annotated[
+        int | None, typer.Option(help="Tasks recorded side by side, in processes [the cores available].")
+    ] = None,
     show: PrintConfig = False,
 ) -> None:
-    """Scripted expert demonstrations of any registered benchmark, kept when they succeed (one HDF5 file)."""
+    """Scripted expert demonstrations of any registered benchmark, kept when they succeed (one HDF5 file).
+
+    The file is the same for any --workers: the tasks' episodes are collected in the suite's order.
+    """
     from beast.envs.benchmark import canonical_name, resolve
+    from beast.envs.episode import available_cores
     from beast.envs.recording import record_demonstrations
 
     name = suite or task
@@ -63,12 +70,16 @@ def record_demos(
         raise ValueError(f"`--out` {out} already exists; choose another file or pass --overwrite to replace it")
     if noise and not bench.takes_noise:
         raise ValueError(f"`--noise` applies to ALOHA's scripted demonstrations only; {bench.name} takes none")
+    if workers is None:
+        workers = max(1, min(available_cores(), len(tasks)))
     if show:
         print_config({"benchmark": bench.name, "tasks": tasks, "episodes": episodes, "obs": obs, "cameras": cameras,
-                      "image_size": size, "noise": noise, "seed": seed, "out": str(out)})  # fmt: skip
+                      "image_size": size, "noise": noise, "seed": seed, "out": str(out),
+                      "workers": workers})  # fmt: skip
         return
-    counts = record_demonstrations(bench, tasks, episodes, out, obs=obs, cameras=cameras, image_size=size, seed=seed,
-                                   noise=noise, overwrite=overwrite, name="--out")  # fmt: skip
+    counts = record_demonstrations(bench.name, tasks, episodes, out, obs=obs, cameras=cameras, image_size=size,
+                                   seed=seed, noise=noise, overwrite=overwrite, name="--out",
+                                   workers=workers)  # fmt: skip
     kept = sum(c["kept"] for c in counts.values())
     attempts = sum(c["attempts"] for c in counts.values())
     failed = {t: c["attempts"] - c["kept"] for t, c in counts.items() if c["attempts"] > c["kept"]}

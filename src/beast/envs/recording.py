@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.metadata as md
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +31,7 @@ def record_demonstrations(
     progress: bool = True,
     overwrite: bool = True,
     name: str = "out",
+    workers: int = 1,
 ) -> dict[str, dict[str, int]]:
     """``episodes`` successful expert episodes per task into one ACT-layout HDF5 file, each with its instruction.
 
@@ -40,7 +42,8 @@ def record_demonstrations(
     :func:`~beast.data.read_action_space`). Written atomically, and locked while it is recorded
     (:func:`~beast._io.exclusive_output`: a second recorder of the same file is refused, naming
     the first's pid); ``overwrite=False`` refuses an existing file. Returns ``{task: {"kept": n,
-    "attempts": m}}``.
+    "attempts": m}}``. ``workers > 1`` records that many tasks at a time in worker processes
+    (a registered benchmark): the same file as one process, episode for episode.
     """
 
     bench = get_benchmark(benchmark) if isinstance(benchmark, str) else benchmark
@@ -50,54 +53,91 @@ def record_demonstrations(
     check_arg("episodes", episodes, int, ge=1, le=1_000_000)  # successful episodes per task to keep
     check_arg("seed", seed, int, ge=0, lt=2**31 - 3 * episodes - 10)  # every attempt's seed below 2**31
     check_arg("noise", noise, float, ge=0)
+    check_arg("workers", workers, int, ge=1)
     if noise and not bench.takes_noise:
         raise ValueError(f"`noise` applies to benchmarks with noisy scripts (ALOHA); {bench.name} takes none")
     bench.make_env(names[0], obs=obs, cameras=cameras, image_size=image_size).close()  # bad options fail here
     with exclusive_output(out, name=name):
         if not overwrite and Path(out).exists():
             raise ValueError(f"`{name}` {out} already exists; choose another file or pass {overwrite_hint(name)}")
-        return _record(bench, names, episodes, out, obs, cameras, image_size, seed, noise, progress)
+        if not isinstance(benchmark, str):  # an object, maybe unregistered: the workers could not find it by name
+            workers = 1
+        job = _TaskJob(bench if workers == 1 else bench.name, episodes, obs, cameras, image_size, seed, noise)
+        return _record(bench, names, job, out, progress, workers)
+
+
+@dataclass(frozen=True)
+class _TaskJob:
+    """What recording one task needs (picklable with a registered benchmark's name, for worker processes)."""
+
+    benchmark: Any
+    episodes: int
+    obs: str
+    cameras: Sequence[str] | None
+    image_size: tuple[int, int] | None
+    seed: int
+    noise: float
+
+
+def _record_task(job: _TaskJob, task: str, report: Any = None) -> tuple[list[Any], list[int], int]:
+    """One task's kept episodes, their seeds and the attempts it took (attempt ``k``: seed ``seed + k``)."""
+    bench = get_benchmark(job.benchmark) if isinstance(job.benchmark, str) else job.benchmark
+    kept: list[Any] = []
+    seeds: list[int] = []
+    attempts = 0
+    env = bench.make_env(task, obs=job.obs, cameras=job.cameras, image_size=job.image_size)
+    try:
+        while len(kept) < job.episodes and attempts < 2 * job.episodes + 10:
+            episode = bench.demonstration(env, task, job.seed + attempts, noise=job.noise)
+            if episode is not None:
+                kept.append(episode)
+                seeds.append(job.seed + attempts)
+                if report is not None:
+                    report(task, len(kept), attempts + 1)
+            attempts += 1
+    finally:
+        env.close()
+    return kept, seeds, attempts
 
 
 def _record(
-    bench: Benchmark,
-    names: list[str],
-    episodes: int,
-    out: str | Path,
-    obs: str,
-    cameras: Sequence[str] | None,
-    image_size: tuple[int, int] | None,
-    seed: int,
-    noise: float,
-    progress: bool,
+    bench: Benchmark, names: list[str], job: _TaskJob, out: str | Path, progress: bool, workers: int
 ) -> dict[str, dict[str, int]]:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
     from beast._progress import JobProgress
     from beast.data.hdf5 import ACTION_SPACE_ATTR, write_episodes
 
     kept, counts, seeds = [], {}, []
     label = names[0] if len(names) == 1 else f"{len(names)} {bench.name} tasks"
-    with JobProgress(f"recording {label}", episodes * len(names), enabled=progress) as bar:
-        for task in names:
-            ok = attempts = 0
-            env = bench.make_env(task, obs=obs, cameras=cameras, image_size=image_size)
-            try:
-                while ok < episodes and attempts < 2 * episodes + 10:
-                    episode = bench.demonstration(env, task, seed + attempts, noise=noise)
-                    if episode is not None:
-                        kept.append(episode)
-                        seeds.append(seed + attempts)
-                        ok += 1
-                        bar.update(len(kept), f"{task}: {ok}/{attempts + 1}")
-                    attempts += 1
-            finally:
-                env.close()
-            counts[task] = {"kept": ok, "attempts": attempts}
+    with JobProgress(f"recording {label}", job.episodes * len(names), enabled=progress) as bar:
+        if workers > 1 and len(names) > 1:  # tasks side by side; collected in their order, as one process would
+            spawn = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(min(workers, len(names)), mp_context=spawn) as pool:
+                futures = [pool.submit(_record_task, job, task) for task in names]
+                results = []
+                for task, future in zip(names, futures, strict=True):
+                    results.append(future.result())
+                    bar.update(sum(len(r[0]) for r in results), f"{task}: {len(results[-1][0])}/{results[-1][2]}")
+        else:
+            results = []
+            for task in names:
+                done = len(kept)
+                report = lambda t, ok, tried, done=done: bar.update(done + ok, f"{t}: {ok}/{tried}")  # noqa: E731
+                results.append(_record_task(job, task, report))
+                kept.extend(results[-1][0])
+        kept = []
+        for task, (episodes, task_seeds, attempts) in zip(names, results, strict=True):
+            kept.extend(episodes)
+            seeds.extend(task_seeds)
+            counts[task] = {"kept": len(episodes), "attempts": attempts}
     versions = {f"version_{p}": v for p, v in {**bench.versions(), "beast-tokenizer": _version()}.items()}
-    attrs: dict[str, Any] = dict(task=",".join(names), fps=bench.control_hz, obs=obs, seeds=np.array(seeds))
+    attrs: dict[str, Any] = dict(task=",".join(names), fps=bench.control_hz, obs=job.obs, seeds=np.array(seeds))
     attrs.update(benchmark=bench.name, attempts=sum(c["attempts"] for c in counts.values()), **versions)
     attrs["robot_type"] = bench.robot_type or bench.name
-    if noise:
-        attrs["noise"] = noise
+    if job.noise:
+        attrs["noise"] = job.noise
     if len(names) == 1 and bench.instruction(names[0]):
         attrs["instruction"] = bench.instruction(names[0])
     attrs[ACTION_SPACE_ATTR] = bench.action_space.to_json()
