@@ -57,6 +57,7 @@ def main() -> int:
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--variant", action="append", default=[], help='NAME="KEY=VALUE ..." (this checkout)')
+    parser.add_argument("--common", default="", help="KEY=VALUE ... for both codes (policy.chunk_size=20)")
     parser.add_argument("--out", required=True)
     args = parser.parse_args()
     variants = dict(v.split("=", 1) for v in args.variant) or {"new": ""}
@@ -75,7 +76,7 @@ def main() -> int:
                     cmd = [*beast, "train", "--policy", policy, "--data", args.data, "--out", str(run),
                            "--preset", args.preset, "--steps", str(args.steps), f"train.log_every={args.log_every}",
                            f"train.save_every={args.steps}", f"train.num_threads={args.threads}",
-                           *shlex.split(changes)]  # fmt: skip
+                           *shlex.split(args.common), *shlex.split(changes)]  # fmt: skip
                     env = {**os.environ, "PYTHONPATH": str(src)}
                     subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
                     samples.setdefault(label, []).append(steps_per_s(run))
@@ -86,7 +87,7 @@ def main() -> int:
         old = statistics.median(samples[f"{policy} old ({args.old})"])
         rows.append({"candidate": label, "steps_per_s": statistics.median(values), "rounds": values,
                      "ratio_to_old": statistics.median(values) / old})  # fmt: skip
-    result = {"data": args.data, "old": args.old, "preset": args.preset, "steps": args.steps,
+    result = {"data": args.data, "old": args.old, "preset": args.preset, "steps": args.steps, "common": args.common,
               "threads": args.threads, "variants": variants, "rows": rows}  # fmt: skip
     (out / "train_speed.json").write_text(json.dumps(result, indent=2))
     print("| candidate | steps/s (median) | ratio to old |\n|---|---|---|")

@@ -53,12 +53,14 @@ class StudyArm(ConfigMixin):
         overrides: KEY=VALUE arguments of ``beast train`` for this arm (after the study's ``common``).
         preset: the policy's preset.
         shared_backbone: whether the arm runs on the study's shared network (reported as is).
+        seeds: this arm's training seeds, when not the study's (a check on one seed).
     """
 
     policy: str = "beast-d"
     overrides: tuple[str, ...] = ()
     preset: str = "cpu"
     shared_backbone: bool = True
+    seeds: tuple[int, ...] | None = None
 
 
 @dataclass
@@ -284,7 +286,8 @@ def run_study(settings: StudySettings, *, arms: list[str] | None = None) -> dict
     unknown = sorted(set(chosen) - set(settings.arms))
     if unknown:
         raise ValueError(f"`arms` expected names of the study's arms {sorted(settings.arms)}, got {unknown}")
-    jobs = [(arm, seed) for seed in settings.seeds for arm in chosen]
+    seeds = sorted({s for arm in chosen for s in (settings.arms[arm].seeds or settings.seeds)})
+    jobs = [(arm, s) for s in seeds for arm in chosen if s in (settings.arms[arm].seeds or settings.seeds)]
     with ThreadPoolExecutor(settings.lanes) as pool:
         futures = [pool.submit(_run, settings, results, arm, seed) for arm, seed in jobs]
         errors = []
