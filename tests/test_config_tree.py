@@ -103,6 +103,7 @@ def test_compare_and_eval_take_key_values_and_print_their_config(capsys):
         ["compare", "--seq-len", "20"],
         ["record-demos", "--episodes", "2"],
         ["bench-inference", "--policies", "act", "repeats=3"],
+        ["bench-train", "--data", "x.h5", "--policies", "act,beast-d", "warmup=1", "policy.chunk_size=20"],
         ["demo"],
         ["toy"],
         ["suggest-n", "x.npy"],
@@ -136,3 +137,13 @@ def test_old_eval_names_still_work_with_a_warning(capsys):
     assert "`protocol.temporal_ensemble` is now `protocol.temporal_ensemble_coeff`" in err and "--checkpoint" in err
     assert main(["eval", "--steps-per-replan", "7", "--replan-every", "7"]) == 2
     assert "give `--replan-every` only" in capsys.readouterr().err
+
+
+def test_study_prints_its_config_and_curve_steps(tmp_path, capsys):
+    study = tmp_path / "study.json"
+    study.write_text(json.dumps({"suite": "aloha/transfer_cube", "data": "x.h5", "steps": 30, "eval_every": 10,
+                                 "arms": {"a": {"policy": "act"}}}))  # fmt: skip
+    assert main(["study", str(study), "--print-config"]) == 0
+    tree = json.loads(capsys.readouterr().out)
+    assert tree["curve_steps"] == [10, 20, 30] and tree["settings"]["arms"]["a"]["policy"] == "act"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["study.json"]
