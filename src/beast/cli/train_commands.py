@@ -306,7 +306,11 @@ def study(
         return
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     chosen = [a.strip() for a in arms.split(",") if a.strip()] if arms else None
-    result = run_study(settings, arms=chosen)
+    try:
+        result = run_study(settings, arms=chosen)
+    except RuntimeError as exc:  # runs that failed, each named with its log; the others are recorded
+        typer.echo(f"error: {' '.join(str(exc).split())}", err=True)
+        raise typer.Exit(1) from None
     for row in summary(result["runs"]):
         interval = "" if row["seed_ci95"] is None else " ({:.0%}-{:.0%} across seeds)".format(*row["seed_ci95"])
         console.print(f"{row['arm']}: {row['mean']:.1%}{interval}, {row['seeds']} seed(s)")
