@@ -64,6 +64,8 @@ def test_a_tiny_study_runs_resumes_and_keeps_what_it_recorded(demos_h5, tmp_path
     for run in runs.values():
         assert [p["step"] for p in run["curve"]] == [2, 4] and run["final"]["init_states"] == [1010, 1010]
         assert run["params"] > 0 and run["shared_backbone"] and run["batch_size"] == 2 and "converged" in run
+    assert runs["per-step"]["reconstruction"] is None  # per-step regression predicts the actions themselves
+    assert 0 < runs["beast-pd"]["reconstruction"]["mse_std_units"] < 0.5
     # on another machine: the run folders are gone, the committed results hold two curve points and no final
     import shutil
 

@@ -259,10 +259,53 @@ def _run(settings: StudySettings, results: _Results, arm_name: str, seed: int) -
             overrides=[*settings.common, *arm.overrides], batch_size=config["train"]["batch_size"],
             steps=settings.steps, converged=converged(run["curve"], _losses(run_dir)),
             train_minutes=round(_train_seconds(run_dir) / 60, 1),
+            reconstruction=reconstruction_error(run_dir, settings.data),
             wall_minutes=round(run.get("wall_minutes", 0) + (time.perf_counter() - started) / 60, 1),
         )  # fmt: skip
     results.save()
     logger.info("%s seed %d: final %.1f %%", arm_name, seed, 100 * run["final"]["success"])
+
+
+def reconstruction_error(run_dir: Path, data: str, chunks: int = 4000, seed: int = 0) -> dict[str, Any] | None:
+    """How well a run's representation holds its training chunks: per-step MSE in action-std units.
+
+    ``chunks`` training chunks (a fixed random draw) encoded and decoded the way the arm predicts
+    them: tokens (BEAST with its first point at the previous action as trained, binning, FAST),
+    or the continuous control points of a regression head. ``None`` for arms without a tokenizer
+    (ACT predicts the actions themselves; so does the per-step regression, exactly).
+    """
+    import numpy as np
+    import torch
+
+    from beast.data import ChunkDataset, load_demonstrations, read_action_space
+    from beast.policies.registry import POLICIES, load_policy_tokenizer
+    from beast.policies.run_folder import read_run_config
+
+    saved = read_run_config(run_dir)
+    config = POLICIES[saved["policy"]["type"]].config_class.from_dict(saved["policy"])
+    decoding = getattr(config, "decoding", None)
+    tokenizer = load_policy_tokenizer(config, run_dir / "tokenizer")
+    if tokenizer is None or (decoding == "regression" and config.tokenizer.name == "binning"):
+        return None
+    data_set = ChunkDataset(load_demonstrations(data), config.chunk_size, action_space=read_action_space(data))
+    rows = np.random.default_rng(seed).choice(len(data_set), min(chunks, len(data_set)), replace=False)
+    batch = data_set.batch(np.sort(rows))
+    actions, prev = batch["action"].double(), batch["prev_action"].double()
+    init = prev if getattr(config, "fix_first_point", False) else None
+    name = config.tokenizer.name
+    if decoding == "regression":
+        decoded = tokenizer.decode_continuous(tokenizer.encode_continuous(actions, init_action=init), init_action=init)
+    elif name == "beast":
+        decoded = tokenizer.decode(tokenizer.encode(actions, init_action=init), init_action=init, dtype=torch.float64)
+    elif name == "fast":
+        tokens = tokenizer.encode(actions)
+        decoded = tokenizer.decode(tokens, dtype=torch.float64)
+    else:
+        decoded = tokenizer.decode(tokenizer.encode(actions), dtype=torch.float64)
+    decoded = torch.as_tensor(np.asarray(decoded), dtype=torch.float64) if not torch.is_tensor(decoded) else decoded
+    std = torch.as_tensor(data_set.all_actions().std(0)).clamp_min(1e-8)
+    err = ((decoded - actions) / std) ** 2
+    return {"mse_std_units": float(err.mean()), "max_abs_std_units": float(err.sqrt().max()), "chunks": len(rows)}
 
 
 def _params(run_dir: Path) -> int:
