@@ -224,9 +224,12 @@ def _losses(run_dir: Path) -> list[tuple[float, float]]:
 def _run(settings: StudySettings, results: _Results, arm_name: str, seed: int) -> None:
     arm = settings.arms[arm_name]
     run = results.get(arm_name, seed)
-    if run.get("final") is not None and len(run["curve"]) == len(settings.curve_steps):
-        return
     run_dir = Path(settings.out) / arm_name / f"seed{seed}"
+    if run.get("final") is not None and len(run["curve"]) == len(settings.curve_steps):
+        if "reconstruction" not in run and (run_dir / "config.json").is_file():  # a run recorded before it was
+            run["reconstruction"] = reconstruction_error(run_dir, settings.data)
+            results.save()
+        return
     log = Path(settings.out) / arm_name / f"seed{seed}.log"
     log.parent.mkdir(parents=True, exist_ok=True)
     base = ["--policy", arm.policy, "--data", settings.data, "--out", str(run_dir)]
