@@ -135,7 +135,7 @@ def _candidate(settings: TrainBenchSettings, policy: str, variant: str, runs: di
 def _run_steps(c: _Candidate, n: int) -> dict[str, float]:
     """``n`` steps of candidate ``c``: seconds of each phase over them."""
     from beast.data.chunks import move_batch
-    from beast.training.trainer import train_step
+    from beast.training.step import train_step
 
     seconds = dict.fromkeys(PHASES, 0.0)
     for _ in range(n):

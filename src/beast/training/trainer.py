@@ -26,7 +26,7 @@ import os
 import shutil
 import time
 from collections.abc import Iterator, Mapping
-from contextlib import ExitStack, contextmanager, nullcontext
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -63,24 +63,13 @@ from beast.policies.run_folder import (
     write_new_run,
 )
 from beast.training.config import TrainConfig
+from beast.training.step import adamw_options, autocast_for, lr_factor, train_step
 
 __all__ = ["RESUMABLE_FIELDS", "TrainResult", "lr_factor", "train"]
 
 logger = logging.getLogger(__name__)
 
 VAL_SAMPLES = 256
-
-
-def lr_factor(step: int, cfg: TrainConfig) -> float:
-    """Learning-rate multiplier at ``step`` (0-based): linear warm-up, hold, cosine to ``final_lr_fraction``."""
-    if step < cfg.warmup_steps:
-        return (step + 1) / cfg.warmup_steps
-    decay_start = cfg.warmup_steps + cfg.hold_steps
-    if step < decay_start:
-        return 1.0
-    span = max(cfg.steps - decay_start, 1)
-    progress = min((step - decay_start) / span, 1.0)
-    return cfg.final_lr_fraction + (1 - cfg.final_lr_fraction) * 0.5 * (1 + math.cos(math.pi * progress))
 
 
 @dataclass
@@ -90,43 +79,6 @@ class TrainResult:
     final_loss: float
     wall_seconds: float
     history: list[dict[str, float]] = field(default_factory=list)
-
-
-class _CpuBf16:
-    """bf16 autocast on a CPU, with attention on PyTorch's math kernel (reusable as ``with`` many times).
-
-    On CPU, bf16 matrix products run at about four times the fp32 rate where the CPU has
-    native bf16 (AVX-512 BF16, AMX), but the fused flash-attention kernel's backward in bf16 is
-    about three times *slower* than in fp32; the math kernel in bf16 is not
-    (docs/results/inference.md, training table, measures both).
-    """
-
-    def __enter__(self) -> None:
-        from torch.nn.attention import SDPBackend, sdpa_kernel
-
-        self._stack = ExitStack()
-        self._stack.enter_context(torch.autocast("cpu", dtype=torch.bfloat16))
-        self._stack.enter_context(sdpa_kernel(SDPBackend.MATH))
-
-    def __exit__(self, *exc: Any) -> None:
-        self._stack.close()
-
-
-def _autocast(amp: str, device: torch.device) -> tuple[Any, bool]:
-    """The autocast context and whether to scale the loss (fp16)."""
-    if amp == "auto":
-        amp = "bf16" if device.type == "cuda" and torch.cuda.is_bf16_supported() else "none"
-    if amp == "none":
-        return nullcontext(), False
-    if amp == "bf16" and device.type == "cpu":
-        return _CpuBf16(), False
-    dtype = torch.bfloat16 if amp == "bf16" else torch.float16
-    return torch.autocast(device.type, dtype=dtype), amp == "fp16"
-
-
-def _adamw_options(cfg: TrainConfig) -> dict[str, Any]:
-    """``fused=True`` with ``train.fused_adamw`` (else PyTorch's default implementation)."""
-    return {"fused": True} if cfg.fused_adamw else {}
 
 
 def _param_groups(model: nn.Module, cfg: TrainConfig, *, legacy: bool = False) -> list[dict[str, Any]]:
@@ -431,9 +383,9 @@ def _build_state(run: _Data, cfg: TrainConfig, out: Path, resume: bool, device: 
 
         ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema_decay), use_buffers=True)
     optimizer = torch.optim.AdamW(
-        _param_groups(model, cfg), betas=cfg.betas, weight_decay=cfg.weight_decay, **_adamw_options(cfg)
+        _param_groups(model, cfg), betas=cfg.betas, weight_decay=cfg.weight_decay, **adamw_options(cfg)
     )
-    autocast, scale_loss = _autocast(cfg.amp, device)
+    autocast, scale_loss = autocast_for(cfg.amp, device)
     scaler = torch.amp.GradScaler(device.type, enabled=scale_loss)
     state = _State(model, tokenizer, stats, optimizer, scaler, autocast, scale_loss, ema)
     ckpt = latest_checkpoint(out) if resume else None
@@ -445,7 +397,7 @@ def _build_state(run: _Data, cfg: TrainConfig, out: Path, resume: bool, device: 
             legacy = _param_groups(model, cfg, legacy=True)
             if saved == [len(g["params"]) for g in legacy]:
                 optimizer = torch.optim.AdamW(
-                    legacy, betas=cfg.betas, weight_decay=cfg.weight_decay, **_adamw_options(cfg)
+                    legacy, betas=cfg.betas, weight_decay=cfg.weight_decay, **adamw_options(cfg)
                 )
                 state.optimizer = optimizer
         optimizer.load_state_dict(opt_state["optimizer"])
@@ -543,48 +495,6 @@ def _loop(
     if world > 1:
         dist.barrier()
     return TrainResult(out, end, loss_value, wall, history)
-
-
-def train_step(
-    state: _State,
-    net: nn.Module,
-    batch: dict[str, Any],
-    cfg: TrainConfig,
-    step: int,
-    rank: int = 0,
-    marks: list[float] | None = None,
-) -> tuple[torch.Tensor, dict[str, float], torch.Tensor]:
-    """One optimiser step of ``state`` on ``batch`` (already on the device): loss, metrics, gradient norm.
-
-    The step's randomness (dropout, the CVAE's noise) is seeded by ``(seed, step, rank)``, so a
-    run resumes exactly. ``marks``, when given, gets the ``time.perf_counter()`` after the
-    forward pass, the backward pass, the clipping and the optimiser (``beast bench-train``).
-    """
-    model, optimizer, scaler = state.model, state.optimizer, state.scaler
-    net.train()
-    torch.manual_seed(int(np.random.default_rng([cfg.seed, step, rank]).integers(2**62)))
-    factor = lr_factor(step, cfg)
-    for group in optimizer.param_groups:
-        group["lr"] = group["base_lr"] * factor
-    with state.autocast:
-        loss, info = net(batch)
-    if marks is not None:
-        marks.append(time.perf_counter())
-    optimizer.zero_grad(set_to_none=True)
-    scaler.scale(loss).backward()
-    if marks is not None:
-        marks.append(time.perf_counter())
-    scaler.unscale_(optimizer)
-    grad_norm = torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip if cfg.grad_clip > 0 else math.inf)
-    if marks is not None:
-        marks.append(time.perf_counter())
-    scaler.step(optimizer)
-    scaler.update()
-    if state.ema is not None:
-        state.ema.update_parameters(model)
-    if marks is not None:
-        marks.append(time.perf_counter())
-    return loss, info, grad_norm
 
 
 def _check_cameras(data: str | Path, cameras: tuple[str, ...]) -> None:
