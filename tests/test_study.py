@@ -47,7 +47,7 @@ def test_summary_gives_a_t_interval_across_seeds():
 @pytest.mark.slow
 def test_a_tiny_study_runs_resumes_and_keeps_what_it_recorded(demos_h5, tmp_path):
     pytest.importorskip("gym_aloha", reason="needs the [sim] extra")
-    settings = StudySettings.from_dict({
+    spec = {
         "name": "tiny", "suite": "aloha/transfer_cube", "data": str(demos_h5), "out": str(tmp_path / "out"),
         "results": str(tmp_path / "results.json"), "steps": 4, "eval_every": 2, "seeds": [0], "lanes": 2,
         "curve": {"seed": 1000, "episodes": 1}, "final": {"seed": 1010, "episodes": 1},
@@ -56,7 +56,8 @@ def test_a_tiny_study_runs_resumes_and_keeps_what_it_recorded(demos_h5, tmp_path
         "arms": {"per-step": {"policy": "beast-d", "overrides": ["policy.tokenizer=binning",
                                                                   "policy.decoding=regression"]},
                  "beast-pd": {"policy": "beast-d", "overrides": ["policy.tokenizer.num_basis=5"]}},
-    })  # fmt: skip
+    }  # fmt: skip
+    settings = StudySettings.from_dict(spec)
     run_study(settings)
     data = json.loads((tmp_path / "results.json").read_text())
     assert (tmp_path / "results.png").is_file() and data["study"]["name"] == "tiny"
@@ -77,3 +78,8 @@ def test_a_tiny_study_runs_resumes_and_keeps_what_it_recorded(demos_h5, tmp_path
     assert again["per-step"] == runs["per-step"]  # finished: not run again
     assert again["beast-pd"]["curve"] == runs["beast-pd"]["curve"] and again["beast-pd"]["final"] is not None
     assert not (tmp_path / "out" / "beast-pd" / "seed0" / "eval_2").exists()  # the recorded point: not evaluated
+    # a longer budget never mixes with runs on the old schedule: the results file and the run folders say so
+    with pytest.raises(ValueError, match=r"`results` .* steps=4, the study has steps=6"):
+        run_study(StudySettings.from_dict({**spec, "steps": 6}))
+    with pytest.raises(RuntimeError, match="4-step schedule, the study's is 6"):
+        run_study(StudySettings.from_dict({**spec, "steps": 6, "results": str(tmp_path / "new.json")}))

@@ -39,7 +39,7 @@ from typing import Any
 from beast._config import ConfigMixin, bounded
 from beast._io import write_json_atomic
 
-__all__ = ["StudyArm", "StudySettings", "converged", "run_study"]
+__all__ = ["StudyArm", "StudySettings", "converged", "run_study", "summary", "summary_table"]
 
 logger = logging.getLogger(__name__)
 
@@ -180,6 +180,12 @@ class _Results:
     def __init__(self, settings: StudySettings) -> None:
         self.path, self.settings, self.lock = Path(settings.results), settings, threading.Lock()
         data = json.loads(self.path.read_text()) if self.path.is_file() else {}
+        made = data.get("study", {})
+        for key in ("steps", "eval_every"):
+            if key in made and made[key] != getattr(settings, key):
+                have = getattr(settings, key)
+                raise ValueError(f"`results` ({self.path}) holds runs made with {key}={made[key]}, the study has "
+                                 f"{key}={have}: point `results` (and `out`) at new files")  # fmt: skip
         self.runs: list[dict[str, Any]] = list(data.get("runs", []))
 
     def get(self, arm: str, seed: int) -> dict[str, Any]:
@@ -233,6 +239,11 @@ def _run(settings: StudySettings, results: _Results, arm_name: str, seed: int) -
     log = Path(settings.out) / arm_name / f"seed{seed}.log"
     log.parent.mkdir(parents=True, exist_ok=True)
     base = ["--policy", arm.policy, "--data", settings.data, "--out", str(run_dir)]
+    if (run_dir / "config.json").is_file():
+        trained = json.loads((run_dir / "config.json").read_text())["train"]["steps"]
+        if trained != settings.steps:
+            raise RuntimeError(f"{run_dir} was trained on a {trained}-step schedule, the study's is {settings.steps} "
+                               "steps: point `out` at a new folder")  # fmt: skip
     done = {p["step"] for p in run["curve"]}
     started = time.perf_counter()
     for step in settings.curve_steps:
@@ -368,6 +379,43 @@ def summary(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
                     "converged": [bool(r.get("converged")) for r in finals],
                     "params": finals[0].get("params")})  # fmt: skip
     return out
+
+
+def summary_table(runs: list[dict[str, Any]]) -> tuple[list[str], list[list[str]]]:
+    """The study's Markdown table: header and rows (the cells), one row per arm.
+
+    Per arm: parameters, the seeds finished, the mean final success over the seeds with a t interval
+    across them (the claim), the episodes pooled with their Wilson interval (beside it, not instead),
+    whether each seed converged by the study's rule, and the curve (success on the curve set at each
+    point, the mean over the seeds that reached it). Runs still going show their curve so far.
+    """
+    from beast.envs.episode import wilson_interval
+
+    header = ["arm", "parameters (M)", "seeds", "final success (mean)", "95 % CI across seeds",
+              "pooled episodes (95 % CI)", "converged", "curve (mean success at each point)"]  # fmt: skip
+    finished = {row["arm"]: row for row in summary(runs)}
+    rows = []
+    for arm in dict.fromkeys(r["arm"] for r in runs):
+        mine = [r for r in runs if r["arm"] == arm]
+        steps = sorted({p["step"] for r in mine for p in r["curve"]})
+        at = {s: 100 * statistics.mean(p["success"] for r in mine for p in r["curve"] if p["step"] == s) for s in steps}
+        curve = ", ".join(f"{s / 1000:g}k: {at[s]:.0f}" for s in steps)
+        row = finished.get(arm)
+        if row is None:
+            rows.append([arm, "", f"0 of {len(mine)}", "running", "", "", "", curve])
+            continue
+        finals = [r["final"] for r in mine if r.get("final")]
+        wins = sum(round(f["success"] * f["episodes"]) for f in finals)
+        n = sum(f["episodes"] for f in finals)
+        low, high = wilson_interval(wins, n)
+        seed_ci = "" if row["seed_ci95"] is None else "{:.0f}–{:.0f} %".format(*(100 * v for v in row["seed_ci95"]))
+        rates = " / ".join(f"{100 * v:.0f}" for v in row["rates"])
+        rows.append([
+            arm, f"{row['params'] / 1e6:.2f}" if row.get("params") else "", str(row["seeds"]),
+            f"**{100 * row['mean']:.0f} %** ({rates})", seed_ci, f"{wins}/{n} ({100 * low:.0f}–{100 * high:.0f} %)",
+            " / ".join("yes" if c else "no" for c in row["converged"]), curve,
+        ])  # fmt: skip
+    return header, rows
 
 
 def plot_study(runs: list[dict[str, Any]], path: Path) -> None:
