@@ -29,6 +29,18 @@ def _make(policy: str, demos_h5, obs: str = "state", **extra):
 
 
 @pytest.mark.parametrize("policy", ["act", "beast-act"])
+def test_env_projection_linear_is_one_projection_of_the_object_pose(policy, demos_h5):
+    extra = {"num_basis": 6} if policy == "beast-act" else {}
+    model, ds = _make(policy, demos_h5, env_projection="linear", **extra)
+    assert isinstance(model.env_proj, torch.nn.Linear) and model.env_proj.in_features == ds.env_state_dim
+    default, _ = _make(policy, demos_h5, **extra)
+    assert isinstance(default.env_proj, torch.nn.Sequential)  # ours: linear, ReLU, linear
+    loss, _ = model(ds.batch(np.arange(0, len(ds), 7)))
+    loss.backward()
+    assert model.env_proj.weight.grad.abs().sum() > 0
+
+
+@pytest.mark.parametrize("policy", ["act", "beast-act"])
 @pytest.mark.parametrize("obs", ["state", "pixels"])
 def test_forward_backward_shapes(policy, obs, demos_h5):
     extra = {"num_basis": 6} if policy == "beast-act" else {}
@@ -155,6 +167,7 @@ def test_beast_act_needs_a_matching_tokenizer():
         (dict(dropout=1.0), "dropout"),
         (dict(obs="pixels", cameras=()), "cameras"),
         (dict(tasks=("a", "a")), "tasks"),
+        (dict(env_projection="mlp2"), "env_projection"),
     ],
 )
 def test_config_errors(kwargs, match):

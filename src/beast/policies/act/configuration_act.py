@@ -26,6 +26,8 @@ class ACTConfig(PolicyConfig):
     Network
         hidden_dim, n_heads, dim_feedforward, n_encoder_layers, n_decoder_layers, dropout,
         pre_norm: the transformer (post-norm as ACT by default).
+        env_projection: how the object pose (``obs="state"``) becomes its token: ``"mlp"``
+            (linear, ReLU, linear: ours) or ``"linear"`` (one projection, as LeRobot's ACT).
         use_vae, latent_dim, n_vae_encoder_layers, kl_weight: the CVAE style variable
             (zero at inference).
     Task (multi-task data)
@@ -51,6 +53,7 @@ class ACTConfig(PolicyConfig):
     n_decoder_layers: int = bounded(7, ge=1)
     dropout: float = bounded(0.1, ge=0, lt=1)
     pre_norm: bool = False
+    env_projection: Literal["mlp", "linear"] = "mlp"
     use_vae: bool = True
     latent_dim: int = bounded(32, ge=1)
     n_vae_encoder_layers: int = bounded(4, ge=1)

@@ -88,7 +88,10 @@ class ACTPolicy(ChunkPolicy):
             self.task_embed = nn.Embedding(len(cfg.tasks), H)
             n_tokens += 1
         if cfg.obs == "state":
-            self.env_proj = nn.Sequential(nn.Linear(cfg.env_state_dim, H), nn.ReLU(), nn.Linear(H, H))
+            if cfg.env_projection == "linear":
+                self.env_proj = nn.Linear(cfg.env_state_dim, H)
+            else:
+                self.env_proj = nn.Sequential(nn.Linear(cfg.env_state_dim, H), nn.ReLU(), nn.Linear(H, H))
             n_tokens += 1
         else:
             self.backbone = ResNet18(norm=cfg.backbone_norm)
