@@ -121,3 +121,28 @@ def test_adopt_gives_a_page_its_files_and_markers(tmp_path, monkeypatch):
     assert made.name == "more-runs.json" and entry["rows"] == [["n", "3"]] and entry["command"] == "beast eval --task t"
     assert "<!-- results: tables/x/more-runs.json -->" in page.read_text()
     assert results_tables.check([page]) == []
+
+
+def _answer(page: Path) -> str | None:
+    """A results page's answer: its ``## The answer`` section, or its opening ``**The answer.**`` paragraph."""
+    match = re.search(r"## The answer[^\n]*\n.*?(?=\n## |\Z)|\*\*The answer\.\*\*.*?\n\n", page.read_text(), re.S)
+    return match.group(0) if match else None
+
+
+ANSWERED = [p for p in sorted((ROOT / "docs" / "results").glob("*.md")) if _answer(p)]
+
+
+def test_the_results_pages_open_with_an_answer():
+    assert {p.stem for p in ANSWERED} >= {"aloha", "libero", "realtime", "teleop", "toy"}
+
+
+@pytest.mark.parametrize("page", ANSWERED, ids=[p.stem for p in ANSWERED])
+def test_answer_figures_come_from_the_registry(page):
+    """Every figure of a page's answer is a figure of the registry files of that page or the pages it links."""
+    text = _answer(page)
+    links = {str(page.relative_to(ROOT))}
+    for target in re.findall(r"\]\(([^)\s#]+\.md)", text):
+        links.add(str((page.parent / target).resolve().relative_to(ROOT)))
+    known = set().union(*(_registry_figures(p) for p in links))
+    missing = _unexplained(_figures(text), known)
+    assert not missing, f"{page.name}'s answer: {missing} in no registry file of {sorted(links)}"
