@@ -6,14 +6,48 @@ query embeddings) and heads; positions are learned. In the style of nanoGPT.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["KVCache", "Transformer", "TransformerConfig"]
+__all__ = ["KVCache", "Transformer", "TransformerConfig", "explicit_attention"]
+
+_EXPLICIT = contextvars.ContextVar("beast_explicit_attention", default=False)
+
+
+@contextlib.contextmanager
+def explicit_attention() -> Iterator[None]:
+    """Inside it, attention is two matrix products and a softmax instead of ``F.scaled_dot_product_attention``.
+
+    The same function (equal to it within float rounding, tested); what ``train.amp=bf16`` uses on a
+    CPU, where PyTorch's fused kernels run bf16 attention 2-3 times slower than these three
+    operations (docs/results/inference.md, training table).
+    """
+    token = _EXPLICIT.set(True)
+    try:
+        yield
+    finally:
+        _EXPLICIT.reset(token)
+
+
+def _attention(q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, mask: torch.Tensor | None, is_causal: bool,
+               dropout_p: float) -> torch.Tensor:  # fmt: skip
+    """Softmax attention of (B, H, S, hd) queries over (B, H, Sk, hd) keys; ``mask`` (S, Sk) True = attend."""
+    scores = (q @ k.transpose(-2, -1)) * (q.shape[-1] ** -0.5)  # (B, H, S, Sk)
+    if is_causal:
+        mask = torch.ones(q.shape[-2], k.shape[-2], dtype=torch.bool, device=q.device).tril()
+    if mask is not None:
+        scores = scores.masked_fill(~mask, float("-inf"))
+    weights = scores.softmax(dim=-1)
+    if dropout_p > 0:
+        weights = F.dropout(weights, dropout_p)
+    return weights @ v
 
 
 @dataclass
@@ -92,9 +126,11 @@ class SelfAttention(nn.Module):
                 is_causal = True
             else:  # new queries see every cached position and the new ones up to themselves
                 mask = torch.ones(S, past + S, dtype=torch.bool, device=x.device).tril(diagonal=past)
-        y = F.scaled_dot_product_attention(
-            q, k, v, attn_mask=mask, is_causal=is_causal, dropout_p=self.dropout if self.training else 0.0
-        )
+        dropout_p = self.dropout if self.training else 0.0
+        if _EXPLICIT.get():
+            y = _attention(q, k, v, mask, is_causal, dropout_p)
+        else:
+            y = F.scaled_dot_product_attention(q, k, v, attn_mask=mask, is_causal=is_causal, dropout_p=dropout_p)
         y = y.transpose(1, 2).reshape(B, S, C)  # (B, S, C)
         return self.resid_dropout(self.proj(y))
 

@@ -33,20 +33,26 @@ def lr_factor(step: int, cfg: TrainConfig) -> float:
 
 
 class _CpuBf16:
-    """bf16 autocast on a CPU, with attention on PyTorch's math kernel (reusable as ``with`` many times).
+    """bf16 autocast on a CPU, with attention as explicit products (reusable as ``with`` many times).
 
     On CPU, bf16 matrix products run at about four times the fp32 rate where the CPU has
-    native bf16 (AVX-512 BF16, AMX), but the fused flash-attention kernel's backward in bf16 is
-    about three times *slower* than in fp32; the math kernel in bf16 is not
-    (docs/results/inference.md, training table, measures both).
+    native bf16 (AVX-512 BF16, AMX), but PyTorch's fused attention kernels do not: the flash
+    kernel's backward in bf16 is about three times *slower* than in fp32, the math kernel's about
+    as slow as fp32. Our transformer (BEAST-D, Flow, BEAST-Flow) then computes attention as two
+    matrix products and a softmax (:func:`beast.models.transformer.explicit_attention`), 2-3 times
+    faster than either; ``torch.nn`` layers (ACT, BEAST-ACT) get the math kernel
+    (docs/results/inference.md, training table, measures each).
     """
 
     def __enter__(self) -> None:
         from torch.nn.attention import SDPBackend, sdpa_kernel
 
+        from beast.models.transformer import explicit_attention
+
         self._stack = ExitStack()
         self._stack.enter_context(torch.autocast("cpu", dtype=torch.bfloat16))
         self._stack.enter_context(sdpa_kernel(SDPBackend.MATH))
+        self._stack.enter_context(explicit_attention())
 
     def __exit__(self, *exc: Any) -> None:
         self._stack.close()
