@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["KVCache", "Transformer", "TransformerConfig", "explicit_attention"]
+__all__ = ["DecoderLayer", "EncoderLayer", "KVCache", "Transformer", "TransformerConfig", "explicit_attention"]
 
 _EXPLICIT = contextvars.ContextVar("beast_explicit_attention", default=False)
 
@@ -34,6 +34,34 @@ def explicit_attention() -> Iterator[None]:
         yield
     finally:
         _EXPLICIT.reset(token)
+
+
+class EncoderLayer(nn.TransformerEncoderLayer):
+    """``torch.nn.TransformerEncoderLayer`` (same parameters, names and results) whose attention follows
+    :func:`explicit_attention`: inside it, ``nn.MultiheadAttention``'s explicit path (products and a
+    softmax) instead of the fused kernel."""
+
+    def _sa_block(self, x: torch.Tensor, attn_mask: torch.Tensor | None, key_padding_mask: torch.Tensor | None,
+                  is_causal: bool = False) -> torch.Tensor:  # fmt: skip
+        out = self.self_attn(x, x, x, attn_mask=attn_mask, key_padding_mask=key_padding_mask,
+                             need_weights=_EXPLICIT.get(), is_causal=is_causal)[0]  # fmt: skip
+        return self.dropout1(out)
+
+
+class DecoderLayer(nn.TransformerDecoderLayer):
+    """``torch.nn.TransformerDecoderLayer`` whose self- and cross-attention follow :func:`explicit_attention`."""
+
+    def _sa_block(self, x: torch.Tensor, attn_mask: torch.Tensor | None, key_padding_mask: torch.Tensor | None,
+                  is_causal: bool = False) -> torch.Tensor:  # fmt: skip
+        out = self.self_attn(x, x, x, attn_mask=attn_mask, key_padding_mask=key_padding_mask,
+                             need_weights=_EXPLICIT.get(), is_causal=is_causal)[0]  # fmt: skip
+        return self.dropout1(out)
+
+    def _mha_block(self, x: torch.Tensor, mem: torch.Tensor, attn_mask: torch.Tensor | None,
+                   key_padding_mask: torch.Tensor | None, is_causal: bool = False) -> torch.Tensor:  # fmt: skip
+        out = self.multihead_attn(x, mem, mem, attn_mask=attn_mask, key_padding_mask=key_padding_mask,
+                                  need_weights=_EXPLICIT.get(), is_causal=is_causal)[0]  # fmt: skip
+        return self.dropout2(out)
 
 
 def _attention(q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, mask: torch.Tensor | None, is_causal: bool,

@@ -38,10 +38,10 @@ class _CpuBf16:
     On CPU, bf16 matrix products run at about four times the fp32 rate where the CPU has
     native bf16 (AVX-512 BF16, AMX), but PyTorch's fused attention kernels do not: the flash
     kernel's backward in bf16 is about three times *slower* than in fp32, the math kernel's about
-    as slow as fp32. Our transformer (BEAST-D, Flow, BEAST-Flow) then computes attention as two
-    matrix products and a softmax (:func:`beast.models.transformer.explicit_attention`), 2-3 times
-    faster than either; ``torch.nn`` layers (ACT, BEAST-ACT) get the math kernel
-    (docs/results/inference.md, training table, measures each).
+    as slow as fp32. Attention is then computed as two matrix products and a softmax
+    (:func:`beast.models.transformer.explicit_attention`: our transformer for BEAST-D, Flow and
+    BEAST-Flow, ACT's and BEAST-ACT's layers), 2-3 times faster than either; anything else that
+    calls the fused kernel gets the math one (docs/results/inference.md, training table).
     """
 
     def __enter__(self) -> None:

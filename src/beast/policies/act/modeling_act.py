@@ -28,6 +28,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from beast.models.resnet import ResNet18, load_resnet_weights
+from beast.models.transformer import DecoderLayer, EncoderLayer
 from beast.policies.act.configuration_act import ACTConfig, BeastACTConfig
 from beast.policies.base import (
     ChunkPolicy,
@@ -59,7 +60,7 @@ def sinusoid_2d(h: int, w: int, dim: int) -> torch.Tensor:
 
 
 def _encoder(cfg: ACTConfig, layers: int) -> nn.TransformerEncoder:
-    layer = nn.TransformerEncoderLayer(
+    layer = EncoderLayer(
         cfg.hidden_dim, cfg.n_heads, cfg.dim_feedforward, cfg.dropout, batch_first=True, norm_first=cfg.pre_norm
     )
     return nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
@@ -106,7 +107,7 @@ class ACTPolicy(ChunkPolicy):
             self.committed_proj = nn.Linear(D, H)
             self.committed_pos = nn.Embedding(cfg.max_delay, H)
         self.encoder = _encoder(cfg, cfg.n_encoder_layers)
-        dec_layer = nn.TransformerDecoderLayer(
+        dec_layer = DecoderLayer(
             H, cfg.n_heads, cfg.dim_feedforward, cfg.dropout, batch_first=True, norm_first=cfg.pre_norm
         )
         self.decoder = nn.TransformerDecoder(dec_layer, cfg.n_decoder_layers, norm=nn.LayerNorm(H))
