@@ -49,13 +49,41 @@ def render(header: list[str], rows: list[list[str]]) -> list[str]:
     return [lines[0], "|" + "---|" * len(header), *lines[1:]]
 
 
+def _study_table(entry: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
+    """``beast study``'s table of its results file (``source``)."""
+    from beast.experiments.study import summary_table
+
+    return summary_table(json.loads((DATA / entry["source"]).read_text())["runs"])
+
+
+POLICY_NAMES = {"act": "ACT", "beast-act": "BEAST-ACT", "beast-d": "BEAST-D", "flow": "Flow"}
+
+
+def _train_speed_table(entry: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
+    """``train_speed_vs_old.py``'s files (``sources``: ``{"file", "data"}``): per policy, steps/s of the old
+    commit, of this code's variants, and the last variant's ratio to the old code."""
+    header, rows = [], []
+    for source in entry["sources"]:
+        result = json.loads((DATA / source["file"]).read_text())
+        variants = list(result["variants"])
+        old = result["old"]
+        header = ["policy (data)", old, *(f"this code, {v}" for v in variants), f"ratio to {old}"]
+        by_name = {r["candidate"]: r for r in result["rows"]}
+        for policy in dict.fromkeys(r["candidate"].split()[0] for r in result["rows"]):
+            cells = [by_name[f"{policy} old ({old})"], *(by_name[f"{policy} {v}"] for v in variants)]
+            speeds = [f"{c['steps_per_s']:.2f}" for c in cells]
+            ratio = f"**{cells[-1]['ratio_to_old']:.2f}x**"
+            rows.append([f"{POLICY_NAMES.get(policy, policy)} ({source['data']})", *speeds, ratio])
+    return header, rows
+
+
+GENERATORS = {"study": _study_table, "train_speed": _train_speed_table}
+
+
 def table_rows(entry: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
     """The header and rows of a registry entry (computed for a generated one)."""
-    if entry.get("generated_by") == "study":
-        from beast.experiments.study import summary_table
-
-        source = json.loads((DATA / entry["source"]).read_text())
-        return summary_table(source["runs"])
+    if "generated_by" in entry:
+        return GENERATORS[entry["generated_by"]](entry)
     return entry["header"], entry["rows"]
 
 

@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import argparse
 import csv
+import datetime
 import json
 import os
+import platform
 import shlex
 import statistics
 import subprocess
@@ -27,6 +29,17 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def provenance() -> dict[str, str]:
+    """What a result file records about its run: the command, this checkout's commit, the date, the machine."""
+    git = ["git", "-C", str(ROOT)]
+    commit = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    dirty = subprocess.run([*git, "status", "--porcelain", "--", "src"], capture_output=True, text=True)  # timed code
+    return {"command": shlex.join([Path(sys.argv[0]).as_posix(), *sys.argv[1:]]),
+            "commit": commit + ("+uncommitted src changes" if dirty.stdout.strip() else ""),
+            "date": datetime.date.today().isoformat(),
+            "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores, {platform.system()}"}  # fmt: skip
 
 
 def extract_src(commit: str, into: Path) -> Path:
@@ -88,7 +101,7 @@ def main() -> int:
         rows.append({"candidate": label, "steps_per_s": statistics.median(values), "rounds": values,
                      "ratio_to_old": statistics.median(values) / old})  # fmt: skip
     result = {"data": args.data, "old": args.old, "preset": args.preset, "steps": args.steps, "common": args.common,
-              "threads": args.threads, "variants": variants, "rows": rows}  # fmt: skip
+              "threads": args.threads, "variants": variants, "rows": rows, **provenance()}  # fmt: skip
     (out / "train_speed.json").write_text(json.dumps(result, indent=2))
     print("| candidate | steps/s (median) | ratio to old |\n|---|---|---|")
     for row in rows:

@@ -32,9 +32,9 @@ class TrainConfig(ConfigMixin):
             ``None`` disables it.
         amp: ``"auto"`` (bf16 autocast on a GPU that supports it, none on CPU), ``"bf16"``,
             ``"fp16"`` (with loss scaling) or ``"none"``. On a CPU with native bf16 (AVX-512
-            BF16 or AMX) ``"bf16"`` trains ACT about 2.8 times as fast (attention then runs on
-            PyTorch's math kernel; docs/results/inference.md); opt-in: the published results say
-            which runs used it.
+            BF16 or AMX) ``"bf16"`` trains ACT and BEAST-D about twice as fast (attention then
+            runs as explicit matrix products; docs/results/inference.md); opt-in: the published
+            results say which runs used it.
         fused_adamw: AdamW's fused kernel (one pass over all parameters, on CPU too) instead of
             the per-tensor loop: the same update up to rounding, 3 to 4 times faster.
         seed: seeds the initialisation, the batches and dropout; a run is reproducible on CPU.
