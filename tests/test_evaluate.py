@@ -272,3 +272,13 @@ def test_reused_environments_and_policies_give_the_results_of_fresh_ones(demos_h
     monkeypatch.setattr(episode_module, "_env_for", fresh_env)
     fresh = evaluate(make, "transfer_cube", episodes=3, seed=7)
     assert len(made) == 3 and strip(reused) == strip(fresh) == strip(two)
+
+
+def test_render_jobs_split_each_task_so_every_worker_has_a_share():
+    from beast.envs.recording import _render_jobs
+
+    episodes = [{"task_name": t} for t in ["a", "a", "a", "b", "a", "b"]]
+    assert _render_jobs(episodes, 1) == [("a", [0, 1, 2, 4]), ("b", [3, 5])]
+    assert _render_jobs(episodes, 2) == [("a", [0, 1, 2, 4]), ("b", [3, 5])]
+    assert _render_jobs(episodes, 4) == [("a", [0, 1]), ("a", [2, 4]), ("b", [3]), ("b", [5])]
+    assert sorted(i for _, rows in _render_jobs(episodes, 7) for i in rows) == list(range(6))

@@ -199,12 +199,20 @@ def test_record_render_and_export_in_lerobots_libero_layout(tmp_path):
 
     run = CliRunner()
     data = tmp_path / "state.h5"
-    result = run.invoke(app, ["record-demos", "--task", f"libero/{OBJECT_TASK}", "--episodes", "1", "--out", str(data)])
+    result = run.invoke(app, ["record-demos", "--task", f"libero/{OBJECT_TASK}", "--episodes", "2", "--out", str(data)])
     assert result.exit_code == 0, result.output
     pixels = tmp_path / "pixels.h5"
-    result = run.invoke(app, ["render-demos", str(data), "--out", str(pixels), "--image-size", "32x32"])
+    result = run.invoke(app, ["render-demos", str(data), "--out", str(pixels), "--image-size", "32x32",
+                              "--workers", "1"])  # fmt: skip
     assert result.exit_code == 0, result.output
-    (state,), (rendered,) = load_demonstrations(data), load_demonstrations(pixels, cameras=["image", "image2"])
+    both = tmp_path / "pixels_2.h5"  # two workers, one episode each: the same frames
+    result = run.invoke(app, ["render-demos", str(data), "--out", str(both), "--image-size", "32x32", "--workers", "2"])
+    assert result.exit_code == 0, result.output
+    for a, b in zip(load_demonstrations(pixels, cameras=["image"]), load_demonstrations(both, cameras=["image"]),
+                    strict=True):  # fmt: skip
+        np.testing.assert_array_equal(a.images["image"], b.images["image"])
+    (state, _), (rendered, second) = load_demonstrations(data), load_demonstrations(pixels, cameras=["image", "image2"])
+    assert not np.array_equal(rendered.images["image"][-1], second.images["image"][-1])
     np.testing.assert_array_equal(state.action, rendered.action)
     assert rendered.images["image"].shape == (len(state), 32, 32, 3) and state.task == rendered.task
     # the last frame is the state the replay rendered: the same as a live render of it

@@ -101,9 +101,15 @@ def render_demos(
         list[str] | None, typer.Option("--camera", help="Camera to render (repeatable) [libero image, image2].")
     ] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
+    workers: Annotated[
+        int | None, typer.Option(help="Episodes rendered side by side, in processes [the cores available].")
+    ] = None,
     show: PrintConfig = False,
 ) -> None:
-    """Camera images for a state recording, rendered from its recorded simulator states (no physics is run)."""
+    """Camera images for a state recording, rendered from its recorded simulator states (no physics is run).
+
+    The file is the same for any --workers.
+    """
     if show:
         print_config(command_params(locals()))
         return
@@ -113,8 +119,11 @@ def render_demos(
         raise ValueError(f"`--out` expected an HDF5 file name, got the folder {out}")
     if out.exists() and not overwrite:
         raise ValueError(f"`--out` {out} already exists; choose another file or pass --overwrite to replace it")
+    from beast.envs.episode import available_cores
+
     size = _image_size(image_size) if image_size else None
-    count = render_demonstrations(data, out, cameras=cameras, image_size=size)
+    count = render_demonstrations(data, out, cameras=cameras, image_size=size,
+                                  workers=available_cores() if workers is None else workers)  # fmt: skip
     console.print(f"rendered {count} episodes of {data}; wrote {out}")
 
 

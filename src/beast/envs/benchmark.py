@@ -218,6 +218,17 @@ class Benchmark(ABC):
         """
         raise ValueError(f"the {self.name} benchmark's recordings carry no simulator states to render")
 
+    def render_episodes(
+        self, task: str, episodes: Sequence[np.ndarray], *, cameras: Sequence[str] | None = None,
+        image_size: tuple[int, int] | None = None,
+    ) -> list[dict[str, np.ndarray]]:  # fmt: skip
+        """:meth:`render_states` of several episodes of one task (``sim_state`` arrays), in order.
+
+        A benchmark whose environments are slow to build overrides it to render them all in one
+        (LIBERO); the frames are the same as one :meth:`render_states` per episode.
+        """
+        return [self.render_states(task, states, cameras=cameras, image_size=image_size) for states in episodes]
+
     def versions(self) -> dict[str, str]:
         """Package versions recorded with demonstrations (``{"mujoco": "3.3.0", ...}``)."""
         return {}

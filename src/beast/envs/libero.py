@@ -431,10 +431,17 @@ class LiberoBenchmark(Benchmark):
         image_size: tuple[int, int] | None = None,
     ) -> dict[str, np.ndarray]:  # fmt: skip
         """Camera frames ``{camera: (S, H, W, 3) uint8}`` of recorded MuJoCo states (S, N) of ``task``."""
+        return self.render_episodes(task, [states], cameras=cameras, image_size=image_size)[0]
+
+    def render_episodes(
+        self, task: str, episodes: Sequence[np.ndarray], *, cameras: Sequence[str] | None = None,
+        image_size: tuple[int, int] | None = None,
+    ) -> list[dict[str, np.ndarray]]:  # fmt: skip
+        """:meth:`render_states` of several episodes of one task through one environment (built once)."""
         env = LiberoEnv(self.check_task(task), "pixels", self.cameras if cameras is None else cameras,
                         tuple(image_size or self.image_size))  # fmt: skip
         try:
-            return env.render_states(states)
+            return [env.render_states(states) for states in episodes]
         finally:
             env.close()
 

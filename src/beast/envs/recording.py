@@ -153,6 +153,25 @@ def _version() -> str:
         return "unknown"
 
 
+def _render_job(job: tuple[str, str, list[np.ndarray], Sequence[str] | None, tuple[int, int] | None]) -> list[Any]:
+    """One worker's share: the frames of several episodes of one task (``(benchmark, task, states, cameras, size)``)."""
+    name, task, states, cameras, image_size = job
+    return get_benchmark(name).render_episodes(task, states, cameras=cameras, image_size=image_size)
+
+
+def _render_jobs(episodes: list[dict[str, Any]], workers: int) -> list[tuple[str, list[int]]]:
+    """``(task, episode indices)`` in file order: each task's episodes, split so every worker has a share."""
+    by_task: dict[str, list[int]] = {}
+    for i, ep in enumerate(episodes):
+        by_task.setdefault(str(ep["task_name"]), []).append(i)
+    parts = max(1, -(-workers // len(by_task))) if workers > 1 else 1
+    jobs = []
+    for task, rows in by_task.items():
+        size = -(-len(rows) // parts)
+        jobs.extend((task, rows[k : k + size]) for k in range(0, len(rows), size))
+    return jobs
+
+
 def render_demonstrations(
     data: str | Path,
     out: str | Path,
@@ -160,17 +179,24 @@ def render_demonstrations(
     cameras: Sequence[str] | None = None,
     image_size: tuple[int, int] | None = None,
     progress: bool = True,
+    workers: int = 1,
 ) -> int:
     """A copy of a state recording with camera images rendered from its simulator states; returns the episodes.
 
     ``data`` is a file :func:`record_demonstrations` wrote for a benchmark whose demonstrations
     carry ``sim_state`` (LIBERO); each episode is rendered from its recorded states through
-    :meth:`~beast.envs.benchmark.Benchmark.render_states`, without running the physics again, and
-    ``out`` (written atomically) holds the same episodes with ``images`` and ``obs="pixels"``.
+    :meth:`~beast.envs.benchmark.Benchmark.render_episodes` (one environment per task and
+    worker), without running the physics again, and ``out`` (written atomically) holds the same
+    episodes with ``images`` and ``obs="pixels"``. ``workers > 1`` renders that many shares at a
+    time in worker processes; the file is the same for any ``workers``.
     """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
     from beast._progress import JobProgress
     from beast.data.hdf5 import read_episodes, read_hdf5, write_episodes
 
+    check_arg("workers", workers, int, ge=1)
     if image_size is not None:
         image_size = check_image_size(image_size)  # before any episode is read or rendered
     with read_hdf5(data) as f:
@@ -187,10 +213,26 @@ def render_demonstrations(
         )
     if resolve_path(out, "out") == resolve_path(data, "data"):
         raise ValueError(f"`out` expected a new file, got the input {data}")
+    jobs = _render_jobs(episodes, workers)
+    args = [(bench.name, task, [episodes[i]["sim_state"] for i in rows], cameras, image_size) for task, rows in jobs]
     with JobProgress(f"rendering {len(episodes)} episodes", len(episodes), enabled=progress) as bar:
-        for i, ep in enumerate(episodes):
-            ep["images"] = bench.render_states(ep["task_name"], ep["sim_state"], cameras=cameras, image_size=image_size)
-            bar.update(i + 1, ep["task_name"])
+        if workers > 1 and len(jobs) > 1:
+            spawn = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=spawn) as pool:
+                results = pool.map(_render_job, args)
+                done = 0
+                for (task, rows), frames in zip(jobs, results, strict=True):
+                    for i, images in zip(rows, frames, strict=True):
+                        episodes[i]["images"] = images
+                    done += len(rows)
+                    bar.update(done, task)
+        else:
+            done = 0
+            for (task, rows), job in zip(jobs, args, strict=True):
+                for i, images in zip(rows, _render_job(job), strict=True):
+                    episodes[i]["images"] = images
+                done += len(rows)
+                bar.update(done, task)
     attrs["obs"] = "pixels"
     write_episodes(out, episodes, attrs)
     return len(episodes)
