@@ -354,6 +354,10 @@ def run_study(settings: StudySettings, *, arms: list[str] | None = None) -> dict
             except RuntimeError as exc:  # one failed run does not stop the others; each is named
                 errors.append(f"{arm} seed {seed}: {exc}")
     results.save()
+    sizes = {r["arm"]: r["params"] for r in results.runs if r.get("params") and r.get("shared_backbone")}
+    middle = statistics.median(sizes.values()) if sizes else 0
+    if any(abs(n / middle - 1) > 0.15 for n in sizes.values()):
+        logger.warning("the shared-backbone arms' parameters are not within 15 %% of their median: %s", sizes)
     if errors:
         raise RuntimeError("; ".join(errors))
     return {"runs": results.runs}
@@ -375,9 +379,11 @@ def summary(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
             interval = [max(0.0, mean - half), min(1.0, mean + half)]
         else:
             interval = None
+        errors = [r["reconstruction"]["mse_std_units"] for r in finals if r.get("reconstruction")]
         out.append({"arm": arm, "seeds": len(rates), "mean": mean, "seed_ci95": interval, "rates": rates,
                     "converged": [bool(r.get("converged")) for r in finals],
-                    "params": finals[0].get("params")})  # fmt: skip
+                    "params": finals[0].get("params"),
+                    "reconstruction_mse": statistics.mean(errors) if errors else None})  # fmt: skip
     return out
 
 
@@ -387,12 +393,15 @@ def summary_table(runs: list[dict[str, Any]]) -> tuple[list[str], list[list[str]
     Per arm: parameters, the seeds finished, the mean final success over the seeds with a t interval
     across them (the claim), the episodes pooled with their Wilson interval (beside it, not instead),
     whether each seed converged by the study's rule, and the curve (success on the curve set at each
-    point, the mean over the seeds that reached it). Runs still going show their curve so far.
+    point, the mean over the seeds that reached it), and how well the arm's representation holds
+    its training chunks (:func:`reconstruction_error`, the mean over the seeds; "exact" where the
+    arm predicts the actions themselves). Runs still going show their curve so far.
     """
     from beast.envs.episode import wilson_interval
 
     header = ["arm", "parameters (M)", "seeds", "final success (mean)", "95 % CI across seeds",
-              "pooled episodes (95 % CI)", "converged", "curve (mean success at each point)"]  # fmt: skip
+              "pooled episodes (95 % CI)", "converged", "curve (mean success at each point)",
+              "training chunks' reconstruction (MSE, std units)"]  # fmt: skip
     finished = {row["arm"]: row for row in summary(runs)}
     rows = []
     for arm in dict.fromkeys(r["arm"] for r in runs):
@@ -402,7 +411,7 @@ def summary_table(runs: list[dict[str, Any]]) -> tuple[list[str], list[list[str]
         curve = ", ".join(f"{s / 1000:g}k: {at[s]:.0f}" for s in steps)
         row = finished.get(arm)
         if row is None:
-            rows.append([arm, "", f"0 of {len(mine)}", "running", "", "", "", curve])
+            rows.append([arm, "", f"0 of {len(mine)}", "running", "", "", "", curve, ""])
             continue
         finals = [r["final"] for r in mine if r.get("final")]
         wins = sum(round(f["success"] * f["episodes"]) for f in finals)
@@ -414,6 +423,7 @@ def summary_table(runs: list[dict[str, Any]]) -> tuple[list[str], list[list[str]
             arm, f"{row['params'] / 1e6:.2f}" if row.get("params") else "", str(row["seeds"]),
             f"**{100 * row['mean']:.0f} %** ({rates})", seed_ci, f"{wins}/{n} ({100 * low:.0f}–{100 * high:.0f} %)",
             " / ".join("yes" if c else "no" for c in row["converged"]), curve,
+            "exact (predicts the actions)" if row["reconstruction_mse"] is None else f"{row['reconstruction_mse']:.2e}",
         ])  # fmt: skip
     return header, rows
 
